@@ -1,0 +1,5 @@
+//! Acceleration structures for ray queries.
+
+mod bvh;
+
+pub use bvh::{Bvh, Visit};

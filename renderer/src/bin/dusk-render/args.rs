@@ -1,0 +1,154 @@
+//! Command-line arguments.
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "dusk-render",
+    version,
+    about = "Render dusk scenes on this machine"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render one frame of a scene to PNG (the default subcommand).
+    Render(RenderArgs),
+}
+
+const SUBCOMMANDS: &[&str] = &["render", "help"];
+
+/// Inserts `render` when the first argument is not a subcommand or a
+/// top-level flag, so that `dusk-render scene.json -o out.png` works.
+pub fn with_default_subcommand(args: impl IntoIterator<Item = OsString>) -> Vec<OsString> {
+    let mut args: Vec<OsString> = args.into_iter().collect();
+    let first = args.get(1).and_then(|a| a.to_str()).unwrap_or("");
+    let top_level_flag = matches!(first, "-h" | "--help" | "-V" | "--version");
+    if args.len() > 1 && !SUBCOMMANDS.contains(&first) && !top_level_flag {
+        args.insert(1, "render".into());
+    }
+    args
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The scene file (JSON; see scenes/README.md).
+    pub scene: PathBuf,
+    /// Where to write the tone-mapped 8-bit PNG.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Frame time in hours of the day [default: the scene's, else 12].
+    #[arg(long)]
+    pub time: Option<f64>,
+    /// Override the image size, as WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<Size>,
+    /// Override the anti-aliasing grid size n (n×n samples; 1 is off).
+    #[arg(long, value_name = "N")]
+    pub aa: Option<u32>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Render only this rectangle of the frame, written as a W×H PNG.
+    #[arg(long, value_name = "X,Y,W,H")]
+    pub tile: Option<TileArg>,
+    /// Also write the linear (not tone-mapped) radiance as OpenEXR.
+    #[arg(long, value_name = "OUT.exr")]
+    pub hdr: Option<PathBuf>,
+    /// No progress bar and no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// An image size `WxH`.
+#[derive(Debug, Clone, Copy)]
+pub struct Size {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl FromStr for Size {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (w, h) = s
+            .split_once(['x', 'X'])
+            .ok_or_else(|| format!("expected WIDTHxHEIGHT, got {s:?}"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<u32>()
+                .map_err(|e| format!("bad number {v:?} in size {s:?}: {e}"))
+        };
+        Ok(Self {
+            width: parse(w)?,
+            height: parse(h)?,
+        })
+    }
+}
+
+/// A tile `X,Y,W,H`.
+#[derive(Debug, Clone, Copy)]
+pub struct TileArg {
+    pub x: u32,
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl FromStr for TileArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(',').collect();
+        let [x, y, w, h] = parts[..] else {
+            return Err(format!("expected X,Y,W,H, got {s:?}"));
+        };
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<u32>()
+                .map_err(|e| format!("bad number {v:?} in tile {s:?}: {e}"))
+        };
+        Ok(Self {
+            x: parse(x)?,
+            y: parse(y)?,
+            width: parse(w)?,
+            height: parse(h)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn os(args: &[&str]) -> Vec<OsString> {
+        args.iter().map(OsString::from).collect()
+    }
+
+    #[test]
+    fn render_is_the_default_subcommand() {
+        let a = with_default_subcommand(os(&["dusk-render", "s.json", "-o", "a.png"]));
+        assert_eq!(a[1], "render");
+        let a = with_default_subcommand(os(&["dusk-render", "render", "s.json"]));
+        assert_eq!(a[1], "render");
+        assert_eq!(a.len(), 3);
+        let a = with_default_subcommand(os(&["dusk-render", "--help"]));
+        assert_eq!(a[1], "--help");
+    }
+
+    #[test]
+    fn sizes_and_tiles_parse() {
+        let s: Size = "640x480".parse().unwrap();
+        assert_eq!((s.width, s.height), (640, 480));
+        assert!("640".parse::<Size>().is_err());
+        assert!("axb".parse::<Size>().is_err());
+        let t: TileArg = "1,2,3,4".parse().unwrap();
+        assert_eq!((t.x, t.y, t.width, t.height), (1, 2, 3, 4));
+        assert!("1,2,3".parse::<TileArg>().is_err());
+    }
+}

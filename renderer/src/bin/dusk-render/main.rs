@@ -1,0 +1,37 @@
+//! `dusk-render`: render dusk scenes on this machine.
+//!
+//! ```text
+//! dusk-render [render] SCENE.json -o OUT.png [--time T] [--size WxH] [--aa N]
+//!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--quiet]
+//! ```
+//!
+//! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
+//! works as is.
+
+mod args;
+mod render;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use args::{Cli, Command};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse_from(args::with_default_subcommand(std::env::args_os()));
+    let result = match cli.command {
+        Command::Render(args) => render::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("dusk-render: error: {err}");
+            let mut source = std::error::Error::source(&err);
+            while let Some(cause) = source {
+                eprintln!("  caused by: {cause}");
+                source = cause.source();
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,111 @@
+//! `dusk-render render`: one frame (or one tile of it) to PNG.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use dusk_renderer::film::{self, OutputError};
+use dusk_renderer::scene::{self, SceneError};
+use dusk_renderer::{PreparedScene, RayStats, Rect, RenderError};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::args::RenderArgs;
+
+/// Frame time when neither `--time` nor the scene sets one.
+const DEFAULT_TIME: f64 = 12.0;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error("{}: {source}", file.display())]
+    Scene {
+        file: PathBuf,
+        #[source]
+        source: SceneError,
+    },
+    #[error("command line: {0}")]
+    Override(#[source] SceneError),
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("cannot start {0} worker threads: {1}")]
+    Threads(usize, String),
+}
+
+pub fn run(args: &RenderArgs) -> Result<(), CliError> {
+    let mut scene = scene::load(&args.scene).map_err(|source| CliError::Scene {
+        file: args.scene.clone(),
+        source,
+    })?;
+    if let Some(size) = args.size {
+        scene.render.width = size.width;
+        scene.render.height = size.height;
+    }
+    if let Some(aa) = args.aa {
+        scene.render.aa = aa;
+    }
+    scene.validate().map_err(CliError::Override)?;
+    let time = args.time.unwrap_or(DEFAULT_TIME);
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| CliError::Threads(args.threads.unwrap_or(0), e.to_string()))?;
+
+    let started = Instant::now();
+    let prepared = PreparedScene::new(&scene);
+    for warning in &prepared.warnings {
+        eprintln!("dusk-render: warning: {warning}");
+    }
+    let rect = args.tile.map_or(prepared.frame_rect(), |t| {
+        Rect::new(t.x, t.y, t.width, t.height)
+    });
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(rect.pixel_count() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("static template"),
+    );
+    let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
+    bar.finish_and_clear();
+    let rgb = pool.install(|| tile.to_rgb8(&prepared));
+    let wall = started.elapsed().as_secs_f64();
+
+    film::write_png(&args.output, rect.width, rect.height, &rgb)?;
+    if let Some(hdr) = &args.hdr {
+        film::write_exr(hdr, rect.width, rect.height, &tile.pixels)?;
+    }
+    if tile.stats.non_finite > 0 {
+        eprintln!(
+            "dusk-render: warning: {} samples were NaN or infinite and were written as black (a renderer bug; please report the scene)",
+            tile.stats.non_finite
+        );
+    }
+    if !args.quiet {
+        print_summary(args, rect, pool.current_num_threads(), wall, &tile.stats);
+    }
+    Ok(())
+}
+
+fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &RayStats) {
+    println!(
+        "wrote {} ({}×{}) in {:.3} s on {} threads: {:.2} Mrays/s",
+        args.output.display(),
+        rect.width,
+        rect.height,
+        wall,
+        threads,
+        s.total_rays() as f64 / wall / 1e6
+    );
+    println!(
+        "rays: {} primary, {} shadow, {} reflected, {} refracted ({} total)",
+        s.primary,
+        s.shadow,
+        s.reflected,
+        s.refracted,
+        s.total_rays()
+    );
+}

@@ -1,0 +1,30 @@
+//! dusk's renderer: a Whitted-style ray tracer with Fresnel mixing,
+//! deterministic stratified anti-aliasing and filmic output.
+//!
+//! The crate is a library with no I/O beyond reading scene files and
+//! writing images; the `dusk-render` command and the farm's worker are thin
+//! layers over it. The usual flow is
+//!
+//! 1. [`scene::load`] (or [`scene::Scene::from_json`]) a validated scene,
+//! 2. [`PreparedScene::new`] once per scene (transforms, acceleration
+//!    structure),
+//! 3. [`PreparedScene::render_tile`] for any rectangle of a frame at a time,
+//!    as often as needed and on any machine: a pixel depends only on the
+//!    scene, its time, its settings and its position,
+//! 4. [`film`] to tone-map the linear result and write PNG or EXR.
+
+pub mod accel;
+pub mod camera;
+pub mod film;
+pub mod geometry;
+pub mod prepare;
+pub mod render;
+pub mod sampler;
+pub mod scene;
+pub mod shading;
+pub mod stats;
+mod trace;
+
+pub use prepare::PreparedScene;
+pub use render::{Rect, RenderError, Tile};
+pub use stats::RayStats;

@@ -1,0 +1,313 @@
+//! The scene file's types, as serde reads them.
+//!
+//! A direct, declarative translation of the seed report's Lua scene tables,
+//! keeping its names (`kd`, `ks`, `tra`, `rot`, `sca`, ...). Every field but
+//! the geometry has a default, so a minimal scene is a handful of lines:
+//!
+//! ```json
+//! {
+//!   "materials": { "red": { "kd": [0.8, 0.1, 0.1] } },
+//!   "root": { "children": [ { "type": "sphere", "mat": "red" } ] },
+//!   "lights": [ { "pos": [5, 5, 5] } ],
+//!   "camera": { "pos": [0, 0, 5] }
+//! }
+//! ```
+//!
+//! The reference for every field, its default and its range is
+//! `scenes/README.md`; the ranges themselves are enforced in
+//! [`super::validate`]. Unknown fields are rejected everywhere.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+use super::values::{Background, Rotations, Scale};
+
+/// RGB triple in linear units.
+pub type Rgb = [f32; 3];
+/// A point or vector in scene units.
+pub type Vec3 = [f32; 3];
+
+/// A whole scene file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct Scene {
+    /// Named materials, referenced by nodes' `mat`.
+    #[serde(default)]
+    pub materials: BTreeMap<String, Material>,
+    /// The root of the node hierarchy.
+    pub root: Node,
+    /// Point lights.
+    #[serde(default)]
+    pub lights: Vec<Light>,
+    /// Ambient light, multiplied by each surface's `kd`.
+    #[serde(default = "defaults::ambient")]
+    pub ambient_light: Rgb,
+    #[serde(default)]
+    pub camera: Camera,
+    #[serde(default)]
+    pub render: RenderSettings,
+}
+
+/// A surface's optical properties (seed report sections 1 to 3).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct Material {
+    /// Diffuse reflectance.
+    #[serde(default = "defaults::kd")]
+    pub kd: Rgb,
+    /// Specular (Phong highlight) reflectance.
+    #[serde(default)]
+    pub ks: Rgb,
+    /// Phong exponent.
+    #[serde(default)]
+    pub shininess: f32,
+    /// Fraction of the non-transmitted light taken by the mirror ray.
+    #[serde(default)]
+    pub reflectivity: f32,
+    /// Fraction of light taken by the refracted ray (before Fresnel).
+    #[serde(default)]
+    pub transparency: f32,
+    /// Index of refraction against air (1.0).
+    #[serde(default = "defaults::ior")]
+    pub refractive_index: f32,
+    /// Perturbation of reflected and refracted rays; 0 is a perfect mirror.
+    #[serde(default)]
+    pub glossiness: f32,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            kd: defaults::kd(),
+            ks: [0.0; 3],
+            shininess: 0.0,
+            reflectivity: 0.0,
+            transparency: 0.0,
+            refractive_index: defaults::ior(),
+            glossiness: 0.0,
+        }
+    }
+}
+
+/// What a node is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum NodeKind {
+    /// Only a transform and children.
+    #[default]
+    Group,
+    /// Unit sphere at the origin.
+    Sphere,
+    /// The box [-1, 1]³.
+    Cube,
+    /// Capped cylinder of radius 1 about the y axis, y in [-1, 1].
+    Cylinder,
+    /// The square [-1, 1]² in the y = 0 plane, facing +y.
+    Plane,
+}
+
+/// A node of the scene hierarchy. Its matrix is T·R·S, and a child's matrix
+/// is its parent's times its own.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Node {
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default, rename = "type")]
+    pub kind: NodeKind,
+    /// Material name; children without one inherit it.
+    #[serde(default)]
+    pub mat: Option<String>,
+    #[serde(default)]
+    pub tra: Vec3,
+    #[serde(default)]
+    pub rot: Rotations,
+    #[serde(default)]
+    pub sca: Scale,
+    #[serde(default)]
+    pub children: Vec<Node>,
+}
+
+/// A point light (seed: `gr.light`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Light {
+    pub pos: Vec3,
+    #[serde(default = "defaults::light_color")]
+    pub color: Rgb,
+    /// Attenuation 1 / (c0 + c1·d + c2·d²).
+    #[serde(default = "defaults::falloff")]
+    pub falloff: [f32; 3],
+}
+
+/// A pinhole camera.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct Camera {
+    #[serde(default = "defaults::camera_pos")]
+    pub pos: Vec3,
+    /// View direction; give this or `lookAt`, not both. Default (0, 0, -1).
+    #[serde(default)]
+    pub dir: Option<Vec3>,
+    /// A point to look at; give this or `dir`, not both.
+    #[serde(default)]
+    pub look_at: Option<Vec3>,
+    #[serde(default = "defaults::camera_up")]
+    pub up: Vec3,
+    /// Vertical field of view in degrees.
+    #[serde(default = "defaults::fov")]
+    pub fov: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self {
+            pos: defaults::camera_pos(),
+            dir: None,
+            look_at: None,
+            up: defaults::camera_up(),
+            fov: defaults::fov(),
+        }
+    }
+}
+
+/// How the frame is rendered.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct RenderSettings {
+    #[serde(default = "defaults::width")]
+    pub width: u32,
+    #[serde(default = "defaults::height")]
+    pub height: u32,
+    /// Anti-aliasing grid size n: n×n jittered samples per pixel; 1 is one
+    /// ray through the pixel centre.
+    #[serde(default = "defaults::aa")]
+    pub aa: u32,
+    /// Longest chain of reflected/refracted rays after the primary one.
+    #[serde(default = "defaults::max_depth")]
+    pub max_depth: u32,
+    /// What rays that leave the scene see.
+    #[serde(default)]
+    pub background: Background,
+    /// Seed of every random number in the frame.
+    #[serde(default)]
+    pub seed: u64,
+    /// Linear multiplier applied before tone mapping.
+    #[serde(default = "defaults::exposure")]
+    pub exposure: f32,
+    #[serde(default)]
+    pub tone_map: ToneMapSettings,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            width: defaults::width(),
+            height: defaults::height(),
+            aa: defaults::aa(),
+            max_depth: defaults::max_depth(),
+            background: Background::default(),
+            seed: 0,
+            exposure: defaults::exposure(),
+            tone_map: ToneMapSettings::default(),
+        }
+    }
+}
+
+/// The user parameters of Hable's piecewise power curve (2017).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct ToneMapSettings {
+    /// How much the toe darkens, in [0, 1].
+    #[serde(default = "defaults::toe_strength")]
+    pub toe_strength: f32,
+    /// How far the toe reaches, in [0, 1] (perceptual: raised to 2.2).
+    #[serde(default = "defaults::toe_length")]
+    pub toe_length: f32,
+    /// Extra headroom above the linear section, in stops, [0, 16].
+    #[serde(default = "defaults::shoulder_strength")]
+    pub shoulder_strength: f32,
+    /// How much of the output range the shoulder takes, in [0, 1].
+    #[serde(default = "defaults::shoulder_length")]
+    pub shoulder_length: f32,
+    /// Overshoot of the shoulder past the white point, in [0, 1].
+    #[serde(default)]
+    pub shoulder_angle: f32,
+    /// Power applied to the linear section, in [0.1, 10].
+    #[serde(default = "defaults::gamma")]
+    pub gamma: f32,
+}
+
+impl Default for ToneMapSettings {
+    fn default() -> Self {
+        Self {
+            toe_strength: defaults::toe_strength(),
+            toe_length: defaults::toe_length(),
+            shoulder_strength: defaults::shoulder_strength(),
+            shoulder_length: defaults::shoulder_length(),
+            shoulder_angle: 0.0,
+            gamma: defaults::gamma(),
+        }
+    }
+}
+
+/// Default values, one function each so that serde and `Default` agree.
+pub(crate) mod defaults {
+    use super::Rgb;
+
+    pub fn kd() -> Rgb {
+        [0.8, 0.8, 0.8]
+    }
+    pub fn ior() -> f32 {
+        1.5
+    }
+    pub fn ambient() -> Rgb {
+        [0.1, 0.1, 0.1]
+    }
+    pub fn light_color() -> Rgb {
+        [1.0, 1.0, 1.0]
+    }
+    pub fn falloff() -> [f32; 3] {
+        [1.0, 0.0, 0.0]
+    }
+    pub fn camera_pos() -> [f32; 3] {
+        [0.0, 0.0, 10.0]
+    }
+    pub fn camera_up() -> [f32; 3] {
+        [0.0, 1.0, 0.0]
+    }
+    pub fn fov() -> f32 {
+        50.0
+    }
+    pub fn width() -> u32 {
+        512
+    }
+    pub fn height() -> u32 {
+        512
+    }
+    pub fn aa() -> u32 {
+        3
+    }
+    pub fn max_depth() -> u32 {
+        8
+    }
+    pub fn exposure() -> f32 {
+        1.0
+    }
+    pub fn toe_strength() -> f32 {
+        0.5
+    }
+    pub fn toe_length() -> f32 {
+        0.5
+    }
+    pub fn shoulder_strength() -> f32 {
+        2.0
+    }
+    pub fn shoulder_length() -> f32 {
+        0.5
+    }
+    pub fn gamma() -> f32 {
+        1.0
+    }
+}

@@ -1,0 +1,49 @@
+//! The scene format: JSON in, a validated [`Scene`] out.
+//!
+//! Parsing and validation are one step: [`Scene::from_json`] and
+//! [`load`] never hand out a scene that the renderer would refuse, and every
+//! refusal names the JSON path of the value at fault. The reference for the
+//! format is `scenes/README.md`.
+
+mod error;
+mod format;
+mod validate;
+mod values;
+
+use std::path::Path;
+
+pub use error::SceneError;
+pub use format::{
+    Camera, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene, ToneMapSettings,
+};
+pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_TRACE_DEPTH};
+pub use values::{Background, Rotation, Rotations, Scale};
+
+impl Scene {
+    /// Parses and validates a scene from JSON text.
+    pub fn from_json(text: &str) -> Result<Self, SceneError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let scene: Scene = serde_path_to_error::deserialize(&mut de)?;
+        de.end().map_err(|e| SceneError::Parse {
+            path: "scene".into(),
+            message: format!("trailing characters after the scene: {e}"),
+        })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks every value against its documented range. Call it again after
+    /// changing a parsed scene (e.g. applying command-line overrides).
+    pub fn validate(&self) -> Result<(), SceneError> {
+        validate::validate(self)
+    }
+}
+
+/// Reads, parses and validates a scene file.
+pub fn load(file: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(file).map_err(|source| SceneError::Read {
+        file: file.to_path_buf(),
+        source,
+    })?;
+    Scene::from_json(&text)
+}

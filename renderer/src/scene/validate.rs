@@ -1,0 +1,228 @@
+//! Range and consistency checks on a parsed scene.
+//!
+//! serde has already rejected unknown fields and wrong types; this module
+//! rejects values of the right type that the renderer cannot honour, each
+//! with the JSON path of the value. Nothing is clamped or fixed silently:
+//! a scene either passes unchanged or is refused.
+
+use glam::Vec3;
+
+use super::error::SceneError;
+use super::format::{Camera, Light, Material, Node, RenderSettings, Scene, ToneMapSettings};
+use super::values::Background;
+
+/// Deepest node nesting accepted (the root is depth 0).
+pub const MAX_NODE_DEPTH: usize = 48;
+/// Largest image side in pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest anti-aliasing grid size n (n×n samples per pixel).
+pub const MAX_AA: u32 = 16;
+/// Longest ray chain after the primary ray.
+pub const MAX_TRACE_DEPTH: u32 = 64;
+
+type Check = Result<(), SceneError>;
+
+/// Checks every value of `scene`; the first problem found is returned.
+pub fn validate(scene: &Scene) -> Check {
+    for (name, material) in &scene.materials {
+        check_material(&format!("materials.{name}"), material)?;
+    }
+    for (i, light) in scene.lights.iter().enumerate() {
+        check_light(&format!("lights[{i}]"), light)?;
+    }
+    non_negative("ambientLight", &scene.ambient_light)?;
+    check_camera(&scene.camera)?;
+    check_render(&scene.render)?;
+    check_node(scene, &scene.root, "root", 0)
+}
+
+fn check_material(path: &str, m: &Material) -> Check {
+    in_range3(&format!("{path}.kd"), &m.kd, 0.0, 1.0)?;
+    in_range3(&format!("{path}.ks"), &m.ks, 0.0, 1.0)?;
+    in_range(&format!("{path}.shininess"), m.shininess, 0.0, 1e6)?;
+    in_range(&format!("{path}.reflectivity"), m.reflectivity, 0.0, 1.0)?;
+    in_range(&format!("{path}.transparency"), m.transparency, 0.0, 1.0)?;
+    in_range(
+        &format!("{path}.refractiveIndex"),
+        m.refractive_index,
+        1.0,
+        10.0,
+    )?;
+    in_range(&format!("{path}.glossiness"), m.glossiness, 0.0, 10.0)?;
+    if m.glossiness > 0.0 {
+        return Err(SceneError::invalid(
+            format!("{path}.glossiness"),
+            "glossy reflection and refraction are not implemented yet; use 0",
+        ));
+    }
+    Ok(())
+}
+
+fn check_light(path: &str, light: &Light) -> Check {
+    finite3(&format!("{path}.pos"), &light.pos)?;
+    non_negative(&format!("{path}.color"), &light.color)?;
+    non_negative(&format!("{path}.falloff"), &light.falloff)?;
+    if light.falloff.iter().all(|c| *c == 0.0) {
+        return Err(SceneError::invalid(
+            format!("{path}.falloff"),
+            "must not be all zero (attenuation is 1 / (c0 + c1·d + c2·d²))",
+        ));
+    }
+    Ok(())
+}
+
+fn check_camera(camera: &Camera) -> Check {
+    finite3("camera.pos", &camera.pos)?;
+    finite3("camera.up", &camera.up)?;
+    if let Some(dir) = &camera.dir {
+        finite3("camera.dir", dir)?;
+    }
+    if let Some(target) = &camera.look_at {
+        finite3("camera.lookAt", target)?;
+    }
+    let (dir_path, dir) = match (camera.dir, camera.look_at) {
+        (Some(_), Some(_)) => {
+            return Err(SceneError::invalid(
+                "camera",
+                "give either `dir` or `lookAt`, not both",
+            ));
+        }
+        (Some(dir), None) => ("camera.dir", Vec3::from(dir)),
+        (None, Some(target)) => ("camera.lookAt", Vec3::from(target) - Vec3::from(camera.pos)),
+        (None, None) => ("camera.dir", Vec3::NEG_Z),
+    };
+    let dir = dir
+        .try_normalize()
+        .ok_or_else(|| SceneError::invalid(dir_path, "gives a zero or unusable view direction"))?;
+    let up = Vec3::from(camera.up)
+        .try_normalize()
+        .ok_or_else(|| SceneError::invalid("camera.up", "must not be zero"))?;
+    if dir.cross(up).length() < 1e-4 {
+        return Err(SceneError::invalid(
+            "camera.up",
+            "is parallel to the view direction",
+        ));
+    }
+    if !(camera.fov > 0.0 && camera.fov < 180.0) {
+        return Err(SceneError::invalid(
+            "camera.fov",
+            format!("must be in (0, 180) degrees, got {}", camera.fov),
+        ));
+    }
+    Ok(())
+}
+
+fn check_render(r: &RenderSettings) -> Check {
+    for (name, side) in [("width", r.width), ("height", r.height)] {
+        if side == 0 || side > MAX_IMAGE_SIDE {
+            return Err(SceneError::invalid(
+                format!("render.{name}"),
+                format!("must be in 1..={MAX_IMAGE_SIDE}, got {side}"),
+            ));
+        }
+    }
+    if r.aa == 0 || r.aa > MAX_AA {
+        return Err(SceneError::invalid(
+            "render.aa",
+            format!(
+                "must be in 1..={MAX_AA} (an n×n grid; 1 is off), got {}",
+                r.aa
+            ),
+        ));
+    }
+    if r.max_depth > MAX_TRACE_DEPTH {
+        return Err(SceneError::invalid(
+            "render.maxDepth",
+            format!("must be in 0..={MAX_TRACE_DEPTH}, got {}", r.max_depth),
+        ));
+    }
+    match &r.background {
+        Background::Solid(c) => non_negative("render.background", c)?,
+        Background::Gradient { top, bottom } => {
+            non_negative("render.background.top", top)?;
+            non_negative("render.background.bottom", bottom)?;
+        }
+    }
+    if !(r.exposure > 0.0 && r.exposure <= 1e6) {
+        return Err(SceneError::invalid(
+            "render.exposure",
+            format!("must be in (0, 1e6], got {}", r.exposure),
+        ));
+    }
+    check_tone_map(&r.tone_map)
+}
+
+fn check_tone_map(t: &ToneMapSettings) -> Check {
+    in_range("render.toneMap.toeStrength", t.toe_strength, 0.0, 1.0)?;
+    in_range("render.toneMap.toeLength", t.toe_length, 0.0, 1.0)?;
+    in_range(
+        "render.toneMap.shoulderStrength",
+        t.shoulder_strength,
+        0.0,
+        16.0,
+    )?;
+    in_range("render.toneMap.shoulderLength", t.shoulder_length, 0.0, 1.0)?;
+    in_range("render.toneMap.shoulderAngle", t.shoulder_angle, 0.0, 1.0)?;
+    in_range("render.toneMap.gamma", t.gamma, 0.1, 10.0)
+}
+
+fn check_node(scene: &Scene, node: &Node, path: &str, depth: usize) -> Check {
+    if depth > MAX_NODE_DEPTH {
+        return Err(SceneError::invalid(
+            path,
+            format!("nodes are nested deeper than {MAX_NODE_DEPTH} levels"),
+        ));
+    }
+    if let Some(mat) = &node.mat {
+        if !scene.materials.contains_key(mat) {
+            return Err(SceneError::invalid(
+                format!("{path}.mat"),
+                format!("unknown material {mat:?}"),
+            ));
+        }
+    }
+    finite3(&format!("{path}.tra"), &node.tra)?;
+    for (i, child) in node.children.iter().enumerate() {
+        check_node(scene, child, &format!("{path}.children[{i}]"), depth + 1)?;
+    }
+    Ok(())
+}
+
+fn finite3(path: &str, v: &[f32; 3]) -> Check {
+    if let Some(bad) = v.iter().find(|c| !c.is_finite()) {
+        return Err(SceneError::invalid(
+            path,
+            format!("{bad} is not a finite 32-bit number"),
+        ));
+    }
+    Ok(())
+}
+
+fn non_negative(path: &str, v: &[f32; 3]) -> Check {
+    finite3(path, v)?;
+    if let Some(bad) = v.iter().find(|c| **c < 0.0) {
+        return Err(SceneError::invalid(
+            path,
+            format!("must not be negative, got {bad}"),
+        ));
+    }
+    Ok(())
+}
+
+fn in_range(path: &str, x: f32, lo: f32, hi: f32) -> Check {
+    // Written so that NaN fails too.
+    if !(x >= lo && x <= hi) {
+        return Err(SceneError::invalid(
+            path,
+            format!("must be in [{lo}, {hi}], got {x}"),
+        ));
+    }
+    Ok(())
+}
+
+fn in_range3(path: &str, v: &[f32; 3], lo: f32, hi: f32) -> Check {
+    for x in v {
+        in_range(path, *x, lo, hi)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,44 @@
+//! Counters of the work a render did.
+
+use std::ops::{Add, AddAssign};
+
+/// Rays cast, by kind. Integer sums, so the totals of a frame are the same
+/// however it was split into tiles or threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RayStats {
+    /// Camera rays.
+    pub primary: u64,
+    /// Rays toward lights.
+    pub shadow: u64,
+    /// Mirror rays.
+    pub reflected: u64,
+    /// Refracted rays.
+    pub refracted: u64,
+    /// Samples whose radiance came out NaN or infinite (a bug; written as
+    /// black and counted here so that tests and the CLI can see it).
+    pub non_finite: u64,
+}
+
+impl RayStats {
+    pub fn total_rays(&self) -> u64 {
+        self.primary + self.shadow + self.reflected + self.refracted
+    }
+}
+
+impl AddAssign for RayStats {
+    fn add_assign(&mut self, o: Self) {
+        self.primary += o.primary;
+        self.shadow += o.shadow;
+        self.reflected += o.reflected;
+        self.refracted += o.refracted;
+        self.non_finite += o.non_finite;
+    }
+}
+
+impl Add for RayStats {
+    type Output = Self;
+    fn add(mut self, o: Self) -> Self {
+        self += o;
+        self
+    }
+}

@@ -1,0 +1,126 @@
+//! The Whitted integrator: direct Phong light plus mirror and refracted
+//! rays, mixed as in the seed.
+//!
+//! At each hit the colour is direct·(ambient + Σ lights) + reflected·L(mirror)
+//! + refracted·L(transmitted), with the weights of [`MixWeights`]. A
+//! secondary ray is cast only where its weight is positive and the ray's
+//! depth is below `maxDepth` (the light it would have brought is then
+//! lost: black, as in any Whitted tracer). Media are not nested: a ray
+//! entering a surface goes from air into the material and a ray leaving it
+//! goes back to air, as in the seed.
+
+use glam::Vec3;
+
+use crate::geometry::{Ray, SelfHit, offset_ray_origin};
+use crate::prepare::{Hit, PreparedScene, SpawnedFrom, SurfaceMaterial};
+use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
+use crate::stats::RayStats;
+
+impl PreparedScene {
+    /// Radiance arriving along `ray` (a ray `depth` bounces from the camera).
+    pub(crate) fn trace(
+        &self,
+        ray: &Ray,
+        from: Option<SpawnedFrom>,
+        depth: u32,
+        stats: &mut RayStats,
+    ) -> Vec3 {
+        let Some(hit) = self.intersect(ray, f32::INFINITY, from) else {
+            return self.background(ray.dir);
+        };
+        let m = &self.materials[hit.material as usize];
+        let entering = ray.dir.dot(hit.n) < 0.0;
+        let facing = if entering { hit.n } else { -hit.n };
+        let interface = Interface::new(m.ior, entering);
+
+        let transmitted = if m.transparency > 0.0 {
+            refract(ray.dir, facing, interface.n1, interface.n2)
+        } else {
+            None
+        };
+        let fresnel = match (m.transparency > 0.0, transmitted) {
+            (false, _) => 0.0,
+            // Total internal reflection: everything goes to the mirror ray.
+            (true, None) => 1.0,
+            (true, Some(_)) => schlick(-ray.dir.dot(facing), interface),
+        };
+        let w = MixWeights::new(m.reflectivity, m.transparency, fresnel);
+
+        let mut color = Vec3::ZERO;
+        if w.direct > 0.0 {
+            color += w.direct * self.direct_light(&hit, m, facing, -ray.dir, stats);
+        }
+        if depth >= self.max_depth {
+            return color;
+        }
+        if w.reflected > 0.0 {
+            let dir = reflect(ray.dir, facing).normalize();
+            stats.reflected += 1;
+            color += w.reflected * self.spawn(&hit, dir, depth, stats);
+        }
+        if let (true, Some(dir)) = (w.refracted > 0.0, transmitted) {
+            stats.refracted += 1;
+            color += w.refracted * self.spawn(&hit, dir, depth, stats);
+        }
+        color
+    }
+
+    /// Traces a secondary ray leaving `hit` in direction `dir`.
+    fn spawn(&self, hit: &Hit, dir: Vec3, depth: u32, stats: &mut RayStats) -> Vec3 {
+        let (ray, from) = leave(hit, dir);
+        self.trace(&ray, Some(from), depth + 1, stats)
+    }
+
+    /// Ambient plus Phong light from every visible point light.
+    fn direct_light(
+        &self,
+        hit: &Hit,
+        m: &SurfaceMaterial,
+        facing: Vec3,
+        to_viewer: Vec3,
+        stats: &mut RayStats,
+    ) -> Vec3 {
+        let mut color = m.kd * self.ambient;
+        for light in &self.lights {
+            let to_light = light.pos - hit.p;
+            let dist = to_light.length();
+            if !(dist > 0.0) {
+                continue;
+            }
+            let l = to_light / dist;
+            if facing.dot(l) <= 0.0 {
+                continue;
+            }
+            let [c0, c1, c2] = light.falloff;
+            // Validation keeps the coefficients non-negative and not all 0;
+            // the floor only matters for a light sitting on the surface.
+            let attenuation = 1.0 / (c0 + c1 * dist + c2 * dist * dist).max(1e-12);
+            let (shadow_ray, from) = leave(hit, l);
+            stats.shadow += 1;
+            let visible = self.transmittance(&shadow_ray, dist, Some(from));
+            if visible > 0.0 {
+                let arriving = light.color * (attenuation * visible);
+                color += phong(m.kd, m.ks, m.shininess, facing, to_viewer, l, arriving);
+            }
+        }
+        color
+    }
+}
+
+/// The ray leaving `hit` in unit direction `dir`, with its origin pushed off
+/// the surface and the rule for meeting the same primitive again.
+fn leave(hit: &Hit, dir: Vec3) -> (Ray, SpawnedFrom) {
+    let origin = offset_ray_origin(hit.p, hit.p_err, hit.n, dir);
+    let rule = if dir.dot(hit.n) > 0.0 {
+        SelfHit::Outward
+    } else {
+        SelfHit::Inward
+    };
+    (
+        Ray::new(origin, dir),
+        SpawnedFrom {
+            prim: hit.prim,
+            rule,
+        },
+    )
+}

@@ -1,0 +1,173 @@
+#!/usr/bin/env python3
+"""Writes the sample scenes that need repeated geometry (checkerboards).
+
+Run from anywhere: `python3 scenes/tools/sample_scenes.py`. The outputs are
+committed; a test checks that running this again gives the same files.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+SCENES = Path(__file__).resolve().parent.parent
+
+Node = dict[str, Any]
+
+SKY_GRADIENT = {"top": [0.22, 0.4, 0.85], "bottom": [0.85, 0.85, 0.92]}
+
+
+def checker(n: int, tile: float, height: float = 0.05) -> Node:
+    """An n×n board of tile×tile squares centred on the origin, top at y=0."""
+    half = tile / 2
+    children = []
+    for i in range(n):
+        for j in range(n):
+            x = (i - (n - 1) / 2) * tile
+            z = (j - (n - 1) / 2) * tile
+            children.append(
+                {
+                    "type": "cube",
+                    "mat": "checkerLight" if (i + j) % 2 == 0 else "checkerDark",
+                    "tra": [x, -height, z],
+                    "sca": [half, height, half],
+                }
+            )
+    return {"name": "floor", "children": children}
+
+
+CHECKER_MATERIALS = {
+    "checkerLight": {"kd": [0.85, 0.85, 0.82], "ks": [0.1, 0.1, 0.1], "shininess": 20},
+    "checkerDark": {"kd": [0.12, 0.12, 0.16], "ks": [0.1, 0.1, 0.1], "shininess": 20},
+}
+
+
+def reflections() -> dict[str, Any]:
+    """Seed figure 1: five spheres, reflectivity 0 to 1 from left to right."""
+    materials = dict(CHECKER_MATERIALS)
+    spheres = []
+    for k, r in enumerate([0.0, 0.25, 0.5, 0.75, 1.0]):
+        name = f"mirror{int(r * 100):03d}"
+        materials[name] = {
+            "kd": [0.8, 0.25, 0.2],
+            "ks": [0.6, 0.6, 0.6],
+            "shininess": 80,
+            "reflectivity": r,
+        }
+        spheres.append(
+            {"name": f"sphere_{name}", "type": "sphere", "mat": name, "tra": [(k - 2) * 2.5, 1, 0]}
+        )
+    return {
+        "materials": materials,
+        "root": {"children": [checker(12, 2.0), {"name": "spheres", "children": spheres}]},
+        "lights": [
+            {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
+            {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
+        ],
+        "ambientLight": [0.15, 0.15, 0.15],
+        "camera": {"pos": [0, 3.2, 11], "lookAt": [0, 0.9, 0], "fov": 38},
+        "render": {"width": 640, "height": 320, "background": SKY_GRADIENT},
+    }
+
+
+def refractions() -> dict[str, Any]:
+    """Seed figure 2: a mirror, a half-mirror half-glass, three glasses."""
+    materials = dict(CHECKER_MATERIALS)
+    materials.update(
+        {
+            "mirror": {"kd": [0.2, 0.2, 0.2], "ks": [0.5, 0.5, 0.5], "shininess": 100, "reflectivity": 1.0},
+            "halfGlass": {
+                "kd": [0.2, 0.2, 0.2],
+                "ks": [0.5, 0.5, 0.5],
+                "shininess": 100,
+                "reflectivity": 0.5,
+                "transparency": 0.5,
+                "refractiveIndex": 1.33,
+            },
+            "poleRed": {"kd": [0.85, 0.15, 0.1], "ks": [0.3, 0.3, 0.3], "shininess": 30},
+            "poleGreen": {"kd": [0.15, 0.7, 0.2], "ks": [0.3, 0.3, 0.3], "shininess": 30},
+            "poleBlue": {"kd": [0.15, 0.3, 0.85], "ks": [0.3, 0.3, 0.3], "shininess": 30},
+        }
+    )
+    spheres: list[Node] = [
+        {"name": "sphere_mirror", "type": "sphere", "mat": "mirror", "tra": [-5, 1, 0]},
+        {"name": "sphere_halfGlass", "type": "sphere", "mat": "halfGlass", "tra": [-2.5, 1, 0]},
+    ]
+    for k, ior in enumerate([1.33, 1.5, 1.7]):
+        name = f"glass{int(round(ior * 100))}"
+        materials[name] = {
+            "kd": [0.2, 0.2, 0.2],
+            "ks": [0.6, 0.6, 0.6],
+            "shininess": 150,
+            "transparency": 1.0,
+            "refractiveIndex": ior,
+        }
+        spheres.append({"name": f"sphere_{name}", "type": "sphere", "mat": name, "tra": [k * 2.5, 1, 0]})
+    poles = [
+        {
+            "name": f"pole{i}",
+            "type": "cylinder",
+            "mat": ["poleRed", "poleGreen", "poleBlue"][i % 3],
+            "tra": [-6 + i * 1.5, 2, -4],
+            "sca": [0.25, 2, 0.25],
+        }
+        for i in range(9)
+    ]
+    return {
+        "materials": materials,
+        "root": {
+            "children": [
+                checker(12, 2.0),
+                {"name": "spheres", "children": spheres},
+                {"name": "poles", "children": poles},
+            ]
+        },
+        "lights": [
+            {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
+            {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
+        ],
+        "ambientLight": [0.15, 0.15, 0.15],
+        "camera": {"pos": [0, 3.2, 11], "lookAt": [0, 0.9, 0], "fov": 38},
+        "render": {"width": 640, "height": 320, "background": SKY_GRADIENT},
+    }
+
+
+def aa() -> dict[str, Any]:
+    """Seed figure 4: a receding checkerboard and thin poles, where aliasing
+    shows as jagged edges and moiré (render with --aa 1 and with the default)."""
+    materials = dict(CHECKER_MATERIALS)
+    materials["pole"] = {"kd": [0.9, 0.75, 0.2], "ks": [0.4, 0.4, 0.4], "shininess": 40}
+    materials["block"] = {"kd": [0.3, 0.55, 0.85], "ks": [0.4, 0.4, 0.4], "shininess": 40}
+    poles = [
+        {"type": "cylinder", "mat": "pole", "tra": [-6 + i * 1.2, 2.5, -6 - i * 2.0], "sca": [0.06, 2.5, 0.06]}
+        for i in range(10)
+    ]
+    return {
+        "materials": materials,
+        "root": {
+            "children": [
+                checker(40, 1.5),
+                {"name": "poles", "children": poles},
+                {"name": "block", "type": "cube", "mat": "block", "tra": [2.5, 1, 2], "rot": ["y", 25], "sca": 1},
+            ]
+        },
+        "lights": [{"pos": [-10, 12, 10], "color": [1, 1, 1]}],
+        "ambientLight": [0.2, 0.2, 0.2],
+        "camera": {"pos": [0, 2.5, 9], "lookAt": [0, 1, -5], "fov": 55},
+        "render": {"width": 400, "height": 240, "background": SKY_GRADIENT},
+    }
+
+
+def write(name: str, scene: dict[str, Any]) -> None:
+    (SCENES / name).write_text(json.dumps(scene, indent=1) + "\n")
+
+
+def main() -> None:
+    write("reflections.json", reflections())
+    write("refractions.json", refractions())
+    write("aa.json", aa())
+
+
+if __name__ == "__main__":
+    main()
