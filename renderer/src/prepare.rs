@@ -336,4 +336,80 @@ mod tests {
         assert_eq!(s.warnings.len(), 1);
         assert!(s.warnings[0].starts_with("root.children[0]"));
     }
+
+    #[test]
+    fn transformed_shapes_hit_where_expected() {
+        let s = scene(
+            r#"{"root": {"children": [
+                {"type": "sphere", "tra": [10, 0, 0], "sca": [2, 1, 1]},
+                {"type": "cube", "tra": [0, 0, -10], "rot": ["y", 45]}]}}"#,
+        );
+        let hit = |o: Vec3, d: Vec3| s.intersect(&Ray::new(o, d), f32::INFINITY, None).unwrap();
+        let h = hit(Vec3::new(10.0, 0.0, 10.0), Vec3::NEG_Z);
+        assert!(
+            (h.p - Vec3::new(10.0, 0.0, 1.0)).length() < 1e-5 && (h.n - Vec3::Z).length() < 1e-5
+        );
+        let h = hit(Vec3::new(20.0, 0.0, 0.0), Vec3::NEG_X);
+        assert!(
+            (h.p - Vec3::new(12.0, 0.0, 0.0)).length() < 1e-5 && (h.n - Vec3::X).length() < 1e-5
+        );
+        // The turned cube shows an edge toward +z at distance √2 from its centre.
+        let h = hit(Vec3::new(0.0, 0.0, 0.0), Vec3::NEG_Z);
+        assert!((h.p.z - (-10.0 + 2f32.sqrt())).abs() < 1e-5, "{}", h.p);
+        let h = hit(Vec3::new(0.5, 0.0, 0.0), Vec3::NEG_Z);
+        let expect = Vec3::new(1.0, 0.0, 1.0).normalize();
+        assert!((h.n - expect).length() < 1e-5, "normal {}", h.n);
+    }
+
+    #[test]
+    fn spawned_rays_never_meet_their_own_surface() {
+        // Mirror directions from many hits on shapes at very different
+        // scales, traced without the self-hit rule: the offset alone must
+        // clear the surface the ray leaves.
+        use crate::geometry::offset_ray_origin;
+        for scale in [0.01f32, 1.0, 10_000.0] {
+            let json = format!(
+                r#"{{"root": {{"children": [
+                    {{"type": "sphere", "sca": {scale}}},
+                    {{"type": "cube", "tra": [{t}, 0, 0], "sca": {scale}, "rot": ["z", 30]}},
+                    {{"type": "cylinder", "tra": [0, {t}, 0], "sca": {scale}}},
+                    {{"type": "plane", "tra": [0, 0, {t}], "sca": {scale}, "rot": ["x", 80]}}]}}}}"#,
+                t = 3.0 * scale
+            );
+            let s = scene(&json);
+            let mut rng = crate::sampler::SampleKey::pixel(1, 0.0, 0, 0).rng();
+            let mut checked = 0;
+            let targets = [
+                Vec3::ZERO,
+                Vec3::new(3.0, 0.0, 0.0),
+                Vec3::new(0.0, 3.0, 0.0),
+                Vec3::new(0.0, 0.0, 3.0),
+            ];
+            for target in targets {
+                for _ in 0..500 {
+                    let d = Vec3::new(
+                        rng.next_f32() - 0.5,
+                        rng.next_f32() - 0.5,
+                        rng.next_f32() - 0.5,
+                    )
+                    .normalize();
+                    let o = (target - d * 5.0) * scale;
+                    let Some(h) = s.intersect(&Ray::new(o, d), f32::INFINITY, None) else {
+                        continue;
+                    };
+                    let r = crate::shading::reflect(d, h.n);
+                    let origin = offset_ray_origin(h.p, h.p_err, h.n, r);
+                    if let Some(a) = s.intersect(&Ray::new(origin, r), f32::INFINITY, None) {
+                        assert!(
+                            a.prim != h.prim || (a.p - h.p).length() > 1e-3 * scale,
+                            "scale {scale}: reflected ray re-hit its surface at {}",
+                            a.p
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+            assert!(checked > 1000, "only {checked} hits at scale {scale}");
+        }
+    }
 }

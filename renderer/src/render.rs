@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use crate::prepare::PreparedScene;
 use crate::sampler::SampleKey;
 use crate::stats::RayStats;
+use crate::trace::PathState;
 
 /// A rectangle of the frame, in pixels from the top-left corner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -151,7 +152,7 @@ impl PreparedScene {
                 };
                 let ray = self.camera.ray(x as f32 + dx, y as f32 + dy);
                 stats.primary += 1;
-                let radiance = self.trace(&ray, None, 0, stats);
+                let radiance = self.trace(&ray, None, PathState::PRIMARY, stats);
                 if radiance.is_finite() {
                     sum += radiance;
                 } else {

@@ -1,13 +1,21 @@
 //! The Whitted integrator: direct Phong light plus mirror and refracted
 //! rays, mixed as in the seed.
 //!
-//! At each hit the colour is direct·(ambient + Σ lights) + reflected·L(mirror)
-//! + refracted·L(transmitted), with the weights of [`MixWeights`]. A
+//! At each hit the colour is direct·(ambient + Σ lights) plus
+//! reflected·L(mirror) plus refracted·L(transmitted), with the weights of
+//! [`MixWeights`]. A
 //! secondary ray is cast only where its weight is positive and the ray's
 //! depth is below `maxDepth` (the light it would have brought is then
 //! lost: black, as in any Whitted tracer). Media are not nested: a ray
 //! entering a surface goes from air into the material and a ray leaving it
 //! goes back to air, as in the seed.
+//!
+//! Each ray also carries its weight in the pixel: the product of the mixing
+//! weights along its path. A secondary ray whose weight would fall below
+//! [`MIN_RAY_WEIGHT`] is not cast (Hall and Greenberg's adaptive tree-depth
+//! control, 1983), so a stack of glass spheres cannot grow the ray tree
+//! exponentially with `maxDepth`; what is lost is at most that weight times
+//! the radiance it would have brought.
 
 use glam::Vec3;
 
@@ -16,13 +24,39 @@ use crate::prepare::{Hit, PreparedScene, SpawnedFrom, SurfaceMaterial};
 use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
 use crate::stats::RayStats;
 
+/// Secondary rays that would carry less of the pixel than this are not cast.
+pub const MIN_RAY_WEIGHT: f32 = 1e-4;
+
+/// Where a ray stands in its ray tree.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PathState {
+    /// Bounces from the camera (0 for primary rays).
+    pub depth: u32,
+    /// Share of the pixel this ray's radiance contributes.
+    pub weight: f32,
+}
+
+impl PathState {
+    pub const PRIMARY: PathState = PathState {
+        depth: 0,
+        weight: 1.0,
+    };
+
+    fn child(self, weight: f32) -> PathState {
+        PathState {
+            depth: self.depth + 1,
+            weight: self.weight * weight,
+        }
+    }
+}
+
 impl PreparedScene {
-    /// Radiance arriving along `ray` (a ray `depth` bounces from the camera).
+    /// Radiance arriving along `ray`.
     pub(crate) fn trace(
         &self,
         ray: &Ray,
         from: Option<SpawnedFrom>,
-        depth: u32,
+        path: PathState,
         stats: &mut RayStats,
     ) -> Vec3 {
         let Some(hit) = self.intersect(ray, f32::INFINITY, from) else {
@@ -50,25 +84,26 @@ impl PreparedScene {
         if w.direct > 0.0 {
             color += w.direct * self.direct_light(&hit, m, facing, -ray.dir, stats);
         }
-        if depth >= self.max_depth {
+        if path.depth >= self.max_depth {
             return color;
         }
-        if w.reflected > 0.0 {
+        let worth_casting = |weight: f32| weight > 0.0 && path.weight * weight >= MIN_RAY_WEIGHT;
+        if worth_casting(w.reflected) {
             let dir = reflect(ray.dir, facing).normalize();
             stats.reflected += 1;
-            color += w.reflected * self.spawn(&hit, dir, depth, stats);
+            color += w.reflected * self.spawn(&hit, dir, path.child(w.reflected), stats);
         }
-        if let (true, Some(dir)) = (w.refracted > 0.0, transmitted) {
+        if let (true, Some(dir)) = (worth_casting(w.refracted), transmitted) {
             stats.refracted += 1;
-            color += w.refracted * self.spawn(&hit, dir, depth, stats);
+            color += w.refracted * self.spawn(&hit, dir, path.child(w.refracted), stats);
         }
         color
     }
 
     /// Traces a secondary ray leaving `hit` in direction `dir`.
-    fn spawn(&self, hit: &Hit, dir: Vec3, depth: u32, stats: &mut RayStats) -> Vec3 {
+    fn spawn(&self, hit: &Hit, dir: Vec3, path: PathState, stats: &mut RayStats) -> Vec3 {
         let (ray, from) = leave(hit, dir);
-        self.trace(&ray, Some(from), depth + 1, stats)
+        self.trace(&ray, Some(from), path, stats)
     }
 
     /// Ambient plus Phong light from every visible point light.

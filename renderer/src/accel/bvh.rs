@@ -360,7 +360,7 @@ mod tests {
     fn any_visits_until_stopped() {
         let prims = boxes(200);
         let bvh = Bvh::build(&prims);
-        let o = Vec3::new(-10.0, 50.0, 50.0);
+        let o = prims[0].centroid() - Vec3::new(200.0, 0.0, 0.0);
         let mut seen = 0;
         let stopped = bvh.any(o, Vec3::X, f32::INFINITY, |_| {
             seen += 1;

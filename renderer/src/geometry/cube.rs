@@ -44,7 +44,7 @@ pub(super) fn span(o: Vec3, d: Vec3) -> Option<Span> {
 pub(super) fn surface(o: Vec3, d: Vec3, t: f32, face: Face) -> SurfacePoint {
     let (mut p, mut p_err) = point_on_ray(o, d, t);
     let axis = usize::from(face / 2);
-    let side = if face % 2 == 0 { -1.0 } else { 1.0 };
+    let side = if face.is_multiple_of(2) { -1.0 } else { 1.0 };
     // The face coordinate is known exactly.
     p[axis] = side;
     p_err[axis] = 0.0;

@@ -173,13 +173,15 @@ fn check_node(scene: &Scene, node: &Node, path: &str, depth: usize) -> Check {
             format!("nodes are nested deeper than {MAX_NODE_DEPTH} levels"),
         ));
     }
-    if let Some(mat) = &node.mat {
-        if !scene.materials.contains_key(mat) {
-            return Err(SceneError::invalid(
-                format!("{path}.mat"),
-                format!("unknown material {mat:?}"),
-            ));
-        }
+    if let Some(mat) = node
+        .mat
+        .as_ref()
+        .filter(|m| !scene.materials.contains_key(*m))
+    {
+        return Err(SceneError::invalid(
+            format!("{path}.mat"),
+            format!("unknown material {mat:?}"),
+        ));
     }
     finite3(&format!("{path}.tra"), &node.tra)?;
     for (i, child) in node.children.iter().enumerate() {

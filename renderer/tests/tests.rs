@@ -1,0 +1,9 @@
+//! Scene-level tests of the renderer: validation, determinism, physical
+//! invariants and numerical extremes. One test binary, one module per theme.
+
+mod util;
+
+mod analytic;
+mod determinism;
+mod extremes;
+mod validation;
