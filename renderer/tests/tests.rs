@@ -4,6 +4,7 @@
 mod util;
 
 mod analytic;
+mod cli;
 mod determinism;
 mod extremes;
 mod validation;

@@ -2,12 +2,14 @@
 """Writes the sample scenes that need repeated geometry (checkerboards).
 
 Run from anywhere: `python3 scenes/tools/sample_scenes.py`. The outputs are
-committed; a test checks that running this again gives the same files.
+committed; `make test` runs it with `--check`, which fails if a committed
+file differs from what the script makes.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -159,15 +161,26 @@ def aa() -> dict[str, Any]:
     }
 
 
-def write(name: str, scene: dict[str, Any]) -> None:
-    (SCENES / name).write_text(json.dumps(scene, indent=1) + "\n")
+def text(scene: dict[str, Any]) -> str:
+    return json.dumps(scene, indent=1) + "\n"
 
 
-def main() -> None:
-    write("reflections.json", reflections())
-    write("refractions.json", refractions())
-    write("aa.json", aa())
+def main(argv: list[str]) -> int:
+    scenes = {"reflections.json": reflections(), "refractions.json": refractions(), "aa.json": aa()}
+    check = "--check" in argv
+    stale = []
+    for name, scene in scenes.items():
+        path = SCENES / name
+        if check:
+            if not path.exists() or path.read_text() != text(scene):
+                stale.append(name)
+        else:
+            path.write_text(text(scene))
+    if stale:
+        print(f"out of date (run {Path(__file__).name}): {', '.join(stale)}", file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,170 @@
+//! The `dusk-render` command, run as a real process.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use crate::util::scenes_dir;
+
+fn dusk_render(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dusk-render"))
+        .args(args)
+        .output()
+        .expect("dusk-render runs")
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dusk-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn renders_a_frame_and_reports_rays() {
+    let dir = scratch("frame");
+    let out = dir.join("a.png");
+    let scene = scenes_dir().join("reflections.json");
+    let run = dusk_render(&[
+        path(&scene),
+        "-o",
+        path(&out),
+        "--size",
+        "40x20",
+        "--aa",
+        "2",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.contains("Mrays/s") && stdout.contains("primary"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("3200 primary"),
+        "40×20 pixels × 4 samples: {stdout}"
+    );
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (40, 20));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_tile_is_the_same_pixels_as_that_part_of_the_frame() {
+    let dir = scratch("tile");
+    let (frame, tile) = (dir.join("frame.png"), dir.join("tile.png"));
+    let scene = scenes_dir().join("refractions.json");
+    let common = ["--size", "50x30", "--aa", "2", "--time", "17", "-q"];
+    let run = dusk_render(&[&["render", path(&scene), "-o", path(&frame)], &common[..]].concat());
+    assert!(run.status.success());
+    let run = dusk_render(
+        &[
+            &[path(&scene), "-o", path(&tile), "--tile", "13,7,20,11"],
+            &common[..],
+        ]
+        .concat(),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let frame = image::open(&frame).unwrap().to_rgb8();
+    let tile = image::open(&tile).unwrap().to_rgb8();
+    assert_eq!(tile.dimensions(), (20, 11));
+    for (x, y, p) in tile.enumerate_pixels() {
+        assert_eq!(p, frame.get_pixel(x + 13, y + 7), "at ({x}, {y})");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn writes_linear_exr_on_request() {
+    let dir = scratch("exr");
+    let (png, exr) = (dir.join("a.png"), dir.join("a.exr"));
+    let scene = scenes_dir().join("minimal.json");
+    let run = dusk_render(&[
+        path(&scene),
+        "-o",
+        path(&png),
+        "--hdr",
+        path(&exr),
+        "--size",
+        "16x16",
+        "-q",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let hdr = image::open(&exr).unwrap().to_rgb32f();
+    assert_eq!(hdr.dimensions(), (16, 16));
+    assert!(
+        hdr.pixels()
+            .all(|p| p.0.iter().all(|c| c.is_finite() && *c >= 0.0))
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_input_gets_one_clear_error() {
+    let dir = scratch("bad");
+    let bad = dir.join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"root": {"children": [{"type": "sphere", "mat": "glas"}]}}"#,
+    )
+    .unwrap();
+    let out = dir.join("x.png");
+    let minimal = scenes_dir().join("minimal.json");
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &[path(&bad), "-o", path(&out)],
+            "root.children[0].mat: unknown material \"glas\"",
+        ),
+        (
+            &["missing.json", "-o", path(&out)],
+            "cannot read scene missing.json",
+        ),
+        (
+            &[path(&minimal), "-o", path(&out), "--aa", "0"],
+            "render.aa: must be in 1..=16",
+        ),
+        (
+            &[path(&minimal), "-o", path(&out), "--tile", "250,0,10,10"],
+            "reaches outside",
+        ),
+        (
+            &[
+                path(&minimal),
+                "-o",
+                "/nonexistent/dir/x.png",
+                "--size",
+                "4x4",
+            ],
+            "cannot write",
+        ),
+    ];
+    for (args, expect) in cases {
+        let run = dusk_render(args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(expect),
+            "{args:?}: expected {expect:?} in {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let run = dusk_render(&[path(&bad), "-o", path(&out), "--size", "12"]);
+    assert_eq!(run.status.code(), Some(2), "usage errors exit 2");
+    std::fs::remove_dir_all(dir).unwrap();
+}
