@@ -1,0 +1,46 @@
+# dusk: two commands do everything.
+#   make demo   build, then render the sample scenes and say where they went
+#   make test   build, then run every check CI runs
+# Each does its own set-up: cargo fetches and builds the Rust dependencies.
+
+CARGO ?= cargo
+PYTHON ?= python3
+RELEASE_BIN := target/release
+DEMO_OUT := out/demo
+DEMO_SCENES := minimal reflections refractions aa
+
+.PHONY: demo test build lint unit scenes-check bench clean
+
+demo: build
+	@mkdir -p $(DEMO_OUT)
+	@for s in $(DEMO_SCENES); do \
+		$(RELEASE_BIN)/dusk-render scenes/$$s.json -o $(DEMO_OUT)/$$s.png --quiet || exit 1; \
+		echo "rendered scenes/$$s.json -> $(DEMO_OUT)/$$s.png"; \
+	done
+	@$(RELEASE_BIN)/dusk-render scenes/aa.json -o $(DEMO_OUT)/aa_off.png --aa 1 --quiet
+	@echo "rendered scenes/aa.json with --aa 1 (anti-aliasing off) -> $(DEMO_OUT)/aa_off.png"
+	@echo "demo images are in $(CURDIR)/$(DEMO_OUT)/"
+
+build:
+	$(CARGO) build --release --workspace --locked
+
+test: lint unit scenes-check
+
+lint:
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
+
+unit:
+	$(CARGO) test --workspace --locked
+
+scenes-check:
+	$(PYTHON) scenes/tools/sample_scenes.py --check
+
+# Benchmarks are measurements, not tests: run them by hand and record the
+# figures in BENCHMARKS.md.
+bench:
+	$(CARGO) bench -p dusk-renderer --bench render
+
+clean:
+	$(CARGO) clean
+	rm -rf out
