@@ -17,6 +17,7 @@ pub mod accel;
 pub mod camera;
 pub mod film;
 pub mod geometry;
+pub mod mesh;
 pub mod prepare;
 pub mod render;
 pub mod sampler;

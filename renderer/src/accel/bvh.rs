@@ -84,6 +84,21 @@ impl Bvh {
         self.nodes.len()
     }
 
+    /// Primitive indices in leaf order: leaf slots [offset, offset + count)
+    /// hold these primitives.
+    pub fn leaf_order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// The same tree reporting leaf slots instead of primitive indices, for
+    /// callers that have stored their primitives in [`Bvh::leaf_order`].
+    pub fn with_identity_order(mut self) -> Self {
+        for (slot, index) in self.order.iter_mut().enumerate() {
+            *index = slot as u32;
+        }
+        self
+    }
+
     /// Bounds of everything in the hierarchy.
     pub fn bounds(&self) -> Aabb {
         self.nodes

@@ -14,11 +14,13 @@ mod plane;
 mod ray;
 mod sphere;
 mod transform;
+mod triangle;
 
 pub use aabb::Aabb;
 pub use error_bounds::{gamma, offset_ray_origin};
 pub use ray::Ray;
 pub use transform::Transform;
+pub use triangle::{RayShear, TriangleHit};
 
 use glam::Vec3;
 
