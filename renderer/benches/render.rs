@@ -41,7 +41,7 @@ fn main() {
     s.render.height = 1024;
     s.render.aa = 3;
     s.validate().expect("benchmark overrides are valid");
-    let prepared = PreparedScene::new(&s);
+    let prepared = PreparedScene::new(&s).unwrap();
 
     let thread_counts = [1usize, 2];
     let pools: Vec<_> = thread_counts

@@ -19,6 +19,7 @@ pub mod film;
 pub mod geometry;
 pub mod mesh;
 pub mod prepare;
+mod primitive;
 pub mod render;
 pub mod sampler;
 pub mod scene;
@@ -26,6 +27,6 @@ pub mod shading;
 pub mod stats;
 mod trace;
 
-pub use prepare::PreparedScene;
+pub use prepare::{PrepareError, PreparedScene};
 pub use render::{Rect, RenderError, Tile};
 pub use stats::RayStats;

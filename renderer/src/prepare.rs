@@ -1,24 +1,24 @@
 //! A scene made ready to render: the node tree flattened into world-space
-//! primitives, their acceleration structure, and the shading data.
+//! primitives, meshes loaded once each, the acceleration structure, and
+//! the shading data.
 //!
 //! Preparing is done once per scene; rendering any number of tiles of it
 //! afterwards only reads this structure, from any number of threads.
 
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
 use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 
-use crate::accel::{Bvh, Visit};
+use crate::accel::Bvh;
 use crate::camera::Camera;
 use crate::film::ToneMapper;
-use crate::geometry::{Face, Ray, SelfHit, Shape, Transform};
+use crate::geometry::{Ray, Shape, Transform};
+use crate::mesh::{MeshError, TriangleMesh, parse_obj};
+pub(crate) use crate::primitive::SpawnedFrom;
+use crate::primitive::{Geometry, Primitive};
 use crate::scene::{Background, Material, Node, NodeKind, Scene};
-
-/// One shape placed in the world.
-#[derive(Debug, Clone)]
-pub(crate) struct Primitive {
-    pub shape: Shape,
-    pub transform: Transform,
-    pub material: u32,
-}
 
 /// A material in the form the shader uses.
 #[derive(Debug, Clone, Copy)]
@@ -52,13 +52,6 @@ pub(crate) struct PointLight {
     pub falloff: [f32; 3],
 }
 
-/// Where a secondary ray was spawned: the primitive it leaves and how.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct SpawnedFrom {
-    pub prim: u32,
-    pub rule: SelfHit,
-}
-
 /// The nearest surface a ray meets, in world space.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Hit {
@@ -67,8 +60,37 @@ pub(crate) struct Hit {
     pub p_err: Vec3,
     /// Unit geometric normal, pointing out of the shape.
     pub n: Vec3,
+    /// Unit shading normal (interpolated on smooth meshes), same side as `n`.
+    pub shading_n: Vec3,
     pub prim: u32,
+    /// Cube face / cylinder part, or mesh triangle slot.
+    pub part: u32,
     pub material: u32,
+}
+
+/// A scene that cannot be prepared: one of its meshes is missing or bad.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    #[error(
+        "{path}: mesh {file:?} cannot be loaded: the scene has no folder (it was not read from a file)"
+    )]
+    NoAssetFolder { path: String, file: String },
+    #[error("{path}: mesh {file:?} resolves outside the scene's folder")]
+    OutsideSceneFolder { path: String, file: String },
+    #[error("{path}: cannot read mesh {}: {source}", file.display())]
+    Read {
+        path: String,
+        file: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: mesh {}: {source}", file.display())]
+    Mesh {
+        path: String,
+        file: PathBuf,
+        #[source]
+        source: MeshError,
+    },
 }
 
 /// Everything the tracer needs, built once from a validated [`Scene`].
@@ -91,34 +113,40 @@ pub struct PreparedScene {
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
     pub warnings: Vec<String>,
+    /// Distinct mesh files loaded, and their triangles in total.
+    pub mesh_files: usize,
+    pub mesh_triangles: usize,
 }
 
 impl PreparedScene {
-    /// Flattens and indexes a validated scene.
-    pub fn new(scene: &Scene) -> Self {
+    /// Flattens and indexes a validated scene, loading its meshes from the
+    /// scene's folder.
+    pub fn new(scene: &Scene) -> Result<Self, PrepareError> {
         // Material 0 is the default for nodes that name none.
         let mut materials = vec![SurfaceMaterial::from(&Material::default())];
-        let mut material_index = std::collections::BTreeMap::new();
+        let mut material_index = BTreeMap::new();
         for (name, m) in &scene.materials {
             material_index.insert(name.as_str(), materials.len() as u32);
             materials.push(m.into());
         }
         let mut flat = Flattener {
             material_index: &material_index,
+            asset_dir: scene.asset_dir.as_deref(),
+            meshes: HashMap::new(),
             prims: Vec::new(),
             warnings: Vec::new(),
         };
-        flat.node(&scene.root, "root", DAffine3::IDENTITY, 0);
+        flat.node(&scene.root, "root", DAffine3::IDENTITY, 0)?;
         let Flattener {
-            prims, warnings, ..
+            prims,
+            warnings,
+            meshes,
+            ..
         } = flat;
-        let bounds: Vec<_> = prims
-            .iter()
-            .map(|p| p.transform.bounds_to_world(p.shape.object_bounds()))
-            .collect();
+        let bounds: Vec<_> = prims.iter().map(Primitive::bounds).collect();
         let bvh = Bvh::build(&bounds);
         let r = &scene.render;
-        Self {
+        Ok(Self {
             bvh,
             prims,
             materials,
@@ -141,10 +169,12 @@ impl PreparedScene {
             seed: r.seed,
             tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
             warnings,
-        }
+            mesh_files: meshes.len(),
+            mesh_triangles: meshes.values().map(|m| m.triangle_count()).sum(),
+        })
     }
 
-    /// Number of primitives placed in the world.
+    /// Number of primitives (shapes and mesh instances) in the world.
     pub fn primitive_count(&self) -> usize {
         self.prims.len()
     }
@@ -156,30 +186,23 @@ impl PreparedScene {
         t_max: f32,
         from: Option<SpawnedFrom>,
     ) -> Option<Hit> {
-        let mut best: Option<(u32, f32, Face)> = None;
+        let mut best = None;
         self.bvh.closest(ray.origin, ray.dir, t_max, |i, t_max| {
-            let prim = &self.prims[i as usize];
-            let (o, d) = object_ray(prim, ray);
-            let span = prim.shape.span(o, d)?;
-            let rule = from.filter(|f| f.prim == i).map(|f| f.rule);
-            let (t, face) = span.first_hit(t_max, rule)?;
-            best = Some((i, t, face));
-            Some(t)
+            let own = from.filter(|f| f.prim == i);
+            let hit = self.prims[i as usize].closest(ray, t_max, own)?;
+            best = Some((i, hit));
+            Some(hit.t)
         })?;
-        let (i, t, face) = best?;
+        let (i, hit) = best?;
         let prim = &self.prims[i as usize];
-        let (o, d) = object_ray(prim, ray);
-        let surface = prim.shape.surface(o, d, t, face);
-        let (p, p_err) = prim.transform.point_to_world(surface.p, surface.p_err);
-        let n = prim
-            .transform
-            .normal_to_world(surface.n)
-            .unwrap_or(-ray.dir);
+        let s = prim.surface(ray, &hit);
         Some(Hit {
-            p,
-            p_err,
-            n,
+            p: s.p,
+            p_err: s.p_err,
+            n: s.n,
+            shading_n: s.shading_n,
             prim: i,
+            part: hit.part,
             material: prim.material,
         })
     }
@@ -192,22 +215,9 @@ impl PreparedScene {
         let mut transmitted = 1.0f32;
         self.bvh.any(ray.origin, ray.dir, t_max, |i| {
             let prim = &self.prims[i as usize];
-            let (o, d) = object_ray(prim, ray);
-            let Some(span) = prim.shape.span(o, d) else {
-                return Visit::Continue;
-            };
-            let rule = from.filter(|f| f.prim == i).map(|f| f.rule);
-            let crossings = span.crossings(t_max, rule);
-            if crossings == 0 {
-                return Visit::Continue;
-            }
             let clear = self.materials[prim.material as usize].transparency;
-            transmitted *= clear.powi(crossings as i32);
-            if transmitted == 0.0 {
-                Visit::Stop
-            } else {
-                Visit::Continue
-            }
+            let own = from.filter(|f| f.prim == i);
+            prim.attenuate(ray, t_max, own, clear, &mut transmitted)
         });
         transmitted
     }
@@ -224,37 +234,48 @@ impl PreparedScene {
     }
 }
 
-#[inline]
-fn object_ray(prim: &Primitive, ray: &Ray) -> (Vec3, Vec3) {
-    let m = &prim.transform.object_from_world;
-    (m.transform_point3(ray.origin), m.transform_vector3(ray.dir))
-}
-
-/// Walks the node tree, composing matrices and inheriting materials.
+/// Walks the node tree, composing matrices, inheriting materials and
+/// loading each mesh file once.
 struct Flattener<'a> {
-    material_index: &'a std::collections::BTreeMap<&'a str, u32>,
+    material_index: &'a BTreeMap<&'a str, u32>,
+    asset_dir: Option<&'a Path>,
+    meshes: HashMap<PathBuf, Arc<TriangleMesh>>,
     prims: Vec<Primitive>,
     warnings: Vec<String>,
 }
 
 impl Flattener<'_> {
-    fn node(&mut self, node: &Node, path: &str, parent: DAffine3, parent_material: u32) {
+    fn node(
+        &mut self,
+        node: &Node,
+        path: &str,
+        parent: DAffine3,
+        parent_material: u32,
+    ) -> Result<(), PrepareError> {
         let matrix = parent * local_matrix(node);
         let material = node
             .mat
             .as_deref()
             .map_or(parent_material, |name| self.material_index[name]);
-        let shape = match node.kind {
+        let geometry = match node.kind {
             NodeKind::Group => None,
-            NodeKind::Sphere => Some(Shape::Sphere),
-            NodeKind::Cube => Some(Shape::Cube),
-            NodeKind::Cylinder => Some(Shape::Cylinder),
-            NodeKind::Plane => Some(Shape::Plane),
+            NodeKind::Sphere => Some(Geometry::Shape(Shape::Sphere)),
+            NodeKind::Cube => Some(Geometry::Shape(Shape::Cube)),
+            NodeKind::Cylinder => Some(Geometry::Shape(Shape::Cylinder)),
+            NodeKind::Plane => Some(Geometry::Shape(Shape::Plane)),
+            NodeKind::Mesh => {
+                // Validation guarantees a mesh node names its file.
+                let file = node.mesh.as_deref().unwrap_or_default();
+                Some(Geometry::Mesh {
+                    mesh: self.mesh(path, file)?,
+                    smooth: node.smooth.unwrap_or(false),
+                })
+            }
         };
-        if let Some(shape) = shape {
+        if let Some(geometry) = geometry {
             match Transform::new(matrix) {
                 Some(transform) => self.prims.push(Primitive {
-                    shape,
+                    geometry,
                     transform,
                     material,
                 }),
@@ -264,8 +285,51 @@ impl Flattener<'_> {
             }
         }
         for (i, child) in node.children.iter().enumerate() {
-            self.node(child, &format!("{path}.children[{i}]"), matrix, material);
+            self.node(child, &format!("{path}.children[{i}]"), matrix, material)?;
         }
+        Ok(())
+    }
+
+    /// The mesh in `file` (relative to the scene's folder), loaded once.
+    fn mesh(&mut self, path: &str, file: &str) -> Result<Arc<TriangleMesh>, PrepareError> {
+        let path_owned = || format!("{path}.mesh");
+        let dir = self.asset_dir.ok_or_else(|| PrepareError::NoAssetFolder {
+            path: path_owned(),
+            file: file.to_string(),
+        })?;
+        let joined = dir.join(file);
+        let read_error = |source| PrepareError::Read {
+            path: path_owned(),
+            file: joined.clone(),
+            source,
+        };
+        let resolved = joined.canonicalize().map_err(read_error)?;
+        let root = dir.canonicalize().map_err(read_error)?;
+        if !resolved.starts_with(&root) {
+            return Err(PrepareError::OutsideSceneFolder {
+                path: path_owned(),
+                file: file.to_string(),
+            });
+        }
+        if let Some(mesh) = self.meshes.get(&resolved) {
+            return Ok(Arc::clone(mesh));
+        }
+        let bytes = std::fs::read(&resolved).map_err(read_error)?;
+        let mesh = parse_obj(&bytes).map_err(|source| PrepareError::Mesh {
+            path: path_owned(),
+            file: joined.clone(),
+            source,
+        })?;
+        if mesh.degenerate_dropped > 0 {
+            self.warnings.push(format!(
+                "{}: mesh {file:?}: {} degenerate (zero-area) triangles dropped",
+                path_owned(),
+                mesh.degenerate_dropped
+            ));
+        }
+        let mesh = Arc::new(mesh);
+        self.meshes.insert(resolved, Arc::clone(&mesh));
+        Ok(mesh)
     }
 }
 
@@ -285,7 +349,7 @@ mod tests {
     use super::*;
 
     fn scene(json: &str) -> PreparedScene {
-        PreparedScene::new(&Scene::from_json(json).unwrap())
+        PreparedScene::new(&Scene::from_json(json).unwrap()).unwrap()
     }
 
     #[test]

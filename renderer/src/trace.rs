@@ -64,11 +64,16 @@ impl PreparedScene {
         };
         let m = &self.materials[hit.material as usize];
         let entering = ray.dir.dot(hit.n) < 0.0;
-        let facing = if entering { hit.n } else { -hit.n };
+        // Geometric and shading normals, both on the side the ray came from.
+        let (facing, shading) = if entering {
+            (hit.n, hit.shading_n)
+        } else {
+            (-hit.n, -hit.shading_n)
+        };
         let interface = Interface::new(m.ior, entering);
 
         let transmitted = if m.transparency > 0.0 {
-            refract(ray.dir, facing, interface.n1, interface.n2)
+            transmit(ray.dir, shading, facing, interface)
         } else {
             None
         };
@@ -76,20 +81,20 @@ impl PreparedScene {
             (false, _) => 0.0,
             // Total internal reflection: everything goes to the mirror ray.
             (true, None) => 1.0,
-            (true, Some(_)) => schlick(-ray.dir.dot(facing), interface),
+            (true, Some(_)) => schlick(-ray.dir.dot(shading), interface),
         };
         let w = MixWeights::new(m.reflectivity, m.transparency, fresnel);
 
         let mut color = Vec3::ZERO;
         if w.direct > 0.0 {
-            color += w.direct * self.direct_light(&hit, m, facing, -ray.dir, stats);
+            color += w.direct * self.direct_light(&hit, m, facing, shading, -ray.dir, stats);
         }
         if path.depth >= self.max_depth {
             return color;
         }
         let worth_casting = |weight: f32| weight > 0.0 && path.weight * weight >= MIN_RAY_WEIGHT;
         if worth_casting(w.reflected) {
-            let dir = reflect(ray.dir, facing).normalize();
+            let dir = mirror(ray.dir, shading, facing);
             stats.reflected += 1;
             color += w.reflected * self.spawn(&hit, dir, path.child(w.reflected), stats);
         }
@@ -106,12 +111,15 @@ impl PreparedScene {
         self.trace(&ray, Some(from), path, stats)
     }
 
-    /// Ambient plus Phong light from every visible point light.
+    /// Ambient plus Phong light from every visible point light. Lights
+    /// below the geometric surface (`facing`) are not seen; the Phong terms
+    /// use the shading normal.
     fn direct_light(
         &self,
         hit: &Hit,
         m: &SurfaceMaterial,
         facing: Vec3,
+        shading: Vec3,
         to_viewer: Vec3,
         stats: &mut RayStats,
     ) -> Vec3 {
@@ -135,10 +143,32 @@ impl PreparedScene {
             let visible = self.transmittance(&shadow_ray, dist, Some(from));
             if visible > 0.0 {
                 let arriving = light.color * (attenuation * visible);
-                color += phong(m.kd, m.ks, m.shininess, facing, to_viewer, l, arriving);
+                color += phong(m.kd, m.ks, m.shininess, shading, to_viewer, l, arriving);
             }
         }
         color
+    }
+}
+
+/// The mirror direction about the shading normal, or about the geometric
+/// one where an interpolated normal would send it into the surface.
+fn mirror(d: Vec3, shading: Vec3, facing: Vec3) -> Vec3 {
+    let r = reflect(d, shading).normalize();
+    if r.dot(facing) > 0.0 {
+        r
+    } else {
+        reflect(d, facing).normalize()
+    }
+}
+
+/// The refracted direction about the shading normal, or about the
+/// geometric one where an interpolated normal would send it back out.
+fn transmit(d: Vec3, shading: Vec3, facing: Vec3, interface: Interface) -> Option<Vec3> {
+    let t = refract(d, shading, interface.n1, interface.n2)?;
+    if t.dot(facing) < 0.0 {
+        Some(t)
+    } else {
+        refract(d, facing, interface.n1, interface.n2)
     }
 }
 
@@ -155,6 +185,7 @@ fn leave(hit: &Hit, dir: Vec3) -> (Ray, SpawnedFrom) {
         Ray::new(origin, dir),
         SpawnedFrom {
             prim: hit.prim,
+            part: hit.part,
             rule,
         },
     )

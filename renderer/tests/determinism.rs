@@ -48,7 +48,7 @@ fn bits(pixels: &[Vec3]) -> Vec<u32> {
 
 #[test]
 fn tiles_assemble_into_the_identical_frame() {
-    let prepared = PreparedScene::new(&small_refractions());
+    let prepared = PreparedScene::new(&small_refractions()).unwrap();
     let whole = render_rect(&prepared, prepared.frame_rect());
     for (tw, th) in [(7, 5), (16, 16), (61, 1), (1, 37)] {
         let (frame, stats) = tiled(&prepared, tw, th);
@@ -59,7 +59,7 @@ fn tiles_assemble_into_the_identical_frame() {
 
 #[test]
 fn png_of_assembled_tiles_is_byte_identical() {
-    let prepared = PreparedScene::new(&small_refractions());
+    let prepared = PreparedScene::new(&small_refractions()).unwrap();
     let whole = render_rect(&prepared, prepared.frame_rect());
     let (frame, _) = tiled(&prepared, 7, 5);
     let tone = |pixels: &[Vec3]| -> Vec<u8> {
@@ -77,7 +77,7 @@ fn png_of_assembled_tiles_is_byte_identical() {
 
 #[test]
 fn thread_count_does_not_matter() {
-    let prepared = PreparedScene::new(&small_refractions());
+    let prepared = PreparedScene::new(&small_refractions()).unwrap();
     let with_threads = |n: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -94,10 +94,10 @@ fn thread_count_does_not_matter() {
 #[test]
 fn seed_and_time_change_the_noise_but_not_the_picture() {
     let scene = small_refractions();
-    let a = PreparedScene::new(&scene);
+    let a = PreparedScene::new(&scene).unwrap();
     let mut reseeded = scene.clone();
     reseeded.render.seed = 99;
-    let b = PreparedScene::new(&reseeded);
+    let b = PreparedScene::new(&reseeded).unwrap();
     let pa = render_rect(&a, a.frame_rect()).pixels;
     let pb = render_rect(&b, b.frame_rect()).pixels;
     let pt = a.render_tile(13.0, a.frame_rect(), &|_| {}).unwrap().pixels;
@@ -112,7 +112,7 @@ fn seed_and_time_change_the_noise_but_not_the_picture() {
 
 #[test]
 fn tiles_outside_the_frame_are_refused() {
-    let prepared = PreparedScene::new(&small_refractions());
+    let prepared = PreparedScene::new(&small_refractions()).unwrap();
     for rect in [
         Rect::new(60, 0, 2, 1),
         Rect::new(0, 0, 0, 5),

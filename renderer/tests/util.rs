@@ -25,7 +25,7 @@ pub fn rejection(json: &str) -> String {
 
 /// Renders the whole frame at time 12.
 pub fn render(scene: &Scene) -> (PreparedScene, Tile) {
-    let prepared = PreparedScene::new(scene);
+    let prepared = PreparedScene::new(scene).unwrap();
     let tile = prepared
         .render_tile(12.0, prepared.frame_rect(), &|_| {})
         .unwrap();

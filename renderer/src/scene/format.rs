@@ -18,6 +18,7 @@
 //! [`super::validate`]. Unknown fields are rejected everywhere.
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 
 use serde::Deserialize;
 
@@ -47,6 +48,10 @@ pub struct Scene {
     pub camera: Camera,
     #[serde(default)]
     pub render: RenderSettings,
+    /// The folder mesh paths are relative to: the scene file's folder when
+    /// read by [`super::load`], none for a scene parsed from a string.
+    #[serde(skip)]
+    pub asset_dir: Option<PathBuf>,
 }
 
 /// A surface's optical properties (seed report sections 1 to 3).
@@ -105,6 +110,8 @@ pub enum NodeKind {
     Cylinder,
     /// The square [-1, 1]² in the y = 0 plane, facing +y.
     Plane,
+    /// A triangle mesh from an OBJ file (`mesh`).
+    Mesh,
 }
 
 /// A node of the scene hierarchy. Its matrix is T·R·S, and a child's matrix
@@ -127,6 +134,12 @@ pub struct Node {
     pub sca: Scale,
     #[serde(default)]
     pub children: Vec<Node>,
+    /// Mesh nodes: the OBJ file, relative to the scene's folder.
+    #[serde(default)]
+    pub mesh: Option<String>,
+    /// Mesh nodes: interpolate vertex normals (default false: flat faces).
+    #[serde(default)]
+    pub smooth: Option<bool>,
 }
 
 /// A point light (seed: `gr.light`).

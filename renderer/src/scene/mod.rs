@@ -10,7 +10,7 @@ mod format;
 mod validate;
 mod values;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub use error::SceneError;
 pub use format::{
@@ -39,11 +39,15 @@ impl Scene {
     }
 }
 
-/// Reads, parses and validates a scene file.
+/// Reads, parses and validates a scene file; mesh paths in it are relative
+/// to its folder.
 pub fn load(file: &Path) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(file).map_err(|source| SceneError::Read {
         file: file.to_path_buf(),
         source,
     })?;
-    Scene::from_json(&text)
+    let mut scene = Scene::from_json(&text)?;
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty());
+    scene.asset_dir = Some(dir.map_or_else(|| PathBuf::from("."), Path::to_path_buf));
+    Ok(scene)
 }

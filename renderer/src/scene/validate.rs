@@ -8,7 +8,9 @@
 use glam::Vec3;
 
 use super::error::SceneError;
-use super::format::{Camera, Light, Material, Node, RenderSettings, Scene, ToneMapSettings};
+use super::format::{
+    Camera, Light, Material, Node, NodeKind, RenderSettings, Scene, ToneMapSettings,
+};
 use super::values::Background;
 
 /// Deepest node nesting accepted (the root is depth 0).
@@ -184,8 +186,61 @@ fn check_node(scene: &Scene, node: &Node, path: &str, depth: usize) -> Check {
         ));
     }
     finite3(&format!("{path}.tra"), &node.tra)?;
+    check_mesh_fields(node, path)?;
     for (i, child) in node.children.iter().enumerate() {
         check_node(scene, child, &format!("{path}.children[{i}]"), depth + 1)?;
+    }
+    Ok(())
+}
+
+fn check_mesh_fields(node: &Node, path: &str) -> Check {
+    if node.kind != NodeKind::Mesh {
+        for (field, present) in [
+            ("mesh", node.mesh.is_some()),
+            ("smooth", node.smooth.is_some()),
+        ] {
+            if present {
+                return Err(SceneError::invalid(
+                    format!("{path}.{field}"),
+                    "only mesh nodes (\"type\": \"mesh\") take this field",
+                ));
+            }
+        }
+        return Ok(());
+    }
+    let Some(file) = &node.mesh else {
+        return Err(SceneError::invalid(
+            path,
+            "a mesh node needs `mesh`, the OBJ file's path relative to the scene",
+        ));
+    };
+    check_relative_path(&format!("{path}.mesh"), file)
+}
+
+/// A mesh path must stay inside the scene's folder: relative, with no `..`
+/// (scenes come from strangers on the farm). Symbolic links are checked
+/// when the file is opened.
+fn check_relative_path(path: &str, file: &str) -> Check {
+    use std::path::{Component, Path};
+    if file.is_empty() {
+        return Err(SceneError::invalid(path, "is empty"));
+    }
+    for component in Path::new(file).components() {
+        match component {
+            Component::Normal(_) | Component::CurDir => {}
+            Component::ParentDir => {
+                return Err(SceneError::invalid(
+                    path,
+                    format!("{file:?} leaves the scene's folder (`..` is not allowed)"),
+                ));
+            }
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(SceneError::invalid(
+                    path,
+                    format!("{file:?} is absolute; give a path relative to the scene's folder"),
+                ));
+            }
+        }
     }
     Ok(())
 }

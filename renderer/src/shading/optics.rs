@@ -14,6 +14,9 @@ pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
 /// law: n1 sin θi = n2 sin θt).
 #[inline]
 pub fn refract(d: Vec3, n: Vec3, n1: f32, n2: f32) -> Option<Vec3> {
+    if n1 == n2 {
+        return Some(d);
+    }
     let eta = n1 / n2;
     let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
     let sin2_t = eta * eta * (1.0 - cos_i * cos_i);

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use dusk_renderer::film::{self, OutputError};
 use dusk_renderer::scene::{self, SceneError};
-use dusk_renderer::{PreparedScene, RayStats, Rect, RenderError};
+use dusk_renderer::{PrepareError, PreparedScene, RayStats, Rect, RenderError};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::args::RenderArgs;
@@ -23,6 +23,12 @@ pub enum CliError {
     },
     #[error("command line: {0}")]
     Override(#[source] SceneError),
+    #[error("{}: {source}", file.display())]
+    Prepare {
+        file: PathBuf,
+        #[source]
+        source: PrepareError,
+    },
     #[error(transparent)]
     Render(#[from] RenderError),
     #[error(transparent)]
@@ -52,7 +58,10 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Threads(args.threads.unwrap_or(0), e.to_string()))?;
 
     let started = Instant::now();
-    let prepared = PreparedScene::new(&scene);
+    let prepared = PreparedScene::new(&scene).map_err(|source| CliError::Prepare {
+        file: args.scene.clone(),
+        source,
+    })?;
     for warning in &prepared.warnings {
         eprintln!("dusk-render: warning: {warning}");
     }
