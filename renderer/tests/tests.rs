@@ -7,4 +7,5 @@ mod analytic;
 mod cli;
 mod determinism;
 mod extremes;
+mod meshes;
 mod validation;
