@@ -9,6 +9,7 @@ file differs from what the script makes.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -161,21 +162,103 @@ def aa() -> dict[str, Any]:
     }
 
 
+def torus_obj(u: int, v: int, minor: float) -> str:
+    """A low-poly torus (major radius 1) about the y axis, outward winding."""
+    lines = ["# low-poly torus, written by scenes/tools/sample_scenes.py"]
+    for i in range(u):
+        a = 2 * math.pi * i / u
+        for j in range(v):
+            b = 2 * math.pi * j / v
+            ring = 1 + minor * math.cos(b)
+            lines.append(f"v {ring * math.cos(a):.6f} {minor * math.sin(b):.6f} {ring * math.sin(a):.6f}")
+    for i in range(u):
+        for j in range(v):
+            a, b = i * v + j, ((i + 1) % u) * v + j
+            c, d = ((i + 1) % u) * v + (j + 1) % v, i * v + (j + 1) % v
+            lines.append(f"f {a + 1} {c + 1} {b + 1}")
+            lines.append(f"f {a + 1} {d + 1} {c + 1}")
+    return "\n".join(lines) + "\n"
+
+
+def waves_obj(n: int, waves: float, amplitude: float) -> str:
+    """An n×n grid over [-1, 1]² in xz with sine waves in y, facing +y."""
+    lines = ["# wave grid, written by scenes/tools/sample_scenes.py"]
+    for i in range(n + 1):
+        for j in range(n + 1):
+            x, z = -1 + 2 * i / n, -1 + 2 * j / n
+            y = amplitude * math.sin(waves * x) * math.cos(waves * z)
+            lines.append(f"v {x:.6f} {y:.6f} {z:.6f}")
+    for i in range(n):
+        for j in range(n):
+            a, b = i * (n + 1) + j, (i + 1) * (n + 1) + j
+            c, d = (i + 1) * (n + 1) + j + 1, i * (n + 1) + j + 1
+            lines.append(f"f {a + 1} {d + 1} {c + 1}")
+            lines.append(f"f {a + 1} {c + 1} {b + 1}")
+    return "\n".join(lines) + "\n"
+
+
+def phong() -> dict[str, Any]:
+    """Seed figure 10: coarse meshes shaded flat (left) and with
+    interpolated normals (right): a torus and a patch of water."""
+    materials = dict(CHECKER_MATERIALS)
+    materials["clay"] = {"kd": [0.85, 0.45, 0.25], "ks": [0.6, 0.6, 0.6], "shininess": 60}
+    materials["water"] = {
+        "kd": [0.2, 0.2, 0.8],
+        "ks": [0.8, 0.8, 0.8],
+        "shininess": 200,
+        "reflectivity": 0.8,
+        "transparency": 0.8,
+        "refractiveIndex": 1.33,
+    }
+
+    def pair(x: float, smooth: bool) -> Node:
+        return {
+            "name": "smooth" if smooth else "flat",
+            "tra": [x, 0, 0],
+            "children": [
+                {"type": "mesh", "mesh": "assets/torus_lowpoly.obj", "smooth": smooth, "mat": "clay",
+                 "tra": [0, 1.1, -0.5], "rot": ["x", 60], "sca": 1.1},
+                {"type": "mesh", "mesh": "assets/waves.obj", "smooth": smooth, "mat": "water",
+                 "tra": [0, 0.15, 1.6], "sca": [1.5, 1, 1.0]},
+            ],
+        }
+
+    return {
+        "materials": materials,
+        "root": {"children": [checker(12, 2.0), pair(-2.2, False), pair(2.2, True)]},
+        "lights": [
+            {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
+            {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
+        ],
+        "ambientLight": [0.15, 0.15, 0.15],
+        "camera": {"pos": [0, 4.5, 9], "lookAt": [0, 0.7, 0], "fov": 40},
+        "render": {"width": 640, "height": 360, "background": SKY_GRADIENT},
+    }
+
+
 def text(scene: dict[str, Any]) -> str:
     return json.dumps(scene, indent=1) + "\n"
 
 
 def main(argv: list[str]) -> int:
-    scenes = {"reflections.json": reflections(), "refractions.json": refractions(), "aa.json": aa()}
+    files = {
+        "reflections.json": text(reflections()),
+        "refractions.json": text(refractions()),
+        "aa.json": text(aa()),
+        "phong.json": text(phong()),
+        "assets/torus_lowpoly.obj": torus_obj(16, 8, 0.42),
+        "assets/waves.obj": waves_obj(12, 5.0, 0.08),
+    }
     check = "--check" in argv
     stale = []
-    for name, scene in scenes.items():
+    for name, content in files.items():
         path = SCENES / name
         if check:
-            if not path.exists() or path.read_text() != text(scene):
+            if not path.exists() or path.read_text() != content:
                 stale.append(name)
         else:
-            path.write_text(text(scene))
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(content)
     if stale:
         print(f"out of date (run {Path(__file__).name}): {', '.join(stale)}", file=sys.stderr)
         return 1
