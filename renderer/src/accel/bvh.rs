@@ -1,15 +1,17 @@
 //! A bounding volume hierarchy over anything with bounds.
 //!
-//! Built top-down with binned surface-area-heuristic splits, stored as one
-//! flat array of 32-byte nodes in depth-first order (a node's left child is
-//! the next node; the right child's index is stored), and traversed
-//! front-to-back with a fixed stack. The primitives themselves stay with the
-//! caller: the BVH only reorders indices and calls back with them, so the
-//! same code serves scene primitives now and triangles later.
+//! Built top-down with binned surface-area-heuristic splits over all three
+//! axes, stored as a flat array of 64-byte-aligned node *pairs*: the two
+//! children of a node sit side by side in one cache line, so testing both
+//! (to visit the nearer first) costs one memory fetch. Traversal keeps a
+//! fixed stack and never opens a subtree that starts beyond the current
+//! hit. The primitives themselves stay with the caller: the BVH only
+//! reorders indices and calls back with them, so the same code serves scene
+//! primitives and mesh triangles.
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, gamma};
 
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
@@ -25,14 +27,24 @@ const STACK: usize = 64;
 #[repr(C)]
 struct Node {
     min: [f32; 3],
-    /// Leaf: first index into `order`; interior: index of the right child.
+    /// Leaf: first index into `order`; interior: index of the children's pair.
     offset: u32,
     max: [f32; 3],
     /// Leaf: number of primitives (> 0); interior: 0.
-    count: u16,
-    /// Interior: split axis, to visit the nearer child first.
-    axis: u16,
+    count: u32,
 }
+
+const EMPTY_NODE: Node = Node {
+    min: [f32::INFINITY; 3],
+    offset: 0,
+    max: [f32::NEG_INFINITY; 3],
+    count: 0,
+};
+
+/// Two sibling nodes in one cache line.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct NodePair([Node; 2]);
 
 /// What a closure tells the any-hit traversal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,10 +53,11 @@ pub enum Visit {
     Stop,
 }
 
-/// The hierarchy: nodes plus primitive indices in leaf order.
+/// The hierarchy: node pairs (pair 0 holds the root in its first slot)
+/// plus primitive indices in leaf order.
 #[derive(Debug, Clone, Default)]
 pub struct Bvh {
-    nodes: Vec<Node>,
+    pairs: Vec<NodePair>,
     order: Vec<u32>,
 }
 
@@ -69,19 +82,22 @@ impl Bvh {
             .collect();
         let mut bvh = Bvh::default();
         if !items.is_empty() {
-            bvh.nodes.reserve(2 * items.len());
-            bvh.build_node(&mut items, 0, 0);
+            bvh.pairs.reserve(items.len());
+            bvh.pairs.push(NodePair([EMPTY_NODE; 2]));
+            let root = bvh.build_node(&mut items, 0, 0);
+            bvh.pairs[0].0[0] = root;
         }
         bvh.order = items.iter().map(|it| it.index).collect();
         bvh
     }
 
     pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
+        self.pairs.is_empty()
     }
 
+    /// Nodes in the tree (the root's unused sibling slot included).
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        2 * self.pairs.len()
     }
 
     /// Primitive indices in leaf order: leaf slots [offset, offset + count)
@@ -101,27 +117,29 @@ impl Bvh {
 
     /// Bounds of everything in the hierarchy.
     pub fn bounds(&self) -> Aabb {
-        self.nodes
-            .first()
-            .map_or(Aabb::EMPTY, |n| Aabb::new(n.min.into(), n.max.into()))
+        self.pairs.first().map_or(Aabb::EMPTY, |p| {
+            Aabb::new(p.0[0].min.into(), p.0[0].max.into())
+        })
+    }
+
+    fn node(&self, id: u32) -> &Node {
+        &self.pairs[(id / 2) as usize].0[(id % 2) as usize]
     }
 
     /// Builds the subtree over `items` (whose first element sits at `start`
-    /// in the final order) at `depth`, and returns its node index.
-    fn build_node(&mut self, items: &mut [BuildItem], start: usize, depth: usize) -> usize {
+    /// in the final order) at `depth`, and returns its node.
+    fn build_node(&mut self, items: &mut [BuildItem], start: usize, depth: usize) -> Node {
         let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
-        let node_index = self.nodes.len();
-        self.nodes.push(Node {
+        let leaf = Node {
             min: bounds.min.into(),
             offset: start as u32,
             max: bounds.max.into(),
-            count: items.len() as u16,
-            axis: 0,
-        });
+            count: items.len() as u32,
+        };
         // The depth cap keeps traversal within its stack; halving splits
         // reach it only past 2^60 primitives.
         if items.len() <= 1 || depth + 2 >= STACK {
-            return node_index;
+            return leaf;
         }
         let split = best_split(items, bounds).or_else(|| {
             // SAH found no useful split (or all centroids coincide): keep a
@@ -132,66 +150,84 @@ impl Bvh {
                 (axis, items.len() / 2)
             })
         });
-        if let Some((axis, mid)) = split {
-            let (left, right) = items.split_at_mut(mid);
-            self.build_node(left, start, depth + 1);
-            let right_index = self.build_node(right, start + mid, depth + 1);
-            let node = &mut self.nodes[node_index];
-            node.offset = right_index as u32;
-            node.count = 0;
-            node.axis = axis as u16;
+        let Some((_, mid)) = split else {
+            return leaf;
+        };
+        let pair = self.pairs.len();
+        self.pairs.push(NodePair([EMPTY_NODE; 2]));
+        let (left, right) = items.split_at_mut(mid);
+        let l = self.build_node(left, start, depth + 1);
+        let r = self.build_node(right, start + mid, depth + 1);
+        self.pairs[pair] = NodePair([l, r]);
+        Node {
+            offset: pair as u32,
+            count: 0,
+            ..leaf
         }
-        node_index
     }
 
     /// Closest-hit traversal over o + t·d, t in (0, t_max). `test(index,
     /// t_max)` intersects one primitive and returns its hit distance if it
     /// is closer than `t_max`; traversal then shrinks to that distance.
-    /// Returns the final `t_max` if anything was hit.
+    /// Children are visited nearest first, and a subtree whose box starts
+    /// beyond the current hit is never opened. Returns the final `t_max` if
+    /// anything was hit.
     #[inline]
     pub fn closest<F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
     where
         F: FnMut(u32, f32) -> Option<f32>,
     {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let inv_d = d.recip();
-        let dir_neg = [d.x < 0.0, d.y < 0.0, d.z < 0.0];
+        let ray = BoxRay::new(o, d);
+        let root = &self.pairs.first()?.0[0];
+        ray.entry(root, t_max)?;
         let mut hit = false;
-        let mut stack = [0u32; STACK];
+        let mut stack = [(0u32, 0.0f32); STACK];
         let mut top = 0usize;
-        let mut i = 0usize;
+        let mut node = root;
         loop {
-            let node = &self.nodes[i];
-            if node_hit(node, o, inv_d, t_max) {
-                if node.count > 0 {
-                    let first = node.offset as usize;
-                    for &prim in &self.order[first..first + node.count as usize] {
-                        if let Some(t) = test(prim, t_max) {
-                            t_max = t;
-                            hit = true;
-                        }
+            if node.count > 0 {
+                let first = node.offset as usize;
+                for &prim in &self.order[first..first + node.count as usize] {
+                    if let Some(t) = test(prim, t_max) {
+                        t_max = t;
+                        hit = true;
                     }
-                } else {
-                    let (near, far) = if dir_neg[node.axis as usize] {
-                        (node.offset as usize, i + 1)
-                    } else {
-                        (i + 1, node.offset as usize)
-                    };
-                    stack[top] = far as u32;
-                    top += 1;
-                    i = near;
-                    continue;
+                }
+            } else {
+                let pair = &self.pairs[node.offset as usize].0;
+                let id = 2 * node.offset;
+                match (ray.entry(&pair[0], t_max), ray.entry(&pair[1], t_max)) {
+                    (Some(a), Some(b)) => {
+                        let (near, far, t_far) = if a <= b { (0, 1, b) } else { (1, 0, a) };
+                        stack[top] = (id + far, t_far);
+                        top += 1;
+                        node = &pair[near as usize];
+                        continue;
+                    }
+                    (Some(_), None) => {
+                        node = &pair[0];
+                        continue;
+                    }
+                    (None, Some(_)) => {
+                        node = &pair[1];
+                        continue;
+                    }
+                    (None, None) => {}
                 }
             }
-            if top == 0 {
-                break;
+            // Pop the nearest pending subtree that can still hold a closer hit.
+            loop {
+                if top == 0 {
+                    return hit.then_some(t_max);
+                }
+                top -= 1;
+                let (next, t_entry) = stack[top];
+                if t_entry <= t_max {
+                    node = self.node(next);
+                    break;
+                }
             }
-            top -= 1;
-            i = stack[top] as usize;
         }
-        hit.then_some(t_max)
     }
 
     /// Visits every primitive whose box the segment (0, t_max) touches,
@@ -201,97 +237,150 @@ impl Bvh {
     where
         F: FnMut(u32) -> Visit,
     {
-        if self.nodes.is_empty() {
+        let ray = BoxRay::new(o, d);
+        let Some(root) = self.pairs.first().map(|p| &p.0[0]) else {
+            return false;
+        };
+        if ray.entry(root, t_max).is_none() {
             return false;
         }
-        let inv_d = d.recip();
         let mut stack = [0u32; STACK];
         let mut top = 0usize;
-        let mut i = 0usize;
+        let mut node = root;
         loop {
-            let node = &self.nodes[i];
-            if node_hit(node, o, inv_d, t_max) {
-                if node.count > 0 {
-                    let first = node.offset as usize;
-                    for &prim in &self.order[first..first + node.count as usize] {
-                        if visit(prim) == Visit::Stop {
-                            return true;
-                        }
+            if node.count > 0 {
+                let first = node.offset as usize;
+                for &prim in &self.order[first..first + node.count as usize] {
+                    if visit(prim) == Visit::Stop {
+                        return true;
                     }
-                } else {
-                    stack[top] = node.offset;
-                    top += 1;
-                    i += 1;
-                    continue;
+                }
+            } else {
+                let pair = &self.pairs[node.offset as usize].0;
+                let (a, b) = (ray.entry(&pair[0], t_max), ray.entry(&pair[1], t_max));
+                match (a, b) {
+                    (Some(_), Some(_)) => {
+                        stack[top] = 2 * node.offset + 1;
+                        top += 1;
+                        node = &pair[0];
+                        continue;
+                    }
+                    (Some(_), None) => {
+                        node = &pair[0];
+                        continue;
+                    }
+                    (None, Some(_)) => {
+                        node = &pair[1];
+                        continue;
+                    }
+                    (None, None) => {}
                 }
             }
             if top == 0 {
                 return false;
             }
             top -= 1;
-            i = stack[top] as usize;
+            node = self.node(stack[top]);
         }
     }
 }
 
-#[inline]
-fn node_hit(node: &Node, o: Vec3, inv_d: Vec3, t_max: f32) -> bool {
-    Aabb::new(node.min.into(), node.max.into()).hit(o, inv_d, t_max)
+/// A ray prepared for slab tests against nodes.
+struct BoxRay {
+    o: Vec3A,
+    inv_d: Vec3A,
+}
+
+impl BoxRay {
+    fn new(o: Vec3, d: Vec3) -> Self {
+        // A zero direction component gets ±MAX instead of ±∞, so that an
+        // origin exactly on a slab gives 0·MAX = 0 rather than 0·∞ = NaN.
+        let inv = |c: f32| {
+            if c == 0.0 {
+                f32::MAX.copysign(c)
+            } else {
+                1.0 / c
+            }
+        };
+        Self {
+            o: o.into(),
+            inv_d: Vec3A::new(inv(d.x), inv(d.y), inv(d.z)),
+        }
+    }
+
+    /// Where the ray enters the node's box within [0, t_max], if it does.
+    /// The exit distance is widened by 2γ₃ (pbrt) so that rounding never
+    /// culls a box the ray grazes; zero-thickness boxes still hit.
+    #[inline(always)]
+    fn entry(&self, node: &Node, t_max: f32) -> Option<f32> {
+        let t0 = (Vec3A::from(node.min) - self.o) * self.inv_d;
+        let t1 = (Vec3A::from(node.max) - self.o) * self.inv_d;
+        let near = t0.min(t1).max_element().max(0.0);
+        let far = t0.max(t1).min_element().min(t_max) * (1.0 + 2.0 * gamma(3));
+        (near <= far).then_some(near)
+    }
 }
 
 /// The SAH-best split of `items` into a prefix and a suffix (the items are
-/// partitioned in place), as (axis, prefix length); `None` when a leaf is
-/// cheaper and small enough.
+/// partitioned in place), as (axis, prefix length), trying every axis;
+/// `None` when a leaf is cheaper and small enough.
 fn best_split(items: &mut [BuildItem], bounds: Aabb) -> Option<(usize, usize)> {
     let centroid_bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.grow(it.centroid));
     let extent = centroid_bounds.extent();
-    let axis = extent.max_position();
-    if !(extent[axis] > 0.0) {
-        return None;
-    }
-    let lo = centroid_bounds.min[axis];
-    let scale = BINS as f32 / extent[axis];
-    let bin_of = |c: f32| (((c - lo) * scale) as usize).min(BINS - 1);
-
-    let mut bin_bounds = [Aabb::EMPTY; BINS];
-    let mut bin_counts = [0usize; BINS];
-    for it in items.iter() {
-        let b = bin_of(it.centroid[axis]);
-        bin_bounds[b] = bin_bounds[b].union(it.bounds);
-        bin_counts[b] += 1;
-    }
-    // Sweep from the right to get suffix areas, then from the left.
-    let mut right_area = [0.0f32; BINS];
-    let mut right_count = [0usize; BINS];
-    let (mut acc, mut n) = (Aabb::EMPTY, 0);
-    for b in (1..BINS).rev() {
-        acc = acc.union(bin_bounds[b]);
-        n += bin_counts[b];
-        right_area[b] = acc.area();
-        right_count[b] = n;
-    }
-    let (mut acc, mut n) = (Aabb::EMPTY, 0);
-    let mut best = (f32::INFINITY, 0usize);
-    for b in 0..BINS - 1 {
-        acc = acc.union(bin_bounds[b]);
-        n += bin_counts[b];
-        let (nl, nr) = (n, right_count[b + 1]);
-        if nl == 0 || nr == 0 {
+    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, last left bin)
+    for axis in 0..3 {
+        if !(extent[axis] > 0.0) {
             continue;
         }
-        let cost = acc.area() * nl as f32 + right_area[b + 1] * nr as f32;
-        if cost < best.0 {
-            best = (cost, b);
+        let bin_of = binning(centroid_bounds, axis);
+        let mut bin_bounds = [Aabb::EMPTY; BINS];
+        let mut bin_counts = [0usize; BINS];
+        for it in items.iter() {
+            let b = bin_of(it.centroid[axis]);
+            bin_bounds[b] = bin_bounds[b].union(it.bounds);
+            bin_counts[b] += 1;
+        }
+        // Suffix areas and counts from the right, then sweep from the left.
+        let mut right_area = [0.0f32; BINS];
+        let mut right_count = [0usize; BINS];
+        let (mut acc, mut n) = (Aabb::EMPTY, 0);
+        for b in (1..BINS).rev() {
+            acc = acc.union(bin_bounds[b]);
+            n += bin_counts[b];
+            right_area[b] = acc.area();
+            right_count[b] = n;
+        }
+        let (mut acc, mut n) = (Aabb::EMPTY, 0);
+        for b in 0..BINS - 1 {
+            acc = acc.union(bin_bounds[b]);
+            n += bin_counts[b];
+            let (nl, nr) = (n, right_count[b + 1]);
+            if nl == 0 || nr == 0 {
+                continue;
+            }
+            let cost = acc.area() * nl as f32 + right_area[b + 1] * nr as f32;
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                best = Some((cost, axis, b));
+            }
         }
     }
+    let (cost, axis, last_left) = best?;
     let parent_area = bounds.area().max(f32::MIN_POSITIVE);
-    let split_cost = TRAVERSAL_COST + best.0 / parent_area;
+    let split_cost = TRAVERSAL_COST + cost / parent_area;
     let leaf_cost = items.len() as f32;
-    if !best.0.is_finite() || (split_cost >= leaf_cost && items.len() <= MAX_LEAF) {
+    if !cost.is_finite() || (split_cost >= leaf_cost && items.len() <= MAX_LEAF) {
         return None;
     }
-    let mid = partition(items, |it| bin_of(it.centroid[axis]) <= best.1);
+    let bin_of = binning(centroid_bounds, axis);
+    let mid = partition(items, |it| bin_of(it.centroid[axis]) <= last_left);
     (mid > 0 && mid < items.len()).then_some((axis, mid))
+}
+
+/// Maps a centroid coordinate on `axis` to its SAH bin.
+fn binning(centroid_bounds: Aabb, axis: usize) -> impl Fn(f32) -> usize {
+    let lo = centroid_bounds.min[axis];
+    let scale = BINS as f32 / centroid_bounds.extent()[axis];
+    move |c: f32| (((c - lo) * scale) as usize).min(BINS - 1)
 }
 
 /// Moves the items satisfying `pred` to the front; returns how many.

@@ -25,6 +25,9 @@ pub struct TriangleMesh {
     normals: Vec<Vec3>,
     /// Vertex indices, in BVH leaf order.
     triangles: Vec<[u32; 3]>,
+    /// The same triangles' corner positions, stored inline so that a leaf
+    /// test reads one contiguous run of memory.
+    corners: Vec<[Vec3; 3]>,
     /// For each stored triangle, its index among the file's triangles.
     file_index: Vec<u32>,
     bvh: Bvh,
@@ -86,7 +89,12 @@ impl TriangleMesh {
         let triangles: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
         let file_index: Vec<u32> = order.iter().map(|&i| file_index[i as usize]).collect();
         let bvh = bvh.with_identity_order();
+        let corners = triangles
+            .iter()
+            .map(|t| t.map(|i| positions[i as usize]))
+            .collect();
         Self {
+            corners,
             positions,
             normals,
             triangles,
@@ -112,7 +120,7 @@ impl TriangleMesh {
 
     #[inline]
     fn vertices(&self, slot: u32) -> [Vec3; 3] {
-        self.triangles[slot as usize].map(|i| self.positions[i as usize])
+        self.corners[slot as usize]
     }
 
     /// The nearest hit along o + t·d in (0, t_max), skipping triangle slot
