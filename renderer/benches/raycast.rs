@@ -27,6 +27,7 @@ struct Options {
     runs: usize,
     out: Option<PathBuf>,
     side: u32,
+    only: Option<String>,
 }
 
 fn options() -> Options {
@@ -35,6 +36,7 @@ fn options() -> Options {
         runs: 3,
         out: None,
         side: 1024,
+        only: None,
     };
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -45,6 +47,7 @@ fn options() -> Options {
             "--runs" => o.runs = value().parse().expect("--runs R"),
             "--side" => o.side = value().parse().expect("--side S"),
             "--out" => o.out = Some(PathBuf::from(value())),
+            "--only" => o.only = Some(value()),
             _ => {
                 i += 1;
                 continue;
@@ -179,6 +182,9 @@ fn main() {
     println!("| rays | threads | median Mrays/s | hits |");
     println!("|---|---|---|---|");
     for (name, rays) in &sets {
+        if o.only.as_deref().is_some_and(|only| only != *name) {
+            continue;
+        }
         let mut times = vec![Vec::new(); pools.len()];
         // Warm-up: page in the mesh and the rays once before timing.
         let mut answers = pools[1].1.install(|| cast(&mesh, rays));

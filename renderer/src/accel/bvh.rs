@@ -1,15 +1,16 @@
 //! A bounding volume hierarchy over anything with bounds.
 //!
-//! Built top-down with binned surface-area-heuristic splits over all three
-//! axes, stored as a flat array of 64-byte-aligned node *pairs*: the two
-//! children of a node sit side by side in one cache line, so testing both
-//! (to visit the nearer first) costs one memory fetch. Traversal keeps a
-//! fixed stack and never opens a subtree that starts beyond the current
-//! hit. The primitives themselves stay with the caller: the BVH only
-//! reorders indices and calls back with them, so the same code serves scene
-//! primitives and mesh triangles.
+//! Built top-down as a binary tree with binned surface-area-heuristic
+//! splits over all three axes, then collapsed into a 4-wide tree: each node
+//! holds the boxes of up to four children side by side (structure of
+//! arrays, 128 bytes), so one SIMD slab test checks all four and the tree
+//! is half as deep, which halves the cache misses of a ray's descent.
+//! Traversal visits hit children nearest first from a fixed stack and never
+//! opens a subtree that starts beyond the current hit. The primitives stay
+//! with the caller: the BVH only reorders indices and calls back with them,
+//! so the same code serves scene primitives and mesh triangles.
 
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec4};
 
 use crate::geometry::{Aabb, gamma};
 
@@ -20,8 +21,12 @@ const BINS: usize = 16;
 const MAX_LEAF: usize = 4;
 /// Relative cost of a node traversal step against one primitive test.
 const TRAVERSAL_COST: f32 = 0.5;
-/// Traversal stack depth; the build caps tree depth below it.
-const STACK: usize = 64;
+/// Depth cap of the binary build tree.
+const MAX_DEPTH: usize = 62;
+/// Children per node of the traversal tree.
+const WIDTH: usize = 4;
+/// Traversal stack: at most WIDTH − 1 entries pushed per level.
+const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
 
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
@@ -41,10 +46,47 @@ const EMPTY_NODE: Node = Node {
     count: 0,
 };
 
-/// Two sibling nodes in one cache line.
+/// Two sibling nodes of the binary build tree.
+#[derive(Debug, Clone, Copy)]
+struct NodePair([Node; 2]);
+
+/// A reference to a subtree: an interior wide node (`count` 0) or a leaf
+/// of `count` primitives starting at `index` in the leaf order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Child {
+    index: u32,
+    count: u32,
+}
+
+impl Child {
+    /// Packed into one word for the traversal stack (zero-initialised
+    /// arrays of plain integers cost a memset, not a loop).
+    fn pack(self) -> u64 {
+        u64::from(self.index) | (u64::from(self.count) << 32)
+    }
+
+    fn unpack(word: u64) -> Self {
+        Self {
+            index: word as u32,
+            count: (word >> 32) as u32,
+        }
+    }
+}
+
+/// A node of the traversal tree: up to four children's boxes, as
+/// structure of arrays (`min[axis][child]`), and where each child leads.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
-struct NodePair([Node; 2]);
+struct WideNode {
+    min: [[f32; WIDTH]; 3],
+    max: [[f32; WIDTH]; 3],
+    index: [u32; WIDTH],
+    /// 0: interior node; else leaf size (unused slots: 0, and not in `used`).
+    count: [u16; WIDTH],
+    /// Bit k set: child slot k is in use.
+    used: u32,
+    _pad: u32,
+}
 
 /// What a closure tells the any-hit traversal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,12 +95,22 @@ pub enum Visit {
     Stop,
 }
 
-/// The hierarchy: node pairs (pair 0 holds the root in its first slot)
-/// plus primitive indices in leaf order.
+/// The hierarchy: wide nodes, the root reference and its bounds, plus
+/// primitive indices in leaf order.
 #[derive(Debug, Clone, Default)]
 pub struct Bvh {
-    pairs: Vec<NodePair>,
+    /// Leaf slots are the primitive indices (see `with_identity_order`).
+    identity: bool,
+    nodes: Vec<WideNode>,
+    root: Option<Child>,
+    root_bounds: Aabb,
     order: Vec<u32>,
+}
+
+/// The binary tree the build makes before collapsing it.
+#[derive(Default)]
+struct BinaryTree {
+    pairs: Vec<NodePair>,
 }
 
 struct BuildItem {
@@ -82,22 +134,72 @@ impl Bvh {
             .collect();
         let mut bvh = Bvh::default();
         if !items.is_empty() {
-            bvh.pairs.reserve(items.len());
-            bvh.pairs.push(NodePair([EMPTY_NODE; 2]));
-            let root = bvh.build_node(&mut items, 0, 0);
-            bvh.pairs[0].0[0] = root;
+            let mut tree = BinaryTree::default();
+            tree.pairs.reserve(items.len());
+            let root = tree.build_node(&mut items, 0, 0);
+            bvh.root_bounds = Aabb::new(root.min.into(), root.max.into());
+            bvh.nodes.reserve(tree.pairs.len() / 2 + 1);
+            bvh.root = Some(bvh.collapse(&tree, &root));
         }
         bvh.order = items.iter().map(|it| it.index).collect();
         bvh
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.pairs.is_empty()
+    /// Turns the binary subtree at `node` into wide nodes; returns its
+    /// reference. A node's four children are found by opening, while fewer
+    /// than four, the interior child of largest surface area.
+    fn collapse(&mut self, tree: &BinaryTree, node: &Node) -> Child {
+        if node.count > 0 {
+            return Child {
+                index: node.offset,
+                count: node.count,
+            };
+        }
+        let mut kids: Vec<Node> = tree.pairs[node.offset as usize].0.to_vec();
+        while kids.len() < WIDTH {
+            let area = |n: &Node| Aabb::new(n.min.into(), n.max.into()).area();
+            let Some(open) = (0..kids.len())
+                .filter(|&k| kids[k].count == 0)
+                .max_by(|&a, &b| area(&kids[a]).total_cmp(&area(&kids[b])))
+            else {
+                break;
+            };
+            let opened = kids.remove(open);
+            kids.extend_from_slice(&tree.pairs[opened.offset as usize].0);
+        }
+        let slot = self.nodes.len();
+        self.nodes.push(WideNode {
+            min: [[f32::INFINITY; WIDTH]; 3],
+            max: [[f32::NEG_INFINITY; WIDTH]; 3],
+            index: [0; WIDTH],
+            count: [0; WIDTH],
+            used: 0,
+            _pad: 0,
+        });
+        for (k, kid) in kids.iter().enumerate() {
+            let child = self.collapse(tree, kid);
+            let wide = &mut self.nodes[slot];
+            for axis in 0..3 {
+                wide.min[axis][k] = kid.min[axis];
+                wide.max[axis][k] = kid.max[axis];
+            }
+            wide.index[k] = child.index;
+            wide.count[k] = child.count as u16;
+            wide.used |= 1 << k;
+        }
+        Child {
+            index: slot as u32,
+            count: 0,
+        }
     }
 
-    /// Nodes in the tree (the root's unused sibling slot included).
+    pub fn is_empty(&self) -> bool {
+        self.root.is_none()
+    }
+
+    /// Wide nodes in the tree.
     pub fn node_count(&self) -> usize {
-        2 * self.pairs.len()
+        self.nodes.len()
     }
 
     /// Primitive indices in leaf order: leaf slots [offset, offset + count)
@@ -112,20 +214,158 @@ impl Bvh {
         for (slot, index) in self.order.iter_mut().enumerate() {
             *index = slot as u32;
         }
+        self.identity = true;
         self
     }
 
     /// Bounds of everything in the hierarchy.
     pub fn bounds(&self) -> Aabb {
-        self.pairs.first().map_or(Aabb::EMPTY, |p| {
-            Aabb::new(p.0[0].min.into(), p.0[0].max.into())
-        })
+        if self.root.is_some() {
+            self.root_bounds
+        } else {
+            Aabb::EMPTY
+        }
     }
 
-    fn node(&self, id: u32) -> &Node {
-        &self.pairs[(id / 2) as usize].0[(id % 2) as usize]
+    /// Closest-hit traversal over o + t·d, t in (0, t_max). `test(index,
+    /// t_max)` intersects one primitive and returns its hit distance if it
+    /// is closer than `t_max`; traversal then shrinks to that distance.
+    /// Children are visited nearest first, and a subtree whose box starts
+    /// beyond the current hit is never opened. Returns the final `t_max` if
+    /// anything was hit.
+    #[inline]
+    pub fn closest<F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
+    where
+        F: FnMut(u32, f32) -> Option<f32>,
+    {
+        let mut current = self.root?;
+        let ray = BoxRay::new(o, d);
+        if !ray.hits_box(&self.root_bounds, t_max) {
+            return None;
+        }
+        let mut hit = false;
+        let mut stack = [0u64; STACK];
+        let mut stack_t = [0f32; STACK];
+        let mut top = 0usize;
+        loop {
+            if current.count > 0 {
+                let leaf = current.index..current.index + current.count;
+                for slot in leaf {
+                    let prim = if self.identity {
+                        slot
+                    } else {
+                        self.order[slot as usize]
+                    };
+                    if let Some(t) = test(prim, t_max) {
+                        t_max = t;
+                        hit = true;
+                    }
+                }
+            } else {
+                let node = &self.nodes[current.index as usize];
+                let (near, mask) = ray.entries(node, t_max);
+                // Hit children sorted by entry distance (at most four).
+                let mut order = [(Child { index: 0, count: 0 }, 0.0f32); WIDTH];
+                let mut n = 0;
+                let mut bits = mask & node.used;
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    {
+                        let entry = (
+                            Child {
+                                index: node.index[k],
+                                count: u32::from(node.count[k]),
+                            },
+                            near[k],
+                        );
+                        let mut j = n;
+                        while j > 0 && order[j - 1].1 > entry.1 {
+                            order[j] = order[j - 1];
+                            j -= 1;
+                        }
+                        order[j] = entry;
+                        n += 1;
+                    }
+                }
+                if n > 0 {
+                    for k in (1..n).rev() {
+                        stack[top] = order[k].0.pack();
+                        stack_t[top] = order[k].1;
+                        top += 1;
+                    }
+                    current = order[0].0;
+                    continue;
+                }
+            }
+            // Pop the nearest pending subtree that can still hold a closer hit.
+            loop {
+                if top == 0 {
+                    return hit.then_some(t_max);
+                }
+                top -= 1;
+                if stack_t[top] <= t_max {
+                    current = Child::unpack(stack[top]);
+                    break;
+                }
+            }
+        }
     }
 
+    /// Visits every primitive whose box the segment (0, t_max) touches,
+    /// until `visit` says stop. Returns true if it stopped early.
+    #[inline]
+    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
+    where
+        F: FnMut(u32) -> Visit,
+    {
+        let Some(mut current) = self.root else {
+            return false;
+        };
+        let ray = BoxRay::new(o, d);
+        if !ray.hits_box(&self.root_bounds, t_max) {
+            return false;
+        }
+        let mut stack = [0u64; STACK];
+        let mut top = 0usize;
+        loop {
+            if current.count > 0 {
+                let leaf = current.index..current.index + current.count;
+                for slot in leaf {
+                    let prim = if self.identity {
+                        slot
+                    } else {
+                        self.order[slot as usize]
+                    };
+                    if visit(prim) == Visit::Stop {
+                        return true;
+                    }
+                }
+            } else {
+                let node = &self.nodes[current.index as usize];
+                let (_, mask) = ray.entries(node, t_max);
+                let mut bits = mask & node.used;
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    stack[top] = Child {
+                        index: node.index[k],
+                        count: u32::from(node.count[k]),
+                    }
+                    .pack();
+                    top += 1;
+                }
+            }
+            if top == 0 {
+                return false;
+            }
+            top -= 1;
+            current = Child::unpack(stack[top]);
+        }
+    }
+}
+
+impl BinaryTree {
     /// Builds the subtree over `items` (whose first element sits at `start`
     /// in the final order) at `depth`, and returns its node.
     fn build_node(&mut self, items: &mut [BuildItem], start: usize, depth: usize) -> Node {
@@ -138,7 +378,7 @@ impl Bvh {
         };
         // The depth cap keeps traversal within its stack; halving splits
         // reach it only past 2^60 primitives.
-        if items.len() <= 1 || depth + 2 >= STACK {
+        if items.len() <= 1 || depth >= MAX_DEPTH {
             return leaf;
         }
         let split = best_split(items, bounds).or_else(|| {
@@ -165,130 +405,12 @@ impl Bvh {
             ..leaf
         }
     }
-
-    /// Closest-hit traversal over o + t·d, t in (0, t_max). `test(index,
-    /// t_max)` intersects one primitive and returns its hit distance if it
-    /// is closer than `t_max`; traversal then shrinks to that distance.
-    /// Children are visited nearest first, and a subtree whose box starts
-    /// beyond the current hit is never opened. Returns the final `t_max` if
-    /// anything was hit.
-    #[inline]
-    pub fn closest<F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
-    where
-        F: FnMut(u32, f32) -> Option<f32>,
-    {
-        let ray = BoxRay::new(o, d);
-        let root = &self.pairs.first()?.0[0];
-        ray.entry(root, t_max)?;
-        let mut hit = false;
-        let mut stack = [(0u32, 0.0f32); STACK];
-        let mut top = 0usize;
-        let mut node = root;
-        loop {
-            if node.count > 0 {
-                let first = node.offset as usize;
-                for &prim in &self.order[first..first + node.count as usize] {
-                    if let Some(t) = test(prim, t_max) {
-                        t_max = t;
-                        hit = true;
-                    }
-                }
-            } else {
-                let pair = &self.pairs[node.offset as usize].0;
-                let id = 2 * node.offset;
-                match (ray.entry(&pair[0], t_max), ray.entry(&pair[1], t_max)) {
-                    (Some(a), Some(b)) => {
-                        let (near, far, t_far) = if a <= b { (0, 1, b) } else { (1, 0, a) };
-                        stack[top] = (id + far, t_far);
-                        top += 1;
-                        node = &pair[near as usize];
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        node = &pair[0];
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        node = &pair[1];
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            }
-            // Pop the nearest pending subtree that can still hold a closer hit.
-            loop {
-                if top == 0 {
-                    return hit.then_some(t_max);
-                }
-                top -= 1;
-                let (next, t_entry) = stack[top];
-                if t_entry <= t_max {
-                    node = self.node(next);
-                    break;
-                }
-            }
-        }
-    }
-
-    /// Visits every primitive whose box the segment (0, t_max) touches,
-    /// until `visit` says stop. Returns true if it stopped early.
-    #[inline]
-    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
-    where
-        F: FnMut(u32) -> Visit,
-    {
-        let ray = BoxRay::new(o, d);
-        let Some(root) = self.pairs.first().map(|p| &p.0[0]) else {
-            return false;
-        };
-        if ray.entry(root, t_max).is_none() {
-            return false;
-        }
-        let mut stack = [0u32; STACK];
-        let mut top = 0usize;
-        let mut node = root;
-        loop {
-            if node.count > 0 {
-                let first = node.offset as usize;
-                for &prim in &self.order[first..first + node.count as usize] {
-                    if visit(prim) == Visit::Stop {
-                        return true;
-                    }
-                }
-            } else {
-                let pair = &self.pairs[node.offset as usize].0;
-                let (a, b) = (ray.entry(&pair[0], t_max), ray.entry(&pair[1], t_max));
-                match (a, b) {
-                    (Some(_), Some(_)) => {
-                        stack[top] = 2 * node.offset + 1;
-                        top += 1;
-                        node = &pair[0];
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        node = &pair[0];
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        node = &pair[1];
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            }
-            if top == 0 {
-                return false;
-            }
-            top -= 1;
-            node = self.node(stack[top]);
-        }
-    }
 }
 
 /// A ray prepared for slab tests against nodes.
 struct BoxRay {
-    o: Vec3A,
-    inv_d: Vec3A,
+    o: [Vec4; 3],
+    inv_d: [Vec4; 3],
 }
 
 impl BoxRay {
@@ -303,21 +425,42 @@ impl BoxRay {
             }
         };
         Self {
-            o: o.into(),
-            inv_d: Vec3A::new(inv(d.x), inv(d.y), inv(d.z)),
+            o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
+            inv_d: [
+                Vec4::splat(inv(d.x)),
+                Vec4::splat(inv(d.y)),
+                Vec4::splat(inv(d.z)),
+            ],
         }
     }
 
-    /// Where the ray enters the node's box within [0, t_max], if it does.
-    /// The exit distance is widened by 2γ₃ (pbrt) so that rounding never
-    /// culls a box the ray grazes; zero-thickness boxes still hit.
+    /// Entry distances of the ray into the node's four boxes within
+    /// [0, t_max], and a bit mask of the boxes it meets. The exit distance
+    /// is widened by 2γ₃ (pbrt) so that rounding never culls a box the ray
+    /// grazes; zero-thickness boxes still hit.
     #[inline(always)]
-    fn entry(&self, node: &Node, t_max: f32) -> Option<f32> {
-        let t0 = (Vec3A::from(node.min) - self.o) * self.inv_d;
-        let t1 = (Vec3A::from(node.max) - self.o) * self.inv_d;
+    fn entries(&self, node: &WideNode, t_max: f32) -> ([f32; WIDTH], u32) {
+        let mut near = Vec4::ZERO;
+        let mut far = Vec4::splat(t_max);
+        for axis in 0..3 {
+            let t0 = (Vec4::from(node.min[axis]) - self.o[axis]) * self.inv_d[axis];
+            let t1 = (Vec4::from(node.max[axis]) - self.o[axis]) * self.inv_d[axis];
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+        let far = far * (1.0 + 2.0 * gamma(3));
+        (near.to_array(), near.cmple(far).bitmask())
+    }
+
+    /// Whether the ray meets `b` within [0, t_max].
+    fn hits_box(&self, b: &Aabb, t_max: f32) -> bool {
+        let o = Vec3::new(self.o[0].x, self.o[1].x, self.o[2].x);
+        let inv = Vec3::new(self.inv_d[0].x, self.inv_d[1].x, self.inv_d[2].x);
+        let t0 = (b.min - o) * inv;
+        let t1 = (b.max - o) * inv;
         let near = t0.min(t1).max_element().max(0.0);
         let far = t0.max(t1).min_element().min(t_max) * (1.0 + 2.0 * gamma(3));
-        (near <= far).then_some(near)
+        near <= far
     }
 }
 

@@ -15,9 +15,10 @@ use glam::Vec3;
 #[derive(Debug, Clone, Copy)]
 pub struct RayShear {
     origin: Vec3,
-    kx: usize,
-    ky: usize,
-    kz: usize,
+    /// Which of the six axis permutations (kx, ky, kz) the ray uses; the
+    /// test is compiled once per permutation so that picking components is
+    /// free.
+    perm: u8,
     sx: f32,
     sy: f32,
     sz: f32,
@@ -41,11 +42,17 @@ impl RayShear {
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
+        let perm = match (kx, ky, kz) {
+            (1, 2, 0) => 0,
+            (2, 1, 0) => 1,
+            (2, 0, 1) => 2,
+            (0, 2, 1) => 3,
+            (0, 1, 2) => 4,
+            _ => 5, // (1, 0, 2)
+        };
         Self {
             origin,
-            kx,
-            ky,
-            kz,
+            perm,
             sx: d[kx] / d[kz],
             sy: d[ky] / d[kz],
             sz: 1.0 / d[kz],
@@ -55,10 +62,28 @@ impl RayShear {
     /// The hit with triangle (v0, v1, v2) for t in (0, t_max), either side.
     #[inline]
     pub fn intersect(&self, v0: Vec3, v1: Vec3, v2: Vec3, t_max: f32) -> Option<TriangleHit> {
-        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-        let a = v0 - self.origin;
-        let b = v1 - self.origin;
-        let c = v2 - self.origin;
+        match self.perm {
+            0 => self.intersect_in::<1, 2, 0>(v0, v1, v2, t_max),
+            1 => self.intersect_in::<2, 1, 0>(v0, v1, v2, t_max),
+            2 => self.intersect_in::<2, 0, 1>(v0, v1, v2, t_max),
+            3 => self.intersect_in::<0, 2, 1>(v0, v1, v2, t_max),
+            4 => self.intersect_in::<0, 1, 2>(v0, v1, v2, t_max),
+            _ => self.intersect_in::<1, 0, 2>(v0, v1, v2, t_max),
+        }
+    }
+
+    #[inline(always)]
+    fn intersect_in<const KX: usize, const KY: usize, const KZ: usize>(
+        &self,
+        v0: Vec3,
+        v1: Vec3,
+        v2: Vec3,
+        t_max: f32,
+    ) -> Option<TriangleHit> {
+        let (kx, ky, kz) = (KX, KY, KZ);
+        let a = (v0 - self.origin).to_array();
+        let b = (v1 - self.origin).to_array();
+        let c = (v2 - self.origin).to_array();
         let ax = a[kx] - self.sx * a[kz];
         let ay = a[ky] - self.sy * a[kz];
         let bx = b[kx] - self.sx * b[kz];

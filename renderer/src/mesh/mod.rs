@@ -20,7 +20,6 @@ pub use obj::{MeshError, parse_obj};
 /// An indexed triangle mesh ready for ray queries.
 #[derive(Debug, Clone)]
 pub struct TriangleMesh {
-    positions: Vec<Vec3>,
     /// One unit normal per position (from the file, or computed).
     normals: Vec<Vec3>,
     /// Vertex indices, in BVH leaf order.
@@ -95,7 +94,6 @@ impl TriangleMesh {
             .collect();
         Self {
             corners,
-            positions,
             normals,
             triangles,
             file_index,

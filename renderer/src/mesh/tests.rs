@@ -135,7 +135,7 @@ fn interpolated_normal_equals_vertex_normal_at_vertices() {
             let expect = m.normals[tri[k] as usize];
             assert!((s.shading_n - expect).length() < 1e-6);
             // On a sphere, angle-weighted normals point along the position.
-            assert!((expect - m.positions[tri[k] as usize]).length() < 0.05);
+            assert!((expect - m.corners[slot as usize][k]).length() < 0.05);
         }
     }
 }
