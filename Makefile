@@ -5,11 +5,13 @@
 
 CARGO ?= cargo
 PYTHON ?= python3
+VENV := .venv
+VENV_PY := $(VENV)/bin/python
 RELEASE_BIN := target/release
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions aa
 
-.PHONY: demo test build lint unit scenes-check bench clean
+.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree clean
 
 demo: build
 	@mkdir -p $(DEMO_OUT)
@@ -24,7 +26,7 @@ demo: build
 build:
 	$(CARGO) build --release --workspace --locked
 
-test: lint unit scenes-check
+test: lint unit scenes-check e2e
 
 lint:
 	$(CARGO) fmt --all --check
@@ -36,10 +38,25 @@ unit:
 scenes-check:
 	$(PYTHON) scenes/tools/sample_scenes.py --check
 
+# End-to-end tests in tests/ (pytest, real processes).
+e2e: venv
+	$(VENV_PY) -m pytest -q tests
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: requirements-dev.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
+	touch $@
+
 # Benchmarks are measurements, not tests: run them by hand and record the
 # figures in BENCHMARKS.md.
 bench:
 	$(CARGO) bench -p dusk-renderer --bench render
+
+# dusk against Embree on the same 1M-triangle mesh and rays, side by side.
+bench-embree: venv
+	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3
 
 clean:
 	$(CARGO) clean

@@ -6,7 +6,12 @@ Run the dusk side first; it writes the mesh, the rays and its hits:
     cargo bench -p dusk-renderer --bench raycast -- --out /tmp/raycast
     .venv/bin/python renderer/benches/embree_compare.py /tmp/raycast
 
-(`make bench-embree` does both.) This builds the same mesh in Embree
+or let this script run it, alternating with Embree round by round so that
+both engines see the same machine noise (what `make bench-embree` does):
+
+    .venv/bin/python renderer/benches/embree_compare.py /tmp/raycast --rounds 3 --dusk
+
+This builds the same mesh in Embree
 (`embreex`, robust mode), casts the same rays through its one-ray-at-a-time
 API on 1 thread and on 2 (two processes, each with its own copy of the
 scene), and compares every ray with dusk's answer:
@@ -25,7 +30,9 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import re
 import statistics
+import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -41,9 +48,16 @@ from embreex.mesh_construction import TriangleMesh
 # f32, so no engine resolves t better than about an ulp of the point's
 # coordinates: for hits closer than 2^-7 of the point's magnitude (where
 # 1e-5 of t is less than ~1.3 ulps) the tolerance is taken on that scale.
+#
+# A hit at grazing incidence (cosine c between ray and normal) is
+# ill-conditioned: rounding of the hit point moves t by that much over c.
+# Below c = 0.1 the difference is therefore weighed by c / 0.1, i.e.
+# measured across the surface rather than along the ray (such rays are a
+# few in a million).
 DISTANCE_TOLERANCE = 1e-5
 EDGE_TOLERANCE = 1e-5
 SHORT_HIT_SCALE = 2.0**-7
+GRAZING_COSINE = 0.1
 
 
 @dataclass
@@ -118,7 +132,10 @@ def compare(dusk: np.ndarray, embree: dict[str, np.ndarray], origins: np.ndarray
     rel = np.zeros(len(t_d))
     point = origins[both] + dirs[both] * t_e[both, None]
     scale = np.maximum(t_e[both], SHORT_HIT_SCALE * np.abs(point).max(axis=1))
-    rel[both] = np.abs(t_d[both] - t_e[both]) / np.maximum(scale, 1e-30)
+    ng = embree["Ng"][both]
+    cosine = np.abs(np.sum(ng * dirs[both], axis=1)) / np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
+    weight = np.minimum(1.0, cosine / GRAZING_COSINE)
+    rel[both] = weight * np.abs(t_d[both] - t_e[both]) / np.maximum(scale, 1e-30)
     edge_d = np.min(b_d, axis=1)
     edge_e = np.min(b_e, axis=1)
 
@@ -175,13 +192,62 @@ def run(data: Path, runs: int, parallel: bool) -> dict[str, Any]:
     return result
 
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_dusk(data: Path) -> dict[tuple[str, int], float]:
+    """One run of the dusk raycast bench; its Mrays/s by (ray set, threads)."""
+    out = subprocess.run(
+        ["cargo", "bench", "--quiet", "-p", "dusk-renderer", "--bench", "raycast", "--", "--runs", "1", "--out", str(data)],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    rates = {}
+    for name, threads, rate in re.findall(r"^\| (primary|incoherent) \| (\d) \| ([0-9.]+) \|", out, re.M):
+        rates[(name, int(threads))] = float(rate)
+    build = re.search(r"BVH build .*median ([0-9.]+) s", out)
+    if build:
+        rates[("build", 1)] = float(build.group(1))
+    return rates
+
+
+def side_by_side(data: Path, rounds: int) -> None:
+    """Alternates dusk and Embree runs and prints medians and ratios."""
+    dusk_runs: list[dict[tuple[str, int], float]] = []
+    embree_runs: list[dict[str, Any]] = []
+    for r in range(rounds):
+        dusk_runs.append(run_dusk(data))
+        embree_runs.append(run(data, 1, True))
+        print(f"round {r + 1}/{rounds} done", file=sys.stderr)
+    med = statistics.median
+    print(f"mesh: {embree_runs[0]['triangles']} triangles; medians of {rounds} alternating rounds")
+    print(f"BVH build, 1 thread: dusk {med(d[('build', 1)] for d in dusk_runs):.3f} s, "
+          f"Embree {med(e['embree_build_s'] for e in embree_runs):.3f} s")
+    print("| rays | threads | dusk Mrays/s | Embree Mrays/s | dusk / Embree |")
+    print("|---|---|---|---|---|")
+    for name in ("primary", "incoherent"):
+        for threads, key in ((1, "embree_1_thread_mrays"), (2, "embree_2_threads_mrays")):
+            d = med(run[(name, threads)] for run in dusk_runs)
+            e = med(run["sets"][name][key] for run in embree_runs)
+            print(f"| {name} | {threads} | {d:.2f} | {e:.2f} | {d / e:.2f} |")
+    for name, entry in embree_runs[-1]["sets"].items():
+        print(f"{name}: {json.dumps(entry['agreement'])}")
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("data", type=Path, help="folder written by the raycast bench's --out")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--no-parallel", action="store_true", help="skip the 2-process Embree run")
     parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--dusk", action="store_true", help="run dusk's bench too, alternating, and print both")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds with --dusk")
     args = parser.parse_args(argv)
+    if args.dusk:
+        side_by_side(args.data.resolve(), args.rounds)
+        return 0
     result = run(args.data, args.runs, not args.no_parallel)
     print(f"Embree (embreex, robust) on {result['triangles']} triangles: build {result['embree_build_s']:.3f} s")
     print("| rays | Embree 1 thread Mrays/s | Embree 2 threads Mrays/s |")

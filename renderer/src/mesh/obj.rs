@@ -31,7 +31,6 @@ pub fn parse_obj(bytes: &[u8]) -> Result<TriangleMesh, MeshError> {
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
         Ok((Vec::new(), Default::default()))
