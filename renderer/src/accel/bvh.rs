@@ -27,6 +27,9 @@ const MAX_DEPTH: usize = 62;
 const WIDTH: usize = 4;
 /// Traversal stack: at most WIDTH − 1 entries pushed per level.
 const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
+/// Trees at most this deep (in wide nodes) use the small stack.
+const SHALLOW_DEPTH: usize = 10;
+const SHALLOW_STACK: usize = (WIDTH - 1) * SHALLOW_DEPTH + 1;
 
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
@@ -101,6 +104,8 @@ pub enum Visit {
 pub struct Bvh {
     /// Leaf slots are the primitive indices (see `with_identity_order`).
     identity: bool,
+    /// Depth of the wide tree (1 for a lone root).
+    depth: usize,
     nodes: Vec<WideNode>,
     root: Option<Child>,
     root_bounds: Aabb,
@@ -139,7 +144,7 @@ impl Bvh {
             let root = tree.build_node(&mut items, 0, 0);
             bvh.root_bounds = Aabb::new(root.min.into(), root.max.into());
             bvh.nodes.reserve(tree.pairs.len() / 2 + 1);
-            bvh.root = Some(bvh.collapse(&tree, &root));
+            bvh.root = Some(bvh.collapse(&tree, &root, 1));
         }
         bvh.order = items.iter().map(|it| it.index).collect();
         bvh
@@ -148,7 +153,8 @@ impl Bvh {
     /// Turns the binary subtree at `node` into wide nodes; returns its
     /// reference. A node's four children are found by opening, while fewer
     /// than four, the interior child of largest surface area.
-    fn collapse(&mut self, tree: &BinaryTree, node: &Node) -> Child {
+    fn collapse(&mut self, tree: &BinaryTree, node: &Node, depth: usize) -> Child {
+        self.depth = self.depth.max(depth);
         if node.count > 0 {
             return Child {
                 index: node.offset,
@@ -177,7 +183,7 @@ impl Bvh {
             _pad: 0,
         });
         for (k, kid) in kids.iter().enumerate() {
-            let child = self.collapse(tree, kid);
+            let child = self.collapse(tree, kid, depth + 1);
             let wide = &mut self.nodes[slot];
             for axis in 0..3 {
                 wide.min[axis][k] = kid.min[axis];
@@ -234,7 +240,21 @@ impl Bvh {
     /// beyond the current hit is never opened. Returns the final `t_max` if
     /// anything was hit.
     #[inline]
-    pub fn closest<F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
+    pub fn closest<F>(&self, o: Vec3, d: Vec3, t_max: f32, test: F) -> Option<f32>
+    where
+        F: FnMut(u32, f32) -> Option<f32>,
+    {
+        // The stack is zeroed on every call, so shallow trees (most scenes'
+        // top level) get a small one.
+        if self.depth <= SHALLOW_DEPTH {
+            self.closest_with::<SHALLOW_STACK, F>(o, d, t_max, test)
+        } else {
+            self.closest_with::<STACK, F>(o, d, t_max, test)
+        }
+    }
+
+    #[inline]
+    fn closest_with<const N: usize, F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
     where
         F: FnMut(u32, f32) -> Option<f32>,
     {
@@ -244,8 +264,8 @@ impl Bvh {
             return None;
         }
         let mut hit = false;
-        let mut stack = [0u64; STACK];
-        let mut stack_t = [0f32; STACK];
+        let mut stack = [0u64; N];
+        let mut stack_t = [0f32; N];
         let mut top = 0usize;
         loop {
             if current.count > 0 {
@@ -315,7 +335,19 @@ impl Bvh {
     /// Visits every primitive whose box the segment (0, t_max) touches,
     /// until `visit` says stop. Returns true if it stopped early.
     #[inline]
-    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
+    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, visit: F) -> bool
+    where
+        F: FnMut(u32) -> Visit,
+    {
+        if self.depth <= SHALLOW_DEPTH {
+            self.any_with::<SHALLOW_STACK, F>(o, d, t_max, visit)
+        } else {
+            self.any_with::<STACK, F>(o, d, t_max, visit)
+        }
+    }
+
+    #[inline]
+    fn any_with<const N: usize, F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
     where
         F: FnMut(u32) -> Visit,
     {
@@ -326,7 +358,7 @@ impl Bvh {
         if !ray.hits_box(&self.root_bounds, t_max) {
             return false;
         }
-        let mut stack = [0u64; STACK];
+        let mut stack = [0u64; N];
         let mut top = 0usize;
         loop {
             if current.count > 0 {
