@@ -254,7 +254,13 @@ impl Bvh {
     }
 
     #[inline]
-    fn closest_with<const N: usize, F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
+    fn closest_with<const N: usize, F>(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        mut t_max: f32,
+        mut test: F,
+    ) -> Option<f32>
     where
         F: FnMut(u32, f32) -> Option<f32>,
     {
