@@ -24,6 +24,7 @@ pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod shading;
+pub mod sky;
 pub mod stats;
 mod trace;
 

@@ -19,6 +19,7 @@ use crate::mesh::{MeshError, TriangleMesh, parse_obj};
 pub(crate) use crate::primitive::SpawnedFrom;
 use crate::primitive::{Geometry, Primitive};
 use crate::scene::{Background, Material, Node, NodeKind, Scene};
+use crate::sky::SkyModel;
 
 /// A material in the form the shader uses.
 #[derive(Debug, Clone, Copy)]
@@ -102,6 +103,8 @@ pub struct PreparedScene {
     pub(crate) lights: Vec<PointLight>,
     pub(crate) ambient: Vec3,
     pub(crate) background: Background,
+    /// The sky, if the scene has one.
+    pub sky: Option<SkyModel>,
     pub(crate) camera: Camera,
     /// Frame size, samples and depth from `render`.
     pub width: u32,
@@ -161,6 +164,7 @@ impl PreparedScene {
                 .collect(),
             ambient: scene.ambient_light.into(),
             background: r.background,
+            sky: scene.sky.as_ref().map(SkyModel::new),
             camera: Camera::new(&scene.camera, r.width, r.height),
             width: r.width,
             height: r.height,

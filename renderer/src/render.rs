@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::prepare::PreparedScene;
 use crate::sampler::SampleKey;
 use crate::stats::RayStats;
-use crate::trace::PathState;
+use crate::trace::{Frame, PathState};
 
 /// A rectangle of the frame, in pixels from the top-left corner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,6 +112,10 @@ impl PreparedScene {
         if !time.is_finite() {
             return Err(RenderError::BadTime(time));
         }
+        let frame = Frame {
+            scene: self,
+            sky: self.sky.as_ref().map(|sky| sky.at(time)),
+        };
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];
         let stats = pixels
             .par_chunks_mut(rect.width as usize)
@@ -120,7 +124,7 @@ impl PreparedScene {
                 let mut stats = RayStats::default();
                 let y = rect.y + row as u32;
                 for (col, pixel) in out.iter_mut().enumerate() {
-                    *pixel = self.pixel(time, rect.x + col as u32, y, &mut stats);
+                    *pixel = frame.pixel(time, rect.x + col as u32, y, &mut stats);
                 }
                 progress(u64::from(rect.width));
                 stats
@@ -132,12 +136,14 @@ impl PreparedScene {
             stats,
         })
     }
+}
 
+impl Frame<'_> {
     /// The radiance of pixel (x, y): the mean of an n×n grid of jittered
     /// samples, or the single ray through the centre when n = 1.
     fn pixel(&self, time: f64, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
-        let key = SampleKey::pixel(self.seed, time, x, y);
-        let n = self.aa;
+        let key = SampleKey::pixel(self.scene.seed, time, x, y);
+        let n = self.scene.aa;
         let mut sum = Vec3::ZERO;
         for j in 0..n {
             for i in 0..n {
@@ -150,7 +156,7 @@ impl PreparedScene {
                         (j as f32 + rng.next_f32()) / n as f32,
                     )
                 };
-                let ray = self.camera.ray(x as f32 + dx, y as f32 + dy);
+                let ray = self.scene.camera.ray(x as f32 + dx, y as f32 + dy);
                 stats.primary += 1;
                 let radiance = self.trace(&ray, None, PathState::PRIMARY, stats);
                 if radiance.is_finite() {

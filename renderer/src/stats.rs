@@ -14,6 +14,10 @@ pub struct RayStats {
     pub reflected: u64,
     /// Refracted rays.
     pub refracted: u64,
+    /// Sky evaluations (rays that left the scene under a sky).
+    pub sky: u64,
+    /// Fog (aerial perspective) evaluations, one per hit under a fogged sky.
+    pub fog: u64,
     /// Samples whose radiance came out NaN or infinite (a bug; written as
     /// black and counted here so that tests and the CLI can see it).
     pub non_finite: u64,
@@ -31,6 +35,8 @@ impl AddAssign for RayStats {
         self.shadow += o.shadow;
         self.reflected += o.reflected;
         self.refracted += o.refracted;
+        self.sky += o.sky;
+        self.fog += o.fog;
         self.non_finite += o.non_finite;
     }
 }

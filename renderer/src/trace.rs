@@ -22,6 +22,7 @@ use glam::Vec3;
 use crate::geometry::{Ray, SelfHit, offset_ray_origin};
 use crate::prepare::{Hit, PreparedScene, SpawnedFrom, SurfaceMaterial};
 use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
+use crate::sky::FrameSky;
 use crate::stats::RayStats;
 
 /// Secondary rays that would carry less of the pixel than this are not cast.
@@ -50,7 +51,15 @@ impl PathState {
     }
 }
 
-impl PreparedScene {
+/// One frame of a prepared scene: the scene plus what depends on the
+/// frame's time (the sky and its sun).
+#[derive(Debug)]
+pub(crate) struct Frame<'a> {
+    pub scene: &'a PreparedScene,
+    pub sky: Option<FrameSky>,
+}
+
+impl Frame<'_> {
     /// Radiance arriving along `ray`.
     pub(crate) fn trace(
         &self,
@@ -59,10 +68,33 @@ impl PreparedScene {
         path: PathState,
         stats: &mut RayStats,
     ) -> Vec3 {
-        let Some(hit) = self.intersect(ray, f32::INFINITY, from) else {
-            return self.background(ray.dir);
+        let Some(hit) = self.scene.intersect(ray, f32::INFINITY, from) else {
+            return self.leaving(ray, stats);
         };
-        let m = &self.materials[hit.material as usize];
+        let color = self.shade(ray, &hit, path, stats);
+        match &self.sky {
+            Some(sky) if sky.model.fog => {
+                stats.fog += 1;
+                sky.fog(ray.origin, ray.dir, (hit.p - ray.origin).length(), color)
+            }
+            _ => color,
+        }
+    }
+
+    /// What a ray that leaves the scene sees: the sky, or the background.
+    fn leaving(&self, ray: &Ray, stats: &mut RayStats) -> Vec3 {
+        match &self.sky {
+            Some(sky) => {
+                stats.sky += 1;
+                sky.radiance(ray.origin, ray.dir)
+            }
+            None => self.scene.background(ray.dir),
+        }
+    }
+
+    /// The light leaving a hit toward the ray's origin.
+    fn shade(&self, ray: &Ray, hit: &Hit, path: PathState, stats: &mut RayStats) -> Vec3 {
+        let m = &self.scene.materials[hit.material as usize];
         let entering = ray.dir.dot(hit.n) < 0.0;
         // Geometric and shading normals, both on the side the ray came from.
         let (facing, shading) = if entering {
@@ -87,20 +119,20 @@ impl PreparedScene {
 
         let mut color = Vec3::ZERO;
         if w.direct > 0.0 {
-            color += w.direct * self.direct_light(&hit, m, facing, shading, -ray.dir, stats);
+            color += w.direct * self.direct_light(hit, m, facing, shading, -ray.dir, stats);
         }
-        if path.depth >= self.max_depth {
+        if path.depth >= self.scene.max_depth {
             return color;
         }
         let worth_casting = |weight: f32| weight > 0.0 && path.weight * weight >= MIN_RAY_WEIGHT;
         if worth_casting(w.reflected) {
             let dir = mirror(ray.dir, shading, facing);
             stats.reflected += 1;
-            color += w.reflected * self.spawn(&hit, dir, path.child(w.reflected), stats);
+            color += w.reflected * self.spawn(hit, dir, path.child(w.reflected), stats);
         }
         if let (true, Some(dir)) = (worth_casting(w.refracted), transmitted) {
             stats.refracted += 1;
-            color += w.refracted * self.spawn(&hit, dir, path.child(w.refracted), stats);
+            color += w.refracted * self.spawn(hit, dir, path.child(w.refracted), stats);
         }
         color
     }
@@ -111,9 +143,9 @@ impl PreparedScene {
         self.trace(&ray, Some(from), path, stats)
     }
 
-    /// Ambient plus Phong light from every visible point light. Lights
-    /// below the geometric surface (`facing`) are not seen; the Phong terms
-    /// use the shading normal.
+    /// Ambient plus Phong light from every visible point light and the sun.
+    /// Lights below the geometric surface (`facing`) are not seen; the Phong
+    /// terms use the shading normal.
     fn direct_light(
         &self,
         hit: &Hit,
@@ -123,8 +155,22 @@ impl PreparedScene {
         to_viewer: Vec3,
         stats: &mut RayStats,
     ) -> Vec3 {
-        let mut color = m.kd * self.ambient;
-        for light in &self.lights {
+        let mut color = m.kd * self.scene.ambient;
+        if let Some(sky) = self.sky.as_ref().filter(|s| s.sun_light != Vec3::ZERO) {
+            let l = sky.sun.as_vec3();
+            if facing.dot(l) > 0.0 {
+                let (shadow_ray, from) = leave(hit, l);
+                stats.shadow += 1;
+                let visible = self
+                    .scene
+                    .transmittance(&shadow_ray, f32::INFINITY, Some(from));
+                if visible > 0.0 {
+                    let arriving = sky.sun_light * visible;
+                    color += phong(m.kd, m.ks, m.shininess, shading, to_viewer, l, arriving);
+                }
+            }
+        }
+        for light in &self.scene.lights {
             let to_light = light.pos - hit.p;
             let dist = to_light.length();
             if !(dist > 0.0) {
@@ -140,7 +186,7 @@ impl PreparedScene {
             let attenuation = 1.0 / (c0 + c1 * dist + c2 * dist * dist).max(1e-12);
             let (shadow_ray, from) = leave(hit, l);
             stats.shadow += 1;
-            let visible = self.transmittance(&shadow_ray, dist, Some(from));
+            let visible = self.scene.transmittance(&shadow_ray, dist, Some(from));
             if visible > 0.0 {
                 let arriving = light.color * (attenuation * visible);
                 color += phong(m.kd, m.ks, m.shininess, shading, to_viewer, l, arriving);

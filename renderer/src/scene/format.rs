@@ -48,6 +48,10 @@ pub struct Scene {
     pub camera: Camera,
     #[serde(default)]
     pub render: RenderSettings,
+    /// The physically based sky; without it rays that leave the scene see
+    /// `render.background` and no atmosphere work is done at all.
+    #[serde(default)]
+    pub sky: Option<SkySettings>,
     /// The folder mesh paths are relative to: the scene file's folder when
     /// read by [`super::load`], none for a scene parsed from a string.
     #[serde(skip)]
@@ -228,6 +232,68 @@ impl Default for RenderSettings {
     }
 }
 
+/// How the sky's scattering integral is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum SkyMethod {
+    /// Graded view march with a precomputed sun-transmittance table.
+    #[default]
+    Table,
+    /// The seed's midpoint march (8 view segments, 16 light samples).
+    Seed,
+    /// Converged quadrature, for reference images (slow).
+    Reference,
+}
+
+/// What colours the sun's light on surfaces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum SunLightModel {
+    /// The sun's intensity times the transmittance toward the sun.
+    #[default]
+    Transmittance,
+    /// The seed's choice: the sky's colour in the sun's direction.
+    SkyColor,
+}
+
+/// The dynamic sky (seed report sections 6 and 8).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct SkySettings {
+    /// Hours of the day; drives the sun (12 is noon, 18 sunset).
+    #[serde(default = "defaults::time_of_day")]
+    pub time_of_day: f64,
+    /// Solar intensity (the seed's and Scratchapixel's 20).
+    #[serde(default = "defaults::sun_intensity")]
+    pub sun_intensity: f64,
+    #[serde(default)]
+    pub method: SkyMethod,
+    /// View-ray steps [default: 8 for `seed`, 32 for `table`, 2048 for
+    /// `reference`].
+    #[serde(default)]
+    pub view_samples: Option<u32>,
+    /// Light-ray samples of the `seed` method [default 16].
+    #[serde(default)]
+    pub light_samples: Option<u32>,
+    /// Mie phase asymmetry g.
+    #[serde(default = "defaults::mie_g")]
+    pub mie_g: f64,
+    /// Multiplier of the Mie (aerosol) density; 1 is a clear day.
+    #[serde(default = "defaults::turbidity")]
+    pub turbidity: f64,
+    /// Draw the sun's disc.
+    #[serde(default)]
+    pub sun_disc: bool,
+    #[serde(default)]
+    pub sun_light: SunLightModel,
+    /// Aerial perspective in front of surfaces.
+    #[serde(default = "defaults::fog")]
+    pub fog: bool,
+    /// Metres of air per scene unit along fog paths.
+    #[serde(default = "defaults::fog_scale")]
+    pub fog_scale: f64,
+}
+
 /// The user parameters of Hable's piecewise power curve (2017).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "camelCase")]
@@ -321,6 +387,24 @@ pub(crate) mod defaults {
         0.5
     }
     pub fn gamma() -> f32 {
+        1.0
+    }
+    pub fn time_of_day() -> f64 {
+        12.0
+    }
+    pub fn sun_intensity() -> f64 {
+        20.0
+    }
+    pub fn mie_g() -> f64 {
+        0.76
+    }
+    pub fn turbidity() -> f64 {
+        1.0
+    }
+    pub fn fog() -> bool {
+        true
+    }
+    pub fn fog_scale() -> f64 {
         1.0
     }
 }

@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::SceneError;
 pub use format::{
-    Camera, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene, ToneMapSettings,
+    Camera, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene, SkyMethod, SkySettings,
+    SunLightModel, ToneMapSettings,
 };
 pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_TRACE_DEPTH};
 pub use values::{Background, Rotation, Rotations, Scale};
@@ -36,6 +37,11 @@ impl Scene {
     /// changing a parsed scene (e.g. applying command-line overrides).
     pub fn validate(&self) -> Result<(), SceneError> {
         validate::validate(self)
+    }
+
+    /// The frame time when none is given: the sky's time of day, else noon.
+    pub fn default_time(&self) -> f64 {
+        self.sky.as_ref().map_or(12.0, |s| s.time_of_day)
     }
 }
 

@@ -9,7 +9,8 @@ use glam::Vec3;
 
 use super::error::SceneError;
 use super::format::{
-    Camera, Light, Material, Node, NodeKind, RenderSettings, Scene, ToneMapSettings,
+    Camera, Light, Material, Node, NodeKind, RenderSettings, Scene, SkyMethod, SkySettings,
+    ToneMapSettings,
 };
 use super::values::Background;
 
@@ -35,6 +36,9 @@ pub fn validate(scene: &Scene) -> Check {
     non_negative("ambientLight", &scene.ambient_light)?;
     check_camera(&scene.camera)?;
     check_render(&scene.render)?;
+    if let Some(sky) = &scene.sky {
+        check_sky(sky)?;
+    }
     check_node(scene, &scene.root, "root", 0)
 }
 
@@ -152,6 +156,47 @@ fn check_render(r: &RenderSettings) -> Check {
         ));
     }
     check_tone_map(&r.tone_map)
+}
+
+fn check_sky(s: &SkySettings) -> Check {
+    in_range64("sky.timeOfDay", s.time_of_day, -48.0, 48.0)?;
+    in_range64("sky.sunIntensity", s.sun_intensity, 0.0, 1e6)?;
+    in_range64("sky.mieG", s.mie_g, 0.0, 0.9999)?;
+    in_range64("sky.turbidity", s.turbidity, 0.0, 50.0)?;
+    if !(s.fog_scale > 0.0 && s.fog_scale <= 1e6) {
+        return Err(SceneError::invalid(
+            "sky.fogScale",
+            format!("must be in (0, 1e6], got {}", s.fog_scale),
+        ));
+    }
+    for (name, value) in [
+        ("viewSamples", s.view_samples),
+        ("lightSamples", s.light_samples),
+    ] {
+        if let Some(n) = value.filter(|n| !(1..=65536).contains(n)) {
+            return Err(SceneError::invalid(
+                format!("sky.{name}"),
+                format!("must be in 1..=65536, got {n}"),
+            ));
+        }
+    }
+    if s.light_samples.is_some() && s.method != SkyMethod::Seed {
+        return Err(SceneError::invalid(
+            "sky.lightSamples",
+            "only the `seed` method marches light rays; the others integrate them exactly or by table",
+        ));
+    }
+    Ok(())
+}
+
+fn in_range64(path: &str, x: f64, lo: f64, hi: f64) -> Check {
+    if !(x >= lo && x <= hi) {
+        return Err(SceneError::invalid(
+            path,
+            format!("must be in [{lo}, {hi}], got {x}"),
+        ));
+    }
+    Ok(())
 }
 
 fn check_tone_map(t: &ToneMapSettings) -> Check {

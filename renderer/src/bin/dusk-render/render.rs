@@ -10,9 +10,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::args::RenderArgs;
 
-/// Frame time when neither `--time` nor the scene sets one.
-const DEFAULT_TIME: f64 = 12.0;
-
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
     #[error("{}: {source}", file.display())]
@@ -50,7 +47,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         scene.render.aa = aa;
     }
     scene.validate().map_err(CliError::Override)?;
-    let time = args.time.unwrap_or(DEFAULT_TIME);
+    let time = args.time.unwrap_or_else(|| scene.default_time());
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
@@ -110,11 +107,13 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         s.total_rays() as f64 / wall / 1e6
     );
     println!(
-        "rays: {} primary, {} shadow, {} reflected, {} refracted ({} total)",
+        "rays: {} primary, {} shadow, {} reflected, {} refracted ({} total); sky {}, fog {} evaluations",
         s.primary,
         s.shadow,
         s.reflected,
         s.refracted,
-        s.total_rays()
+        s.total_rays(),
+        s.sky,
+        s.fog
     );
 }

@@ -1,0 +1,167 @@
+//! The dynamic sky: Nishita single scattering (Rayleigh + Mie) over a
+//! spherical planet, the sun by time of day, the sunlight it sends, and the
+//! same scattering as fog in front of surfaces (seed report sections 6
+//! and 8).
+//!
+//! ```json
+//! "sky": { "timeOfDay": 17.0, "method": "table", "turbidity": 1, "fog": true, "fogScale": 10 }
+//! ```
+//!
+//! The scene origin is on the ground; scene units are metres of altitude.
+//! [`SkyModel`] is built once per scene; [`FrameSky`] once per frame time
+//! (the sun's direction and light). A scene without `sky` builds neither
+//! and never calls into this module.
+
+mod atmosphere;
+mod integrate;
+mod phase;
+mod sun;
+mod transmittance;
+
+use glam::{DVec3, Vec3};
+
+pub use atmosphere::{Atmosphere, PLANET_RADIUS, TOP_RADIUS};
+pub use integrate::{Method, Scatter, scatter};
+pub use phase::{cornette_shanks, rayleigh};
+pub use sun::{SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction};
+pub use transmittance::{TransmittanceTable, optical_depth_to_top};
+
+use crate::scene::{SkyMethod, SkySettings, SunLightModel};
+
+/// A scene's sky, ready for any frame time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkyModel {
+    pub atmosphere: Atmosphere,
+    pub method: Method,
+    pub sun_disc: bool,
+    pub sun_light: SunLightModel,
+    pub fog: bool,
+    pub fog_scale: f64,
+}
+
+impl SkyModel {
+    pub fn new(s: &SkySettings) -> Self {
+        let method = match s.method {
+            SkyMethod::Seed => Method::Seed {
+                view: s.view_samples.unwrap_or(8),
+                light: s.light_samples.unwrap_or(16),
+            },
+            SkyMethod::Table => Method::Table {
+                view: s.view_samples.unwrap_or(32),
+            },
+            SkyMethod::Reference => Method::Reference {
+                view: s.view_samples.unwrap_or(2048),
+            },
+        };
+        if matches!(method, Method::Table { .. }) {
+            // Build the shared table now, not inside the first pixel.
+            TransmittanceTable::shared();
+        }
+        Self {
+            atmosphere: Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity),
+            method,
+            sun_disc: s.sun_disc,
+            sun_light: s.sun_light,
+            fog: s.fog,
+            fog_scale: s.fog_scale,
+        }
+    }
+
+    /// The sky at a frame time.
+    pub fn at(&self, time_of_day: f64) -> FrameSky {
+        let sun = sun_direction(time_of_day);
+        let ground = DVec3::new(0.0, PLANET_RADIUS, 0.0);
+        let light = match self.sun_light {
+            SunLightModel::Transmittance => sunlight(&self.atmosphere, sun, 0.0),
+            SunLightModel::SkyColor => {
+                let fraction = visible_fraction(sun.y.clamp(-1.0, 1.0).asin());
+                scatter(
+                    &self.atmosphere,
+                    self.method,
+                    ground,
+                    0.0,
+                    sun,
+                    f64::INFINITY,
+                    sun,
+                )
+                .inscatter
+                    * fraction
+            }
+        };
+        FrameSky {
+            model: self.clone(),
+            sun,
+            sun_light: light.as_vec3(),
+        }
+    }
+}
+
+/// The sky of one frame.
+#[derive(Debug, Clone)]
+pub struct FrameSky {
+    pub model: SkyModel,
+    /// Unit direction toward the sun.
+    pub sun: DVec3,
+    /// Colour of the sun as a distant light on surfaces.
+    pub sun_light: Vec3,
+}
+
+impl FrameSky {
+    /// Planet-centred position and altitude of a scene point (altitude
+    /// clamped at the ground).
+    fn locate(origin: Vec3) -> (DVec3, f64) {
+        let h = f64::from(origin.y).max(0.0);
+        (
+            DVec3::new(f64::from(origin.x), PLANET_RADIUS + h, f64::from(origin.z)),
+            h,
+        )
+    }
+
+    /// Radiance of the sky seen along a ray leaving the scene.
+    pub fn radiance(&self, origin: Vec3, dir: Vec3) -> Vec3 {
+        let (p, h) = Self::locate(origin);
+        let d = dir.as_dvec3();
+        let s = scatter(
+            &self.model.atmosphere,
+            self.model.method,
+            p,
+            h,
+            d,
+            f64::INFINITY,
+            self.sun,
+        );
+        let mut l = s.inscatter;
+        if self.model.sun_disc && d.dot(self.sun) > SUN_ANGULAR_RADIUS.cos() {
+            let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
+            l += self.model.atmosphere.sun_intensity / solid_angle * s.transmittance;
+        }
+        finite(l)
+    }
+
+    /// Aerial perspective over the first `t` scene units of a ray: the
+    /// colour `surface` seen at that distance becomes
+    /// surface · T(0, t) + inscatter(0, t).
+    pub fn fog(&self, origin: Vec3, dir: Vec3, t: f32, surface: Vec3) -> Vec3 {
+        let (p, h) = Self::locate(origin);
+        let distance = f64::from(t) * self.model.fog_scale;
+        let s = scatter(
+            &self.model.atmosphere,
+            self.model.method,
+            p,
+            h,
+            dir.as_dvec3(),
+            distance,
+            self.sun,
+        );
+        finite(surface.as_dvec3() * s.transmittance + s.inscatter)
+    }
+}
+
+/// Radiance as f32, with any non-finite component (a bug) as 0.
+fn finite(v: DVec3) -> Vec3 {
+    let v = v.as_vec3();
+    Vec3::select(v.is_finite_mask(), v.max(Vec3::ZERO), Vec3::ZERO)
+}
+
+#[cfg(test)]
+mod tests;
