@@ -11,7 +11,7 @@ RELEASE_BIN := target/release
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions aa
 
-.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree clean
+.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip clean
 
 demo: build
 	@mkdir -p $(DEMO_OUT)
@@ -21,6 +21,10 @@ demo: build
 	done
 	@$(RELEASE_BIN)/dusk-render scenes/aa.json -o $(DEMO_OUT)/aa_off.png --aa 1 --quiet
 	@echo "rendered scenes/aa.json with --aa 1 (anti-aliasing off) -> $(DEMO_OUT)/aa_off.png"
+	@$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(DEMO_OUT)/fog.png --quiet
+	@$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(DEMO_OUT)/fog_off.png --set sky.fog=false --quiet
+	@echo "rendered scenes/fog.json with and without fog -> $(DEMO_OUT)/fog.png, fog_off.png"
+	@$(MAKE) --no-print-directory sky-strip
 	@echo "demo images are in $(CURDIR)/$(DEMO_OUT)/"
 
 build:
@@ -57,6 +61,14 @@ bench:
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv
 	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3
+
+# Seed figure 6: the empty sky from 12:00 to 18:00, one frame an hour.
+sky-strip: build
+	@mkdir -p $(DEMO_OUT)
+	@for t in 12 13 14 15 16 17 18; do \
+		$(RELEASE_BIN)/dusk-render scenes/sky_day.json -o $(DEMO_OUT)/sky_$$t.png --time $$t --quiet || exit 1; \
+	done
+	@echo "rendered the sky strip, 12:00 to 18:00 -> $(DEMO_OUT)/sky_12.png ... sky_18.png"
 
 clean:
 	$(CARGO) clean

@@ -24,7 +24,9 @@ def raycast_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("raycast")
     subprocess.run(
         [
-            "cargo", "bench", "--quiet", "-p", "dusk-renderer", "--bench", "raycast", "--",
+            # The test profile shares the unit tests' build: no second, LTO build.
+            "cargo", "bench", "--quiet", "--profile", "test", "-p", "dusk-renderer",
+            "--bench", "raycast", "--",
             "--triangles", "100000", "--side", "320", "--runs", "1", "--out", str(out),
         ],
         cwd=ROOT,

@@ -168,3 +168,69 @@ fn bad_input_gets_one_clear_error() {
     assert_eq!(run.status.code(), Some(2), "usage errors exit 2");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn set_overrides_scene_values_and_is_validated() {
+    let dir = scratch("set");
+    let (on, off) = (dir.join("on.png"), dir.join("off.png"));
+    let scene = scenes_dir().join("fog.json");
+    let common = ["--size", "48x27", "--aa", "1"];
+    let run = dusk_render(&[&[path(&scene), "-o", path(&on)], &common[..]].concat());
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(!stdout.contains("fog 0 evaluations"), "fog is on: {stdout}");
+    let run = dusk_render(
+        &[
+            &[path(&scene), "-o", path(&off), "--set", "sky.fog=false"],
+            &common[..],
+        ]
+        .concat(),
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("fog 0 evaluations"), "{stdout}");
+    assert_ne!(std::fs::read(&on).unwrap(), std::fs::read(&off).unwrap());
+    let run = dusk_render(&[path(&scene), "-o", path(&off), "--set", "sky.turbidity=-1"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        run.status.code() == Some(1) && stderr.contains("sky.turbidity: must be in"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn sky_export_writes_an_equirectangular_exr_and_png() {
+    let dir = scratch("sky");
+    let exr = dir.join("sky.exr");
+    let run = dusk_render(&[
+        "sky",
+        "-o",
+        path(&exr),
+        "--time",
+        "17.25",
+        "--size",
+        "64x32",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let hdr = image::open(&exr).unwrap().to_rgb32f();
+    assert_eq!(hdr.dimensions(), (64, 32));
+    let png = image::open(dir.join("sky.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (64, 32));
+    // Upper half is sky, brightest toward the sun (centre column, low).
+    let lum = |x: u32, y: u32| hdr.get_pixel(x, y).0.iter().sum::<f32>();
+    assert!(lum(32, 14) > lum(0, 14), "toward the sun is brighter");
+    assert!(lum(32, 14) > lum(32, 1));
+    assert!(
+        hdr.pixels()
+            .all(|p| p.0.iter().all(|c| c.is_finite() && *c >= 0.0))
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

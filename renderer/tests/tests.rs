@@ -8,4 +8,5 @@ mod cli;
 mod determinism;
 mod extremes;
 mod meshes;
+mod sky;
 mod validation;

@@ -23,11 +23,12 @@ pub fn rejection(json: &str) -> String {
     }
 }
 
-/// Renders the whole frame at time 12.
+/// Renders the whole frame at the scene's own time (its sky's time of day,
+/// else noon).
 pub fn render(scene: &Scene) -> (PreparedScene, Tile) {
     let prepared = PreparedScene::new(scene).unwrap();
     let tile = prepared
-        .render_tile(12.0, prepared.frame_rect(), &|_| {})
+        .render_tile(scene.default_time(), prepared.frame_rect(), &|_| {})
         .unwrap();
     (prepared, tile)
 }

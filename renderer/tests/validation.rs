@@ -277,3 +277,41 @@ fn every_sample_scene_is_valid() {
     }
     assert!(count >= 4, "found only {count} scenes in {}", dir.display());
 }
+
+#[test]
+fn bad_sky_settings_are_rejected() {
+    assert_rejected(&with(r#""sky": {"mieG": 1.0}"#), "sky.mieG", "[0, 0.9999]");
+    assert_rejected(
+        &with(r#""sky": {"turbidity": -1}"#),
+        "sky.turbidity",
+        "[0, 50]",
+    );
+    assert_rejected(
+        &with(r#""sky": {"fogScale": 0}"#),
+        "sky.fogScale",
+        "(0, 1e6]",
+    );
+    assert_rejected(
+        &with(r#""sky": {"viewSamples": 0}"#),
+        "sky.viewSamples",
+        "1..=65536",
+    );
+    assert_rejected(
+        &with(r#""sky": {"lightSamples": 8}"#),
+        "sky.lightSamples",
+        "only the `seed` method",
+    );
+    assert_rejected(
+        &with(r#""sky": {"method": "magic"}"#),
+        "sky.method",
+        "unknown variant",
+    );
+    assert_rejected(
+        &with(r#""sky": {"sunlight": "x"}"#),
+        "sky.sunlight",
+        "unknown field",
+    );
+    scene(&with(
+        r#""sky": {"method": "seed", "viewSamples": 4, "lightSamples": 8, "timeOfDay": 17.5}"#,
+    ));
+}

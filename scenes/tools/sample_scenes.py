@@ -236,6 +236,41 @@ def phong() -> dict[str, Any]:
     }
 
 
+def fog() -> dict[str, Any]:
+    """Seed figure 8: rows of blocks receding over a plain at 17:00, so the
+    far ones fade into the sky's colour (render with `--set sky.fog=false`
+    for the figure's left half)."""
+    materials = {
+        "grass": {"kd": [0.28, 0.56, 0.24]},
+        "building": {"kd": [0.85, 0.8, 0.75], "ks": [0.5, 0.5, 0.5], "shininess": 25},
+    }
+    blocks = []
+    for row in range(14):
+        for side in (-1, 1):
+            height = 12 + 9 * ((row * 7 + (side + 1) * 3) % 5)
+            blocks.append(
+                {
+                    "type": "cube",
+                    "mat": "building",
+                    "tra": [side * (30 + 6 * (row % 3)), height, -40 - row * 70],
+                    "sca": [12, height, 12],
+                }
+            )
+    return {
+        "materials": materials,
+        "root": {
+            "children": [
+                {"name": "ground", "type": "plane", "mat": "grass", "sca": 10000},
+                {"name": "blocks", "children": blocks},
+            ]
+        },
+        "ambientLight": [0.3, 0.3, 0.3],
+        "camera": {"pos": [0, 18, 60], "dir": [0, -0.05, -1], "fov": 60},
+        "render": {"width": 480, "height": 270, "exposure": 0.6},
+        "sky": {"timeOfDay": 17.0, "fogScale": 20},
+    }
+
+
 def text(scene: dict[str, Any]) -> str:
     return json.dumps(scene, indent=1) + "\n"
 
@@ -246,6 +281,7 @@ def main(argv: list[str]) -> int:
         "refractions.json": text(refractions()),
         "aa.json": text(aa()),
         "phong.json": text(phong()),
+        "fog.json": text(fog()),
         "assets/torus_lowpoly.obj": torus_obj(16, 8, 0.42),
         "assets/waves.obj": waves_obj(12, 5.0, 0.08),
     }

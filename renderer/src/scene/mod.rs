@@ -53,7 +53,12 @@ pub fn load(file: &Path) -> Result<Scene, SceneError> {
         source,
     })?;
     let mut scene = Scene::from_json(&text)?;
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty());
-    scene.asset_dir = Some(dir.map_or_else(|| PathBuf::from("."), Path::to_path_buf));
+    scene.asset_dir = load_dir(file);
     Ok(scene)
+}
+
+/// The folder a scene file's mesh paths are relative to.
+pub fn load_dir(file: &Path) -> Option<PathBuf> {
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty());
+    Some(dir.map_or_else(|| PathBuf::from("."), Path::to_path_buf))
 }

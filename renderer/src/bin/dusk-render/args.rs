@@ -21,9 +21,12 @@ pub struct Cli {
 pub enum Command {
     /// Render one frame of a scene to PNG (the default subcommand).
     Render(RenderArgs),
+    /// Export the sky alone as an equirectangular linear HDR map (OpenEXR)
+    /// and a tone-mapped PNG beside it.
+    Sky(SkyArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["render", "help"];
+const SUBCOMMANDS: &[&str] = &["render", "sky", "help"];
 
 /// Inserts `render` when the first argument is not a subcommand or a
 /// top-level flag, so that `dusk-render scene.json -o out.png` works.
@@ -62,9 +65,32 @@ pub struct RenderArgs {
     /// Also write the linear (not tone-mapped) radiance as OpenEXR.
     #[arg(long, value_name = "OUT.exr")]
     pub hdr: Option<PathBuf>,
+    /// Override any scene value, as PATH=JSON (e.g. `sky.fog=false`,
+    /// `render.maxDepth=2`); may be repeated. Applied before validation.
+    #[arg(long = "set", value_name = "PATH=JSON")]
+    pub sets: Vec<String>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SkyArgs {
+    /// Where to write the OpenEXR map; the PNG goes beside it.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Time of day in hours [default: the scene's sky.timeOfDay, else 12].
+    #[arg(long)]
+    pub time: Option<f64>,
+    /// Map size, as WIDTHxHEIGHT (2:1 for a full sphere).
+    #[arg(long, value_name = "WxH", default_value = "1024x512")]
+    pub size: Size,
+    /// Take the sky settings (and tone mapping) from this scene.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
 }
 
 /// An image size `WxH`.

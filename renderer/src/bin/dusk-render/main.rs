@@ -2,14 +2,17 @@
 //!
 //! ```text
 //! dusk-render [render] SCENE.json -o OUT.png [--time T] [--size WxH] [--aa N]
-//!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--quiet]
+//!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--set PATH=JSON] [--quiet]
+//! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
 //! works as is.
 
 mod args;
+mod overrides;
 mod render;
+mod sky;
 
 use std::process::ExitCode;
 
@@ -21,6 +24,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse_from(args::with_default_subcommand(std::env::args_os()));
     let result = match cli.command {
         Command::Render(args) => render::run(&args),
+        Command::Sky(args) => sky::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

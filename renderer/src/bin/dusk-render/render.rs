@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use dusk_renderer::film::{self, OutputError};
-use dusk_renderer::scene::{self, SceneError};
+use dusk_renderer::scene::SceneError;
 use dusk_renderer::{PrepareError, PreparedScene, RayStats, Rect, RenderError};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -32,13 +32,14 @@ pub enum CliError {
     Output(#[from] OutputError),
     #[error("cannot start {0} worker threads: {1}")]
     Threads(usize, String),
+    #[error("--set {0}: {1}")]
+    BadSet(String, String),
+    #[error("--size {0}x{1}: each side must be in 1..=16384")]
+    BadSize(u32, u32),
 }
 
 pub fn run(args: &RenderArgs) -> Result<(), CliError> {
-    let mut scene = scene::load(&args.scene).map_err(|source| CliError::Scene {
-        file: args.scene.clone(),
-        source,
-    })?;
+    let mut scene = crate::overrides::load_with(&args.scene, &args.sets)?;
     if let Some(size) = args.size {
         scene.render.width = size.width;
         scene.render.height = size.height;
@@ -49,10 +50,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     scene.validate().map_err(CliError::Override)?;
     let time = args.time.unwrap_or_else(|| scene.default_time());
 
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| CliError::Threads(args.threads.unwrap_or(0), e.to_string()))?;
+    let pool = thread_pool(args.threads)?;
 
     let started = Instant::now();
     let prepared = PreparedScene::new(&scene).map_err(|source| CliError::Prepare {
@@ -94,6 +92,14 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
         print_summary(args, rect, pool.current_num_threads(), wall, &tile.stats);
     }
     Ok(())
+}
+
+/// A rayon pool of `threads` workers (all cores when `None`).
+pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| CliError::Threads(threads.unwrap_or(0), e.to_string()))
 }
 
 fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &RayStats) {
