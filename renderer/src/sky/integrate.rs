@@ -23,7 +23,7 @@ use glam::DVec3;
 
 use super::atmosphere::{
     Atmosphere, OpticalDepth, PLANET_RADIUS, TOP_RADIUS, air_segment, altitude, density,
-    in_earth_shadow, sphere_distances,
+    sphere_distances,
 };
 use super::phase::{cornette_shanks, rayleigh};
 use super::transmittance::{TransmittanceTable, optical_depth_to_top};
@@ -144,10 +144,13 @@ fn seed_march(
     (sum_r, sum_m, view_depth)
 }
 
-/// The graded march: view points at t = start + L·u², u on a uniform grid,
-/// each segment evaluated at its midpoint with the optical depth up to that
-/// midpoint (half the segment), the sun's optical depth from `to_sun`, and
-/// the earth's shadow tested analytically.
+/// The graded march: the view ray is split where it enters and leaves the
+/// planet's shadow (found analytically, so the boundary is exact rather
+/// than a sample's guess); each piece is marched at t = a + L·u², u on a
+/// uniform grid, each step evaluated at its midpoint with the optical depth
+/// up to that midpoint (half the step). Shadowed pieces only add optical
+/// depth, with a quarter of the steps. The sun's optical depth comes from
+/// `to_sun`.
 #[allow(clippy::too_many_arguments)]
 fn graded_march(
     atm: &Atmosphere,
@@ -159,26 +162,83 @@ fn graded_march(
     view: u32,
     to_sun: impl Fn(DVec3, f64) -> OpticalDepth,
 ) -> (DVec3, DVec3, OpticalDepth) {
-    let length = end - start;
-    let n = f64::from(view);
     let (mut sum_r, mut sum_m) = (DVec3::ZERO, DVec3::ZERO);
     let mut depth = OpticalDepth::default();
-    let mut a = start;
-    for i in 0..view {
-        let u = f64::from(i + 1) / n;
-        let b = start + length * u * u;
-        let len = b - a;
-        let x = p + d * (0.5 * (a + b));
-        let hx = altitude(x);
-        let rho = density(hx);
-        let to_mid = depth + rho * (0.5 * len);
-        if !in_earth_shadow(x, sun) {
-            let t = atm.transmittance(to_mid + to_sun(x, hx));
-            sum_r += t * (rho.rayleigh * len);
-            sum_m += t * (rho.mie * len);
+    for (a0, b0, lit) in lit_pieces(p, d, start, end, sun) {
+        let steps = if lit { view } else { (view / 4).max(1) };
+        let (length, n) = (b0 - a0, f64::from(steps));
+        let mut a = a0;
+        for i in 0..steps {
+            let u = f64::from(i + 1) / n;
+            let b = a0 + length * u * u;
+            let len = b - a;
+            let x = p + d * (0.5 * (a + b));
+            let hx = altitude(x);
+            let rho = density(hx);
+            if lit {
+                let to_mid = depth + rho * (0.5 * len);
+                let t = atm.transmittance(to_mid + to_sun(x, hx));
+                sum_r += t * (rho.rayleigh * len);
+                sum_m += t * (rho.mie * len);
+            }
+            depth = depth + rho * len;
+            a = b;
         }
-        depth = depth + rho * len;
-        a = b;
     }
     (sum_r, sum_m, depth)
+}
+
+/// [start, end] split into at most three pieces, each lit by the sun or in
+/// the planet's shadow: the shadow is the half-cylinder of radius R behind
+/// the planet, {x : x·s < 0, |x − (x·s)s| < R}.
+fn lit_pieces(p: DVec3, d: DVec3, start: f64, end: f64, sun: DVec3) -> Vec<(f64, f64, bool)> {
+    let shadow = shadow_interval(p, d, sun)
+        .map(|(a, b)| (a.max(start), b.min(end)))
+        .filter(|(a, b)| b > a);
+    match shadow {
+        None => vec![(start, end, true)],
+        Some((a, b)) => [(start, a, true), (a, b, false), (b, end, true)]
+            .into_iter()
+            .filter(|(x, y, _)| y > x)
+            .collect(),
+    }
+}
+
+/// Where the line p + t·d is inside the shadow half-cylinder, if anywhere.
+fn shadow_interval(p: DVec3, d: DVec3, sun: DVec3) -> Option<(f64, f64)> {
+    let p_perp = p - p.dot(sun) * sun;
+    let d_perp = d - d.dot(sun) * sun;
+    let a = d_perp.length_squared();
+    let (mut t0, mut t1) = if a < 1e-300 {
+        // Parallel to the axis: inside for all t or none.
+        if p_perp.length_squared() >= PLANET_RADIUS * PLANET_RADIUS {
+            return None;
+        }
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        let b = p_perp.dot(d_perp);
+        let c = p_perp.length_squared() - PLANET_RADIUS * PLANET_RADIUS;
+        let disc = b * b - a * c;
+        if !(disc >= 0.0) {
+            return None;
+        }
+        let q = -(b + b.signum() * disc.sqrt());
+        let (r0, r1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
+        (r0.min(r1), r0.max(r1))
+    };
+    // The behind-the-planet half: (p + t·d)·s < 0.
+    let (ps, ds) = (p.dot(sun), d.dot(sun));
+    if ds == 0.0 {
+        if ps >= 0.0 {
+            return None;
+        }
+    } else {
+        let t_plane = -ps / ds;
+        if ds > 0.0 {
+            t1 = t1.min(t_plane);
+        } else {
+            t0 = t0.max(t_plane);
+        }
+    }
+    (t1 > t0).then_some((t0, t1))
 }

@@ -15,6 +15,7 @@
 mod atmosphere;
 mod integrate;
 mod phase;
+pub mod study;
 mod sun;
 mod transmittance;
 
@@ -24,7 +25,7 @@ pub use atmosphere::{Atmosphere, PLANET_RADIUS, TOP_RADIUS};
 pub use integrate::{Method, Scatter, scatter};
 pub use phase::{cornette_shanks, rayleigh};
 pub use sun::{SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction};
-pub use transmittance::{TransmittanceTable, optical_depth_to_top};
+pub use transmittance::{TransmittanceTable, optical_depth_to_top, optical_depth_to_top_with};
 
 use crate::scene::{SkyMethod, SkySettings, SunLightModel};
 

@@ -28,7 +28,7 @@ pub fn optical_depth_to_top(r: f64, mu: f64) -> OpticalDepth {
     optical_depth_to_top_with(r, mu, QUADRATURE_STEPS)
 }
 
-pub(crate) fn optical_depth_to_top_with(r: f64, mu: f64, steps: usize) -> OpticalDepth {
+pub fn optical_depth_to_top_with(r: f64, mu: f64, steps: usize) -> OpticalDepth {
     let r = r.max(PLANET_RADIUS);
     let disc = r * r * (mu * mu - 1.0) + TOP_RADIUS * TOP_RADIUS;
     let length = (-r * mu + disc.max(0.0).sqrt()).max(0.0);

@@ -24,9 +24,11 @@ pub enum Command {
     /// Export the sky alone as an equirectangular linear HDR map (OpenEXR)
     /// and a tone-mapped PNG beside it.
     Sky(SkyArgs),
+    /// Measure the sky integrators' error against their run time.
+    SkyConvergence(ConvergenceArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["render", "sky", "help"];
+const SUBCOMMANDS: &[&str] = &["render", "sky", "sky-convergence", "help"];
 
 /// Inserts `render` when the first argument is not a subcommand or a
 /// top-level flag, so that `dusk-render scene.json -o out.png` works.
@@ -89,6 +91,20 @@ pub struct SkyArgs {
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct ConvergenceArgs {
+    /// Where to write the table as CSV.
+    #[arg(long, default_value = "out/sky_convergence.csv")]
+    pub csv: PathBuf,
+    /// View steps of the converged reference.
+    #[arg(long, default_value_t = 2048)]
+    pub reference_steps: u32,
+    /// Worker threads for the reference [default: all cores]; methods are
+    /// always timed on one.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
 }

@@ -4,12 +4,14 @@
 //! dusk-render [render] SCENE.json -o OUT.png [--time T] [--size WxH] [--aa N]
 //!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--set PATH=JSON] [--quiet]
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
+//! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
 //! works as is.
 
 mod args;
+mod convergence;
 mod overrides;
 mod render;
 mod sky;
@@ -25,6 +27,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => render::run(&args),
         Command::Sky(args) => sky::run(&args),
+        Command::SkyConvergence(args) => convergence::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
