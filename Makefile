@@ -11,7 +11,7 @@ RELEASE_BIN := target/release
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions aa
 
-.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip clean
+.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip sky-convergence clean
 
 demo: build
 	@mkdir -p $(DEMO_OUT)
@@ -61,6 +61,11 @@ bench:
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv
 	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3
+
+# Error against run time of the sky integrators (ACCURACY.md).
+sky-convergence: build venv
+	$(RELEASE_BIN)/dusk-render sky-convergence --csv out/sky_convergence.csv
+	$(VENV_PY) renderer/benches/plot_convergence.py out/sky_convergence.csv docs/accuracy/sky_convergence.png
 
 # Seed figure 6: the empty sky from 12:00 to 18:00, one frame an hour.
 sky-strip: build
