@@ -210,14 +210,7 @@ fn a_million_random_directions_and_suns_are_finite() {
             break v.normalize();
         }
     };
-    // 1,000,000 in release runs takes a few seconds; the test profile
-    // checks 100,000 of the same stream.
-    let n = if cfg!(debug_assertions) {
-        100_000
-    } else {
-        1_000_000
-    };
-    for _ in 0..n {
+    for _ in 0..1_000_000 {
         let (d, s) = (unit(), unit());
         let r = sky(m, &a, 1.0, d, s);
         assert!(
