@@ -30,6 +30,7 @@ pub(crate) struct SurfaceMaterial {
     pub reflectivity: f32,
     pub transparency: f32,
     pub ior: f32,
+    pub glossiness: f32,
 }
 
 impl From<&Material> for SurfaceMaterial {
@@ -41,6 +42,7 @@ impl From<&Material> for SurfaceMaterial {
             reflectivity: m.reflectivity,
             transparency: m.transparency,
             ior: m.refractive_index,
+            glossiness: m.glossiness,
         }
     }
 }
@@ -112,6 +114,8 @@ pub struct PreparedScene {
     pub aa: u32,
     pub max_depth: u32,
     pub seed: u64,
+    /// Rays per glossy split.
+    pub glossy_samples: u32,
     /// Tone curve and exposure for 8-bit output.
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
@@ -171,6 +175,7 @@ impl PreparedScene {
             aa: r.aa,
             max_depth: r.max_depth,
             seed: r.seed,
+            glossy_samples: r.glossy_samples,
             tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
             warnings,
             mesh_files: meshes.len(),

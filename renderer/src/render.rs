@@ -156,9 +156,10 @@ impl Frame<'_> {
                         (j as f32 + rng.next_f32()) / n as f32,
                     )
                 };
+                let sample = key.sample(j * n + i);
                 let ray = self.scene.camera.ray(x as f32 + dx, y as f32 + dy);
                 stats.primary += 1;
-                let radiance = self.trace(&ray, None, PathState::PRIMARY, stats);
+                let radiance = self.trace(&ray, None, PathState::primary(sample), stats);
                 if radiance.is_finite() {
                     sum += radiance;
                 } else {

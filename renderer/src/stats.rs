@@ -14,6 +14,8 @@ pub struct RayStats {
     pub reflected: u64,
     /// Refracted rays.
     pub refracted: u64,
+    /// Perturbed (glossy) reflected and refracted rays.
+    pub glossy: u64,
     /// Sky evaluations (rays that left the scene under a sky).
     pub sky: u64,
     /// Fog (aerial perspective) evaluations, one per hit under a fogged sky.
@@ -25,7 +27,7 @@ pub struct RayStats {
 
 impl RayStats {
     pub fn total_rays(&self) -> u64 {
-        self.primary + self.shadow + self.reflected + self.refracted
+        self.primary + self.shadow + self.reflected + self.refracted + self.glossy
     }
 }
 
@@ -35,6 +37,7 @@ impl AddAssign for RayStats {
         self.shadow += o.shadow;
         self.reflected += o.reflected;
         self.refracted += o.refracted;
+        self.glossy += o.glossy;
         self.sky += o.sky;
         self.fog += o.fog;
         self.non_finite += o.non_finite;

@@ -16,17 +16,32 @@
 //! control, 1983), so a stack of glass spheres cannot grow the ray tree
 //! exponentially with `maxDepth`; what is lost is at most that weight times
 //! the radiance it would have brought.
+//!
+//! Glossy materials (seed section 3): a material with `glossiness` g > 0
+//! replaces each mirror and refracted ray by `render.glossySamples` rays,
+//! each its canonical direction plus g times a random unit vector,
+//! normalised, and averages them. To bound the ray count, a path splits
+//! only at its first glossy hit; deeper glossy hits on the same path take
+//! one perturbed ray each. A perturbed direction that falls on the wrong
+//! side of the surface (a reflection below it, a refraction back out), or
+//! a sum too short to normalise (possible when g ≥ 1), is drawn again, up
+//! to 16 times, and then the canonical direction is used. g = 0 takes the
+//! plain mirror path, so it renders exactly the mirror result.
 
 use glam::Vec3;
 
 use crate::geometry::{Ray, SelfHit, offset_ray_origin};
 use crate::prepare::{Hit, PreparedScene, SpawnedFrom, SurfaceMaterial};
+use crate::sampler::{Rng, SampleKey};
 use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
 use crate::sky::FrameSky;
 use crate::stats::RayStats;
 
 /// Secondary rays that would carry less of the pixel than this are not cast.
 pub const MIN_RAY_WEIGHT: f32 = 1e-4;
+
+/// Redraws allowed for a perturbed glossy direction.
+const GLOSSY_TRIES: u32 = 16;
 
 /// Where a ray stands in its ray tree.
 #[derive(Debug, Clone, Copy)]
@@ -35,21 +50,35 @@ pub(crate) struct PathState {
     pub depth: u32,
     /// Share of the pixel this ray's radiance contributes.
     pub weight: f32,
+    /// The ray's random stream: its sample's key, extended per branch.
+    pub key: SampleKey,
+    /// Whether the path has already split at a glossy hit.
+    pub split: bool,
 }
 
 impl PathState {
-    pub const PRIMARY: PathState = PathState {
-        depth: 0,
-        weight: 1.0,
-    };
+    pub fn primary(key: SampleKey) -> PathState {
+        PathState {
+            depth: 0,
+            weight: 1.0,
+            key,
+            split: false,
+        }
+    }
 
-    fn child(self, weight: f32) -> PathState {
+    fn child(self, weight: f32, key: SampleKey) -> PathState {
         PathState {
             depth: self.depth + 1,
             weight: self.weight * weight,
+            key,
+            split: self.split,
         }
     }
 }
+
+/// Branch numbers of a ray's children in its key.
+const REFLECTED: u32 = 0;
+const REFRACTED: u32 = 1;
 
 /// One frame of a prepared scene: the scene plus what depends on the
 /// frame's time (the sky and its sun).
@@ -127,14 +156,76 @@ impl Frame<'_> {
         let worth_casting = |weight: f32| weight > 0.0 && path.weight * weight >= MIN_RAY_WEIGHT;
         if worth_casting(w.reflected) {
             let dir = mirror(ray.dir, shading, facing);
-            stats.reflected += 1;
-            color += w.reflected * self.spawn(hit, dir, path.child(w.reflected), stats);
+            let key = path.key.child(REFLECTED);
+            color += w.reflected
+                * if m.glossiness > 0.0 {
+                    self.glossy(
+                        hit,
+                        dir,
+                        facing,
+                        m.glossiness,
+                        path,
+                        w.reflected,
+                        key,
+                        stats,
+                    )
+                } else {
+                    stats.reflected += 1;
+                    self.spawn(hit, dir, path.child(w.reflected, key), stats)
+                };
         }
         if let (true, Some(dir)) = (worth_casting(w.refracted), transmitted) {
-            stats.refracted += 1;
-            color += w.refracted * self.spawn(hit, dir, path.child(w.refracted), stats);
+            let key = path.key.child(REFRACTED);
+            color += w.refracted
+                * if m.glossiness > 0.0 {
+                    self.glossy(
+                        hit,
+                        dir,
+                        -facing,
+                        m.glossiness,
+                        path,
+                        w.refracted,
+                        key,
+                        stats,
+                    )
+                } else {
+                    stats.refracted += 1;
+                    self.spawn(hit, dir, path.child(w.refracted, key), stats)
+                };
         }
         color
+    }
+
+    /// The mean radiance of glossy rays about `canonical`, kept on the side
+    /// of `side` (the facing normal for reflection, its opposite for
+    /// refraction). `weight` is the branch's mixing weight.
+    #[allow(clippy::too_many_arguments)]
+    fn glossy(
+        &self,
+        hit: &Hit,
+        canonical: Vec3,
+        side: Vec3,
+        g: f32,
+        path: PathState,
+        weight: f32,
+        key: SampleKey,
+        stats: &mut RayStats,
+    ) -> Vec3 {
+        let n = if path.split {
+            1
+        } else {
+            self.scene.glossy_samples
+        };
+        let mut sum = Vec3::ZERO;
+        for k in 0..n {
+            let sample_key = key.child(k);
+            let dir = perturb(canonical, side, g, &mut sample_key.rng());
+            let mut child = path.child(weight / n as f32, sample_key);
+            child.split = true;
+            stats.glossy += 1;
+            sum += self.spawn(hit, dir, child, stats);
+        }
+        sum / n as f32
     }
 
     /// Traces a secondary ray leaving `hit` in direction `dir`.
@@ -196,6 +287,33 @@ impl Frame<'_> {
     }
 }
 
+/// The seed's glossy perturbation: unit(canonical + g·u) for a uniformly
+/// random unit vector u, drawn again while it leaves `side`'s hemisphere
+/// or cannot be normalised; the canonical direction after 16 failures.
+fn perturb(canonical: Vec3, side: Vec3, g: f32, rng: &mut Rng) -> Vec3 {
+    for _ in 0..GLOSSY_TRIES {
+        let u = random_unit(rng);
+        if let Some(d) = (canonical + g * u)
+            .try_normalize()
+            .filter(|d| d.dot(side) > 0.0)
+        {
+            return d;
+        }
+    }
+    canonical
+}
+
+/// A uniformly random unit vector (rejection from the cube).
+fn random_unit(rng: &mut Rng) -> Vec3 {
+    loop {
+        let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - Vec3::ONE;
+        let l2 = p.length_squared();
+        if l2 > 1e-12 && l2 <= 1.0 {
+            return p / l2.sqrt();
+        }
+    }
+}
+
 /// The mirror direction about the shading normal, or about the geometric
 /// one where an interpolated normal would send it into the surface.
 fn mirror(d: Vec3, shading: Vec3, facing: Vec3) -> Vec3 {
@@ -235,4 +353,59 @@ fn leave(hit: &Hit, dir: Vec3) -> (Ray, SpawnedFrom) {
             rule,
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn perturbed_directions_stay_on_their_side() {
+        let mut rng = SampleKey::pixel(9, 0.0, 0, 0).rng();
+        let canonical = Vec3::new(1.0, 0.05, 0.0).normalize();
+        for g in [0.01f32, 0.3, 1.0, 3.0] {
+            for _ in 0..2000 {
+                let d = perturb(canonical, Vec3::Y, g, &mut rng);
+                assert!(
+                    d.dot(Vec3::Y) > 0.0 && (d.length() - 1.0).abs() < 1e-5,
+                    "g {g}: {d}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn small_glossiness_stays_close_to_the_canonical_direction() {
+        let mut rng = SampleKey::pixel(2, 0.0, 0, 0).rng();
+        let mut mean_cos = 0.0;
+        for _ in 0..5000 {
+            mean_cos += perturb(Vec3::Y, Vec3::Y, 0.05, &mut rng).dot(Vec3::Y);
+        }
+        mean_cos /= 5000.0;
+        // |u| = 1 scaled by 0.05: angles of at most ~3°.
+        assert!(mean_cos > 0.998, "{mean_cos}");
+    }
+
+    #[test]
+    fn random_unit_vectors_are_uniform() {
+        let mut rng = SampleKey::pixel(4, 0.0, 0, 0).rng();
+        let n = 60_000;
+        let mut octants = [0u32; 8];
+        let mut mean = Vec3::ZERO;
+        for _ in 0..n {
+            let u = random_unit(&mut rng);
+            assert!((u.length() - 1.0).abs() < 1e-5);
+            mean += u;
+            let o =
+                usize::from(u.x > 0.0) | usize::from(u.y > 0.0) << 1 | usize::from(u.z > 0.0) << 2;
+            octants[o] += 1;
+        }
+        assert!((mean / n as f32).length() < 0.02);
+        let expect = f64::from(n) / 8.0;
+        let chi2: f64 = octants
+            .iter()
+            .map(|&c| (f64::from(c) - expect).powi(2) / expect)
+            .sum();
+        assert!(chi2 < 24.3, "chi2 {chi2} (7 dof, 0.1%)");
+    }
 }

@@ -7,6 +7,7 @@ mod analytic;
 mod cli;
 mod determinism;
 mod extremes;
+mod glossy;
 mod meshes;
 mod sky;
 mod validation;

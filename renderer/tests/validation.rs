@@ -258,10 +258,19 @@ fn deep_nesting_is_rejected() {
 }
 
 #[test]
-fn glossiness_is_refused_until_implemented() {
-    let json = with(r#""materials": {"m": {"glossiness": 0.05}}"#);
-    assert_rejected(&json, "materials.m.glossiness", "not implemented");
-    scene(&with(r#""materials": {"m": {"glossiness": 0}}"#));
+fn glossy_settings_are_range_checked() {
+    let m = |field: &str| with(&format!(r#""materials": {{"m": {{{field}}}}}"#));
+    assert_rejected(
+        &m(r#""glossiness": -0.1"#),
+        "materials.m.glossiness",
+        "[0, 10]",
+    );
+    assert_rejected(
+        &with(r#""render": {"glossySamples": 0}"#),
+        "render.glossySamples",
+        "1..=256",
+    );
+    scene(&m(r#""glossiness": 0.05"#));
 }
 
 #[test]

@@ -136,6 +136,15 @@ def refractions() -> dict[str, Any]:
     }
 
 
+def glossy() -> dict[str, Any]:
+    """Seed figure 3: the refraction scene with glossiness 0.05 on every
+    material."""
+    scene = refractions()
+    for material in scene["materials"].values():
+        material["glossiness"] = 0.05
+    return scene
+
+
 def aa() -> dict[str, Any]:
     """Seed figure 4: a receding checkerboard and thin poles, where aliasing
     shows as jagged edges and moiré (render with --aa 1 and with the default)."""
@@ -279,6 +288,7 @@ def main(argv: list[str]) -> int:
     files = {
         "reflections.json": text(reflections()),
         "refractions.json": text(refractions()),
+        "glossy.json": text(glossy()),
         "aa.json": text(aa()),
         "phong.json": text(phong()),
         "fog.json": text(fog()),

@@ -210,6 +210,9 @@ pub struct RenderSettings {
     /// Seed of every random number in the frame.
     #[serde(default)]
     pub seed: u64,
+    /// Rays a path takes at its first glossy hit.
+    #[serde(default = "defaults::glossy_samples")]
+    pub glossy_samples: u32,
     /// Linear multiplier applied before tone mapping.
     #[serde(default = "defaults::exposure")]
     pub exposure: f32,
@@ -226,6 +229,7 @@ impl Default for RenderSettings {
             max_depth: defaults::max_depth(),
             background: Background::default(),
             seed: 0,
+            glossy_samples: defaults::glossy_samples(),
             exposure: defaults::exposure(),
             tone_map: ToneMapSettings::default(),
         }
@@ -373,6 +377,9 @@ pub(crate) mod defaults {
     }
     pub fn exposure() -> f32 {
         1.0
+    }
+    pub fn glossy_samples() -> u32 {
+        4
     }
     pub fn toe_strength() -> f32 {
         0.5

@@ -54,14 +54,7 @@ fn check_material(path: &str, m: &Material) -> Check {
         1.0,
         10.0,
     )?;
-    in_range(&format!("{path}.glossiness"), m.glossiness, 0.0, 10.0)?;
-    if m.glossiness > 0.0 {
-        return Err(SceneError::invalid(
-            format!("{path}.glossiness"),
-            "glossy reflection and refraction are not implemented yet; use 0",
-        ));
-    }
-    Ok(())
+    in_range(&format!("{path}.glossiness"), m.glossiness, 0.0, 10.0)
 }
 
 fn check_light(path: &str, light: &Light) -> Check {
@@ -134,6 +127,12 @@ fn check_render(r: &RenderSettings) -> Check {
                 "must be in 1..={MAX_AA} (an n×n grid; 1 is off), got {}",
                 r.aa
             ),
+        ));
+    }
+    if r.glossy_samples == 0 || r.glossy_samples > 256 {
+        return Err(SceneError::invalid(
+            "render.glossySamples",
+            format!("must be in 1..=256, got {}", r.glossy_samples),
         ));
     }
     if r.max_depth > MAX_TRACE_DEPTH {

@@ -113,11 +113,12 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         s.total_rays() as f64 / wall / 1e6
     );
     println!(
-        "rays: {} primary, {} shadow, {} reflected, {} refracted ({} total); sky {}, fog {} evaluations",
+        "rays: {} primary, {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
         s.primary,
         s.shadow,
         s.reflected,
         s.refracted,
+        s.glossy,
         s.total_rays(),
         s.sky,
         s.fog
