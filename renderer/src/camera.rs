@@ -1,4 +1,11 @@
-//! The pinhole camera: pixel positions to primary rays.
+//! The camera: pixel positions (and lens positions) to primary rays.
+//!
+//! A pinhole by default. With `blurAmount` > 0 it is a thin lens (seed
+//! section 5): the image plane sits at `focalDistance`, and ray origins lie
+//! on a square patch of side blurAmount·focalDistance centred on the eye,
+//! perpendicular to the view direction, each ray aimed at the point where
+//! the pinhole ray meets the focal plane. Points on that plane stay sharp;
+//! nearer and farther ones blur.
 
 use glam::Vec3;
 
@@ -16,6 +23,12 @@ pub struct Camera {
     up: Vec3,
     inv_width: f32,
     inv_height: f32,
+    /// Unit right and up, for lens offsets.
+    right_unit: Vec3,
+    up_unit: Vec3,
+    focal_distance: f32,
+    /// Half the side of the lens patch; 0 for a pinhole.
+    lens_half: f32,
 }
 
 impl Camera {
@@ -40,7 +53,25 @@ impl Camera {
             up: up * half_height,
             inv_width: 1.0 / width as f32,
             inv_height: 1.0 / height as f32,
+            right_unit: right,
+            up_unit: up,
+            focal_distance: desc.focal_distance,
+            lens_half: 0.5 * desc.blur_amount * desc.focal_distance,
         }
+    }
+
+    /// Whether the camera has a lens (depth of field) rather than a pinhole.
+    pub fn has_lens(&self) -> bool {
+        self.lens_half > 0.0
+    }
+
+    /// The ray through image position (px, py) from lens position (lu, lv)
+    /// in [−1, 1]² (the patch's corners at ±1).
+    pub fn lens_ray(&self, px: f32, py: f32, lu: f32, lv: f32) -> Ray {
+        let pinhole = self.ray(px, py);
+        let focus = self.pos + pinhole.dir * (self.focal_distance / pinhole.dir.dot(self.forward));
+        let origin = self.pos + (lu * self.right_unit + lv * self.up_unit) * self.lens_half;
+        Ray::new(origin, (focus - origin).normalize())
     }
 
     /// The ray through image position (px, py), in pixels from the top-left
@@ -56,6 +87,34 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lens_rays_meet_at_the_focal_plane() {
+        let desc = scene::Camera {
+            focal_distance: 7.0,
+            blur_amount: 0.2,
+            ..Default::default()
+        };
+        let c = Camera::new(&desc, 100, 100);
+        assert!(c.has_lens());
+        let focus = |lu: f32, lv: f32| {
+            let r = c.lens_ray(30.0, 60.0, lu, lv);
+            // Where the ray crosses z = pos.z − 7 (the focal plane).
+            r.at((desc.pos[2] - 7.0 - r.origin.z) / r.dir.z)
+        };
+        let a = focus(-1.0, -1.0);
+        for (u, v) in [(1.0, 1.0), (0.3, -0.8), (0.0, 0.0)] {
+            assert!(
+                (focus(u, v) - a).length() < 1e-4,
+                "all lens positions focus together"
+            );
+        }
+        let corner = c.lens_ray(30.0, 60.0, 1.0, 1.0).origin - Vec3::from(desc.pos);
+        assert!(
+            (corner.x - 0.7).abs() < 1e-6 && (corner.y - 0.7).abs() < 1e-6,
+            "patch side 0.2·7"
+        );
+    }
 
     fn camera(fov: f32) -> Camera {
         let desc = scene::Camera {

@@ -116,6 +116,8 @@ pub struct PreparedScene {
     pub seed: u64,
     /// Rays per glossy split.
     pub glossy_samples: u32,
+    /// Lens grid size without anti-aliasing.
+    pub dof_samples: u32,
     /// Tone curve and exposure for 8-bit output.
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
@@ -176,6 +178,7 @@ impl PreparedScene {
             max_depth: r.max_depth,
             seed: r.seed,
             glossy_samples: r.glossy_samples,
+            dof_samples: r.dof_samples,
             tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
             warnings,
             mesh_files: meshes.len(),

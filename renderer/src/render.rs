@@ -140,24 +140,48 @@ impl PreparedScene {
 
 impl Frame<'_> {
     /// The radiance of pixel (x, y): the mean of an n×n grid of jittered
-    /// samples, or the single ray through the centre when n = 1.
+    /// samples, or the single ray through the centre when n = 1. With depth
+    /// of field, each anti-aliasing sample takes one random lens position;
+    /// without anti-aliasing, the lens is sampled on a jittered m×m grid
+    /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
     fn pixel(&self, time: f64, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
         let key = SampleKey::pixel(self.scene.seed, time, x, y);
+        let camera = &self.scene.camera;
         let n = self.scene.aa;
+        let lens_grid = if n == 1 && camera.has_lens() {
+            self.scene.dof_samples
+        } else {
+            1
+        };
+        let per_axis = n.max(lens_grid);
         let mut sum = Vec3::ZERO;
-        for j in 0..n {
-            for i in 0..n {
-                let (dx, dy) = if n == 1 {
-                    (0.5, 0.5)
-                } else {
-                    let mut rng = key.sample(j * n + i).rng();
-                    (
-                        (i as f32 + rng.next_f32()) / n as f32,
-                        (j as f32 + rng.next_f32()) / n as f32,
+        for j in 0..per_axis {
+            for i in 0..per_axis {
+                let sample = key.sample(j * per_axis + i);
+                let mut rng = sample.rng();
+                let stratum = |k: u32, u: f32| (k as f32 + u) / per_axis as f32;
+                let ray = if n == 1 && !camera.has_lens() {
+                    camera.ray(x as f32 + 0.5, y as f32 + 0.5)
+                } else if n == 1 {
+                    // Lens grid through the pixel centre.
+                    let (lu, lv) = (stratum(i, rng.next_f32()), stratum(j, rng.next_f32()));
+                    stats.lens += 1;
+                    camera.lens_ray(
+                        x as f32 + 0.5,
+                        y as f32 + 0.5,
+                        2.0 * lu - 1.0,
+                        2.0 * lv - 1.0,
                     )
+                } else {
+                    let (dx, dy) = (stratum(i, rng.next_f32()), stratum(j, rng.next_f32()));
+                    if camera.has_lens() {
+                        stats.lens += 1;
+                        let (lu, lv) = (2.0 * rng.next_f32() - 1.0, 2.0 * rng.next_f32() - 1.0);
+                        camera.lens_ray(x as f32 + dx, y as f32 + dy, lu, lv)
+                    } else {
+                        camera.ray(x as f32 + dx, y as f32 + dy)
+                    }
                 };
-                let sample = key.sample(j * n + i);
-                let ray = self.scene.camera.ray(x as f32 + dx, y as f32 + dy);
                 stats.primary += 1;
                 let radiance = self.trace(&ray, None, PathState::primary(sample), stats);
                 if radiance.is_finite() {
@@ -168,6 +192,6 @@ impl Frame<'_> {
                 }
             }
         }
-        sum / (n * n) as f32
+        sum / (per_axis * per_axis) as f32
     }
 }

@@ -16,6 +16,8 @@ pub struct RayStats {
     pub refracted: u64,
     /// Perturbed (glossy) reflected and refracted rays.
     pub glossy: u64,
+    /// Camera rays from a lens position (depth of field); part of `primary`.
+    pub lens: u64,
     /// Sky evaluations (rays that left the scene under a sky).
     pub sky: u64,
     /// Fog (aerial perspective) evaluations, one per hit under a fogged sky.
@@ -38,6 +40,7 @@ impl AddAssign for RayStats {
         self.reflected += o.reflected;
         self.refracted += o.refracted;
         self.glossy += o.glossy;
+        self.lens += o.lens;
         self.sky += o.sky;
         self.fog += o.fog;
         self.non_finite += o.non_finite;

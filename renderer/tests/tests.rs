@@ -6,6 +6,7 @@ mod util;
 mod analytic;
 mod cli;
 mod determinism;
+mod dof;
 mod extremes;
 mod glossy;
 mod meshes;

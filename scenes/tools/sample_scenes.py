@@ -145,6 +145,36 @@ def glossy() -> dict[str, Any]:
     return scene
 
 
+def dof() -> dict[str, Any]:
+    """Seed figure 5: a row of boxes receding from the camera, focused on
+    the second from the left (render with `--set camera.blurAmount=0` for
+    the figure's sharp half)."""
+    materials = dict(CHECKER_MATERIALS)
+    colours = [[0.85, 0.2, 0.15], [0.2, 0.7, 0.25], [0.2, 0.35, 0.85], [0.9, 0.75, 0.2], [0.7, 0.3, 0.8]]
+    boxes = []
+    eye = [0.0, 2.2, 9.0]
+    positions = [[-3.0 + 2.2 * k, 0.8, 3.0 - 4.0 * k] for k in range(5)]
+    for k, (colour, pos) in enumerate(zip(colours, positions)):
+        materials[f"box{k}"] = {"kd": colour, "ks": [0.4, 0.4, 0.4], "shininess": 40}
+        boxes.append({"type": "cube", "mat": f"box{k}", "tra": pos, "rot": ["y", 20 * k], "sca": 0.8})
+    target = positions[1]
+    focus = math.dist(eye, target)
+    return {
+        "materials": materials,
+        "root": {"children": [checker(16, 2.0), {"name": "boxes", "children": boxes}]},
+        "lights": [{"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]}, {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]}],
+        "ambientLight": [0.15, 0.15, 0.15],
+        "camera": {
+            "pos": eye,
+            "lookAt": [0.5, 0.8, -3.0],
+            "fov": 45,
+            "focalDistance": round(focus, 4),
+            "blurAmount": 0.04,
+        },
+        "render": {"width": 640, "height": 360, "background": SKY_GRADIENT},
+    }
+
+
 def aa() -> dict[str, Any]:
     """Seed figure 4: a receding checkerboard and thin poles, where aliasing
     shows as jagged edges and moiré (render with --aa 1 and with the default)."""
@@ -289,6 +319,7 @@ def main(argv: list[str]) -> int:
         "reflections.json": text(reflections()),
         "refractions.json": text(refractions()),
         "glossy.json": text(glossy()),
+        "dof.json": text(dof()),
         "aa.json": text(aa()),
         "phong.json": text(phong()),
         "fog.json": text(fog()),

@@ -175,6 +175,12 @@ pub struct Camera {
     /// Vertical field of view in degrees.
     #[serde(default = "defaults::fov")]
     pub fov: f32,
+    /// Distance of the plane in focus (depth of field).
+    #[serde(default = "defaults::focal_distance")]
+    pub focal_distance: f32,
+    /// Lens patch side over focal distance; 0 is a pinhole (no blur).
+    #[serde(default)]
+    pub blur_amount: f32,
 }
 
 impl Default for Camera {
@@ -185,6 +191,8 @@ impl Default for Camera {
             look_at: None,
             up: defaults::camera_up(),
             fov: defaults::fov(),
+            focal_distance: defaults::focal_distance(),
+            blur_amount: 0.0,
         }
     }
 }
@@ -213,6 +221,9 @@ pub struct RenderSettings {
     /// Rays a path takes at its first glossy hit.
     #[serde(default = "defaults::glossy_samples")]
     pub glossy_samples: u32,
+    /// With depth of field and `aa` 1: an n×n grid of lens samples.
+    #[serde(default = "defaults::dof_samples")]
+    pub dof_samples: u32,
     /// Linear multiplier applied before tone mapping.
     #[serde(default = "defaults::exposure")]
     pub exposure: f32,
@@ -230,6 +241,7 @@ impl Default for RenderSettings {
             background: Background::default(),
             seed: 0,
             glossy_samples: defaults::glossy_samples(),
+            dof_samples: defaults::dof_samples(),
             exposure: defaults::exposure(),
             tone_map: ToneMapSettings::default(),
         }
@@ -380,6 +392,12 @@ pub(crate) mod defaults {
     }
     pub fn glossy_samples() -> u32 {
         4
+    }
+    pub fn dof_samples() -> u32 {
+        3
+    }
+    pub fn focal_distance() -> f32 {
+        10.0
     }
     pub fn toe_strength() -> f32 {
         0.5

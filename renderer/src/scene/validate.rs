@@ -102,6 +102,13 @@ fn check_camera(camera: &Camera) -> Check {
             "is parallel to the view direction",
         ));
     }
+    if !(camera.focal_distance > 0.0 && camera.focal_distance <= 1e9) {
+        return Err(SceneError::invalid(
+            "camera.focalDistance",
+            format!("must be in (0, 1e9], got {}", camera.focal_distance),
+        ));
+    }
+    in_range("camera.blurAmount", camera.blur_amount, 0.0, 10.0)?;
     if !(camera.fov > 0.0 && camera.fov < 180.0) {
         return Err(SceneError::invalid(
             "camera.fov",
@@ -127,6 +134,12 @@ fn check_render(r: &RenderSettings) -> Check {
                 "must be in 1..={MAX_AA} (an n×n grid; 1 is off), got {}",
                 r.aa
             ),
+        ));
+    }
+    if r.dof_samples == 0 || r.dof_samples > MAX_AA {
+        return Err(SceneError::invalid(
+            "render.dofSamples",
+            format!("must be in 1..={MAX_AA}, got {}", r.dof_samples),
         ));
     }
     if r.glossy_samples == 0 || r.glossy_samples > 256 {

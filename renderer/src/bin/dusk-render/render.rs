@@ -113,8 +113,9 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         s.total_rays() as f64 / wall / 1e6
     );
     println!(
-        "rays: {} primary, {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
+        "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
         s.primary,
+        s.lens,
         s.shadow,
         s.reflected,
         s.refracted,
