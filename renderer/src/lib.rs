@@ -14,6 +14,7 @@
 //! 4. [`film`] to tone-map the linear result and write PNG or EXR.
 
 pub mod accel;
+pub mod anim;
 pub mod camera;
 pub mod film;
 pub mod geometry;

@@ -12,6 +12,7 @@ use std::sync::Arc;
 use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 
 use crate::accel::Bvh;
+use crate::anim::keyframe_fraction;
 use crate::camera::Camera;
 use crate::film::ToneMapper;
 use crate::geometry::{Ray, Shape, Transform};
@@ -96,11 +97,31 @@ pub enum PrepareError {
     },
 }
 
+/// The primitives of one moment, and their acceleration structure.
+#[derive(Debug, Clone)]
+pub(crate) struct SceneGeometry {
+    pub prims: Vec<Primitive>,
+    pub bvh: Bvh,
+}
+
+/// What it takes to place a scene's nodes at any time without I/O.
+#[derive(Debug)]
+struct AnimatedNodes {
+    root: Node,
+    material_index: BTreeMap<String, u32>,
+    meshes: HashMap<PathBuf, Arc<TriangleMesh>>,
+    asset_dir: Option<PathBuf>,
+}
+
 /// Everything the tracer needs, built once from a validated [`Scene`].
 #[derive(Debug, Clone)]
 pub struct PreparedScene {
-    pub(crate) prims: Vec<Primitive>,
-    pub(crate) bvh: Bvh,
+    /// The geometry at the scene's default time; for a scene without
+    /// keyframes, at every time.
+    pub(crate) geometry: Arc<SceneGeometry>,
+    /// The node tree, material names and loaded meshes, kept to place
+    /// animated nodes at each frame's time (None for a static scene).
+    animation: Option<Arc<AnimatedNodes>>,
     pub(crate) materials: Vec<SurfaceMaterial>,
     pub(crate) lights: Vec<PointLight>,
     pub(crate) ambient: Vec3,
@@ -135,7 +156,7 @@ impl PreparedScene {
         let mut materials = vec![SurfaceMaterial::from(&Material::default())];
         let mut material_index = BTreeMap::new();
         for (name, m) in &scene.materials {
-            material_index.insert(name.as_str(), materials.len() as u32);
+            material_index.insert(name.clone(), materials.len() as u32);
             materials.push(m.into());
         }
         let mut flat = Flattener {
@@ -144,6 +165,7 @@ impl PreparedScene {
             meshes: HashMap::new(),
             prims: Vec::new(),
             warnings: Vec::new(),
+            time: scene.default_time(),
         };
         flat.node(&scene.root, "root", DAffine3::IDENTITY, 0)?;
         let Flattener {
@@ -152,12 +174,21 @@ impl PreparedScene {
             meshes,
             ..
         } = flat;
-        let bounds: Vec<_> = prims.iter().map(Primitive::bounds).collect();
-        let bvh = Bvh::build(&bounds);
+        let geometry = Arc::new(SceneGeometry::new(prims));
+        let mesh_files = meshes.len();
+        let mesh_triangles = meshes.values().map(|m| m.triangle_count()).sum();
+        let animation = scene.is_animated().then(|| {
+            Arc::new(AnimatedNodes {
+                root: scene.root.clone(),
+                material_index: material_index.clone(),
+                meshes,
+                asset_dir: scene.asset_dir.clone(),
+            })
+        });
         let r = &scene.render;
         Ok(Self {
-            bvh,
-            prims,
+            geometry,
+            animation,
             materials,
             lights: scene
                 .lights
@@ -181,14 +212,71 @@ impl PreparedScene {
             dof_samples: r.dof_samples,
             tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
             warnings,
-            mesh_files: meshes.len(),
-            mesh_triangles: meshes.values().map(|m| m.triangle_count()).sum(),
+            mesh_files,
+            mesh_triangles,
         })
     }
 
     /// Number of primitives (shapes and mesh instances) in the world.
     pub fn primitive_count(&self) -> usize {
-        self.prims.len()
+        self.geometry.prims.len()
+    }
+
+    /// Where each primitive's object-space origin is in the world at
+    /// `time` (e.g. to check where keyframes put a node).
+    pub fn primitive_origins(&self, time: f64) -> Vec<Vec3> {
+        self.geometry_at(time)
+            .prims
+            .iter()
+            .map(|p| Vec3::from(p.transform.world_from_object.translation))
+            .collect()
+    }
+
+    /// Whether the geometry moves with time (the scene has keyframes).
+    pub fn is_animated(&self) -> bool {
+        self.animation.is_some()
+    }
+
+    /// The geometry at `time`: shared for a static scene; for an animated
+    /// one, every node placed at that time (meshes and their BVHs are
+    /// reused; only instance transforms and the top-level BVH are new).
+    pub(crate) fn geometry_at(&self, time: f64) -> Arc<SceneGeometry> {
+        let Some(nodes) = &self.animation else {
+            return Arc::clone(&self.geometry);
+        };
+        let mut flat = Flattener {
+            material_index: &nodes.material_index,
+            asset_dir: nodes.asset_dir.as_deref(),
+            meshes: nodes.meshes.clone(),
+            prims: Vec::new(),
+            warnings: Vec::new(),
+            time,
+        };
+        // Every mesh is already loaded, so placing nodes cannot fail.
+        flat.node(&nodes.root, "root", DAffine3::IDENTITY, 0)
+            .expect("meshes were loaded when the scene was prepared");
+        Arc::new(SceneGeometry::new(flat.prims))
+    }
+
+    /// What a ray leaving the scene in direction `dir` sees.
+    pub(crate) fn background(&self, dir: Vec3) -> Vec3 {
+        match self.background {
+            Background::Solid(c) => c.into(),
+            Background::Gradient { top, bottom } => {
+                let s = (0.5 * (dir.y + 1.0)).clamp(0.0, 1.0);
+                Vec3::from(bottom).lerp(Vec3::from(top), s)
+            }
+        }
+    }
+}
+
+impl SceneGeometry {
+    fn new(prims: Vec<Primitive>) -> Self {
+        let bounds: Vec<_> = prims.iter().map(Primitive::bounds).collect();
+        Self {
+            bvh: Bvh::build(&bounds),
+            prims,
+        }
     }
 
     /// The nearest surface along `ray` in (0, t_max).
@@ -223,37 +311,34 @@ impl PreparedScene {
     /// `ray`: each surface crossing multiplies by the crossed material's
     /// transparency (so an opaque occluder gives 0 and a clear one 1).
     /// Shadow rays are not bent by refraction.
-    pub(crate) fn transmittance(&self, ray: &Ray, t_max: f32, from: Option<SpawnedFrom>) -> f32 {
+    pub(crate) fn transmittance(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        from: Option<SpawnedFrom>,
+        materials: &[SurfaceMaterial],
+    ) -> f32 {
         let mut transmitted = 1.0f32;
         self.bvh.any(ray.origin, ray.dir, t_max, |i| {
             let prim = &self.prims[i as usize];
-            let clear = self.materials[prim.material as usize].transparency;
+            let clear = materials[prim.material as usize].transparency;
             let own = from.filter(|f| f.prim == i);
             prim.attenuate(ray, t_max, own, clear, &mut transmitted)
         });
         transmitted
-    }
-
-    /// What a ray leaving the scene in direction `dir` sees.
-    pub(crate) fn background(&self, dir: Vec3) -> Vec3 {
-        match self.background {
-            Background::Solid(c) => c.into(),
-            Background::Gradient { top, bottom } => {
-                let s = (0.5 * (dir.y + 1.0)).clamp(0.0, 1.0);
-                Vec3::from(bottom).lerp(Vec3::from(top), s)
-            }
-        }
     }
 }
 
 /// Walks the node tree, composing matrices, inheriting materials and
 /// loading each mesh file once.
 struct Flattener<'a> {
-    material_index: &'a BTreeMap<&'a str, u32>,
+    material_index: &'a BTreeMap<String, u32>,
     asset_dir: Option<&'a Path>,
     meshes: HashMap<PathBuf, Arc<TriangleMesh>>,
     prims: Vec<Primitive>,
     warnings: Vec<String>,
+    /// The time keyframes are evaluated at.
+    time: f64,
 }
 
 impl Flattener<'_> {
@@ -264,13 +349,13 @@ impl Flattener<'_> {
         parent: DAffine3,
         parent_material: u32,
     ) -> Result<(), PrepareError> {
-        let matrix = parent * local_matrix(node);
+        let matrix = parent * local_matrix(node, self.time);
         let material = node
             .mat
             .as_deref()
             .map_or(parent_material, |name| self.material_index[name]);
         let geometry = match node.kind {
-            NodeKind::Group => None,
+            NodeKind::Group | NodeKind::Keyframe => None,
             NodeKind::Sphere => Some(Geometry::Shape(Shape::Sphere)),
             NodeKind::Cube => Some(Geometry::Shape(Shape::Cube)),
             NodeKind::Cylinder => Some(Geometry::Shape(Shape::Cylinder)),
@@ -345,15 +430,28 @@ impl Flattener<'_> {
     }
 }
 
-/// A node's own matrix T·R·S, rotations applied in the order written.
-fn local_matrix(node: &Node) -> DAffine3 {
+/// A node's own matrix T·R·S at `time`, rotations applied in the order
+/// written. A keyframe node's transform is scaled by its eased fraction f:
+/// translation f·tra, each rotation by f times its angle (about its own
+/// axis), scale 1 + f·(sca − 1). Translation, rotation and scale are
+/// interpolated separately, never the matrix entries (which would shear
+/// and shrink).
+fn local_matrix(node: &Node, time: f64) -> DAffine3 {
+    let f = match (node.kind, node.t0, node.t1) {
+        (NodeKind::Keyframe, Some(t0), Some(t1)) => {
+            keyframe_fraction(t0, t1, node.ease.unwrap_or_default(), time)
+        }
+        _ => 1.0,
+    };
     let rotation = node.rot.0.iter().fold(DMat3::IDENTITY, |acc, r| {
         let axis = DVec3::from(r.axis.map(f64::from)).normalize();
-        let q = DQuat::from_axis_angle(axis, f64::from(r.degrees).to_radians());
+        let q = DQuat::from_axis_angle(axis, f * f64::from(r.degrees).to_radians());
         DMat3::from_quat(q) * acc
     });
-    let scale = DMat3::from_diagonal(DVec3::from(node.sca.0.map(f64::from)));
-    DAffine3::from_mat3_translation(rotation * scale, DVec3::from(node.tra.map(f64::from)))
+    let target = DVec3::from(node.sca.0.map(f64::from));
+    let scale = DMat3::from_diagonal(DVec3::ONE + (target - DVec3::ONE) * f);
+    let translation = DVec3::from(node.tra.map(f64::from)) * f;
+    DAffine3::from_mat3_translation(rotation * scale, translation)
 }
 
 #[cfg(test)]
@@ -370,7 +468,7 @@ mod tests {
             r#"{"root": {"children": [{"type": "sphere", "tra": [10, 0, 0],
                 "rot": ["z", 90], "sca": [2, 1, 1]}]}}"#,
         );
-        let m = s.prims[0].transform.world_from_object;
+        let m = s.geometry.prims[0].transform.world_from_object;
         // Scale x by 2, turn x onto y, then move by 10 in x.
         let p = m.transform_point3(Vec3::X);
         assert!((p - Vec3::new(10.0, 2.0, 0.0)).length() < 1e-5, "{p}");
@@ -380,7 +478,7 @@ mod tests {
     fn rotation_list_applies_in_order() {
         let s =
             scene(r#"{"root": {"children": [{"type": "sphere", "rot": [["z", 90], ["x", 90]]}]}}"#);
-        let p = s.prims[0]
+        let p = s.geometry.prims[0]
             .transform
             .world_from_object
             .transform_point3(Vec3::X);
@@ -395,7 +493,7 @@ mod tests {
                 "root": {"tra": [0, 5, 0], "mat": "m", "sca": 2,
                          "children": [{"tra": [1, 0, 0], "children": [{"type": "cube"}]}]}}"#,
         );
-        let prim = &s.prims[0];
+        let prim = &s.geometry.prims[0];
         assert_eq!(prim.material, 1);
         let p = prim
             .transform
@@ -420,7 +518,11 @@ mod tests {
                 {"type": "sphere", "tra": [10, 0, 0], "sca": [2, 1, 1]},
                 {"type": "cube", "tra": [0, 0, -10], "rot": ["y", 45]}]}}"#,
         );
-        let hit = |o: Vec3, d: Vec3| s.intersect(&Ray::new(o, d), f32::INFINITY, None).unwrap();
+        let hit = |o: Vec3, d: Vec3| {
+            s.geometry
+                .intersect(&Ray::new(o, d), f32::INFINITY, None)
+                .unwrap()
+        };
         let h = hit(Vec3::new(10.0, 0.0, 10.0), Vec3::NEG_Z);
         assert!(
             (h.p - Vec3::new(10.0, 0.0, 1.0)).length() < 1e-5 && (h.n - Vec3::Z).length() < 1e-5
@@ -470,12 +572,15 @@ mod tests {
                     )
                     .normalize();
                     let o = (target - d * 5.0) * scale;
-                    let Some(h) = s.intersect(&Ray::new(o, d), f32::INFINITY, None) else {
+                    let Some(h) = s.geometry.intersect(&Ray::new(o, d), f32::INFINITY, None) else {
                         continue;
                     };
                     let r = crate::shading::reflect(d, h.n);
                     let origin = offset_ray_origin(h.p, h.p_err, h.n, r);
-                    if let Some(a) = s.intersect(&Ray::new(origin, r), f32::INFINITY, None) {
+                    if let Some(a) = s
+                        .geometry
+                        .intersect(&Ray::new(origin, r), f32::INFINITY, None)
+                    {
                         assert!(
                             a.prim != h.prim || (a.p - h.p).length() > 1e-3 * scale,
                             "scale {scale}: reflected ray re-hit its surface at {}",

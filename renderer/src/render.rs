@@ -114,6 +114,7 @@ impl PreparedScene {
         }
         let frame = Frame {
             scene: self,
+            geometry: self.geometry_at(time),
             sky: self.sky.as_ref().map(|sky| sky.at(time)),
         };
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];

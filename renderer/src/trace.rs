@@ -28,10 +28,12 @@
 //! to 16 times, and then the canonical direction is used. g = 0 takes the
 //! plain mirror path, so it renders exactly the mirror result.
 
+use std::sync::Arc;
+
 use glam::Vec3;
 
 use crate::geometry::{Ray, SelfHit, offset_ray_origin};
-use crate::prepare::{Hit, PreparedScene, SpawnedFrom, SurfaceMaterial};
+use crate::prepare::{Hit, PreparedScene, SceneGeometry, SpawnedFrom, SurfaceMaterial};
 use crate::sampler::{Rng, SampleKey};
 use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
 use crate::sky::FrameSky;
@@ -85,6 +87,8 @@ const REFRACTED: u32 = 1;
 #[derive(Debug)]
 pub(crate) struct Frame<'a> {
     pub scene: &'a PreparedScene,
+    /// The geometry at the frame's time.
+    pub geometry: Arc<SceneGeometry>,
     pub sky: Option<FrameSky>,
 }
 
@@ -97,7 +101,7 @@ impl Frame<'_> {
         path: PathState,
         stats: &mut RayStats,
     ) -> Vec3 {
-        let Some(hit) = self.scene.intersect(ray, f32::INFINITY, from) else {
+        let Some(hit) = self.geometry.intersect(ray, f32::INFINITY, from) else {
             return self.leaving(ray, stats);
         };
         let color = self.shade(ray, &hit, path, stats);
@@ -252,9 +256,12 @@ impl Frame<'_> {
             if facing.dot(l) > 0.0 {
                 let (shadow_ray, from) = leave(hit, l);
                 stats.shadow += 1;
-                let visible = self
-                    .scene
-                    .transmittance(&shadow_ray, f32::INFINITY, Some(from));
+                let visible = self.geometry.transmittance(
+                    &shadow_ray,
+                    f32::INFINITY,
+                    Some(from),
+                    &self.scene.materials,
+                );
                 if visible > 0.0 {
                     let arriving = sky.sun_light * visible;
                     color += phong(m.kd, m.ks, m.shininess, shading, to_viewer, l, arriving);
@@ -277,7 +284,9 @@ impl Frame<'_> {
             let attenuation = 1.0 / (c0 + c1 * dist + c2 * dist * dist).max(1e-12);
             let (shadow_ray, from) = leave(hit, l);
             stats.shadow += 1;
-            let visible = self.scene.transmittance(&shadow_ray, dist, Some(from));
+            let visible =
+                self.geometry
+                    .transmittance(&shadow_ray, dist, Some(from), &self.scene.materials);
             if visible > 0.0 {
                 let arriving = light.color * (attenuation * visible);
                 color += phong(m.kd, m.ks, m.shininess, shading, to_viewer, l, arriving);

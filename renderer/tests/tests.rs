@@ -9,6 +9,7 @@ mod determinism;
 mod dof;
 mod extremes;
 mod glossy;
+mod keyframes;
 mod meshes;
 mod sky;
 mod validation;

@@ -48,6 +48,9 @@ pub struct Scene {
     pub camera: Camera,
     #[serde(default)]
     pub render: RenderSettings,
+    /// A frame sequence: frame i is at startTimeOfDay + i·timeIncrement.
+    #[serde(default)]
+    pub animation: Option<Animation>,
     /// The physically based sky; without it rays that leave the scene see
     /// `render.background` and no atmosphere work is done at all.
     #[serde(default)]
@@ -116,6 +119,20 @@ pub enum NodeKind {
     Plane,
     /// A triangle mesh from an OBJ file (`mesh`).
     Mesh,
+    /// An animated transform: identity before `t0`, its `tra`/`rot`/`sca`
+    /// after `t1`, eased in between.
+    Keyframe,
+}
+
+/// Easing of a keyframe's fraction (easings.net).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Ease {
+    #[default]
+    Linear,
+    EaseInQuad,
+    EaseOutQuad,
+    EaseInOutQuad,
 }
 
 /// A node of the scene hierarchy. Its matrix is T·R·S, and a child's matrix
@@ -144,6 +161,15 @@ pub struct Node {
     /// Mesh nodes: interpolate vertex normals (default false: flat faces).
     #[serde(default)]
     pub smooth: Option<bool>,
+    /// Keyframe nodes: start time (hours).
+    #[serde(default)]
+    pub t0: Option<f64>,
+    /// Keyframe nodes: end time (hours).
+    #[serde(default)]
+    pub t1: Option<f64>,
+    /// Keyframe nodes: easing (default linear).
+    #[serde(default)]
+    pub ease: Option<Ease>,
 }
 
 /// A point light (seed: `gr.light`).
@@ -246,6 +272,18 @@ impl Default for RenderSettings {
             tone_map: ToneMapSettings::default(),
         }
     }
+}
+
+/// The frames of an animation (seed: `gr.animate`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct Animation {
+    /// Time of frame 0 [default: the sky's time of day, else 12].
+    #[serde(default)]
+    pub start_time_of_day: Option<f64>,
+    /// Hours between frames.
+    pub time_increment: f64,
+    pub num_frames: u32,
 }
 
 /// How the sky's scattering integral is evaluated.

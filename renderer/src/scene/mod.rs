@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::SceneError;
 pub use format::{
-    Camera, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene, SkyMethod, SkySettings,
-    SunLightModel, ToneMapSettings,
+    Animation, Camera, Ease, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene,
+    SkyMethod, SkySettings, SunLightModel, ToneMapSettings,
 };
 pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_TRACE_DEPTH};
 pub use values::{Background, Rotation, Rotations, Scale};
@@ -42,6 +42,26 @@ impl Scene {
     /// The frame time when none is given: the sky's time of day, else noon.
     pub fn default_time(&self) -> f64 {
         self.sky.as_ref().map_or(12.0, |s| s.time_of_day)
+    }
+
+    /// The time of animation frame `frame`: startTimeOfDay + frame ·
+    /// timeIncrement (the start defaulting to [`Scene::default_time`]).
+    pub fn frame_time(&self, frame: u32) -> f64 {
+        match &self.animation {
+            Some(a) => {
+                a.start_time_of_day.unwrap_or_else(|| self.default_time())
+                    + f64::from(frame) * a.time_increment
+            }
+            None => self.default_time(),
+        }
+    }
+
+    /// Whether any node is a keyframe (so geometry depends on time).
+    pub fn is_animated(&self) -> bool {
+        fn any(node: &Node) -> bool {
+            node.kind == NodeKind::Keyframe || node.children.iter().any(any)
+        }
+        any(&self.root)
     }
 }
 

@@ -39,6 +39,18 @@ pub fn validate(scene: &Scene) -> Check {
     if let Some(sky) = &scene.sky {
         check_sky(sky)?;
     }
+    if let Some(a) = &scene.animation {
+        if let Some(t) = a.start_time_of_day {
+            in_range64("animation.startTimeOfDay", t, -1e6, 1e6)?;
+        }
+        in_range64("animation.timeIncrement", a.time_increment, -1e3, 1e3)?;
+        if a.num_frames == 0 || a.num_frames > 1_000_000 {
+            return Err(SceneError::invalid(
+                "animation.numFrames",
+                format!("must be in 1..=1000000, got {}", a.num_frames),
+            ));
+        }
+    }
     check_node(scene, &scene.root, "root", 0)
 }
 
@@ -244,8 +256,42 @@ fn check_node(scene: &Scene, node: &Node, path: &str, depth: usize) -> Check {
     }
     finite3(&format!("{path}.tra"), &node.tra)?;
     check_mesh_fields(node, path)?;
+    check_keyframe_fields(node, path)?;
     for (i, child) in node.children.iter().enumerate() {
         check_node(scene, child, &format!("{path}.children[{i}]"), depth + 1)?;
+    }
+    Ok(())
+}
+
+fn check_keyframe_fields(node: &Node, path: &str) -> Check {
+    if node.kind != NodeKind::Keyframe {
+        for (field, present) in [
+            ("t0", node.t0.is_some()),
+            ("t1", node.t1.is_some()),
+            ("ease", node.ease.is_some()),
+        ] {
+            if present {
+                return Err(SceneError::invalid(
+                    format!("{path}.{field}"),
+                    "only keyframe nodes (\"type\": \"keyframe\") take this field",
+                ));
+            }
+        }
+        return Ok(());
+    }
+    let (Some(t0), Some(t1)) = (node.t0, node.t1) else {
+        return Err(SceneError::invalid(
+            path,
+            "a keyframe node needs `t0` and `t1`, its start and end times in hours",
+        ));
+    };
+    in_range64(&format!("{path}.t0"), t0, -1e6, 1e6)?;
+    in_range64(&format!("{path}.t1"), t1, -1e6, 1e6)?;
+    if t1 < t0 {
+        return Err(SceneError::invalid(
+            format!("{path}.t1"),
+            format!("must not be before t0 ({t0}), got {t1}"),
+        ));
     }
     Ok(())
 }
