@@ -9,7 +9,7 @@ VENV := .venv
 VENV_PY := $(VENV)/bin/python
 RELEASE_BIN := target/release
 DEMO_OUT := out/demo
-DEMO_SCENES := minimal reflections refractions aa
+DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
 .PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip sky-convergence clean
 
@@ -24,6 +24,8 @@ demo: build
 	@$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(DEMO_OUT)/fog.png --quiet
 	@$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(DEMO_OUT)/fog_off.png --set sky.fog=false --quiet
 	@echo "rendered scenes/fog.json with and without fog -> $(DEMO_OUT)/fog.png, fog_off.png"
+	@$(RELEASE_BIN)/dusk-render animate scenes/keyframes.json --out $(DEMO_OUT)/keyframes/%04d.png --quiet
+	@echo "rendered the 20 keyframed frames of scenes/keyframes.json -> $(DEMO_OUT)/keyframes/"
 	@$(MAKE) --no-print-directory sky-strip
 	@echo "demo images are in $(CURDIR)/$(DEMO_OUT)/"
 

@@ -234,3 +234,79 @@ fn sky_export_writes_an_equirectangular_exr_and_png() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn animate_writes_numbered_frames_that_match_single_renders() {
+    let dir = scratch("animate");
+    let scene = scenes_dir().join("keyframes.json");
+    let pattern = dir.join("f%04d.png");
+    let run = dusk_render(&[
+        "animate",
+        path(&scene),
+        "--out",
+        pattern.to_str().unwrap(),
+        "--frames",
+        "0-19x6,19",
+        "--size",
+        "32x24",
+        "--aa",
+        "2",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let mut written: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    written.sort();
+    assert_eq!(
+        written,
+        [
+            "f0000.png",
+            "f0006.png",
+            "f0012.png",
+            "f0018.png",
+            "f0019.png"
+        ]
+    );
+    // Frame 12 is the scene at time 12 + 12·0.05 = 12.6.
+    let single = dir.join("single.png");
+    let run = dusk_render(&[
+        path(&scene),
+        "-o",
+        path(&single),
+        "--time",
+        "12.6",
+        "--size",
+        "32x24",
+        "--aa",
+        "2",
+        "-q",
+    ]);
+    assert!(run.status.success());
+    assert_eq!(
+        std::fs::read(dir.join("f0012.png")).unwrap(),
+        std::fs::read(&single).unwrap()
+    );
+    assert_ne!(
+        std::fs::read(dir.join("f0000.png")).unwrap(),
+        std::fs::read(&single).unwrap()
+    );
+    // Errors: a frame past the end, a scene without animation.
+    let run = dusk_render(&[
+        "animate",
+        path(&scene),
+        "--out",
+        pattern.to_str().unwrap(),
+        "--frames",
+        "0-20",
+    ]);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("past the animation's last frame 19"));
+    let still = scenes_dir().join("minimal.json");
+    let run = dusk_render(&["animate", path(&still), "--out", pattern.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no `animation` block"));
+    std::fs::remove_dir_all(dir).unwrap();
+}

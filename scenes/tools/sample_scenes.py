@@ -175,6 +175,49 @@ def dof() -> dict[str, Any]:
     }
 
 
+def keyframes() -> dict[str, Any]:
+    """Seed figure 7: a cube that drops (easeOutQuad), then moves right,
+    turns 90° and grows at once (easeInOutQuad): 20 frames."""
+    materials = dict(CHECKER_MATERIALS)
+    materials["cube"] = {"kd": [0.85, 0.35, 0.2], "ks": [0.5, 0.5, 0.5], "shininess": 50}
+    cube = {
+        "name": "node_cube",
+        "tra": [-2.5, 4.0, 0],
+        "children": [
+            {
+                "name": "keyframe_drop",
+                "type": "keyframe",
+                "t0": 12.0,
+                "t1": 12.4,
+                "ease": "easeOutQuad",
+                "tra": [0, -3.0, 0],
+                "children": [
+                    {
+                        "name": "keyframe_slide",
+                        "type": "keyframe",
+                        "t0": 12.45,
+                        "t1": 12.95,
+                        "ease": "easeInOutQuad",
+                        "tra": [4.5, 0.5, 0],
+                        "rot": ["y", 90],
+                        "sca": 1.5,
+                        "children": [{"type": "cube", "mat": "cube"}],
+                    }
+                ],
+            }
+        ],
+    }
+    return {
+        "materials": materials,
+        "root": {"children": [checker(12, 2.0), cube]},
+        "lights": [{"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]}, {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]}],
+        "ambientLight": [0.15, 0.15, 0.15],
+        "camera": {"pos": [0, 4, 12], "lookAt": [0, 1.5, 0], "fov": 45},
+        "render": {"width": 320, "height": 240, "background": SKY_GRADIENT},
+        "animation": {"startTimeOfDay": 12.0, "timeIncrement": 0.05, "numFrames": 20},
+    }
+
+
 def aa() -> dict[str, Any]:
     """Seed figure 4: a receding checkerboard and thin poles, where aliasing
     shows as jagged edges and moiré (render with --aa 1 and with the default)."""
@@ -320,6 +363,7 @@ def main(argv: list[str]) -> int:
         "refractions.json": text(refractions()),
         "glossy.json": text(glossy()),
         "dof.json": text(dof()),
+        "keyframes.json": text(keyframes()),
         "aa.json": text(aa()),
         "phong.json": text(phong()),
         "fog.json": text(fog()),

@@ -26,9 +26,11 @@ pub enum Command {
     Sky(SkyArgs),
     /// Measure the sky integrators' error against their run time.
     SkyConvergence(ConvergenceArgs),
+    /// Render an animation's frames to numbered PNGs.
+    Animate(AnimateArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["render", "sky", "sky-convergence", "help"];
+const SUBCOMMANDS: &[&str] = &["render", "sky", "sky-convergence", "animate", "help"];
 
 /// Inserts `render` when the first argument is not a subcommand or a
 /// top-level flag, so that `dusk-render scene.json -o out.png` works.
@@ -93,6 +95,34 @@ pub struct SkyArgs {
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct AnimateArgs {
+    /// The scene file; it must have an `animation` block.
+    pub scene: PathBuf,
+    /// Output file pattern with the frame number as %d or %0Nd, e.g.
+    /// out/%04d.png.
+    #[arg(long, value_name = "PATTERN")]
+    pub out: String,
+    /// Frames to render, e.g. 0-509, 0-509x10, 3,5-10 [default: all].
+    #[arg(long, value_name = "LIST")]
+    pub frames: Option<String>,
+    /// Override the image size, as WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<Size>,
+    /// Override the anti-aliasing grid size n.
+    #[arg(long, value_name = "N")]
+    pub aa: Option<u32>,
+    /// Override any scene value, as PATH=JSON; may be repeated.
+    #[arg(long = "set", value_name = "PATH=JSON")]
+    pub sets: Vec<String>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress bar and no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]

@@ -5,11 +5,13 @@
 //!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--set PATH=JSON] [--quiet]
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
+//! dusk-render animate SCENE.json --out DIR/%04d.png [--frames LIST] [--size WxH] [--aa N]
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
 //! works as is.
 
+mod animate;
 mod args;
 mod convergence;
 mod overrides;
@@ -28,6 +30,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run(&args),
         Command::Sky(args) => sky::run(&args),
         Command::SkyConvergence(args) => convergence::run(&args),
+        Command::Animate(args) => animate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

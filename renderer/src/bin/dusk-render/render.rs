@@ -1,14 +1,14 @@
 //! `dusk-render render`: one frame (or one tile of it) to PNG.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use dusk_renderer::film::{self, OutputError};
-use dusk_renderer::scene::SceneError;
+use dusk_renderer::scene::{Scene, SceneError};
 use dusk_renderer::{PrepareError, PreparedScene, RayStats, Rect, RenderError};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::args::RenderArgs;
+use crate::args::{RenderArgs, Size};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -36,43 +36,70 @@ pub enum CliError {
     BadSet(String, String),
     #[error("--size {0}x{1}: each side must be in 1..=16384")]
     BadSize(u32, u32),
+    #[error("{0}")]
+    Frames(#[from] dusk_renderer::anim::FrameListError),
+    #[error("{}: {message}", file.display())]
+    Animation { file: PathBuf, message: String },
 }
 
-pub fn run(args: &RenderArgs) -> Result<(), CliError> {
-    let mut scene = crate::overrides::load_with(&args.scene, &args.sets)?;
-    if let Some(size) = args.size {
+/// Loads a scene with the command line's overrides applied and checked.
+pub fn load_scene(
+    file: &Path,
+    sets: &[String],
+    size: Option<Size>,
+    aa: Option<u32>,
+) -> Result<Scene, CliError> {
+    let mut scene = crate::overrides::load_with(file, sets)?;
+    if let Some(size) = size {
         scene.render.width = size.width;
         scene.render.height = size.height;
     }
-    if let Some(aa) = args.aa {
+    if let Some(aa) = aa {
         scene.render.aa = aa;
     }
     scene.validate().map_err(CliError::Override)?;
-    let time = args.time.unwrap_or_else(|| scene.default_time());
+    Ok(scene)
+}
 
-    let pool = thread_pool(args.threads)?;
-
-    let started = Instant::now();
-    let prepared = PreparedScene::new(&scene).map_err(|source| CliError::Prepare {
-        file: args.scene.clone(),
+/// Prepares a scene for rendering, printing its warnings.
+pub fn prepare(file: &Path, scene: &Scene) -> Result<PreparedScene, CliError> {
+    let prepared = PreparedScene::new(scene).map_err(|source| CliError::Prepare {
+        file: file.to_path_buf(),
         source,
     })?;
     for warning in &prepared.warnings {
         eprintln!("dusk-render: warning: {warning}");
     }
+    Ok(prepared)
+}
+
+/// A progress bar on a terminal (hidden when quiet or not a terminal).
+pub fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta} {msg}")
+            .expect("static template"),
+    );
+    bar
+}
+
+pub fn run(args: &RenderArgs) -> Result<(), CliError> {
+    let scene = load_scene(&args.scene, &args.sets, args.size, args.aa)?;
+    let time = args.time.unwrap_or_else(|| scene.default_time());
+
+    let pool = thread_pool(args.threads)?;
+
+    let started = Instant::now();
+    let prepared = prepare(&args.scene, &scene)?;
     let rect = args.tile.map_or(prepared.frame_rect(), |t| {
         Rect::new(t.x, t.y, t.width, t.height)
     });
 
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(rect.pixel_count() as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
-            .expect("static template"),
-    );
+    let bar = progress_bar(rect.pixel_count() as u64, args.quiet);
     let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
     bar.finish_and_clear();
     let rgb = pool.install(|| tile.to_rgb8(&prepared));

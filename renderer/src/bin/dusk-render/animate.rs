@@ -1,0 +1,101 @@
+//! `dusk-render animate`: a frame sequence, one PNG per frame (file number =
+//! frame number), under one progress bar.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use dusk_renderer::anim::FrameList;
+use dusk_renderer::film;
+
+use crate::args::AnimateArgs;
+use crate::render::{CliError, load_scene, prepare, progress_bar, thread_pool};
+
+pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
+    let scene = load_scene(&args.scene, &args.sets, args.size, args.aa)?;
+    let Some(animation) = scene.animation else {
+        return Err(CliError::Animation {
+            file: args.scene.clone(),
+            message:
+                "the scene has no `animation` block (startTimeOfDay, timeIncrement, numFrames)"
+                    .into(),
+        });
+    };
+    let frames = match &args.frames {
+        Some(list) => FrameList::parse(list, animation.num_frames)?,
+        None => FrameList((0..animation.num_frames).collect()),
+    };
+    if !args.out.contains('%') {
+        return Err(CliError::Animation {
+            file: PathBuf::from(&args.out),
+            message: "the output pattern needs the frame number as %d or %0Nd".into(),
+        });
+    }
+    let pool = thread_pool(args.threads)?;
+    let started = Instant::now();
+    let prepared = prepare(&args.scene, &scene)?;
+    let rect = prepared.frame_rect();
+    let bar = progress_bar(
+        rect.pixel_count() as u64 * frames.0.len() as u64,
+        args.quiet,
+    );
+    let mut rays = 0u64;
+    for &frame in &frames.0 {
+        let time = scene.frame_time(frame);
+        bar.set_message(format!("frame {frame} ({time:.4} h)"));
+        let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
+        rays += tile.stats.total_rays();
+        let rgb = pool.install(|| tile.to_rgb8(&prepared));
+        let file = PathBuf::from(frame_file(&args.out, frame));
+        if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| {
+                CliError::Output(film::OutputError::Write {
+                    file: dir.to_path_buf(),
+                    source,
+                })
+            })?;
+        }
+        film::write_png(&file, rect.width, rect.height, &rgb)?;
+    }
+    bar.finish_and_clear();
+    if !args.quiet {
+        let wall = started.elapsed().as_secs_f64();
+        println!(
+            "wrote {} frames ({}×{}) to {} in {wall:.2} s: {:.3} s per frame, {:.2} Mrays/s",
+            frames.0.len(),
+            rect.width,
+            rect.height,
+            args.out,
+            wall / frames.0.len() as f64,
+            rays as f64 / wall / 1e6
+        );
+    }
+    Ok(())
+}
+
+/// The pattern with its first `%d` or `%0Nd` replaced by `frame`.
+fn frame_file(pattern: &str, frame: u32) -> String {
+    let Some(start) = pattern.find('%') else {
+        return pattern.to_string();
+    };
+    let rest = &pattern[start + 1..];
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    let after = &rest[digits.len()..];
+    let Some(after) = after.strip_prefix('d') else {
+        return pattern.to_string();
+    };
+    let width: usize = digits.trim_start_matches('0').parse().unwrap_or(0);
+    format!("{}{frame:0width$}{after}", &pattern[..start])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_numbers_fill_the_pattern() {
+        assert_eq!(frame_file("out/%04d.png", 7), "out/0007.png");
+        assert_eq!(frame_file("final/%d.png", 123), "final/123.png");
+        assert_eq!(frame_file("f%3d.png", 5), "f005.png");
+        assert_eq!(frame_file("f%04d.png", 12345), "f12345.png");
+    }
+}
