@@ -19,6 +19,7 @@ pub mod camera;
 pub mod film;
 pub mod geometry;
 pub mod mesh;
+pub mod plan;
 pub mod prepare;
 mod primitive;
 pub mod render;
@@ -29,6 +30,7 @@ pub mod sky;
 pub mod stats;
 mod trace;
 
+pub use plan::RenderPlan;
 pub use prepare::{PrepareError, PreparedScene};
 pub use render::{Rect, RenderError, Tile};
 pub use stats::RayStats;

@@ -11,5 +11,6 @@ mod extremes;
 mod glossy;
 mod keyframes;
 mod meshes;
+mod plan;
 mod sky;
 mod validation;

@@ -28,9 +28,18 @@ pub enum Command {
     SkyConvergence(ConvergenceArgs),
     /// Render an animation's frames to numbered PNGs.
     Animate(AnimateArgs),
+    /// Print what rendering the scene will and will not do.
+    Explain(ExplainArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["render", "sky", "sky-convergence", "animate", "help"];
+const SUBCOMMANDS: &[&str] = &[
+    "render",
+    "sky",
+    "sky-convergence",
+    "animate",
+    "explain",
+    "help",
+];
 
 /// Inserts `render` when the first argument is not a subcommand or a
 /// top-level flag, so that `dusk-render scene.json -o out.png` works.
@@ -95,6 +104,15 @@ pub struct SkyArgs {
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct ExplainArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Override any scene value, as PATH=JSON; may be repeated.
+    #[arg(long = "set", value_name = "PATH=JSON")]
+    pub sets: Vec<String>,
 }
 
 #[derive(Debug, Args)]

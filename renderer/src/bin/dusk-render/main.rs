@@ -6,6 +6,7 @@
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
 //! dusk-render animate SCENE.json --out DIR/%04d.png [--frames LIST] [--size WxH] [--aa N]
+//! dusk-render explain SCENE.json
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
@@ -24,6 +25,14 @@ use clap::Parser;
 
 use args::{Cli, Command};
 
+/// `dusk-render explain`: the render plan of a scene.
+fn explain(args: &args::ExplainArgs) -> Result<(), render::CliError> {
+    let scene = render::load_scene(&args.scene, &args.sets, None, None)?;
+    let prepared = render::prepare(&args.scene, &scene)?;
+    println!("{}", dusk_renderer::RenderPlan::of(&prepared));
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse_from(args::with_default_subcommand(std::env::args_os()));
     let result = match cli.command {
@@ -31,6 +40,7 @@ fn main() -> ExitCode {
         Command::Sky(args) => sky::run(&args),
         Command::SkyConvergence(args) => convergence::run(&args),
         Command::Animate(args) => animate::run(&args),
+        Command::Explain(args) => explain(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
