@@ -40,6 +40,8 @@ fn main() {
     s.render.width = 1024;
     s.render.height = 1024;
     s.render.aa = 3;
+    // One pass: the figures in BENCHMARKS.md are for 9 samples per pixel.
+    s.render.passes = 1;
     s.validate().expect("benchmark overrides are valid");
     let prepared = PreparedScene::new(&s).unwrap();
 

@@ -16,6 +16,7 @@
 pub mod accel;
 pub mod anim;
 pub mod camera;
+pub mod estimate;
 pub mod film;
 pub mod geometry;
 pub mod mesh;
@@ -30,6 +31,7 @@ pub mod sky;
 pub mod stats;
 mod trace;
 
+pub use estimate::ErrorSums;
 pub use plan::RenderPlan;
 pub use prepare::{PrepareError, PreparedScene};
 pub use render::{Rect, RenderError, Tile};

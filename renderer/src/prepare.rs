@@ -139,6 +139,12 @@ pub struct PreparedScene {
     pub glossy_samples: u32,
     /// Lens grid size without anti-aliasing.
     pub dof_samples: u32,
+    /// Independent passes per pixel asked for (for the error estimate).
+    pub passes: u32,
+    /// Passes actually rendered: 1 when nothing in a pixel is random (one
+    /// centre ray, no lens, no glossy material), since every pass would be
+    /// the same; the error estimate is then exactly 0.
+    pub effective_passes: u32,
     /// Tone curve and exposure for 8-bit output.
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
@@ -210,6 +216,13 @@ impl PreparedScene {
             seed: r.seed,
             glossy_samples: r.glossy_samples,
             dof_samples: r.dof_samples,
+            passes: r.passes,
+            effective_passes: {
+                let random = r.aa > 1
+                    || scene.camera.blur_amount > 0.0
+                    || scene.materials.values().any(|m| m.glossiness > 0.0);
+                if random { r.passes } else { 1 }
+            },
             tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
             warnings,
             mesh_files,

@@ -9,8 +9,12 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use std::time::Instant;
+
+use crate::estimate::ErrorSums;
 use crate::prepare::PreparedScene;
 use crate::sampler::SampleKey;
+use crate::scene::MAX_PASSES;
 use crate::stats::RayStats;
 use crate::trace::{Frame, PathState};
 
@@ -44,6 +48,12 @@ pub struct Tile {
     pub rect: Rect,
     pub pixels: Vec<Vec3>,
     pub stats: RayStats,
+    /// The sums behind the tile's Monte Carlo error estimate.
+    pub error: ErrorSums,
+    /// Wall-clock seconds the tile took.
+    pub wall_seconds: f64,
+    /// Seconds of computing summed over threads (rows' render times).
+    pub cpu_seconds: f64,
 }
 
 /// A tile that cannot be rendered.
@@ -117,36 +127,78 @@ impl PreparedScene {
             geometry: self.geometry_at(time),
             sky: self.sky.as_ref().map(|sky| sky.at(time)),
         };
+        let started = Instant::now();
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];
-        let stats = pixels
+        let empty = || {
+            (
+                RayStats::default(),
+                ErrorSums {
+                    passes: self.passes,
+                    ..Default::default()
+                },
+                0.0f64,
+            )
+        };
+        let (stats, error, cpu_seconds) = pixels
             .par_chunks_mut(rect.width as usize)
             .enumerate()
             .map(|(row, out)| {
-                let mut stats = RayStats::default();
+                let row_started = Instant::now();
+                let (mut stats, mut error, _) = empty();
                 let y = rect.y + row as u32;
                 for (col, pixel) in out.iter_mut().enumerate() {
-                    *pixel = frame.pixel(time, rect.x + col as u32, y, &mut stats);
+                    let (value, variance) = frame.pixel(time, rect.x + col as u32, y, &mut stats);
+                    *pixel = value;
+                    error.add_pixel(variance);
                 }
                 progress(u64::from(rect.width));
-                stats
+                (stats, error, row_started.elapsed().as_secs_f64())
             })
-            .reduce(RayStats::default, |a, b| a + b);
+            .reduce(empty, |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
         Ok(Tile {
             rect,
             pixels,
             stats,
+            error,
+            wall_seconds: started.elapsed().as_secs_f64(),
+            cpu_seconds,
         })
     }
 }
 
 impl Frame<'_> {
-    /// The radiance of pixel (x, y): the mean of an n×n grid of jittered
-    /// samples, or the single ray through the centre when n = 1. With depth
-    /// of field, each anti-aliasing sample takes one random lens position;
-    /// without anti-aliasing, the lens is sampled on a jittered m×m grid
-    /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
-    fn pixel(&self, time: f64, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
+    /// The radiance of pixel (x, y) and the estimated variance of that
+    /// value: the mean of `passes` independent passes (see
+    /// [`crate::estimate`]), each the mean of an n×n grid of jittered
+    /// samples, or of the single ray through the centre when n = 1.
+    fn pixel(&self, time: f64, x: u32, y: u32, stats: &mut RayStats) -> (Vec3, f64) {
         let key = SampleKey::pixel(self.scene.seed, time, x, y);
+        let k = self.scene.effective_passes;
+        let mut sum = Vec3::ZERO;
+        let mut means = [Vec3::ZERO; MAX_PASSES as usize];
+        for pass in 0..k {
+            let mean = self.pass(key, pass, x, y, stats);
+            means[pass as usize] = mean;
+            sum += mean;
+        }
+        let value = sum / k as f32;
+        let variance = if k >= 2 {
+            let ss: f64 = means[..k as usize]
+                .iter()
+                .map(|m| f64::from((*m - value).length_squared()) / 3.0)
+                .sum();
+            ss / f64::from(k * (k - 1))
+        } else {
+            0.0
+        };
+        (value, variance)
+    }
+
+    /// One pass over pixel (x, y). With depth of field, each
+    /// anti-aliasing sample takes one random lens position; without
+    /// anti-aliasing, the lens is sampled on a jittered m×m grid
+    /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
+    fn pass(&self, key: SampleKey, pass: u32, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
         let camera = &self.scene.camera;
         let n = self.scene.aa;
         let lens_grid = if n == 1 && camera.has_lens() {
@@ -155,10 +207,11 @@ impl Frame<'_> {
             1
         };
         let per_axis = n.max(lens_grid);
+        let per_pass = per_axis * per_axis;
         let mut sum = Vec3::ZERO;
         for j in 0..per_axis {
             for i in 0..per_axis {
-                let sample = key.sample(j * per_axis + i);
+                let sample = key.sample(pass * per_pass + j * per_axis + i);
                 let mut rng = sample.rng();
                 let stratum = |k: u32, u: f32| (k as f32 + u) / per_axis as f32;
                 let ray = if n == 1 && !camera.has_lens() {
@@ -193,6 +246,6 @@ impl Frame<'_> {
                 }
             }
         }
-        sum / (per_axis * per_axis) as f32
+        sum / per_pass as f32
     }
 }

@@ -49,8 +49,8 @@ fn renders_a_frame_and_reports_rays() {
         "{stdout}"
     );
     assert!(
-        stdout.contains("3200 primary"),
-        "40×20 pixels × 4 samples: {stdout}"
+        stdout.contains("6400 primary"),
+        "40×20 pixels × 4 samples × 2 passes: {stdout}"
     );
     let img = image::open(&out).unwrap();
     assert_eq!((img.width(), img.height()), (40, 20));

@@ -29,7 +29,7 @@ fn a_matte_static_scene_does_only_direct_light() {
         ),
         (0, 0, 0, 0, 0, 0)
     );
-    assert_eq!(st.primary, 16 * 16 * 9);
+    assert_eq!(st.primary, 16 * 16 * 9 * 2, "3×3 samples, 2 passes");
 }
 
 #[test]

@@ -7,6 +7,7 @@ mod analytic;
 mod cli;
 mod determinism;
 mod dof;
+mod estimate;
 mod extremes;
 mod glossy;
 mod keyframes;

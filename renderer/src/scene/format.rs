@@ -250,6 +250,9 @@ pub struct RenderSettings {
     /// With depth of field and `aa` 1: an n×n grid of lens samples.
     #[serde(default = "defaults::dof_samples")]
     pub dof_samples: u32,
+    /// Independent passes per pixel; 2 or more give an error estimate.
+    #[serde(default = "defaults::passes")]
+    pub passes: u32,
     /// Linear multiplier applied before tone mapping.
     #[serde(default = "defaults::exposure")]
     pub exposure: f32,
@@ -268,6 +271,7 @@ impl Default for RenderSettings {
             seed: 0,
             glossy_samples: defaults::glossy_samples(),
             dof_samples: defaults::dof_samples(),
+            passes: defaults::passes(),
             exposure: defaults::exposure(),
             tone_map: ToneMapSettings::default(),
         }
@@ -433,6 +437,9 @@ pub(crate) mod defaults {
     }
     pub fn dof_samples() -> u32 {
         3
+    }
+    pub fn passes() -> u32 {
+        2
     }
     pub fn focal_distance() -> f32 {
         10.0

@@ -17,7 +17,7 @@ pub use format::{
     Animation, Camera, Ease, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene,
     SkyMethod, SkySettings, SunLightModel, ToneMapSettings,
 };
-pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_TRACE_DEPTH};
+pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_PASSES, MAX_TRACE_DEPTH};
 pub use values::{Background, Rotation, Rotations, Scale};
 
 impl Scene {

@@ -22,6 +22,8 @@ pub const MAX_IMAGE_SIDE: u32 = 16384;
 pub const MAX_AA: u32 = 16;
 /// Longest ray chain after the primary ray.
 pub const MAX_TRACE_DEPTH: u32 = 64;
+/// Most replicate passes per pixel.
+pub const MAX_PASSES: u32 = 16;
 
 type Check = Result<(), SceneError>;
 
@@ -146,6 +148,12 @@ fn check_render(r: &RenderSettings) -> Check {
                 "must be in 1..={MAX_AA} (an n×n grid; 1 is off), got {}",
                 r.aa
             ),
+        ));
+    }
+    if r.passes == 0 || r.passes > MAX_PASSES {
+        return Err(SceneError::invalid(
+            "render.passes",
+            format!("must be in 1..={MAX_PASSES}, got {}", r.passes),
         ));
     }
     if r.dof_samples == 0 || r.dof_samples > MAX_AA {

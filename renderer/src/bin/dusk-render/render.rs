@@ -117,8 +117,24 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
     if !args.quiet {
         print_summary(args, rect, pool.current_num_threads(), wall, &tile.stats);
+        println!("{}", error_line(&tile));
     }
     Ok(())
+}
+
+/// The Monte Carlo error estimate and the time it took, as one line.
+pub fn error_line(tile: &dusk_renderer::Tile) -> String {
+    let estimate = match tile.error.rmse() {
+        Some(e) => format!(
+            "estimated error {e:.3e} RMSE (linear radiance, {} passes)",
+            tile.error.passes
+        ),
+        None => "no error estimate (render.passes is 1)".to_string(),
+    };
+    format!(
+        "{estimate}; render {:.3} s wall, {:.3} s CPU",
+        tile.wall_seconds, tile.cpu_seconds
+    )
 }
 
 /// A rayon pool of `threads` workers (all cores when `None`).
