@@ -54,6 +54,9 @@ pub struct Tile {
     pub wall_seconds: f64,
     /// Seconds of computing summed over threads (rows' render times).
     pub cpu_seconds: f64,
+    /// Of the wall time, seconds spent preparing the frame's time-dependent
+    /// state (placing animated instances, the sun) before any pixel.
+    pub prepare_seconds: f64,
 }
 
 /// A tile that cannot be rendered.
@@ -122,12 +125,13 @@ impl PreparedScene {
         if !time.is_finite() {
             return Err(RenderError::BadTime(time));
         }
+        let started = Instant::now();
         let frame = Frame {
             scene: self,
             geometry: self.geometry_at(time),
             sky: self.sky.as_ref().map(|sky| sky.at(time)),
         };
-        let started = Instant::now();
+        let prepare_seconds = started.elapsed().as_secs_f64();
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];
         let empty = || {
             (
@@ -162,6 +166,7 @@ impl PreparedScene {
             error,
             wall_seconds: started.elapsed().as_secs_f64(),
             cpu_seconds,
+            prepare_seconds,
         })
     }
 }

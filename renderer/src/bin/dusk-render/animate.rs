@@ -39,11 +39,13 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         args.quiet,
     );
     let mut rays = 0u64;
+    let mut shares = Vec::new();
     for &frame in &frames.0 {
         let time = scene.frame_time(frame);
         bar.set_message(format!("frame {frame} ({time:.4} h)"));
         let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
         rays += tile.stats.total_rays();
+        shares.push(tile.prepare_seconds / tile.wall_seconds.max(1e-9));
         let rgb = pool.install(|| tile.to_rgb8(&prepared));
         let file = PathBuf::from(frame_file(&args.out, frame));
         if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -67,6 +69,16 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
             args.out,
             wall / frames.0.len() as f64,
             rays as f64 / wall / 1e6
+        );
+        shares.sort_by(f64::total_cmp);
+        println!(
+            "per-frame preparation (placing animated instances, the sun): median {:.2}% of a frame's time{}",
+            100.0 * shares[shares.len() / 2],
+            if prepared.is_animated() {
+                ""
+            } else {
+                " (static scene: one geometry for all frames)"
+            }
         );
     }
     Ok(())

@@ -30,6 +30,9 @@ pub enum Command {
     Animate(AnimateArgs),
     /// Print what rendering the scene will and will not do.
     Explain(ExplainArgs),
+    /// Render at increasing sample counts against a high-sample reference:
+    /// seconds, true error and estimated error.
+    Convergence(SampleConvergenceArgs),
 }
 
 const SUBCOMMANDS: &[&str] = &[
@@ -38,6 +41,7 @@ const SUBCOMMANDS: &[&str] = &[
     "sky-convergence",
     "animate",
     "explain",
+    "convergence",
     "help",
 ];
 
@@ -101,6 +105,21 @@ pub struct SkyArgs {
     /// Take the sky settings (and tone mapping) from this scene.
     #[arg(long)]
     pub scene: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct SampleConvergenceArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Image size for every render.
+    #[arg(long, value_name = "WxH", default_value = "128x72")]
+    pub size: Size,
+    /// Where to write the table as CSV.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,

@@ -7,6 +7,7 @@
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
 //! dusk-render animate SCENE.json --out DIR/%04d.png [--frames LIST] [--size WxH] [--aa N]
 //! dusk-render explain SCENE.json
+//! dusk-render convergence SCENE.json [--size WxH] [--csv OUT.csv]
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
@@ -17,6 +18,7 @@ mod args;
 mod convergence;
 mod overrides;
 mod render;
+mod sample_convergence;
 mod sky;
 
 use std::process::ExitCode;
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::SkyConvergence(args) => convergence::run(&args),
         Command::Animate(args) => animate::run(&args),
         Command::Explain(args) => explain(&args),
+        Command::Convergence(args) => sample_convergence::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
