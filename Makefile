@@ -11,7 +11,7 @@ RELEASE_BIN := target/release
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip sky-convergence clean
+.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip sky-convergence convergence clean
 
 demo: build
 	@mkdir -p $(DEMO_OUT)
@@ -68,6 +68,13 @@ bench-embree: venv
 sky-convergence: build venv
 	$(RELEASE_BIN)/dusk-render sky-convergence --csv out/sky_convergence.csv
 	$(VENV_PY) renderer/benches/plot_convergence.py out/sky_convergence.csv docs/accuracy/sky_convergence.png
+
+# Error against samples and time for the glossy and depth-of-field scenes.
+convergence: build venv
+	@mkdir -p out
+	$(RELEASE_BIN)/dusk-render convergence scenes/glossy.json --csv out/convergence_glossy.csv
+	$(RELEASE_BIN)/dusk-render convergence scenes/dof.json --csv out/convergence_dof.csv
+	$(VENV_PY) renderer/benches/plot_sample_convergence.py docs/accuracy/sample_convergence.png out/convergence_glossy.csv out/convergence_dof.csv
 
 # Seed figure 6: the empty sky from 12:00 to 18:00, one frame an hour.
 sky-strip: build
