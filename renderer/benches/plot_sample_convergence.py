@@ -21,7 +21,7 @@ def main(argv: list[str]) -> int:
     target, sources = Path(argv[0]), [Path(a) for a in argv[1:]]
     fig, axes = plt.subplots(1, len(sources), figsize=(5.5 * len(sources), 4.5), squeeze=False)
     for ax, source in zip(axes[0], sources):
-        rows = list(csv.DictReader(source.open()))
+        rows = sorted(csv.DictReader(source.open()), key=lambda r: float(r["seconds"]))
         seconds = [float(r["seconds"]) for r in rows]
         ax.loglog(seconds, [float(r["true_rmse"]) for r in rows], marker="o", label="true RMSE")
         ax.loglog(seconds, [float(r["estimated_rmse"]) for r in rows], marker="x", linestyle="--", label="estimated")
