@@ -40,12 +40,20 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
     );
     let mut rays = 0u64;
     let mut shares = Vec::new();
+    let mut errors = Vec::new();
     for &frame in &frames.0 {
         let time = scene.frame_time(frame);
         bar.set_message(format!("frame {frame} ({time:.4} h)"));
         let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
         rays += tile.stats.total_rays();
         shares.push(tile.prepare_seconds / tile.wall_seconds.max(1e-9));
+        if let Some(e) = tile.error.rmse() {
+            errors.push(e);
+        }
+        bar.println(format!(
+            "frame {frame}: {}",
+            crate::render::error_line(&tile)
+        ));
         let rgb = pool.install(|| tile.to_rgb8(&prepared));
         let file = PathBuf::from(frame_file(&args.out, frame));
         if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -59,6 +67,15 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         film::write_png(&file, rect.width, rect.height, &rgb)?;
     }
     bar.finish_and_clear();
+    if !args.quiet && !errors.is_empty() {
+        errors.sort_by(f64::total_cmp);
+        println!(
+            "estimated error per frame (RMSE, linear): min {:.3e}, median {:.3e}, max {:.3e}",
+            errors[0],
+            errors[errors.len() / 2],
+            errors[errors.len() - 1]
+        );
+    }
     if !args.quiet {
         let wall = started.elapsed().as_secs_f64();
         println!(
