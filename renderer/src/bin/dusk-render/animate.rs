@@ -50,10 +50,14 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         if let Some(e) = tile.error.rmse() {
             errors.push(e);
         }
-        bar.println(format!(
-            "frame {frame}: {}",
-            crate::render::error_line(&tile)
-        ));
+        if !args.quiet {
+            let line = format!("frame {frame}: {}", crate::render::error_line(&tile));
+            if bar.is_hidden() {
+                println!("{line}");
+            } else {
+                bar.println(line);
+            }
+        }
         let rgb = pool.install(|| tile.to_rgb8(&prepared));
         let file = PathBuf::from(frame_file(&args.out, frame));
         if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
