@@ -10,35 +10,12 @@ pub(super) fn span(o: Vec3, d: Vec3) -> Option<Span> {
     let mut t = [f32::NEG_INFINITY, f32::INFINITY];
     let mut face = [0u8; 2];
     for axis in 0..3 {
-        let (oa, da) = (o[axis], d[axis]);
-        if da == 0.0 {
-            // Parallel to this slab: inside it for all t, or never.
-            if oa.abs() > 1.0 {
-                return None;
-            }
-            continue;
-        }
-        let inv = 1.0 / da;
-        let (mut near, mut far) = ((-1.0 - oa) * inv, (1.0 - oa) * inv);
-        let (mut near_face, mut far_face) = (2 * axis as u8, 2 * axis as u8 + 1);
-        if near > far {
-            std::mem::swap(&mut near, &mut far);
-            std::mem::swap(&mut near_face, &mut far_face);
-        }
-        if near > t[0] {
-            t[0] = near;
-            face[0] = near_face;
-        }
-        if far < t[1] {
-            t[1] = far;
-            face[1] = far_face;
+        let faces = (2 * axis as u8, 2 * axis as u8 + 1);
+        if !Span::clip_to_slab(o[axis], d[axis], faces, &mut t, &mut face) {
+            return None;
         }
     }
-    // NaN (degenerate ray) fails this too.
-    if !(t[0] <= t[1]) || !t[0].is_finite() || !t[1].is_finite() {
-        return None;
-    }
-    Some(Span { t, face })
+    Span::checked(t, face)
 }
 
 pub(super) fn surface(o: Vec3, d: Vec3, t: f32, face: Face) -> SurfacePoint {

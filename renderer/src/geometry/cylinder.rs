@@ -12,33 +12,11 @@ const BOTTOM: Face = 1;
 const TOP: Face = 2;
 
 pub(super) fn span(o: Vec3, d: Vec3) -> Option<Span> {
-    let (side_t, side_face) = side_span(o, d)?;
-    let (mut t, mut face) = (side_t, side_face);
-    if d.y == 0.0 {
-        if o.y.abs() > 1.0 {
-            return None;
-        }
-    } else {
-        let inv = 1.0 / d.y;
-        let (mut near, mut far) = ((-1.0 - o.y) * inv, (1.0 - o.y) * inv);
-        let (mut near_face, mut far_face) = (BOTTOM, TOP);
-        if near > far {
-            std::mem::swap(&mut near, &mut far);
-            std::mem::swap(&mut near_face, &mut far_face);
-        }
-        if near > t[0] {
-            t[0] = near;
-            face[0] = near_face;
-        }
-        if far < t[1] {
-            t[1] = far;
-            face[1] = far_face;
-        }
-    }
-    if !(t[0] <= t[1]) || !t[0].is_finite() || !t[1].is_finite() {
+    let (mut t, mut face) = side_span(o, d)?;
+    if !Span::clip_to_slab(o.y, d.y, (BOTTOM, TOP), &mut t, &mut face) {
         return None;
     }
-    Some(Span { t, face })
+    Span::checked(t, face)
 }
 
 /// Where the line is inside the infinite cylinder (2D circle test in xz,

@@ -101,6 +101,44 @@ impl Shape {
 }
 
 impl Span {
+    /// The span of `t`/`face` if it is a non-empty finite interval.
+    pub(crate) fn checked(t: [f32; 2], face: [Face; 2]) -> Option<Span> {
+        // NaN (a degenerate ray) fails this too.
+        (t[0] <= t[1] && t[0].is_finite() && t[1].is_finite()).then_some(Span { t, face })
+    }
+
+    /// Narrows the interval `t` (with its entry and exit faces) to where
+    /// o + t·d lies in the slab −1 ≤ x ≤ 1 of one axis, whose faces are
+    /// `low` (at −1) and `high` (at +1). False if the ray runs parallel to
+    /// the slab outside it.
+    pub(crate) fn clip_to_slab(
+        o: f32,
+        d: f32,
+        (low, high): (Face, Face),
+        t: &mut [f32; 2],
+        face: &mut [Face; 2],
+    ) -> bool {
+        if d == 0.0 {
+            return o.abs() <= 1.0;
+        }
+        let inv = 1.0 / d;
+        let (mut near, mut far) = ((-1.0 - o) * inv, (1.0 - o) * inv);
+        let (mut near_face, mut far_face) = (low, high);
+        if near > far {
+            std::mem::swap(&mut near, &mut far);
+            std::mem::swap(&mut near_face, &mut far_face);
+        }
+        if near > t[0] {
+            t[0] = near;
+            face[0] = near_face;
+        }
+        if far < t[1] {
+            t[1] = far;
+            face[1] = far_face;
+        }
+        true
+    }
+
     /// The nearest crossing in (0, t_max), honouring the spawn rule.
     pub fn first_hit(&self, t_max: f32, self_hit: Option<SelfHit>) -> Option<(f32, Face)> {
         let inside = |t: f32| t > 0.0 && t < t_max;
