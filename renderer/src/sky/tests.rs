@@ -240,3 +240,26 @@ fn table_method_is_close_to_the_reference_above_the_horizon() {
     }
     assert!(worst < 0.02, "worst relative luminance error {worst}");
 }
+
+#[test]
+fn the_sun_disc_is_drawn_only_when_asked() {
+    let settings = |disc: bool| -> crate::scene::SkySettings {
+        serde_json::from_str(&format!(r#"{{"timeOfDay": 15, "sunDisc": {disc}}}"#)).unwrap()
+    };
+    let toward_sun = |disc: bool| {
+        let sky = SkyModel::new(&settings(disc)).at(15.0);
+        let d = sky.sun.as_vec3();
+        (
+            sky.radiance(glam::Vec3::new(0.0, 1.0, 0.0), d),
+            sky.radiance(glam::Vec3::Y, (d + glam::Vec3::X * 0.05).normalize()),
+        )
+    };
+    let (with_disc, beside_with) = toward_sun(true);
+    let (without, beside_without) = toward_sun(false);
+    assert!(
+        with_disc.x > 1000.0 * without.x,
+        "disc {with_disc} vs sky {without}"
+    );
+    assert_eq!(beside_with, beside_without, "only the disc itself changes");
+    assert!(with_disc.is_finite());
+}
