@@ -290,38 +290,53 @@ impl Bvh {
             } else {
                 let node = &self.nodes[current.index as usize];
                 let (near, mask) = ray.entries(node, t_max);
-                // Hit children sorted by entry distance (at most four).
-                let mut order = [(Child { index: 0, count: 0 }, 0.0f32); WIDTH];
-                let mut n = 0;
                 let mut bits = mask & node.used;
-                while bits != 0 {
-                    let k = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    {
-                        let entry = (
-                            Child {
-                                index: node.index[k],
-                                count: u32::from(node.count[k]),
-                            },
-                            near[k],
-                        );
-                        let mut j = n;
-                        while j > 0 && order[j - 1].1 > entry.1 {
-                            order[j] = order[j - 1];
-                            j -= 1;
-                        }
-                        order[j] = entry;
-                        n += 1;
+                let child = |k: usize| Child {
+                    index: node.index[k],
+                    count: u32::from(node.count[k]),
+                };
+                match bits.count_ones() {
+                    0 => {}
+                    1 => {
+                        // The common case for coherent rays: no sorting.
+                        current = child(bits.trailing_zeros() as usize);
+                        continue;
                     }
-                }
-                if n > 0 {
-                    for k in (1..n).rev() {
-                        stack[top] = order[k].0.pack();
-                        stack_t[top] = order[k].1;
+                    2 => {
+                        let a = bits.trailing_zeros() as usize;
+                        let b = (bits & (bits - 1)).trailing_zeros() as usize;
+                        let (first, second) = if near[a] <= near[b] { (a, b) } else { (b, a) };
+                        stack[top] = child(second).pack();
+                        stack_t[top] = near[second];
                         top += 1;
+                        current = child(first);
+                        continue;
                     }
-                    current = order[0].0;
-                    continue;
+                    _ => {
+                        // Three or four: insertion sort by entry distance,
+                        // push all but the nearest, farthest first.
+                        let mut order = [(0u64, 0.0f32); WIDTH];
+                        let mut n = 0;
+                        while bits != 0 {
+                            let k = bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            let entry = (child(k).pack(), near[k]);
+                            let mut j = n;
+                            while j > 0 && order[j - 1].1 > entry.1 {
+                                order[j] = order[j - 1];
+                                j -= 1;
+                            }
+                            order[j] = entry;
+                            n += 1;
+                        }
+                        for k in (1..n).rev() {
+                            stack[top] = order[k].0;
+                            stack_t[top] = order[k].1;
+                            top += 1;
+                        }
+                        current = Child::unpack(order[0].0);
+                        continue;
+                    }
                 }
             }
             // Pop the nearest pending subtree that can still hold a closer hit.
