@@ -60,6 +60,11 @@ impl Camera {
         }
     }
 
+    /// The eye's position.
+    pub fn position(&self) -> Vec3 {
+        self.pos
+    }
+
     /// Whether the camera has a lens (depth of field) rather than a pinhole.
     pub fn has_lens(&self) -> bool {
         self.lens_half > 0.0

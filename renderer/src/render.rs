@@ -129,7 +129,10 @@ impl PreparedScene {
         let frame = Frame {
             scene: self,
             geometry: self.geometry_at(time),
-            sky: self.sky.as_ref().map(|sky| sky.at(time)),
+            sky: self
+                .sky
+                .as_ref()
+                .map(|sky| sky.at(time, f64::from(self.camera.position().y))),
         };
         let prepare_seconds = started.elapsed().as_secs_f64();
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];

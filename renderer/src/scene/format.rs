@@ -342,6 +342,10 @@ pub struct SkySettings {
     /// Draw the sun's disc.
     #[serde(default)]
     pub sun_disc: bool,
+    /// Look the sky up in a per-frame table (built for the camera's
+    /// altitude) instead of integrating it for every ray.
+    #[serde(default = "defaults::sky_view")]
+    pub sky_view: bool,
     #[serde(default)]
     pub sun_light: SunLightModel,
     /// Aerial perspective in front of surfaces.
@@ -473,6 +477,9 @@ pub(crate) mod defaults {
     }
     pub fn fog() -> bool {
         true
+    }
+    pub fn sky_view() -> bool {
+        false
     }
     pub fn fog_scale() -> f64 {
         1.0

@@ -67,16 +67,53 @@ pub fn scatter(
     t_max: f64,
     sun: DVec3,
 ) -> Scatter {
-    let Some(segment) = air_segment(p, h, d) else {
+    let Some(sums) = scatter_sums(atm, method, p, h, d, t_max, sun) else {
         return Scatter::NONE;
     };
+    Scatter {
+        inscatter: sums.radiance(atm, d.dot(sun)),
+        transmittance: atm.transmittance(sums.view_depth),
+    }
+}
+
+/// The integrals behind [`scatter`] before the phase functions and the
+/// sun's intensity are applied: smooth in the view direction (the phase
+/// functions, peaked toward the sun, are not), so they interpolate well.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ScatterSums {
+    /// Σ transmittance × Rayleigh density × length.
+    pub rayleigh: DVec3,
+    /// Σ transmittance × Mie density × length.
+    pub mie: DVec3,
+    pub view_depth: OpticalDepth,
+}
+
+impl ScatterSums {
+    /// The in-scattered radiance for a view at cosine `mu` to the sun.
+    pub fn radiance(&self, atm: &Atmosphere, mu: f64) -> DVec3 {
+        let phase_r = rayleigh(mu);
+        let phase_m = cornette_shanks(mu, atm.mie_g);
+        atm.sun_intensity
+            * (self.rayleigh * atm.rayleigh * phase_r + self.mie * (atm.mie * phase_m))
+    }
+}
+
+/// The sums of the scattering integral along the ray; `None` where the
+/// ray meets no air.
+pub fn scatter_sums(
+    atm: &Atmosphere,
+    method: Method,
+    p: DVec3,
+    h: f64,
+    d: DVec3,
+    t_max: f64,
+    sun: DVec3,
+) -> Option<ScatterSums> {
+    let segment = air_segment(p, h, d)?;
     let (start, end) = (segment.start, segment.end.min(t_max));
     if !(end > start) {
-        return Scatter::NONE;
+        return None;
     }
-    let mu = d.dot(sun);
-    let phase_r = rayleigh(mu);
-    let phase_m = cornette_shanks(mu, atm.mie_g);
     let (sum_r, sum_m, view_depth) = match method {
         Method::Seed { view, light } => seed_march(atm, p, d, start, end, sun, view, light),
         Method::Table { view } => graded_march(atm, p, d, start, end, sun, view, |x, hx| {
@@ -87,12 +124,11 @@ pub fn scatter(
             optical_depth_to_top(PLANET_RADIUS + hx, x.dot(sun) / x.length())
         }),
     };
-    let inscatter =
-        atm.sun_intensity * (sum_r * atm.rayleigh * phase_r + sum_m * (atm.mie * phase_m));
-    Scatter {
-        inscatter,
-        transmittance: atm.transmittance(view_depth),
-    }
+    Some(ScatterSums {
+        rayleigh: sum_r,
+        mie: sum_m,
+        view_depth,
+    })
 }
 
 /// The seed's loop (Scratchapixel's published code, with the seed's 8 view

@@ -18,14 +18,17 @@ mod phase;
 pub mod study;
 mod sun;
 mod transmittance;
+mod view_table;
 
 use glam::{DVec3, Vec3};
 
 pub use atmosphere::{Atmosphere, PLANET_RADIUS, TOP_RADIUS};
-pub use integrate::{Method, Scatter, scatter};
+pub use integrate::{Method, Scatter, ScatterSums, scatter, scatter_sums};
 pub use phase::{cornette_shanks, rayleigh};
 pub use sun::{SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction};
 pub use transmittance::{TransmittanceTable, optical_depth_to_top, optical_depth_to_top_with};
+
+pub use view_table::SkyViewTable;
 
 use crate::scene::{SkyMethod, SkySettings, SunLightModel};
 
@@ -34,6 +37,9 @@ use crate::scene::{SkyMethod, SkySettings, SunLightModel};
 pub struct SkyModel {
     pub atmosphere: Atmosphere,
     pub method: Method,
+    /// Look the sky up in a per-frame table instead of integrating it per
+    /// ray (fog is always integrated).
+    pub sky_view: bool,
     pub sun_disc: bool,
     pub sun_light: SunLightModel,
     pub fog: bool,
@@ -61,6 +67,7 @@ impl SkyModel {
         Self {
             atmosphere: Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity),
             method,
+            sky_view: s.sky_view,
             sun_disc: s.sun_disc,
             sun_light: s.sun_light,
             fog: s.fog,
@@ -68,9 +75,11 @@ impl SkyModel {
         }
     }
 
-    /// The sky at a frame time.
-    pub fn at(&self, time_of_day: f64) -> FrameSky {
+    /// The sky at a frame time, for an eye at `eye_altitude` metres (the
+    /// altitude the sky-view table is built for).
+    pub fn at(&self, time_of_day: f64, eye_altitude: f64) -> FrameSky {
         let sun = sun_direction(time_of_day);
+        let eye = eye_altitude.max(0.0);
         let ground = DVec3::new(0.0, PLANET_RADIUS, 0.0);
         let light = match self.sun_light {
             SunLightModel::Transmittance => sunlight(&self.atmosphere, sun, 0.0),
@@ -89,10 +98,18 @@ impl SkyModel {
                     * fraction
             }
         };
+        let view = self.sky_view.then(|| {
+            std::sync::Arc::new(SkyViewTable::build(&self.atmosphere, self.method, eye, sun))
+        });
+        let toward_sun = self
+            .atmosphere
+            .transmittance(optical_depth_to_top(PLANET_RADIUS + eye, sun.y));
         FrameSky {
             model: self.clone(),
             sun,
             sun_light: light.as_vec3(),
+            view,
+            toward_sun,
         }
     }
 }
@@ -105,6 +122,10 @@ pub struct FrameSky {
     pub sun: DVec3,
     /// Colour of the sun as a distant light on surfaces.
     pub sun_light: Vec3,
+    /// The sky-view table, if the model uses one.
+    pub view: Option<std::sync::Arc<SkyViewTable>>,
+    /// Transmittance from the eye toward the sun (for the sun's disc).
+    toward_sun: DVec3,
 }
 
 impl FrameSky {
@@ -118,23 +139,24 @@ impl FrameSky {
         )
     }
 
-    /// Radiance of the sky seen along a ray leaving the scene.
+    /// Radiance of the sky seen along a ray leaving the scene. With the
+    /// sky-view table, every ray sees the sky of the eye's altitude (within
+    /// a scene of tens of metres the difference is far below the table's
+    /// 1% accuracy); without it, the ray's own origin is used.
     pub fn radiance(&self, origin: Vec3, dir: Vec3) -> Vec3 {
-        let (p, h) = Self::locate(origin);
         let d = dir.as_dvec3();
-        let s = scatter(
-            &self.model.atmosphere,
-            self.model.method,
-            p,
-            h,
-            d,
-            f64::INFINITY,
-            self.sun,
-        );
-        let mut l = s.inscatter;
+        let atm = &self.model.atmosphere;
+        let (mut l, toward) = match &self.view {
+            Some(table) => (table.radiance(atm, d, self.sun), self.toward_sun),
+            None => {
+                let (p, h) = Self::locate(origin);
+                let s = scatter(atm, self.model.method, p, h, d, f64::INFINITY, self.sun);
+                (s.inscatter, s.transmittance)
+            }
+        };
         if self.model.sun_disc && d.dot(self.sun) > SUN_ANGULAR_RADIUS.cos() {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
-            l += self.model.atmosphere.sun_intensity / solid_angle * s.transmittance;
+            l += atm.sun_intensity / solid_angle * toward;
         }
         finite(l)
     }

@@ -100,6 +100,41 @@ pub fn evaluate(atm: &Atmosphere, method: Method) -> (Radiances, f64) {
     (out, ns)
 }
 
+/// Evaluates the sky-view table built with `method` (one table per sun,
+/// built on the current pool) over the study; returns the radiances, the
+/// mean nanoseconds per lookup (one thread) and the mean seconds per table
+/// build.
+pub fn evaluate_view_table(atm: &Atmosphere, method: Method) -> (Radiances, f64, f64) {
+    let (_, h) = eye();
+    let mut build = 0.0;
+    let mut lookup = 0.0;
+    let mut count = 0u64;
+    let out = SUN_ELEVATIONS
+        .iter()
+        .map(|&e| {
+            let sun = sun_at(e);
+            let start = Instant::now();
+            let table = super::SkyViewTable::build(atm, method, h, sun);
+            build += start.elapsed().as_secs_f64();
+            let start = Instant::now();
+            let r: Vec<DVec3> = views(e)
+                .iter()
+                .map(|v| {
+                    count += 1;
+                    table.radiance(atm, v.dir, sun)
+                })
+                .collect();
+            lookup += start.elapsed().as_secs_f64();
+            r
+        })
+        .collect();
+    (
+        out,
+        lookup * 1e9 / count as f64,
+        build / SUN_ELEVATIONS.len() as f64,
+    )
+}
+
 /// The reference radiances, in parallel on the current rayon pool.
 pub fn reference(atm: &Atmosphere, view_steps: u32) -> Radiances {
     let (p, h) = eye();

@@ -247,7 +247,7 @@ fn the_sun_disc_is_drawn_only_when_asked() {
         serde_json::from_str(&format!(r#"{{"timeOfDay": 15, "sunDisc": {disc}}}"#)).unwrap()
     };
     let toward_sun = |disc: bool| {
-        let sky = SkyModel::new(&settings(disc)).at(15.0);
+        let sky = SkyModel::new(&settings(disc)).at(15.0, 1.0);
         let d = sky.sun.as_vec3();
         (
             sky.radiance(glam::Vec3::new(0.0, 1.0, 0.0), d),

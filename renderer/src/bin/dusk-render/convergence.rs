@@ -90,6 +90,23 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
         );
     }
+    let (looked_up, ns, build) =
+        pool.install(|| study::evaluate_view_table(&atm, Method::Table { view: 32 }));
+    let e = study::errors(&looked_up, &truth);
+    println!(
+        "| sky-view table of table 32 | 192 × 108 | {ns:.0} (+ {:.0} ms per frame to build) | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |",
+        build * 1e3,
+        e.mean,
+        e.max_day,
+        e.p95_twilight,
+        e.max_twilight,
+        e.max_chroma
+    );
+    let _ = writeln!(
+        csv,
+        "table+view,32,0,{ns:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+        e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
+    );
     println!(
         "reference self-check ({} vs {} steps): mean {:.1e}, max (sun ≥ 3°) {:.1e}, max twilight {:.1e}",
         args.reference_steps / 2,

@@ -44,8 +44,8 @@ pub fn run(args: &SkyArgs) -> Result<(), CliError> {
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(CliError::BadSize(w, h));
     }
-    let sky = SkyModel::new(&settings).at(time);
     let pool = thread_pool(args.threads)?;
+    let sky = pool.install(|| SkyModel::new(&settings).at(time, f64::from(EYE_HEIGHT)));
     let origin = Vec3::new(0.0, EYE_HEIGHT, 0.0);
     let pixels: Vec<Vec3> = pool.install(|| {
         (0..w * h)
