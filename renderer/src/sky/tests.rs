@@ -263,3 +263,22 @@ fn the_sun_disc_is_drawn_only_when_asked() {
     assert_eq!(beside_with, beside_without, "only the disc itself changes");
     assert!(with_disc.is_finite());
 }
+
+#[test]
+fn the_sky_view_table_serves_frames_when_asked() {
+    let settings = |view: bool| -> crate::scene::SkySettings {
+        serde_json::from_str(&format!(r#"{{"timeOfDay": 16, "skyView": {view}}}"#)).unwrap()
+    };
+    let with = SkyModel::new(&settings(true)).at(16.0, 1.7);
+    let without = SkyModel::new(&settings(false)).at(16.0, 1.7);
+    assert!(with.view.is_some() && without.view.is_none());
+    let eye = glam::Vec3::new(0.0, 1.7, 0.0);
+    for d in [
+        glam::Vec3::Y,
+        glam::Vec3::new(0.3, 0.2, -1.0).normalize(),
+        glam::Vec3::new(-1.0, 0.05, 0.2).normalize(),
+    ] {
+        let (a, b) = (with.radiance(eye, d), without.radiance(eye, d));
+        assert!((a - b).length() / b.length() < 0.02, "{d}: {a} vs {b}");
+    }
+}
