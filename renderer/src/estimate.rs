@@ -16,6 +16,8 @@
 
 use std::ops::{Add, AddAssign};
 
+use glam::Vec3;
+
 /// Fixed-point scale of the variance sums (2⁴⁰: resolves 1e-12).
 const SCALE: f64 = (1u64 << 40) as f64;
 /// Per-pixel variances are capped here before summing (radiance² units),
@@ -67,6 +69,18 @@ impl Add for ErrorSums {
         self += o;
         self
     }
+}
+
+/// The RMSE between two images of linear radiance (over pixels and
+/// channels): the true error an estimate is checked against.
+pub fn rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
+    assert_eq!(a.len(), b.len(), "images of different sizes");
+    let ss: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| f64::from((*x - *y).length_squared()) / 3.0)
+        .sum();
+    (ss / a.len().max(1) as f64).sqrt()
 }
 
 #[cfg(test)]

@@ -2,7 +2,6 @@
 
 use dusk_renderer::scene::Scene;
 use dusk_renderer::{PreparedScene, Rect, Tile};
-use glam::Vec3;
 
 use crate::util::scenes_dir;
 
@@ -20,15 +19,6 @@ fn at(name: &str, aa: u32, passes: u32, glossy_samples: u32, seed: u64) -> Tile 
         .unwrap()
 }
 
-fn rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
-    let ss: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| f64::from((*x - *y).length_squared()) / 3.0)
-        .sum();
-    (ss / a.len() as f64).sqrt()
-}
-
 #[test]
 fn estimate_is_within_a_factor_of_two_of_the_true_error() {
     for name in ["glossy.json", "dof.json"] {
@@ -37,7 +27,7 @@ fn estimate_is_within_a_factor_of_two_of_the_true_error() {
         // which no replicate estimate can see.
         for (aa, glossy) in [(2, 1), (2, 4), (3, 4), (4, 8)] {
             let tile = at(name, aa, 2, glossy, 7);
-            let truth = rmse(&tile.pixels, &reference.pixels);
+            let truth = dusk_renderer::estimate::rmse(&tile.pixels, &reference.pixels);
             let estimate = tile.error.rmse().unwrap();
             let ratio = estimate / truth;
             assert!(

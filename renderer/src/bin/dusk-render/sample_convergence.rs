@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 
 use dusk_renderer::scene::Scene;
 use dusk_renderer::{PreparedScene, Tile};
-use glam::Vec3;
 
 use crate::args::SampleConvergenceArgs;
 use crate::render::{CliError, load_scene, prepare, thread_pool};
@@ -42,7 +41,7 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
     println!("|---|---|---|---|---|---|---|");
     for (aa, glossy) in SETTINGS {
         let tile = render(aa, 2, glossy)?;
-        let truth = rmse(&tile.pixels, &reference.pixels);
+        let truth = dusk_renderer::estimate::rmse(&tile.pixels, &reference.pixels);
         let estimate = tile.error.rmse().unwrap_or(0.0);
         let spp = tile.stats.primary / tile.pixels.len() as u64;
         println!(
@@ -70,13 +69,4 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
         println!("wrote {}", file.display());
     }
     Ok(())
-}
-
-fn rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
-    let ss: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| f64::from((*x - *y).length_squared()) / 3.0)
-        .sum();
-    (ss / a.len() as f64).sqrt()
 }
