@@ -78,6 +78,14 @@ impl PathState {
     }
 }
 
+/// A secondary ray's kind, with the side of the surface it must leave on
+/// (the facing normal for reflection, its opposite for refraction).
+#[derive(Debug, Clone, Copy)]
+enum Branch {
+    Reflected { side: Vec3 },
+    Refracted { side: Vec3 },
+}
+
 /// Branch numbers of a ray's children in its key.
 const REFLECTED: u32 = 0;
 const REFRACTED: u32 = 1;
@@ -160,44 +168,43 @@ impl Frame<'_> {
         let worth_casting = |weight: f32| weight > 0.0 && path.weight * weight >= MIN_RAY_WEIGHT;
         if worth_casting(w.reflected) {
             let dir = mirror(ray.dir, shading, facing);
-            let key = path.key.child(REFLECTED);
-            color += w.reflected
-                * if m.glossiness > 0.0 {
-                    self.glossy(
-                        hit,
-                        dir,
-                        facing,
-                        m.glossiness,
-                        path,
-                        w.reflected,
-                        key,
-                        stats,
-                    )
-                } else {
-                    stats.reflected += 1;
-                    self.spawn(hit, dir, path.child(w.reflected, key), stats)
-                };
+            let branch = Branch::Reflected { side: facing };
+            color += w.reflected * self.secondary(hit, dir, branch, m, path, w.reflected, stats);
         }
         if let (true, Some(dir)) = (worth_casting(w.refracted), transmitted) {
-            let key = path.key.child(REFRACTED);
-            color += w.refracted
-                * if m.glossiness > 0.0 {
-                    self.glossy(
-                        hit,
-                        dir,
-                        -facing,
-                        m.glossiness,
-                        path,
-                        w.refracted,
-                        key,
-                        stats,
-                    )
-                } else {
-                    stats.refracted += 1;
-                    self.spawn(hit, dir, path.child(w.refracted, key), stats)
-                };
+            let branch = Branch::Refracted { side: -facing };
+            color += w.refracted * self.secondary(hit, dir, branch, m, path, w.refracted, stats);
         }
         color
+    }
+
+    /// The radiance a mirror or refracted ray (of mixing weight `weight`)
+    /// brings: one ray, or a glossy set about `dir` kept on the branch's
+    /// side of the surface.
+    #[allow(clippy::too_many_arguments)]
+    fn secondary(
+        &self,
+        hit: &Hit,
+        dir: Vec3,
+        branch: Branch,
+        m: &SurfaceMaterial,
+        path: PathState,
+        weight: f32,
+        stats: &mut RayStats,
+    ) -> Vec3 {
+        let (number, side) = match branch {
+            Branch::Reflected { side } => (REFLECTED, side),
+            Branch::Refracted { side } => (REFRACTED, side),
+        };
+        let key = path.key.child(number);
+        if m.glossiness > 0.0 {
+            return self.glossy(hit, dir, side, m.glossiness, path, weight, key, stats);
+        }
+        match branch {
+            Branch::Reflected { .. } => stats.reflected += 1,
+            Branch::Refracted { .. } => stats.refracted += 1,
+        }
+        self.spawn(hit, dir, path.child(weight, key), stats)
     }
 
     /// The mean radiance of glossy rays about `canonical`, kept on the side

@@ -224,6 +224,18 @@ impl Bvh {
         self
     }
 
+    /// The primitive indices of a leaf.
+    #[inline]
+    fn leaf(&self, leaf: Child) -> impl Iterator<Item = u32> + '_ {
+        (leaf.index..leaf.index + leaf.count).map(move |slot| {
+            if self.identity {
+                slot
+            } else {
+                self.order[slot as usize]
+            }
+        })
+    }
+
     /// Bounds of everything in the hierarchy.
     pub fn bounds(&self) -> Aabb {
         if self.root.is_some() {
@@ -275,13 +287,7 @@ impl Bvh {
         let mut top = 0usize;
         loop {
             if current.count > 0 {
-                let leaf = current.index..current.index + current.count;
-                for slot in leaf {
-                    let prim = if self.identity {
-                        slot
-                    } else {
-                        self.order[slot as usize]
-                    };
+                for prim in self.leaf(current) {
                     if let Some(t) = test(prim, t_max) {
                         t_max = t;
                         hit = true;
@@ -383,13 +389,7 @@ impl Bvh {
         let mut top = 0usize;
         loop {
             if current.count > 0 {
-                let leaf = current.index..current.index + current.count;
-                for slot in leaf {
-                    let prim = if self.identity {
-                        slot
-                    } else {
-                        self.order[slot as usize]
-                    };
+                for prim in self.leaf(current) {
                     if visit(prim) == Visit::Stop {
                         return true;
                     }
