@@ -31,6 +31,16 @@ pub mod sky;
 pub mod stats;
 mod trace;
 
+/// The renderer's build: its version and a hash of its sources, locked
+/// dependencies, compiler and target (see `build.rs`). Two builds with the
+/// same id render the same bytes.
+pub const BUILD: &str = concat!(
+    "dusk-renderer ",
+    env!("CARGO_PKG_VERSION"),
+    "+",
+    env!("DUSK_BUILD_HASH")
+);
+
 pub use estimate::ErrorSums;
 pub use plan::RenderPlan;
 pub use prepare::{PrepareError, PreparedScene};
