@@ -1,0 +1,104 @@
+//! The API's errors: one type, each variant a status code and a stable
+//! `code` string, rendered as `{"error": {"code": …, "message": …}}`.
+
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+
+use crate::queue::QueueError;
+
+/// An error answer of the API.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    #[error("{0}")]
+    BadRequest(String),
+    #[error("scene: {0}")]
+    BadScene(String),
+    #[error("{0}")]
+    BadFrames(String),
+    #[error("{0}")]
+    BadAsset(String),
+    #[error("{0}")]
+    BadTile(String),
+    #[error("{0}")]
+    Unauthorized(&'static str),
+    #[error("{0}")]
+    Forbidden(&'static str),
+    #[error("{0}")]
+    NotFound(String),
+    #[error("{0}")]
+    StaleLease(String),
+    #[error("{0}")]
+    Conflict(String),
+    #[error("{0}")]
+    TooLarge(String),
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl ApiError {
+    pub fn status(&self) -> StatusCode {
+        match self {
+            Self::BadRequest(_)
+            | Self::BadScene(_)
+            | Self::BadFrames(_)
+            | Self::BadAsset(_)
+            | Self::BadTile(_) => StatusCode::BAD_REQUEST,
+            Self::Unauthorized(_) => StatusCode::UNAUTHORIZED,
+            Self::Forbidden(_) => StatusCode::FORBIDDEN,
+            Self::NotFound(_) => StatusCode::NOT_FOUND,
+            Self::StaleLease(_) | Self::Conflict(_) => StatusCode::CONFLICT,
+            Self::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    pub fn code(&self) -> &'static str {
+        match self {
+            Self::BadRequest(_) => "bad_request",
+            Self::BadScene(_) => "bad_scene",
+            Self::BadFrames(_) => "bad_frames",
+            Self::BadAsset(_) => "bad_asset",
+            Self::BadTile(_) => "bad_tile",
+            Self::Unauthorized(_) => "unauthorized",
+            Self::Forbidden(_) => "forbidden",
+            Self::NotFound(_) => "not_found",
+            Self::StaleLease(_) => "stale_lease",
+            Self::Conflict(_) => "conflict",
+            Self::TooLarge(_) => "too_large",
+            Self::Internal(_) => "internal",
+        }
+    }
+
+    /// A disk or other fault of the coordinator itself.
+    pub fn internal(what: &str, e: impl std::fmt::Display) -> Self {
+        Self::Internal(format!("{what}: {e}"))
+    }
+}
+
+impl From<QueueError> for ApiError {
+    fn from(e: QueueError) -> Self {
+        match e {
+            QueueError::Stale { .. } => Self::StaleLease(e.to_string()),
+            QueueError::NoSuchJob(_) | QueueError::NoSuchTask(_) => Self::NotFound(e.to_string()),
+            QueueError::EmptyJob(_) => Self::BadFrames(e.to_string()),
+            QueueError::WrongState { .. } => Self::Conflict(e.to_string()),
+            QueueError::Database(_) => Self::Internal(e.to_string()),
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        if status.is_server_error() {
+            tracing::error!(code = self.code(), "{self}");
+        } else {
+            tracing::debug!(code = self.code(), "{self}");
+        }
+        let body = serde_json::json!({
+            "error": { "code": self.code(), "message": self.to_string() }
+        });
+        (status, Json(body)).into_response()
+    }
+}

@@ -1,0 +1,179 @@
+//! Leases: handing a task to a worker for a limited time, extending it,
+//! giving it back, and recording a failed attempt.
+
+use rusqlite::{OptionalExtension, TransactionBehavior, params};
+
+use super::{Queue, QueueError, TaskState, WORKER_FAILURE_LIMIT};
+
+/// Who is asking for work: a worker's name and its renderer build.
+#[derive(Debug, Clone, Copy)]
+pub struct WorkerId<'a> {
+    pub name: &'a str,
+    pub build: &'a str,
+}
+
+/// A task leased to a worker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lease {
+    pub task: i64,
+    pub job: i64,
+    pub frame: u32,
+    pub time: f64,
+    /// The tile: x, y, width, height.
+    pub rect: [u32; 4],
+    pub epoch: i64,
+}
+
+impl Queue {
+    /// Leases the next task for `worker` for `seconds`: the highest-priority
+    /// job first (oldest among equals), then the task's preview rank; tasks
+    /// this worker has failed go last, jobs it has failed too often and
+    /// jobs started by another renderer build are skipped.
+    pub fn lease(
+        &mut self,
+        worker: WorkerId<'_>,
+        now: f64,
+        seconds: f64,
+    ) -> Result<Option<Lease>, QueueError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        tx.execute(
+            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+             WHERE state = 'leased' AND lease_expires < ?1",
+            params![now],
+        )?;
+        let next = tx
+            .query_row(
+                "SELECT t.id, t.job_id, t.frame, f.time, t.x, t.y, t.w, t.h, t.epoch
+                 FROM tasks t JOIN jobs j ON j.id = t.job_id
+                   JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
+                 WHERE t.state = 'queued' AND j.state IN ('queued', 'running')
+                   AND (j.build IS NULL OR j.build = ?3)
+                   AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = t.job_id AND x.worker = ?1) < ?2
+                 ORDER BY j.priority DESC, j.id ASC,
+                   EXISTS (SELECT 1 FROM failures x WHERE x.task_id = t.id AND x.worker = ?1) ASC,
+                   t.rank ASC
+                 LIMIT 1",
+                params![worker.name, WORKER_FAILURE_LIMIT, worker.build],
+                |r| {
+                    Ok(Lease {
+                        task: r.get(0)?,
+                        job: r.get(1)?,
+                        frame: r.get(2)?,
+                        time: r.get(3)?,
+                        rect: [r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?],
+                        epoch: r.get::<_, i64>(8)? + 1,
+                    })
+                },
+            )
+            .optional()?;
+        if let Some(lease) = next {
+            tx.execute(
+                "UPDATE tasks SET state = 'leased', epoch = ?2, worker = ?3, lease_expires = ?4 WHERE id = ?1",
+                params![lease.task, lease.epoch, worker.name, now + seconds],
+            )?;
+            tx.execute(
+                "UPDATE jobs SET state = CASE state WHEN 'queued' THEN 'running' ELSE state END,
+                    build = COALESCE(build, ?2)
+                 WHERE id = ?1",
+                params![lease.job, worker.build],
+            )?;
+        }
+        tx.commit()?;
+        Ok(next)
+    }
+
+    /// Checks that `epoch` is the task's live lease; returns its job.
+    pub(super) fn live(
+        tx: &rusqlite::Transaction<'_>,
+        task: i64,
+        epoch: i64,
+    ) -> Result<i64, QueueError> {
+        tx.query_row(
+            "SELECT job_id FROM tasks WHERE id = ?1 AND epoch = ?2 AND state = 'leased'",
+            params![task, epoch],
+            |r| r.get(0),
+        )
+        .optional()?
+        .ok_or(QueueError::Stale { task, epoch })
+    }
+
+    /// Extends a live lease to `now + seconds`.
+    pub fn heartbeat(
+        &mut self,
+        task: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<(), QueueError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        Self::live(&tx, task, epoch)?;
+        tx.execute(
+            "UPDATE tasks SET lease_expires = ?2 WHERE id = ?1",
+            params![task, now + seconds],
+        )?;
+        tx.commit()?;
+        Ok(())
+    }
+
+    /// Gives a live lease back without counting a failure.
+    pub fn release(&mut self, task: i64, epoch: i64) -> Result<(), QueueError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        Self::live(&tx, task, epoch)?;
+        tx.execute(
+            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL WHERE id = ?1",
+            params![task],
+        )?;
+        tx.commit()?;
+        Ok(())
+    }
+
+    /// Records a failed attempt; the task is queued again, or after
+    /// `max_attempts` it fails and so does its job, with `message`.
+    pub fn fail(
+        &mut self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        message: &str,
+    ) -> Result<(), QueueError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let job = Self::live(&tx, task, epoch)?;
+        tx.execute(
+            "INSERT INTO failures (task_id, job_id, worker) VALUES (?1, ?2, ?3)",
+            params![task, job, worker],
+        )?;
+        let (attempts, max, frame): (i64, i64, u32) = tx.query_row(
+            "SELECT t.attempts + 1, j.max_attempts, t.frame FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = ?1",
+            params![task],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )?;
+        let state = if attempts >= max {
+            TaskState::Failed
+        } else {
+            TaskState::Queued
+        };
+        tx.execute(
+            "UPDATE tasks SET state = ?2, attempts = ?3, last_error = ?4, worker = NULL, lease_expires = NULL WHERE id = ?1",
+            params![task, state.as_str(), attempts, message],
+        )?;
+        if state == TaskState::Failed {
+            tx.execute(
+                "UPDATE jobs SET state = 'failed', error = ?2 WHERE id = ?1",
+                params![
+                    job,
+                    format!("frame {frame} failed {attempts} times: {message}")
+                ],
+            )?;
+        }
+        tx.commit()?;
+        Ok(())
+    }
+}

@@ -1,0 +1,49 @@
+//! The HTTP routes of API v1 (coordinator/API.md), one file per resource.
+
+mod assets;
+mod body;
+mod jobs;
+mod view;
+mod worker;
+
+use axum::Router;
+use axum::routing::{get, post, put};
+
+use crate::error::ApiError;
+use crate::state::AppState;
+
+/// The whole API.
+pub fn router(state: AppState) -> Router {
+    Router::new()
+        .route("/v1/health", get(health))
+        .route(
+            "/v1/assets/{sha256}",
+            put(assets::upload)
+                .head(assets::check)
+                .get(assets::download),
+        )
+        .route("/v1/jobs", post(jobs::submit).get(jobs::list))
+        .route(
+            "/v1/jobs/{id}",
+            get(jobs::show).patch(jobs::edit).delete(jobs::delete),
+        )
+        .route("/v1/jobs/{id}/cancel", post(jobs::cancel))
+        .route("/v1/jobs/{id}/retry", post(jobs::retry))
+        .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
+        .route("/v1/jobs/{id}/scene", get(worker::scene))
+        .route("/v1/lease", post(worker::lease))
+        .route("/v1/tasks/{task}/heartbeat", post(worker::heartbeat))
+        .route("/v1/tasks/{task}/tile", put(worker::upload_tile))
+        .route("/v1/tasks/{task}/fail", post(worker::fail))
+        .route("/v1/tasks/{task}/release", post(worker::release))
+        .route("/metrics", get(worker::metrics))
+        .fallback(|| async { ApiError::NotFound("no such route (the API is under /v1)".into()) })
+        .with_state(state)
+}
+
+async fn health() -> axum::Json<serde_json::Value> {
+    axum::Json(serde_json::json!({
+        "status": "ok",
+        "version": env!("CARGO_PKG_VERSION"),
+    }))
+}

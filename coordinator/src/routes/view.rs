@@ -1,0 +1,56 @@
+//! The JSON a client sees of a job (API.md, `GET /v1/jobs/{id}`).
+
+use serde_json::{Value, json};
+
+use crate::queue::{FrameRecord, JobRecord, TileSplit};
+
+/// A job, with its frames when given.
+pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, tiles_per_second: f64) -> Value {
+    let remaining = record.tasks.queued + record.tasks.leased;
+    let eta =
+        (tiles_per_second > 0.0 && remaining > 0).then(|| remaining as f64 / tiles_per_second);
+    let split = match record.split {
+        TileSplit::Frame => json!("frame"),
+        TileSplit::Tiles(side) => json!({ "tile": side }),
+    };
+    let mut view = json!({
+        "id": record.id,
+        "name": record.name,
+        "priority": record.priority,
+        "state": record.state,
+        "error": record.error,
+        "build": record.build,
+        "created": record.created,
+        "width": record.width,
+        "height": record.height,
+        "split": split,
+        "frames_total": record.frames_total,
+        "frames_done": record.frames_done,
+        "tasks": {
+            "queued": record.tasks.queued,
+            "leased": record.tasks.leased,
+            "done": record.tasks.done,
+            "failed": record.tasks.failed,
+        },
+        "tiles_per_second": tiles_per_second,
+        "eta_seconds": eta,
+    });
+    if let Some(frames) = frames {
+        view["frames"] = frames.iter().map(|f| frame(record.id, f)).collect();
+    }
+    view
+}
+
+fn frame(job: i64, f: &FrameRecord) -> Value {
+    json!({
+        "frame": f.frame,
+        "time": f.time,
+        "done": f.written,
+        "tiles_done": f.tiles_done,
+        "tiles_total": f.tiles_total,
+        "wall_seconds": f.wall_seconds,
+        "cpu_seconds": f.cpu_seconds,
+        "rmse": if f.tiles_done == f.tiles_total { f.error.rmse() } else { None },
+        "url": format!("/v1/jobs/{job}/frames/{}", f.frame),
+    })
+}

@@ -1,0 +1,376 @@
+//! A job submission: the request body, the job's overrides applied to its
+//! scene, mesh paths rewritten to asset hashes, and the result validated by
+//! the renderer itself, so a bad scene is refused with its named-path error
+//! before anything is queued.
+
+use std::collections::BTreeMap;
+
+use dusk_renderer::anim::FrameList;
+use dusk_renderer::scene::Scene;
+use serde::Deserialize;
+use serde_json::{Map, Value};
+
+use crate::error::ApiError;
+use crate::queue::{NewJob, TileSplit};
+use crate::storage::{DataDir, is_sha256};
+
+/// Limits on what one job may ask for.
+#[derive(Debug, Clone, Copy)]
+pub struct JobLimits {
+    pub max_frames: usize,
+    pub max_tasks: usize,
+    pub min_tile: u32,
+    pub max_attempts: i64,
+}
+
+impl Default for JobLimits {
+    fn default() -> Self {
+        Self {
+            max_frames: 100_000,
+            max_tasks: 1_000_000,
+            min_tile: 16,
+            max_attempts: 3,
+        }
+    }
+}
+
+/// The body of `POST /v1/jobs` (coordinator/API.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobRequest {
+    pub scene: Value,
+    #[serde(default)]
+    pub assets: BTreeMap<String, String>,
+    pub frames: Option<String>,
+    #[serde(default)]
+    pub overrides: Overrides,
+    #[serde(default)]
+    pub split: Split,
+    pub name: Option<String>,
+    #[serde(default)]
+    pub priority: i64,
+    pub client_token: Option<String>,
+}
+
+/// The scene values a job may override (job over scene over defaults).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "camelCase")]
+pub struct Overrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub aa: Option<u32>,
+    pub glossy_samples: Option<u32>,
+    pub start_time_of_day: Option<f64>,
+    pub time_increment: Option<f64>,
+    pub num_frames: Option<u32>,
+}
+
+/// `"frame"` or `{"tile": N}`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(untagged)]
+pub enum Split {
+    Tile { tile: u32 },
+    Named(SplitName),
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Self::Named(SplitName::Frame)
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SplitName {
+    Frame,
+}
+
+impl Split {
+    fn to_tile_split(self) -> TileSplit {
+        match self {
+            Self::Named(SplitName::Frame) => TileSplit::Frame,
+            Self::Tile { tile } => TileSplit::Tiles(tile),
+        }
+    }
+}
+
+/// Turns a request into the job to queue.
+pub fn prepare_job(
+    request: JobRequest,
+    data: &DataDir,
+    limits: &JobLimits,
+    now: f64,
+) -> Result<NewJob, ApiError> {
+    let name = request.name.unwrap_or_else(|| "job".into());
+    if name.chars().count() > 200 {
+        return Err(ApiError::BadRequest(
+            "name: longer than 200 characters".into(),
+        ));
+    }
+    if let Some(token) = &request.client_token
+        && (token.is_empty() || token.len() > 128)
+    {
+        return Err(ApiError::BadRequest(
+            "client_token: must be 1 to 128 characters".into(),
+        ));
+    }
+    let mut value = request.scene;
+    let Value::Object(scene) = &mut value else {
+        return Err(ApiError::BadScene("scene: must be a JSON object".into()));
+    };
+    apply_overrides(scene, &request.overrides);
+    if let Some(root) = scene.get_mut("root") {
+        rewrite_meshes(root, "root", &request.assets, data)?;
+    }
+    let text = value.to_string();
+    let parsed = Scene::from_json(&text).map_err(|e| ApiError::BadScene(e.to_string()))?;
+
+    let count = parsed.animation.as_ref().map_or(1, |a| a.num_frames);
+    let frames = match &request.frames {
+        Some(list) => FrameList::parse(list, count),
+        None => FrameList::parse(&format!("0-{}", count.saturating_sub(1)), count),
+    }
+    .map_err(|e| ApiError::BadFrames(e.to_string()))?
+    .0;
+    if frames.len() > limits.max_frames {
+        return Err(ApiError::TooLarge(format!(
+            "frames: {} frames, the limit is {}",
+            frames.len(),
+            limits.max_frames
+        )));
+    }
+    let (width, height) = (parsed.render.width, parsed.render.height);
+    let split = request.split.to_tile_split();
+    if let TileSplit::Tiles(side) = split
+        && side < limits.min_tile
+    {
+        return Err(ApiError::BadRequest(format!(
+            "split.tile: {side} pixels; tiles are at least {} pixels a side",
+            limits.min_tile
+        )));
+    }
+    let tasks = frames.len() * split.tiles(width, height).len();
+    if tasks > limits.max_tasks {
+        return Err(ApiError::TooLarge(format!(
+            "the job would have {tasks} tasks ({} frames × tiles of {width}×{height}), the limit is {}",
+            frames.len(),
+            limits.max_tasks
+        )));
+    }
+    Ok(NewJob {
+        name,
+        priority: request.priority,
+        frames: frames.iter().map(|&f| (f, parsed.frame_time(f))).collect(),
+        width,
+        height,
+        split,
+        max_attempts: limits.max_attempts,
+        scene: text,
+        client_token: request.client_token,
+        created: now,
+    })
+}
+
+/// Writes the job's overrides into the scene's `render` and `animation`
+/// blocks; validation then checks them like the scene's own values.
+fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) {
+    let render = [
+        ("width", o.width.map(Value::from)),
+        ("height", o.height.map(Value::from)),
+        ("aa", o.aa.map(Value::from)),
+        ("glossySamples", o.glossy_samples.map(Value::from)),
+    ];
+    let animation = [
+        ("startTimeOfDay", o.start_time_of_day.map(Value::from)),
+        ("timeIncrement", o.time_increment.map(Value::from)),
+        ("numFrames", o.num_frames.map(Value::from)),
+    ];
+    for (block, values) in [("render", &render[..]), ("animation", &animation[..])] {
+        if values.iter().all(|(_, v)| v.is_none()) {
+            continue;
+        }
+        let entry = scene
+            .entry(block)
+            .or_insert_with(|| Value::Object(Map::new()));
+        if let Value::Object(map) = entry {
+            for (key, value) in values.iter() {
+                if let Some(v) = value {
+                    map.insert((*key).into(), v.clone());
+                }
+            }
+        }
+    }
+}
+
+/// Replaces every node's `mesh` path with the hash the submission maps it
+/// to, checking that the asset was uploaded.
+fn rewrite_meshes(
+    node: &mut Value,
+    path: &str,
+    assets: &BTreeMap<String, String>,
+    data: &DataDir,
+) -> Result<(), ApiError> {
+    let Value::Object(map) = node else {
+        return Ok(());
+    };
+    if let Some(Value::String(file)) = map.get_mut("mesh") {
+        let hash = assets.get(file.as_str()).ok_or_else(|| {
+            ApiError::BadAsset(format!(
+                "scene: {path}.mesh: {file:?} is not in the submission's `assets` (upload it and map its path to its SHA-256)"
+            ))
+        })?;
+        if !is_sha256(hash) || !data.asset(hash).is_file() {
+            return Err(ApiError::BadAsset(format!(
+                "scene: {path}.mesh: asset {hash} for {file:?} has not been uploaded"
+            )));
+        }
+        *file = hash.clone();
+    }
+    if let Some(Value::Array(children)) = map.get_mut("children") {
+        for (i, child) in children.iter_mut().enumerate() {
+            rewrite_meshes(child, &format!("{path}.children[{i}]"), assets, data)?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn data() -> DataDir {
+        let dir = std::env::temp_dir().join(format!("dusk-submit-{}", std::process::id()));
+        DataDir::open(&dir).unwrap()
+    }
+
+    fn request(body: Value) -> JobRequest {
+        serde_json::from_value(body).unwrap()
+    }
+
+    fn scene() -> Value {
+        json!({
+            "materials": {"m": {"kd": [0.5, 0.5, 0.5]}},
+            "lights": [{"pos": [0, 10, 0], "color": [1, 1, 1]}],
+            "camera": {"pos": [0, 0, 5], "dir": [0, 0, -1]},
+            "root": {"type": "group", "children": [
+                {"type": "sphere", "mat": "m"}
+            ]},
+            "render": {"width": 64, "height": 48},
+            "animation": {"startTimeOfDay": 16.0, "timeIncrement": 0.5, "numFrames": 10}
+        })
+    }
+
+    #[test]
+    fn overrides_win_over_the_scene() {
+        let job = prepare_job(
+            request(json!({
+                "scene": scene(),
+                "frames": "0-9x3",
+                "overrides": {"width": 32, "height": 16, "aa": 1, "startTimeOfDay": 17.0},
+                "split": {"tile": 16}
+            })),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap();
+        assert_eq!((job.width, job.height), (32, 16));
+        assert_eq!(job.frames, vec![(0, 17.0), (3, 18.5), (6, 20.0), (9, 21.5)]);
+        assert_eq!(job.split, TileSplit::Tiles(16));
+        let stored: Value = serde_json::from_str(&job.scene).unwrap();
+        assert_eq!(stored["render"]["aa"], 1);
+    }
+
+    #[test]
+    fn bad_scenes_are_refused_with_their_path() {
+        let mut bad = scene();
+        bad["root"]["children"][0]["mat"] = json!("glas");
+        let e = prepare_job(
+            request(json!({"scene": bad})),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        assert_eq!(e.code(), "bad_scene");
+        assert!(e.to_string().contains("root.children[0].mat"), "{e}");
+    }
+
+    #[test]
+    fn frames_past_the_animation_are_refused() {
+        let e = prepare_job(
+            request(json!({"scene": scene(), "frames": "0-10"})),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        assert_eq!(e.code(), "bad_frames");
+    }
+
+    #[test]
+    fn meshes_need_uploaded_assets() {
+        let mut s = scene();
+        s["root"]["children"][0] = json!({"type": "mesh", "mesh": "a.obj", "mat": "m"});
+        let e = prepare_job(
+            request(json!({"scene": s.clone()})),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        assert_eq!(e.code(), "bad_asset");
+        assert!(e.to_string().contains("root.children[0].mesh"), "{e}");
+        let d = data();
+        let hash = crate::storage::sha256_hex(b"v 0 0 0\n");
+        std::fs::write(d.asset(&hash), b"v 0 0 0\n").unwrap();
+        let job = prepare_job(
+            request(json!({"scene": s, "assets": {"a.obj": hash}})),
+            &d,
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap();
+        assert!(job.scene.contains(&hash) && !job.scene.contains("a.obj"));
+    }
+
+    #[test]
+    fn limits_are_enforced() {
+        let limits = JobLimits {
+            max_tasks: 10,
+            ..JobLimits::default()
+        };
+        let e = prepare_job(
+            request(json!({"scene": scene(), "split": {"tile": 16}})),
+            &data(),
+            &limits,
+            0.0,
+        )
+        .unwrap_err();
+        assert_eq!(e.code(), "too_large");
+        let e = prepare_job(
+            request(json!({"scene": scene(), "split": {"tile": 4}})),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        assert_eq!(e.code(), "bad_request");
+    }
+
+    #[test]
+    fn a_still_scene_is_one_frame_at_its_time() {
+        let mut s = scene();
+        s.as_object_mut().unwrap().remove("animation");
+        let job = prepare_job(
+            request(json!({"scene": s, "split": "frame"})),
+            &data(),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(job.frames, vec![(0, 12.0)]);
+        assert_eq!(job.split, TileSplit::Frame);
+    }
+}
