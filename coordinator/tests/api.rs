@@ -1,0 +1,430 @@
+//! The coordinator's HTTP API against a real server on a loopback port,
+//! with tiles rendered by the real renderer: assembled frames equal whole
+//! local renders byte for byte, and every refusal has its status and code.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+
+use dusk_coordinator::routes::router;
+use dusk_coordinator::server::{Config, open};
+use dusk_coordinator::state::Settings;
+use dusk_renderer::scene::Scene;
+use dusk_renderer::{PreparedScene, Rect};
+use reqwest::StatusCode;
+use reqwest::blocking::{Client, Response};
+use serde_json::{Value, json};
+
+struct Server {
+    url: String,
+    client: String,
+    worker: String,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Server {
+    fn start(dir: &Path, settings: Settings) -> Self {
+        let config = Config {
+            data: dir.to_path_buf(),
+            listen: "127.0.0.1:0".parse().unwrap(),
+            client_token_file: None,
+            worker_token_file: None,
+            settings,
+        };
+        let (addr_tx, addr_rx) = mpsc::channel();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Runtime::new().unwrap();
+            rt.block_on(async move {
+                let state = open(&config).unwrap();
+                let listener = tokio::net::TcpListener::bind(config.listen).await.unwrap();
+                addr_tx.send(listener.local_addr().unwrap()).unwrap();
+                axum::serve(listener, router(state))
+                    .with_graceful_shutdown(async move {
+                        let _ = stopped.await;
+                    })
+                    .await
+                    .unwrap();
+            });
+        });
+        let addr = addr_rx.recv().unwrap();
+        let read = |f: &str| {
+            std::fs::read_to_string(dir.join(f))
+                .unwrap()
+                .trim()
+                .to_string()
+        };
+        Self {
+            url: format!("http://{addr}"),
+            client: read("client.token"),
+            worker: read("worker.token"),
+            stop: Some(stop),
+            thread: Some(thread),
+        }
+    }
+
+    fn http(&self) -> Client {
+        Client::new()
+    }
+
+    fn get(&self, path: &str, token: &str) -> Response {
+        self.http()
+            .get(format!("{}{path}", self.url))
+            .bearer_auth(token)
+            .send()
+            .unwrap()
+    }
+
+    fn post(&self, path: &str, token: &str, body: &Value) -> Response {
+        self.http()
+            .post(format!("{}{path}", self.url))
+            .bearer_auth(token)
+            .json(body)
+            .send()
+            .unwrap()
+    }
+
+    fn lease(&self, worker: &str) -> Option<Value> {
+        let r = self.post(
+            "/v1/lease",
+            &self.worker,
+            &json!({"worker": worker, "build": dusk_renderer::BUILD}),
+        );
+        match r.status() {
+            StatusCode::NO_CONTENT => None,
+            StatusCode::OK => Some(r.json().unwrap()),
+            s => panic!("lease: {s} {}", r.text().unwrap()),
+        }
+    }
+
+    fn upload(&self, lease: &Value, png: Vec<u8>, sums: (u128, u64, u32)) -> Response {
+        let url = format!(
+            "{}/v1/tasks/{}/tile?epoch={}&wall_seconds=0.5&cpu_seconds=1&variance={}&pixels={}&passes={}",
+            self.url, lease["task"], lease["epoch"], sums.0, sums.1, sums.2
+        );
+        self.http()
+            .put(url)
+            .bearer_auth(&self.worker)
+            .header("content-type", "image/png")
+            .body(png)
+            .send()
+            .unwrap()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dusk-api-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn scene_json() -> Value {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/keyframes.json");
+    serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap()
+}
+
+fn error_code(r: Response) -> (StatusCode, String) {
+    let status = r.status();
+    let body: Value = r.json().unwrap();
+    (status, body["error"]["code"].as_str().unwrap().to_string())
+}
+
+/// Renders a leased task as the worker does.
+fn render(scene: &PreparedScene, time: f64, rect: &Value) -> (Vec<u8>, (u128, u64, u32)) {
+    let r: Vec<u32> = rect
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as u32)
+        .collect();
+    let tile = scene
+        .render_tile(time, Rect::new(r[0], r[1], r[2], r[3]), &|_| {})
+        .unwrap();
+    let png = dusk_renderer::film::encode_png(r[2], r[3], &tile.to_rgb8(scene)).unwrap();
+    (
+        png,
+        (tile.error.variance, tile.error.pixels, tile.error.passes),
+    )
+}
+
+#[test]
+fn tiled_frames_are_byte_identical_to_whole_local_renders() {
+    let dir = temp_dir("tiles");
+    let server = Server::start(&dir, Settings::default());
+    let submitted = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({
+            "scene": scene_json(),
+            "frames": "0-6x3",
+            "overrides": {"width": 40, "height": 28, "aa": 2},
+            "split": {"tile": 16},
+            "name": "keyframes",
+        }),
+    );
+    assert_eq!(submitted.status(), StatusCode::CREATED);
+    let job: Value = submitted.json().unwrap();
+    let id = job["id"].as_i64().unwrap();
+    assert_eq!(job["frames_total"], 3);
+    assert_eq!(job["tasks"]["queued"], 3 * 3 * 2);
+
+    let scene_text = server
+        .get(&format!("/v1/jobs/{id}/scene"), &server.worker)
+        .text()
+        .unwrap();
+    let scene = Scene::from_json(&scene_text).unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let mut order = Vec::new();
+    while let Some(lease) = server.lease("w1") {
+        let frame = lease["frame"].as_u64().unwrap() as u32;
+        order.push(frame);
+        let (png, sums) = render(&prepared, scene.frame_time(frame), &lease["rect"]);
+        let r = server.upload(&lease, png.clone(), sums);
+        assert_eq!(r.status(), StatusCode::OK);
+        // The same tile again is refused: its lease is finished.
+        assert_eq!(
+            error_code(server.upload(&lease, png, sums)),
+            (StatusCode::CONFLICT, "stale_lease".into())
+        );
+    }
+    assert_eq!(order[0], 0, "preview-first");
+    assert_eq!(order[6], 6, "then the last frame");
+
+    let status: Value = server
+        .get(&format!("/v1/jobs/{id}"), &server.client)
+        .json()
+        .unwrap();
+    assert_eq!(status["state"], "done");
+    assert_eq!(status["build"], dusk_renderer::BUILD);
+    for (i, frame) in [0u32, 3, 6].iter().enumerate() {
+        let bytes = server
+            .get(&format!("/v1/jobs/{id}/frames/{frame}"), &server.client)
+            .bytes()
+            .unwrap();
+        let time = scene.frame_time(*frame);
+        let whole = prepared
+            .render_tile(time, prepared.frame_rect(), &|_| {})
+            .unwrap();
+        let local = dusk_renderer::film::encode_png(40, 28, &whole.to_rgb8(&prepared)).unwrap();
+        assert!(
+            bytes[..] == local[..],
+            "frame {frame} differs from the local render"
+        );
+        let entry = &status["frames"][i];
+        assert_eq!(entry["frame"], *frame);
+        assert_eq!(entry["done"], true);
+        assert_eq!(
+            entry["rmse"].as_f64(),
+            whole.error.rmse(),
+            "the estimate is exact"
+        );
+    }
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn tokens_and_roles_are_enforced() {
+    let dir = temp_dir("auth");
+    let server = Server::start(&dir, Settings::default());
+    let health = server
+        .http()
+        .get(format!("{}/v1/health", server.url))
+        .send()
+        .unwrap();
+    assert_eq!(health.status(), StatusCode::OK);
+    let none = server
+        .http()
+        .get(format!("{}/v1/jobs", server.url))
+        .send()
+        .unwrap();
+    assert_eq!(
+        error_code(none),
+        (StatusCode::UNAUTHORIZED, "unauthorized".into())
+    );
+    assert_eq!(
+        error_code(server.get("/v1/jobs", "not-the-token")),
+        (StatusCode::UNAUTHORIZED, "unauthorized".into())
+    );
+    assert_eq!(
+        error_code(server.get("/v1/jobs", &server.worker)),
+        (StatusCode::FORBIDDEN, "forbidden".into())
+    );
+    assert_eq!(
+        error_code(server.post("/v1/jobs", &server.worker, &json!({"scene": scene_json()}))),
+        (StatusCode::FORBIDDEN, "forbidden".into())
+    );
+    assert_eq!(
+        error_code(server.post(
+            "/v1/lease",
+            &server.client,
+            &json!({"worker": "w", "build": "b"})
+        )),
+        (StatusCode::FORBIDDEN, "forbidden".into())
+    );
+    assert_eq!(
+        server.get("/metrics", &server.worker).status(),
+        StatusCode::OK
+    );
+    let metrics = server.get("/metrics", &server.client).text().unwrap();
+    assert!(metrics.contains("dusk_queue_depth 0"), "{metrics}");
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_requests_are_refused_with_their_code() {
+    let dir = temp_dir("bad");
+    let settings = Settings {
+        bodies: dusk_coordinator::state::BodyLimits {
+            job: 64 << 10,
+            ..Default::default()
+        },
+        ..Settings::default()
+    };
+    let server = Server::start(&dir, settings);
+    let c = &server.client;
+    let mut bad = scene_json();
+    bad["camera"]["fov"] = json!(500);
+    let r = server.post("/v1/jobs", c, &json!({"scene": bad}));
+    let (status, body) = (r.status(), r.json::<Value>().unwrap());
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert_eq!(body["error"]["code"], "bad_scene");
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("camera.fov"),
+        "{body}"
+    );
+    assert_eq!(
+        error_code(server.post(
+            "/v1/jobs",
+            c,
+            &json!({"scene": scene_json(), "frames": "0-99"})
+        )),
+        (StatusCode::BAD_REQUEST, "bad_frames".into())
+    );
+    assert_eq!(
+        error_code(server.post("/v1/jobs", c, &json!({"scene": scene_json(), "colour": 1}))),
+        (StatusCode::BAD_REQUEST, "bad_request".into())
+    );
+    let mut huge = scene_json();
+    huge["padding"] = json!("x".repeat(100_000));
+    assert_eq!(
+        error_code(server.post("/v1/jobs", c, &json!({"scene": huge}))),
+        (StatusCode::PAYLOAD_TOO_LARGE, "too_large".into())
+    );
+    assert_eq!(
+        server.get("/v1/jobs", c).json::<Value>().unwrap()["jobs"],
+        json!([])
+    );
+
+    // A tile of the wrong size, and one that is not a PNG.
+    let r = server.post(
+        "/v1/jobs",
+        c,
+        &json!({"scene": scene_json(), "frames": "0", "overrides": {"width": 32, "height": 32}}),
+    );
+    assert_eq!(r.status(), StatusCode::CREATED);
+    let lease = server.lease("w").unwrap();
+    let small = dusk_renderer::film::encode_png(16, 16, &[0; 16 * 16 * 3]).unwrap();
+    assert_eq!(
+        error_code(server.upload(&lease, small, (0, 0, 1))),
+        (StatusCode::BAD_REQUEST, "bad_tile".into())
+    );
+    assert_eq!(
+        error_code(server.upload(&lease, b"GIF89a".to_vec(), (0, 0, 1))),
+        (StatusCode::BAD_REQUEST, "bad_tile".into())
+    );
+    // An asset whose bytes do not match its name.
+    let name = "0".repeat(64);
+    let r = server
+        .http()
+        .put(format!("{}/v1/assets/{name}", server.url))
+        .bearer_auth(c)
+        .body("v 0 0 0")
+        .send()
+        .unwrap();
+    assert_eq!(error_code(r), (StatusCode::BAD_REQUEST, "bad_asset".into()));
+    assert_eq!(
+        error_code(server.get("/v1/jobs/99", c)),
+        (StatusCode::NOT_FOUND, "not_found".into())
+    );
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_restart_keeps_accepted_tiles_and_open_leases() {
+    let dir = temp_dir("restart");
+    let (id, leased) = {
+        let server = Server::start(&dir, Settings::default());
+        let job: Value = server
+            .post(
+                "/v1/jobs",
+                &server.client,
+                &json!({"scene": scene_json(), "frames": "0", "split": {"tile": 16},
+                        "overrides": {"width": 32, "height": 16}, "client_token": "once"}),
+            )
+            .json()
+            .unwrap();
+        let scene = Scene::from_json(
+            &server
+                .get(&format!("/v1/jobs/{}/scene", job["id"]), &server.worker)
+                .text()
+                .unwrap(),
+        )
+        .unwrap();
+        let prepared = PreparedScene::new(&scene).unwrap();
+        let first = server.lease("w").unwrap();
+        let (png, sums) = render(&prepared, scene.frame_time(0), &first["rect"]);
+        assert_eq!(server.upload(&first, png, sums).status(), StatusCode::OK);
+        (job["id"].as_i64().unwrap(), server.lease("w").unwrap())
+    };
+    let server = Server::start(&dir, Settings::default());
+    // The retried submission finds the job; the open lease is still good.
+    let again = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({"scene": scene_json(), "frames": "0", "split": {"tile": 16},
+                "overrides": {"width": 32, "height": 16}, "client_token": "once"}),
+    );
+    assert_eq!(again.status(), StatusCode::OK);
+    assert_eq!(again.json::<Value>().unwrap()["id"], id);
+    let scene = Scene::from_json(
+        &server
+            .get(&format!("/v1/jobs/{id}/scene"), &server.worker)
+            .text()
+            .unwrap(),
+    )
+    .unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let (png, sums) = render(&prepared, scene.frame_time(0), &leased["rect"]);
+    let r: Value = server.upload(&leased, png, sums).json().unwrap();
+    assert_eq!(r["frame_done"], true);
+    let bytes = server
+        .get(&format!("/v1/jobs/{id}/frames/0"), &server.client)
+        .bytes()
+        .unwrap();
+    let whole = prepared
+        .render_tile(scene.frame_time(0), prepared.frame_rect(), &|_| {})
+        .unwrap();
+    let local = dusk_renderer::film::encode_png(32, 16, &whole.to_rgb8(&prepared)).unwrap();
+    assert!(bytes[..] == local[..]);
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
