@@ -1,1 +1,106 @@
-fn main() {}
+//! `dusk-worker`: one machine's share of a dusk render farm.
+//!
+//! ```text
+//! dusk-worker --coordinator URL --token-file DIR/worker.token [--threads N]
+//!             [--name NAME] [--cache DIR] [--once]
+//! ```
+//!
+//! The worker leases tiles from the coordinator (`coordinator/API.md`),
+//! renders them with the same library calls as `dusk-render`, and uploads
+//! them as PNG. This file only reads the configuration and sets things up;
+//! the loop is in [`worker`].
+
+mod args;
+mod assets;
+mod backoff;
+mod chain;
+mod client;
+mod heartbeat;
+mod render;
+mod shutdown;
+mod worker;
+
+use std::io::IsTerminal;
+use std::process::ExitCode;
+
+use clap::Parser;
+use tracing_subscriber::EnvFilter;
+
+use args::{Args, ArgsError};
+use assets::{AssetCache, AssetError};
+use chain::full_message;
+use client::{BuildError, Client};
+use render::{CACHED_JOBS, SceneCache};
+use shutdown::Shutdown;
+use worker::{FatalError, Worker};
+
+/// Why the worker could not start, or stopped on its own.
+#[derive(Debug, thiserror::Error)]
+enum StartError {
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    #[error(transparent)]
+    Client(#[from] BuildError),
+    #[error(transparent)]
+    Cache(#[from] AssetError),
+    #[error("cannot start {0} render threads: {1}")]
+    Threads(u32, #[source] rayon::ThreadPoolBuildError),
+    #[error("cannot handle signals: {0}")]
+    Signals(#[source] ctrlc::Error),
+    #[error(transparent)]
+    Fatal(#[from] FatalError),
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        // Colour only on a terminal, never in a service's log file.
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_env_filter(
+            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+        )
+        .init();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            tracing::error!("{}", full_message(&err));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), StartError> {
+    let token = args.token()?;
+    let base = args.coordinator_url()?;
+    let client = Client::new(&base, &token)?;
+    let threads = args.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads as usize)
+        .thread_name(|i| format!("render-{i}"))
+        .build()
+        .map_err(|e| StartError::Threads(threads, e))?;
+    let assets = AssetCache::open(&args.cache_dir())?;
+    let shutdown = Shutdown::install(client.clone()).map_err(StartError::Signals)?;
+    let name = args.worker_name();
+    tracing::info!(
+        name,
+        coordinator = base,
+        build = dusk_renderer::BUILD,
+        threads = pool.current_num_threads(),
+        cache = %assets.dir().display(),
+        "worker started"
+    );
+    let mut worker = Worker {
+        client,
+        name,
+        build: dusk_renderer::BUILD.to_string(),
+        once: args.once,
+        pool,
+        assets,
+        scenes: SceneCache::new(CACHED_JOBS),
+        shutdown,
+    };
+    worker.run()?;
+    Ok(())
+}

@@ -1,0 +1,257 @@
+//! The mesh cache: assets named by the SHA-256 of their bytes, kept in one
+//! folder that all the workers of a machine share.
+//!
+//! A job's scene names its meshes by hash (the coordinator rewrote the
+//! paths), so a file in the cache is valid for every job that names it and
+//! never needs invalidating. Three rules keep sharing safe without locks:
+//!
+//! - nothing is stored unverified: bytes are hashed before they are given a
+//!   name, so a truncated or corrupted download never becomes a cache file;
+//! - a file appears under its name only by `rename` from a temporary file
+//!   in the same folder, which is atomic: another worker reading it sees
+//!   the whole file or none (two workers storing the same asset write the
+//!   same bytes, so whichever rename wins is right);
+//! - files already there are re-hashed once per process before use, so a
+//!   file damaged on disk is replaced rather than rendered.
+//!
+//! Names are checked to be 64 lowercase hex digits before they touch the
+//! file system, so a scene cannot point a mesh outside the cache.
+//!
+//! The cache only grows; delete the folder while no worker runs to empty it.
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use sha2::{Digest, Sha256};
+
+/// An asset that cannot be used or stored.
+#[derive(Debug, thiserror::Error)]
+pub enum AssetError {
+    #[error("mesh {0:?} is not an asset name (the 64 lowercase hex digits of a SHA-256)")]
+    BadName(String),
+    #[error("asset {expected}: the downloaded bytes hash to {actual}")]
+    HashMismatch { expected: String, actual: String },
+    #[error("asset cache {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+}
+
+impl AssetError {
+    /// A fault of this machine (disk full, permissions), not of the job.
+    pub fn is_local(&self) -> bool {
+        matches!(self, Self::Io { .. })
+    }
+}
+
+/// The folder of verified assets.
+#[derive(Debug)]
+pub struct AssetCache {
+    dir: PathBuf,
+    /// Names hashed (or stored) by this process.
+    verified: HashSet<String>,
+}
+
+/// Makes temporary file names unique within the process.
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+impl AssetCache {
+    /// Opens (creating if needed) the cache folder.
+    pub fn open(dir: &Path) -> Result<Self, AssetError> {
+        std::fs::create_dir_all(dir).map_err(|source| AssetError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            verified: HashSet::new(),
+        })
+    }
+
+    /// The folder; a scene's `asset_dir` once its meshes are in it.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The asset's file if the cache has it with the right bytes; `None`
+    /// when it must be downloaded (missing, or damaged: the download then
+    /// replaces it).
+    pub fn lookup(&mut self, sha256: &str) -> Result<Option<PathBuf>, AssetError> {
+        check_name(sha256)?;
+        let path = self.dir.join(sha256);
+        if self.verified.contains(sha256) {
+            return Ok(Some(path));
+        }
+        let mut file = match File::open(&path) {
+            Ok(file) => file,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(source) => return Err(AssetError::Io { path, source }),
+        };
+        let mut hasher = Sha256::new();
+        io::copy(&mut file, &mut hasher).map_err(|source| AssetError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        if hex(&hasher.finalize()) != sha256 {
+            tracing::warn!(
+                asset = sha256,
+                "cached asset is damaged; downloading it again"
+            );
+            return Ok(None);
+        }
+        self.verified.insert(sha256.to_string());
+        Ok(Some(path))
+    }
+
+    /// Verifies `bytes` against their name and stores them; the file's path.
+    pub fn store(&mut self, sha256: &str, bytes: &[u8]) -> Result<PathBuf, AssetError> {
+        check_name(sha256)?;
+        let actual = sha256_hex(bytes);
+        if actual != sha256 {
+            return Err(AssetError::HashMismatch {
+                expected: sha256.to_string(),
+                actual,
+            });
+        }
+        let path = self.dir.join(sha256);
+        let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+        let temp = self
+            .dir
+            .join(format!(".{sha256}.{}.{n}.tmp", std::process::id()));
+        let written = write_new(&temp, bytes).and_then(|()| std::fs::rename(&temp, &path));
+        if let Err(source) = written {
+            let _ = std::fs::remove_file(&temp);
+            return Err(AssetError::Io { path, source });
+        }
+        self.verified.insert(sha256.to_string());
+        Ok(path)
+    }
+}
+
+/// Writes a file that must not exist yet, through to the disk (so that a
+/// crash cannot leave a named file with missing bytes).
+fn write_new(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut file = File::create_new(path)?;
+    file.write_all(bytes)?;
+    file.sync_all()
+}
+
+/// Refuses anything but 64 lowercase hex digits.
+pub fn check_name(name: &str) -> Result<(), AssetError> {
+    let ok = name.len() == 64
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+    if ok {
+        Ok(())
+    } else {
+        Err(AssetError::BadName(name.to_string()))
+    }
+}
+
+/// The SHA-256 of `bytes` as 64 lowercase hex digits.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+fn hex(digest: &[u8]) -> String {
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh folder under the system's temporary folder.
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("dusk-worker-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn hashes_are_lowercase_hex_sha256() {
+        assert_eq!(
+            sha256_hex(b"test"),
+            "9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08"
+        );
+    }
+
+    #[test]
+    fn stored_assets_are_found_again() {
+        let dir = temp_dir("store");
+        let mut cache = AssetCache::open(&dir).unwrap();
+        let bytes = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let name = sha256_hex(bytes);
+        assert_eq!(cache.lookup(&name).unwrap(), None);
+        let path = cache.store(&name, bytes).unwrap();
+        assert_eq!(path, dir.join(&name));
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+        // A second process (a fresh cache) verifies and uses the file.
+        let mut other = AssetCache::open(&dir).unwrap();
+        assert_eq!(other.lookup(&name).unwrap(), Some(path));
+        // No temporary files are left behind.
+        let entries: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(entries.len(), 1);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn bytes_with_the_wrong_hash_are_refused() {
+        let dir = temp_dir("mismatch");
+        let mut cache = AssetCache::open(&dir).unwrap();
+        let name = sha256_hex(b"what was uploaded");
+        let err = cache.store(&name, b"what arrived").unwrap_err();
+        assert!(matches!(&err, AssetError::HashMismatch { expected, .. } if *expected == name));
+        assert!(!err.is_local());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "nothing stored"
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_cache_file_is_downloaded_again() {
+        let dir = temp_dir("damaged");
+        let mut cache = AssetCache::open(&dir).unwrap();
+        let bytes = b"the real bytes";
+        let name = sha256_hex(bytes);
+        std::fs::write(dir.join(&name), b"the real by").unwrap();
+        assert_eq!(cache.lookup(&name).unwrap(), None);
+        cache.store(&name, bytes).unwrap();
+        assert_eq!(cache.lookup(&name).unwrap(), Some(dir.join(&name)));
+        assert_eq!(std::fs::read(dir.join(&name)).unwrap(), bytes);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn names_that_are_not_hashes_never_reach_the_disk() {
+        let dir = temp_dir("names");
+        let mut cache = AssetCache::open(&dir).unwrap();
+        let upper = sha256_hex(b"x").to_uppercase();
+        for bad in [
+            "../../etc/passwd",
+            "assets/torus.obj",
+            "",
+            &upper,
+            &"a".repeat(63),
+        ] {
+            assert!(
+                matches!(cache.lookup(bad), Err(AssetError::BadName(_))),
+                "{bad}"
+            );
+            assert!(
+                matches!(cache.store(bad, b"x"), Err(AssetError::BadName(_))),
+                "{bad}"
+            );
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

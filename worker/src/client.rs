@@ -1,0 +1,428 @@
+//! The coordinator's worker API (`coordinator/API.md`) as typed calls.
+//!
+//! All HTTP goes through this one layer: it owns the bearer token, the
+//! timeouts and the JSON, and turns every answer that is not a success into
+//! a [`ClientError`] that says whether it is worth retrying
+//! ([`ClientError::is_retryable`]) and whether the task is lost
+//! ([`ClientError::lease_lost`]), so the worker loop decides on meaning,
+//! never on raw status codes.
+
+use std::time::Duration;
+
+use dusk_renderer::ErrorSums;
+use reqwest::StatusCode;
+use reqwest::blocking::RequestBuilder;
+use reqwest::header::{AUTHORIZATION, CONTENT_TYPE, HeaderValue};
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use serde_json::json;
+
+/// Time to open a connection.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+/// Whole small JSON calls (lease, fail, release).
+const CALL_TIMEOUT: Duration = Duration::from_secs(60);
+/// Heartbeats: a late one is as good as none, and must not hold the
+/// heartbeat thread past the next one.
+const HEARTBEAT_TIMEOUT: Duration = Duration::from_secs(10);
+/// Asset downloads (up to 256 MiB) and tile uploads (up to 32 MiB).
+const TRANSFER_TIMEOUT: Duration = Duration::from_secs(30 * 60);
+
+/// A task handed to this worker by `POST /v1/lease`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct Lease {
+    pub task: u64,
+    pub job: u64,
+    pub frame: u32,
+    /// The frame's time of day, for display; the worker renders at the
+    /// scene's own `frame_time(frame)`.
+    pub time: f64,
+    /// x, y, width, height in pixels.
+    pub rect: [u32; 4],
+    pub epoch: u64,
+    pub lease_seconds: f64,
+}
+
+/// What a tile upload reports beside the PNG.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TileReport {
+    pub wall_seconds: f64,
+    pub cpu_seconds: f64,
+    pub error: ErrorSums,
+}
+
+/// The answer to an accepted tile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub struct Accepted {
+    #[serde(default)]
+    pub frame_done: bool,
+}
+
+/// A call that did not succeed. `call` names it (`PUT /v1/tasks/812/tile`).
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// No answer: connection refused or reset, timeout, DNS.
+    #[error("{call}: {source}")]
+    Transport {
+        call: String,
+        #[source]
+        source: reqwest::Error,
+    },
+    /// An answer in the API's error shape.
+    #[error("{call}: {status} {code}: {message}")]
+    Api {
+        call: String,
+        status: u16,
+        code: String,
+        message: String,
+    },
+    /// An answer that is not what the API documents (a proxy's error page,
+    /// a body that does not parse).
+    #[error("{call}: unexpected answer ({status}): {detail}")]
+    Unexpected {
+        call: String,
+        status: u16,
+        detail: String,
+    },
+}
+
+impl ClientError {
+    /// The HTTP status, when there was an answer.
+    pub fn status(&self) -> Option<u16> {
+        match self {
+            Self::Transport { .. } => None,
+            Self::Api { status, .. } | Self::Unexpected { status, .. } => Some(*status),
+        }
+    }
+
+    /// The API's error code (`stale_lease`, `not_found`, …).
+    pub fn code(&self) -> Option<&str> {
+        match self {
+            Self::Api { code, .. } => Some(code),
+            _ => None,
+        }
+    }
+
+    /// The task is no longer this worker's: its lease is stale, or the
+    /// task (or its job) is gone.
+    pub fn lease_lost(&self) -> bool {
+        self.code() == Some("stale_lease") || self.status() == Some(404)
+    }
+
+    /// Asking again may work: the request may never have arrived, or the
+    /// coordinator had a fault of its own (5xx) or asked us to slow down.
+    pub fn is_retryable(&self) -> bool {
+        match self.status() {
+            None => true,
+            Some(s) => s >= 500 || s == 408 || s == 429,
+        }
+    }
+
+    /// The token is wrong: no retry will fix it.
+    pub fn is_auth(&self) -> bool {
+        matches!(self.status(), Some(401 | 403))
+    }
+}
+
+/// A client that cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("the worker token has characters that cannot go in an HTTP header")]
+    Token,
+    #[error("cannot set up HTTP: {0}")]
+    Http(#[source] reqwest::Error),
+}
+
+/// The worker's side of the coordinator: cheap to clone (the connection
+/// pool is shared), usable from any thread.
+#[derive(Debug, Clone)]
+pub struct Client {
+    http: reqwest::blocking::Client,
+    /// Without a trailing slash; paths are appended to it.
+    base: String,
+    auth: HeaderValue,
+}
+
+impl Client {
+    /// A client for the coordinator at `base` (no trailing slash).
+    pub fn new(base: &str, token: &str) -> Result<Self, BuildError> {
+        let mut auth =
+            HeaderValue::from_str(&format!("Bearer {token}")).map_err(|_| BuildError::Token)?;
+        auth.set_sensitive(true);
+        let http = reqwest::blocking::Client::builder()
+            .connect_timeout(CONNECT_TIMEOUT)
+            .timeout(CALL_TIMEOUT)
+            .user_agent(concat!("dusk-worker/", env!("CARGO_PKG_VERSION")))
+            .build()
+            .map_err(BuildError::Http)?;
+        Ok(Self {
+            http,
+            base: base.trim_end_matches('/').to_string(),
+            auth,
+        })
+    }
+
+    /// `POST /v1/lease`: a task, or `None` when there is nothing for us.
+    pub fn lease(&self, worker: &str, build: &str) -> Result<Option<Lease>, ClientError> {
+        let call = "POST /v1/lease".to_string();
+        let req = self
+            .http
+            .post(self.url("/v1/lease"))
+            .json(&json!({ "worker": worker, "build": build }));
+        let (status, body) = self.send(&call, req)?;
+        if status == StatusCode::NO_CONTENT {
+            return Ok(None);
+        }
+        parse(&call, status, &body).map(Some)
+    }
+
+    /// `POST /v1/tasks/{task}/heartbeat`: the lease's new length in seconds.
+    pub fn heartbeat(&self, task: u64, epoch: u64) -> Result<f64, ClientError> {
+        #[derive(Deserialize)]
+        struct Answer {
+            lease_seconds: f64,
+        }
+        let path = format!("/v1/tasks/{task}/heartbeat");
+        let call = format!("POST {path}");
+        let req = self
+            .http
+            .post(self.url(&path))
+            .timeout(HEARTBEAT_TIMEOUT)
+            .json(&json!({ "epoch": epoch }));
+        let (status, body) = self.send(&call, req)?;
+        parse::<Answer>(&call, status, &body).map(|a| a.lease_seconds)
+    }
+
+    /// `GET /v1/jobs/{job}/scene`: the job's effective scene as JSON text.
+    pub fn scene(&self, job: u64) -> Result<String, ClientError> {
+        let path = format!("/v1/jobs/{job}/scene");
+        let call = format!("GET {path}");
+        let req = self.http.get(self.url(&path)).timeout(TRANSFER_TIMEOUT);
+        let (status, body) = self.send(&call, req)?;
+        String::from_utf8(body).map_err(|e| ClientError::Unexpected {
+            call,
+            status: status.as_u16(),
+            detail: format!("the scene is not UTF-8: {e}"),
+        })
+    }
+
+    /// `GET /v1/assets/{sha256}`: an asset's bytes (not yet verified).
+    pub fn asset(&self, sha256: &str) -> Result<Vec<u8>, ClientError> {
+        let path = format!("/v1/assets/{sha256}");
+        let call = format!("GET {path}");
+        let req = self.http.get(self.url(&path)).timeout(TRANSFER_TIMEOUT);
+        self.send(&call, req).map(|(_, body)| body)
+    }
+
+    /// `PUT /v1/tasks/{task}/tile?…`: uploads a rendered tile.
+    pub fn upload_tile(
+        &self,
+        task: u64,
+        epoch: u64,
+        report: &TileReport,
+        png: Vec<u8>,
+    ) -> Result<Accepted, ClientError> {
+        let path = format!("/v1/tasks/{task}/tile");
+        let call = format!("PUT {path}");
+        let url = format!("{}?{}", self.url(&path), tile_query(epoch, report));
+        let req = self
+            .http
+            .put(url)
+            .timeout(TRANSFER_TIMEOUT)
+            .header(CONTENT_TYPE, "image/png")
+            .body(png);
+        let (status, body) = self.send(&call, req)?;
+        parse(&call, status, &body)
+    }
+
+    /// `POST /v1/tasks/{task}/fail`: the task cannot be rendered, and why.
+    pub fn fail(
+        &self,
+        task: u64,
+        epoch: u64,
+        worker: &str,
+        message: &str,
+    ) -> Result<(), ClientError> {
+        let path = format!("/v1/tasks/{task}/fail");
+        let body = json!({ "epoch": epoch, "worker": worker, "message": message });
+        self.post_ok(&path, &body)
+    }
+
+    /// `POST /v1/tasks/{task}/release`: gives the task back unrendered.
+    pub fn release(&self, task: u64, epoch: u64) -> Result<(), ClientError> {
+        let path = format!("/v1/tasks/{task}/release");
+        self.post_ok(&path, &json!({ "epoch": epoch }))
+    }
+
+    fn post_ok(&self, path: &str, body: &serde_json::Value) -> Result<(), ClientError> {
+        let call = format!("POST {path}");
+        let req = self.http.post(self.url(path)).json(body);
+        self.send(&call, req).map(|_| ())
+    }
+
+    fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    /// Sends with the token and reads the whole answer; a status that is
+    /// not a success becomes an error.
+    fn send(&self, call: &str, req: RequestBuilder) -> Result<(StatusCode, Vec<u8>), ClientError> {
+        let transport = |source| ClientError::Transport {
+            call: call.to_string(),
+            source,
+        };
+        let resp = req
+            .header(AUTHORIZATION, self.auth.clone())
+            .send()
+            .map_err(transport)?;
+        let status = resp.status();
+        let body = resp.bytes().map_err(transport)?;
+        if status.is_success() {
+            Ok((status, body.to_vec()))
+        } else {
+            Err(api_error(call, status.as_u16(), &body))
+        }
+    }
+}
+
+/// The query string of a tile upload. Seconds are written in Rust's
+/// shortest round-trip form (never exponent notation); the variance is a
+/// decimal integer of up to 39 digits.
+pub fn tile_query(epoch: u64, r: &TileReport) -> String {
+    let seconds = |s: f64| if s.is_finite() && s >= 0.0 { s } else { 0.0 };
+    format!(
+        "epoch={epoch}&wall_seconds={}&cpu_seconds={}&variance={}&pixels={}&passes={}",
+        seconds(r.wall_seconds),
+        seconds(r.cpu_seconds),
+        r.error.variance,
+        r.error.pixels,
+        r.error.passes
+    )
+}
+
+fn parse<T: DeserializeOwned>(
+    call: &str,
+    status: StatusCode,
+    body: &[u8],
+) -> Result<T, ClientError> {
+    serde_json::from_slice(body).map_err(|e| ClientError::Unexpected {
+        call: call.to_string(),
+        status: status.as_u16(),
+        detail: format!("{e} in {}", snippet(body)),
+    })
+}
+
+/// The API's `{"error": {"code", "message"}}`, or what came instead.
+fn api_error(call: &str, status: u16, body: &[u8]) -> ClientError {
+    #[derive(Deserialize)]
+    struct Body {
+        error: Detail,
+    }
+    #[derive(Deserialize)]
+    struct Detail {
+        code: String,
+        message: String,
+    }
+    match serde_json::from_slice::<Body>(body) {
+        Ok(Body { error }) => ClientError::Api {
+            call: call.to_string(),
+            status,
+            code: error.code,
+            message: error.message,
+        },
+        Err(_) => ClientError::Unexpected {
+            call: call.to_string(),
+            status,
+            detail: snippet(body),
+        },
+    }
+}
+
+/// The start of a body, quoted, for a message.
+fn snippet(body: &[u8]) -> String {
+    const MAX: usize = 200;
+    let text = String::from_utf8_lossy(&body[..body.len().min(MAX)]);
+    let more = if body.len() > MAX { "…" } else { "" };
+    format!("{text:?}{more}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tile_query_carries_exact_sums() {
+        let report = TileReport {
+            wall_seconds: 1.25,
+            cpu_seconds: 2.5e-7,
+            error: ErrorSums {
+                variance: u128::MAX,
+                pixels: 16384,
+                passes: 4,
+            },
+        };
+        assert_eq!(
+            tile_query(3, &report),
+            "epoch=3&wall_seconds=1.25&cpu_seconds=0.00000025\
+             &variance=340282366920938463463374607431768211455&pixels=16384&passes=4"
+        );
+        let odd = TileReport {
+            wall_seconds: f64::NAN,
+            cpu_seconds: -1.0,
+            error: ErrorSums::default(),
+        };
+        assert_eq!(
+            tile_query(1, &odd),
+            "epoch=1&wall_seconds=0&cpu_seconds=0&variance=0&pixels=0&passes=0"
+        );
+    }
+
+    #[test]
+    fn urls_join_base_and_path() {
+        let c = Client::new("http://farm:8470/prefix/", "t").unwrap();
+        assert_eq!(c.url("/v1/lease"), "http://farm:8470/prefix/v1/lease");
+        assert!(matches!(
+            Client::new("http://x", "a\nb"),
+            Err(BuildError::Token)
+        ));
+    }
+
+    #[test]
+    fn api_errors_keep_code_and_message() {
+        let body =
+            br#"{"error": {"code": "stale_lease", "message": "task 812 epoch 1 is not live"}}"#;
+        let e = api_error("POST /v1/tasks/812/heartbeat", 409, body);
+        assert_eq!(e.code(), Some("stale_lease"));
+        assert!(e.lease_lost() && !e.is_retryable() && !e.is_auth());
+        assert_eq!(
+            e.to_string(),
+            "POST /v1/tasks/812/heartbeat: 409 stale_lease: task 812 epoch 1 is not live"
+        );
+        let e = api_error("GET /v1/jobs/7/scene", 502, b"<html>Bad Gateway</html>");
+        assert!(matches!(e, ClientError::Unexpected { status: 502, .. }));
+        assert!(e.is_retryable() && !e.lease_lost());
+        assert!(e.to_string().contains("Bad Gateway"), "{e}");
+        assert!(api_error("x", 401, b"{}").is_auth());
+        assert!(api_error("x", 404, b"").lease_lost());
+        assert!(!api_error("x", 400, b"").is_retryable());
+    }
+
+    #[test]
+    fn lease_answer_parses() {
+        let body = br#"{ "task": 812, "job": 7, "frame": 12, "time": 16.54,
+            "rect": [128, 0, 128, 128], "epoch": 1, "lease_seconds": 30.0 }"#;
+        let lease: Lease = parse("POST /v1/lease", StatusCode::OK, body).unwrap();
+        assert_eq!(lease.rect, [128, 0, 128, 128]);
+        assert_eq!(
+            (lease.task, lease.job, lease.frame, lease.epoch),
+            (812, 7, 12, 1)
+        );
+        let bad = parse::<Lease>("POST /v1/lease", StatusCode::OK, b"{\"task\": 1}").unwrap_err();
+        assert!(bad.to_string().contains("missing field"), "{bad}");
+    }
+
+    #[test]
+    fn long_bodies_are_cut_in_messages() {
+        let s = snippet(&[b'a'; 500]);
+        assert!(s.len() < 220 && s.ends_with('…'), "{s}");
+    }
+}

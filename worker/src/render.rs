@@ -1,0 +1,267 @@
+//! Rendering one task: a job's scene made ready once and kept for the
+//! job's next tasks, and one tile of it encoded as the PNG to upload.
+//!
+//! A job is usually split into many tiles and frames that arrive one after
+//! another, and [`PreparedScene::new`] (meshes parsed, BVHs built) can take
+//! longer than a tile, so the last few jobs' prepared scenes are kept in a
+//! [`SceneCache`]. Rendering goes through the same library calls as
+//! `dusk-render`: the scene's own `frame_time`, `render_tile` on this
+//! worker's thread pool, and the one fixed PNG encoder, so the farm's
+//! frames are byte-identical to local renders.
+
+use std::collections::{HashSet, VecDeque};
+use std::path::Path;
+use std::sync::Arc;
+
+use dusk_renderer::film::{OutputError, encode_png};
+use dusk_renderer::scene::{Node, Scene, SceneError};
+use dusk_renderer::{PrepareError, PreparedScene, Rect, RenderError};
+
+use crate::assets::AssetError;
+use crate::client::TileReport;
+
+/// How many jobs' prepared scenes to keep: the one being rendered and the
+/// one before it (a farm interleaves jobs of equal priority).
+pub const CACHED_JOBS: usize = 2;
+
+/// Why a task cannot be rendered: the job's fault, reported to the
+/// coordinator with `fail` (each message names where, as the renderer's
+/// messages do).
+#[derive(Debug, thiserror::Error)]
+pub enum TaskError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("{path}: {source}")]
+    Asset {
+        path: String,
+        #[source]
+        source: AssetError,
+    },
+    #[error("{path}: mesh asset {sha256} is not on the coordinator")]
+    MissingAsset { path: String, sha256: String },
+    #[error(transparent)]
+    Prepare(#[from] PrepareError),
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Encode(#[from] OutputError),
+}
+
+/// A job's scene, parsed and prepared.
+#[derive(Debug)]
+pub struct Job {
+    pub scene: Scene,
+    pub prepared: PreparedScene,
+}
+
+/// One rendered tile, ready to upload.
+#[derive(Debug)]
+pub struct Rendered {
+    pub png: Vec<u8>,
+    pub report: TileReport,
+    /// The frame time it was rendered at.
+    pub time: f64,
+}
+
+/// Parses and validates a job's scene as the coordinator sent it.
+pub fn parse(text: &str) -> Result<Scene, TaskError> {
+    Ok(Scene::from_json(text)?)
+}
+
+/// The distinct mesh names in a scene, in order of first use, each with
+/// the JSON path of a node that uses it (for messages).
+pub fn meshes(scene: &Scene) -> Vec<(String, String)> {
+    fn walk(node: &Node, path: &str, seen: &mut HashSet<String>, out: &mut Vec<(String, String)>) {
+        if let Some(mesh) = &node.mesh
+            && seen.insert(mesh.clone())
+        {
+            out.push((mesh.clone(), format!("{path}.mesh")));
+        }
+        for (i, child) in node.children.iter().enumerate() {
+            walk(child, &format!("{path}.children[{i}]"), seen, out);
+        }
+    }
+    let mut out = Vec::new();
+    walk(&scene.root, "root", &mut HashSet::new(), &mut out);
+    out
+}
+
+/// Prepares a scene whose meshes are all in `asset_dir`.
+pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
+    scene.asset_dir = Some(asset_dir.to_path_buf());
+    let prepared = PreparedScene::new(&scene)?;
+    Ok(Job { scene, prepared })
+}
+
+/// Renders `rect` of frame `frame` on `pool` and encodes it as PNG.
+pub fn render(
+    job: &Job,
+    frame: u32,
+    rect: Rect,
+    pool: &rayon::ThreadPool,
+) -> Result<Rendered, TaskError> {
+    let time = job.scene.frame_time(frame);
+    let tile = pool.install(|| job.prepared.render_tile(time, rect, &|_| {}))?;
+    let rgb = pool.install(|| tile.to_rgb8(&job.prepared));
+    let png = encode_png(rect.width, rect.height, &rgb)?;
+    if tile.stats.non_finite > 0 {
+        tracing::warn!(
+            samples = tile.stats.non_finite,
+            "samples were NaN or infinite and were written as black (a renderer bug)"
+        );
+    }
+    Ok(Rendered {
+        png,
+        report: TileReport {
+            wall_seconds: tile.wall_seconds,
+            cpu_seconds: tile.cpu_seconds,
+            error: tile.error,
+        },
+        time,
+    })
+}
+
+/// The last few jobs' prepared scenes, most recently used first.
+#[derive(Debug)]
+pub struct SceneCache {
+    capacity: usize,
+    entries: VecDeque<(u64, Arc<Job>)>,
+}
+
+impl SceneCache {
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            capacity: capacity.max(1),
+            entries: VecDeque::new(),
+        }
+    }
+
+    /// The job's prepared scene, if kept.
+    pub fn get(&mut self, job: u64) -> Option<Arc<Job>> {
+        let i = self.entries.iter().position(|(id, _)| *id == job)?;
+        let entry = self.entries.remove(i)?;
+        let found = Arc::clone(&entry.1);
+        self.entries.push_front(entry);
+        Some(found)
+    }
+
+    /// Keeps a job's prepared scene, dropping the least recently used one
+    /// beyond the capacity.
+    pub fn insert(&mut self, job: u64, prepared: Arc<Job>) {
+        self.entries.retain(|(id, _)| *id != job);
+        self.entries.push_front((job, prepared));
+        self.entries.truncate(self.capacity);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use super::*;
+    use crate::assets::{AssetCache, sha256_hex};
+    use crate::chain::full_message;
+
+    fn minimal(size: u32) -> Scene {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/minimal.json"),
+        )
+        .unwrap();
+        let mut scene = parse(&text).unwrap();
+        scene.render.width = size;
+        scene.render.height = size;
+        scene.validate().unwrap();
+        scene
+    }
+
+    fn pool() -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+    }
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("dusk-worker-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn a_tile_renders_to_a_png_of_its_size() {
+        let dir = temp_dir("render");
+        let job = prepare(minimal(16), &dir).unwrap();
+        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), &pool()).unwrap();
+        let image = image::load_from_memory(&whole.png).unwrap().to_rgb8();
+        assert_eq!(image.dimensions(), (16, 16));
+        assert_eq!(whole.report.error.pixels, 256);
+        assert_eq!(whole.time, job.scene.frame_time(0));
+        assert!(whole.report.wall_seconds > 0.0);
+
+        // A tile is the same pixels as that part of the whole frame.
+        let part = render(&job, 0, Rect::new(8, 12, 8, 4), &pool()).unwrap();
+        let part = image::load_from_memory(&part.png).unwrap().to_rgb8();
+        assert_eq!(part.dimensions(), (8, 4));
+        let crop = image::imageops::crop_imm(&image, 8, 12, 8, 4).to_image();
+        assert_eq!(part, crop);
+    }
+
+    #[test]
+    fn a_tile_outside_the_frame_is_the_jobs_fault() {
+        let job = prepare(minimal(16), &temp_dir("outside")).unwrap();
+        let err = render(&job, 0, Rect::new(8, 8, 16, 16), &pool()).unwrap_err();
+        assert!(matches!(err, TaskError::Render(_)), "{err}");
+        assert!(err.to_string().contains("16×16 frame"), "{err}");
+    }
+
+    #[test]
+    fn meshes_are_listed_once_with_a_path() {
+        let a = sha256_hex(b"a");
+        let b = sha256_hex(b"b");
+        let scene = parse(&format!(
+            r#"{{"root": {{"children": [
+                {{"type": "mesh", "mesh": "{a}"}},
+                {{"children": [{{"type": "mesh", "mesh": "{b}"}}, {{"type": "mesh", "mesh": "{a}"}}]}}]}}}}"#
+        ))
+        .unwrap();
+        assert_eq!(
+            meshes(&scene),
+            [
+                (a, "root.children[0].mesh".to_string()),
+                (b, "root.children[1].children[0].mesh".to_string())
+            ]
+        );
+    }
+
+    #[test]
+    fn a_malformed_mesh_fails_with_the_renderers_message() {
+        let dir = temp_dir("badmesh");
+        let mut cache = AssetCache::open(&dir).unwrap();
+        let obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
+        let name = sha256_hex(obj);
+        cache.store(&name, obj).unwrap();
+        let scene = parse(&format!(
+            r#"{{"root": {{"children": [{{"type": "mesh", "mesh": "{name}"}}]}}}}"#
+        ))
+        .unwrap();
+        let err = prepare(scene, cache.dir()).unwrap_err();
+        let message = full_message(&err);
+        assert!(
+            message.starts_with("root.children[0].mesh: mesh ") && message.contains(&name),
+            "{message}"
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn the_cache_keeps_the_most_recent_jobs() {
+        let job = || Arc::new(prepare(minimal(16), Path::new(".")).unwrap());
+        let mut cache = SceneCache::new(2);
+        cache.insert(1, job());
+        cache.insert(2, job());
+        assert!(cache.get(1).is_some()); // 1 is now the most recent
+        cache.insert(3, job());
+        assert!(cache.get(2).is_none(), "least recently used is dropped");
+        assert!(cache.get(1).is_some() && cache.get(3).is_some());
+    }
+}

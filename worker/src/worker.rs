@@ -1,0 +1,497 @@
+//! The worker loop: lease a task, load its job's scene, render, upload;
+//! and what to do when a step goes wrong.
+//!
+//! Failures come in three kinds, each with its own answer:
+//!
+//! - **the job's** (the scene does not validate, a mesh is malformed, an
+//!   asset is missing): `fail` the task with the renderer's whole message,
+//!   so the coordinator can try another worker and, after its attempt
+//!   limit, fail the job with a reason the user can act on;
+//! - **the coordinator's or the network's** (no answer, a 5xx): retry with
+//!   backoff; a task that still cannot be worked on is `release`d, since
+//!   the job is not at fault;
+//! - **the lease's** (stale: expired and re-leased, or the job cancelled):
+//!   the task is no longer ours, so its result is dropped, never uploaded.
+//!
+//! The worker only stops when asked to (a signal, `--once`) or when the
+//! coordinator refuses it outright (a wrong token): retrying cannot fix
+//! that, and a supervisor should see the worker exit.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use dusk_renderer::Rect;
+use tracing::{debug, error, info, warn};
+
+use crate::assets::{AssetCache, AssetError};
+use crate::backoff::Backoff;
+use crate::chain::full_message;
+use crate::client::{Client, ClientError, Lease};
+use crate::heartbeat::Heartbeat;
+use crate::render::{self, Job, Rendered, SceneCache, TaskError};
+use crate::shutdown::{Current, Shutdown};
+
+/// Tries of a scene or asset download, a failure report or a release.
+const ATTEMPTS: u32 = 5;
+/// Tries of a tile upload: the tile is the expensive part, so keep trying
+/// for about a default lease (0.5 + 1 + 2 + 4 + 8 + 10 + 10 s).
+const UPLOAD_ATTEMPTS: u32 = 8;
+/// Failure messages longer than this are cut (a message is for people).
+const MAX_MESSAGE: usize = 4000;
+
+/// Why the worker stopped on its own.
+#[derive(Debug, thiserror::Error)]
+pub enum FatalError {
+    #[error("the coordinator does not accept this worker's token ({}); check --token-file or DUSK_WORKER_TOKEN", full_message(.0))]
+    Unauthorized(ClientError),
+    #[error("the coordinator refuses this worker ({}); check --coordinator", full_message(.0))]
+    Refused(ClientError),
+}
+
+/// What stopped a task short of a rendered tile.
+#[derive(Debug)]
+enum Problem {
+    /// The job's fault: report it with `fail`.
+    Job(TaskError),
+    /// The lease is stale or the task gone: drop everything.
+    Lost,
+    /// The coordinator, the network or this machine: give the task back.
+    Unavailable(String),
+}
+
+/// Everything the loop needs.
+#[derive(Debug)]
+pub struct Worker {
+    pub client: Client,
+    pub name: String,
+    pub build: String,
+    pub once: bool,
+    pub pool: rayon::ThreadPool,
+    pub assets: AssetCache,
+    pub scenes: SceneCache,
+    pub shutdown: Shutdown,
+}
+
+impl Worker {
+    /// Leases and works on tasks until stopped.
+    pub fn run(&mut self) -> Result<(), FatalError> {
+        let mut idle = Backoff::idle();
+        let mut unreachable = Backoff::network();
+        loop {
+            if self.shutdown.requested() {
+                info!("stopped");
+                return Ok(());
+            }
+            match self.client.lease(&self.name, &self.build) {
+                Ok(Some(lease)) => {
+                    idle.reset();
+                    if self.shutdown.requested() {
+                        self.give_back(&lease);
+                        info!("stopped");
+                        return Ok(());
+                    }
+                    let worked = self.task(&lease);
+                    if self.once {
+                        return Ok(());
+                    }
+                    if worked {
+                        unreachable.reset();
+                    } else {
+                        // Given back for want of the coordinator or of this
+                        // machine's disk: wait before taking work again.
+                        self.shutdown.sleep(unreachable.next_delay());
+                    }
+                }
+                Ok(None) => {
+                    unreachable.reset();
+                    if self.once {
+                        info!("no task for this worker; exiting (--once)");
+                        return Ok(());
+                    }
+                    let delay = idle.next_delay();
+                    debug!("no task; asking again in {:.1} s", delay.as_secs_f64());
+                    self.shutdown.sleep(delay);
+                }
+                Err(e) if e.is_auth() => return Err(FatalError::Unauthorized(e)),
+                Err(e) if !e.is_retryable() => return Err(FatalError::Refused(e)),
+                Err(e) => {
+                    let delay = unreachable.next_delay();
+                    warn!(
+                        "{}; asking again in {:.1} s",
+                        full_message(&e),
+                        delay.as_secs_f64()
+                    );
+                    self.shutdown.sleep(delay);
+                }
+            }
+        }
+    }
+
+    /// One leased task, from scene to upload (or failure report); false
+    /// when it had to be given back unworked.
+    fn task(&mut self, lease: &Lease) -> bool {
+        let started = Instant::now();
+        let [x, y, width, height] = lease.rect;
+        let rect = Rect::new(x, y, width, height);
+        debug!(
+            task = lease.task,
+            job = lease.job,
+            frame = lease.frame,
+            rect = %show(rect),
+            epoch = lease.epoch,
+            time = lease.time,
+            "leased"
+        );
+        self.shutdown.set_current(Some(Current {
+            task: lease.task,
+            epoch: lease.epoch,
+        }));
+        let beat = Heartbeat::start(
+            self.client.clone(),
+            lease.task,
+            lease.epoch,
+            lease.lease_seconds,
+        );
+        let rendered = self.load(lease.job, &beat).and_then(|job| {
+            if beat.lost() {
+                return Err(Problem::Lost);
+            }
+            render::render(&job, lease.frame, rect, &self.pool).map_err(Problem::Job)
+        });
+        let worked = match rendered {
+            _ if beat.lost() => {
+                self.lost(lease);
+                true
+            }
+            Ok(tile) => {
+                self.upload(lease, rect, tile, &beat, started);
+                true
+            }
+            Err(Problem::Job(e)) => {
+                self.fail(lease, &full_message(&e));
+                true
+            }
+            Err(Problem::Lost) => {
+                self.lost(lease);
+                true
+            }
+            Err(Problem::Unavailable(why)) => {
+                warn!(
+                    task = lease.task,
+                    job = lease.job,
+                    "cannot work on the task: {why}; giving it back"
+                );
+                self.give_back(lease);
+                false
+            }
+        };
+        drop(beat);
+        self.shutdown.set_current(None);
+        worked
+    }
+
+    /// The job's prepared scene: kept from an earlier task, or fetched
+    /// with its meshes and prepared now.
+    fn load(&mut self, job: u64, beat: &Heartbeat) -> Result<Arc<Job>, Problem> {
+        if let Some(prepared) = self.scenes.get(job) {
+            return Ok(prepared);
+        }
+        let started = Instant::now();
+        let text = retry(ATTEMPTS, || beat.lost(), || self.client.scene(job)).map_err(|e| {
+            if e.lease_lost() {
+                Problem::Lost
+            } else {
+                Problem::Unavailable(full_message(&e))
+            }
+        })?;
+        let scene = render::parse(&text).map_err(Problem::Job)?;
+        let meshes = render::meshes(&scene);
+        for (sha256, path) in &meshes {
+            if beat.lost() {
+                return Err(Problem::Lost);
+            }
+            self.fetch_asset(sha256, path, beat)?;
+        }
+        let prepared = render::prepare(scene, self.assets.dir()).map_err(Problem::Job)?;
+        for warning in &prepared.prepared.warnings {
+            warn!(job, "scene: {warning}");
+        }
+        info!(
+            job,
+            meshes = meshes.len(),
+            primitives = prepared.prepared.primitive_count(),
+            seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
+            "scene prepared"
+        );
+        let prepared = Arc::new(prepared);
+        self.scenes.insert(job, Arc::clone(&prepared));
+        Ok(prepared)
+    }
+
+    /// Makes sure the cache holds the asset `sha256` (used at `path`).
+    fn fetch_asset(&mut self, sha256: &str, path: &str, beat: &Heartbeat) -> Result<(), Problem> {
+        let asset_problem = |source: AssetError| {
+            if source.is_local() {
+                Problem::Unavailable(full_message(&source))
+            } else {
+                Problem::Job(TaskError::Asset {
+                    path: path.to_string(),
+                    source,
+                })
+            }
+        };
+        if self.assets.lookup(sha256).map_err(asset_problem)?.is_some() {
+            return Ok(());
+        }
+        let started = Instant::now();
+        let bytes = retry(ATTEMPTS, || beat.lost(), || self.client.asset(sha256)).map_err(|e| {
+            match e.status() {
+                Some(404) => Problem::Job(TaskError::MissingAsset {
+                    path: path.to_string(),
+                    sha256: sha256.to_string(),
+                }),
+                _ => Problem::Unavailable(full_message(&e)),
+            }
+        })?;
+        self.assets.store(sha256, &bytes).map_err(asset_problem)?;
+        debug!(
+            asset = sha256,
+            bytes = bytes.len(),
+            seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
+            "asset downloaded"
+        );
+        Ok(())
+    }
+
+    /// Uploads a rendered tile, retrying transport failures (the
+    /// coordinator accepts a tile at most once, so a duplicate is safe).
+    fn upload(
+        &self,
+        lease: &Lease,
+        rect: Rect,
+        tile: Rendered,
+        beat: &Heartbeat,
+        started: Instant,
+    ) {
+        let Rendered { png, report, time } = tile;
+        let result = retry(
+            UPLOAD_ATTEMPTS,
+            || beat.lost(),
+            || {
+                self.client
+                    .upload_tile(lease.task, lease.epoch, &report, png.clone())
+            },
+        );
+        match result {
+            Ok(accepted) => info!(
+                task = lease.task,
+                job = lease.job,
+                frame = lease.frame,
+                rect = %show(rect),
+                time = format_args!("{time:.4}"),
+                render_seconds = format_args!("{:.3}", report.wall_seconds),
+                cpu_seconds = format_args!("{:.3}", report.cpu_seconds),
+                seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
+                frame_done = accepted.frame_done,
+                "tile uploaded"
+            ),
+            Err(e) if e.lease_lost() => self.lost(lease),
+            Err(e) if e.is_retryable() => error!(
+                task = lease.task,
+                job = lease.job,
+                "cannot upload the tile ({}); it will be rendered again when the lease expires",
+                full_message(&e)
+            ),
+            // The coordinator will not take this tile (not its size, too
+            // large): retrying the same bytes cannot help.
+            Err(e) => self.fail(lease, &full_message(&e)),
+        }
+    }
+
+    /// Reports a task that cannot be rendered.
+    fn fail(&self, lease: &Lease, message: &str) {
+        let message = cut(message, MAX_MESSAGE);
+        warn!(
+            task = lease.task,
+            job = lease.job,
+            frame = lease.frame,
+            "task failed: {message}"
+        );
+        let reported = retry(
+            ATTEMPTS,
+            || false,
+            || {
+                self.client
+                    .fail(lease.task, lease.epoch, &self.name, message)
+            },
+        );
+        match reported {
+            Ok(()) => {}
+            Err(e) if e.lease_lost() => {
+                debug!(task = lease.task, "failure not reported: lease lost")
+            }
+            Err(e) => warn!(
+                task = lease.task,
+                "cannot report the failure ({}); the lease will expire",
+                full_message(&e)
+            ),
+        }
+    }
+
+    /// Gives a task back unrendered.
+    fn give_back(&self, lease: &Lease) {
+        match retry(
+            ATTEMPTS,
+            || false,
+            || self.client.release(lease.task, lease.epoch),
+        ) {
+            Ok(()) => info!(task = lease.task, job = lease.job, "task released"),
+            Err(e) if e.lease_lost() => {}
+            Err(e) => warn!(
+                task = lease.task,
+                "cannot release the task ({}); its lease will expire",
+                full_message(&e)
+            ),
+        }
+    }
+
+    fn lost(&self, lease: &Lease) {
+        warn!(
+            task = lease.task,
+            job = lease.job,
+            frame = lease.frame,
+            "the lease is no longer ours (expired and re-leased, or the job was cancelled); result dropped"
+        );
+    }
+}
+
+/// Calls `f` until it succeeds, fails in a way no retry can fix, has been
+/// tried `attempts` times, or `give_up` says the answer no longer matters;
+/// the waits between tries double.
+fn retry<T>(
+    attempts: u32,
+    give_up: impl Fn() -> bool,
+    f: impl FnMut() -> Result<T, ClientError>,
+) -> Result<T, ClientError> {
+    retry_with(Backoff::network(), attempts, give_up, f)
+}
+
+fn retry_with<T>(
+    mut backoff: Backoff,
+    attempts: u32,
+    give_up: impl Fn() -> bool,
+    mut f: impl FnMut() -> Result<T, ClientError>,
+) -> Result<T, ClientError> {
+    let mut attempt = 1;
+    loop {
+        match f() {
+            Err(e) if e.is_retryable() && attempt < attempts && !give_up() => {
+                let delay = backoff.next_delay();
+                warn!(
+                    "{}; trying again in {:.1} s ({attempt}/{})",
+                    full_message(&e),
+                    delay.as_secs_f64(),
+                    attempts - 1
+                );
+                std::thread::sleep(delay);
+                attempt += 1;
+            }
+            result => return result,
+        }
+    }
+}
+
+/// A rectangle as the renderer's messages write it: x,y,width,height.
+fn show(r: Rect) -> String {
+    format!("{},{},{},{}", r.x, r.y, r.width, r.height)
+}
+
+/// At most `max` bytes of `text`, cut at a character boundary.
+fn cut(text: &str, max: usize) -> &str {
+    if text.len() <= max {
+        return text;
+    }
+    let mut end = max;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    &text[..end]
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use super::*;
+
+    #[test]
+    fn retry_stops_on_success_on_a_final_error_and_after_its_attempts() {
+        let error = |status| ClientError::Unexpected {
+            call: "GET /x".into(),
+            status,
+            detail: String::new(),
+        };
+        let fast = || Backoff::new(Duration::from_millis(1), Duration::from_millis(1));
+        let mut calls = 0;
+        let r = retry_with(
+            fast(),
+            5,
+            || false,
+            || {
+                calls += 1;
+                if calls < 2 {
+                    Err(error(503))
+                } else {
+                    Ok(calls)
+                }
+            },
+        );
+        assert_eq!(r.unwrap(), 2);
+
+        let mut calls = 0;
+        let r: Result<(), _> = retry_with(
+            fast(),
+            5,
+            || false,
+            || {
+                calls += 1;
+                Err(error(400))
+            },
+        );
+        assert!(r.is_err());
+        assert_eq!(calls, 1, "a 400 is not retried");
+
+        let mut calls = 0;
+        let r: Result<(), _> = retry_with(
+            fast(),
+            2,
+            || false,
+            || {
+                calls += 1;
+                Err(error(500))
+            },
+        );
+        assert!(r.is_err());
+        assert_eq!(calls, 2);
+
+        let mut calls = 0;
+        let r: Result<(), _> = retry_with(
+            fast(),
+            5,
+            || true,
+            || {
+                calls += 1;
+                Err(error(500))
+            },
+        );
+        assert!(r.is_err());
+        assert_eq!(calls, 1, "no retry once the answer no longer matters");
+    }
+
+    #[test]
+    fn messages_are_cut_at_a_character() {
+        assert_eq!(cut("abc", 10), "abc");
+        assert_eq!(cut("a×b", 2), "a");
+        assert_eq!(show(Rect::new(128, 0, 64, 32)), "128,0,64,32");
+    }
+}

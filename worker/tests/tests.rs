@@ -1,0 +1,7 @@
+//! The worker binary against a fake coordinator on loopback. One test
+//! binary, one module per theme.
+
+mod util;
+
+mod protocol;
+mod signals;
