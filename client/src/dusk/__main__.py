@@ -1,0 +1,7 @@
+"""``python -m dusk``: the same as the ``dusk`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

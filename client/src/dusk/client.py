@@ -1,0 +1,434 @@
+"""The Python API: a :class:`Client` for one coordinator, a :class:`Job` handle.
+
+>>> import dusk
+>>> client = dusk.Client("http://127.0.0.1:8470", token)
+>>> job = client.submit("scenes/phong.json", size="256x256", tile=128)
+>>> job.wait()                    # a progress bar on stderr; raises if it fails
+>>> job.fetch("out/phong")        # [PosixPath('out/phong/0000.png')]
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import secrets
+import sys
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Self
+
+import requests
+from tqdm import tqdm
+
+from .assets import find_assets, upload_missing
+from .config import normalize_url
+from .errors import CoordinatorUnreachable, DuskError, JobFailed
+from .http import Transport, describe
+from .models import FrameStatus, JobStatus
+from .scenes import load_scene
+
+log = logging.getLogger("dusk")
+
+Frames = str | int | Iterable[int]
+Size = str | tuple[int, int]
+
+
+class Client:
+    """A connection to one coordinator, with a client token.
+
+    ``timeout`` bounds each request (seconds); ``retries`` and ``backoff``
+    set how often and how patiently requests that are safe to repeat are
+    sent again after a connection failure or a 5xx answer. ``token`` may be
+    ``None`` only for :meth:`health`.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        token: str | None,
+        *,
+        timeout: float = 60.0,
+        retries: int = 3,
+        backoff: float = 0.5,
+        session: requests.Session | None = None,
+    ) -> None:
+        self.url = normalize_url(url)
+        self.http = Transport(
+            self.url,
+            token,
+            timeout=timeout,
+            retries=retries,
+            backoff=backoff,
+            session=session,
+        )
+
+    def __repr__(self) -> str:
+        return f"Client({self.url!r})"
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the pooled connections."""
+        self.http.session.close()
+
+    def health(self) -> dict[str, Any]:
+        """``GET /v1/health``: ``{"status": "ok", "version": ...}``; needs no token."""
+        data = self.http.json("GET", "/v1/health", retry=True)
+        if not isinstance(data, dict):
+            raise DuskError(
+                None, "bad_response", "GET /v1/health: the answer is not an object"
+            )
+        return data
+
+    def submit(
+        self,
+        scene: str | os.PathLike[str] | Mapping[str, Any],
+        frames: Frames | None = None,
+        size: Size | None = None,
+        aa: int | None = None,
+        glossy_samples: int | None = None,
+        tile: int | None = None,
+        name: str | None = None,
+        priority: int = 0,
+        overrides: Mapping[str, Any] | None = None,
+        base_dir: str | os.PathLike[str] | None = None,
+    ) -> Job:
+        """Upload the scene's missing meshes, then submit it as a job.
+
+        ``scene`` is a scene file's path or a scene dict. Mesh paths are
+        relative to ``base_dir``, by default the scene file's folder; a dict
+        with meshes needs ``base_dir``. ``frames`` is a frame list in the
+        renderer's grammar (``"0-509x10"``) or an iterable of frame numbers;
+        all frames when ``None``. ``size`` (``"WxH"`` or ``(w, h)``), ``aa``
+        and ``glossy_samples`` override the scene's ``render`` values and
+        win over the same keys in ``overrides`` (the API's overrides object,
+        e.g. ``{"numFrames": 24}``). ``tile`` splits each frame into tiles
+        of that side; one task a frame when ``None``. ``name`` defaults to
+        the scene file's stem.
+
+        The submission carries a fresh random ``client_token`` that is sent
+        again if the POST is retried after a lost answer, so a retry never
+        makes a second job.
+        """
+        if isinstance(scene, Mapping):
+            scene_json: dict[str, Any] = dict(scene)
+            folder = None if base_dir is None else Path(base_dir)
+        elif isinstance(scene, (str, os.PathLike)):
+            path = Path(scene)
+            scene_json = load_scene(path)
+            folder = path.parent if base_dir is None else Path(base_dir)
+            if name is None:
+                name = path.stem
+        else:
+            raise TypeError(
+                f"scene must be a path or a dict, not {type(scene).__name__}"
+            )
+
+        assets = find_assets(scene_json, folder)
+        for asset in upload_missing(self.http, assets):
+            log.info(
+                "uploaded %s (%d bytes, sha256 %s)",
+                asset.path,
+                asset.size,
+                asset.sha256,
+            )
+
+        body = job_body(
+            scene_json,
+            assets={a.path: a.sha256 for a in assets},
+            frames=frames,
+            size=size,
+            aa=aa,
+            glossy_samples=glossy_samples,
+            tile=tile,
+            name=name,
+            priority=priority,
+            overrides=overrides,
+            client_token=secrets.token_hex(16),
+        )
+        # 201 for a new job; 200 when a retry's token matched the first try's.
+        data = self.http.json(
+            "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
+        )
+        status = JobStatus.from_json(data)
+        return Job(self, status.id, status)
+
+    def job(self, job_id: int) -> Job:
+        """A handle on an existing job, fetched now (a DuskError if there is none)."""
+        job = Job(self, job_id)
+        job.status()
+        return job
+
+    def jobs(self) -> list[Job]:
+        """Every job, newest first; their ``last_status`` has no ``frames``."""
+        data = self.http.json("GET", "/v1/jobs", retry=True)
+        try:
+            items = data["jobs"]
+        except (KeyError, TypeError):
+            raise DuskError(
+                None, "bad_response", "GET /v1/jobs: the answer has no `jobs` list"
+            ) from None
+        statuses = [JobStatus.from_json(item) for item in items]
+        return [Job(self, s.id, s) for s in statuses]
+
+
+class Job:
+    """A handle on one job. Each method asks the coordinator afresh.
+
+    ``last_status`` is the most recent :class:`JobStatus` any method got
+    (``None`` until one did), for callers that want no extra request.
+    """
+
+    def __init__(
+        self, client: Client, job_id: int, status: JobStatus | None = None
+    ) -> None:
+        self.client = client
+        self.id = job_id
+        self.last_status = status
+
+    def __repr__(self) -> str:
+        state = self.last_status.state if self.last_status else "?"
+        return f"Job({self.id}, {state})"
+
+    @property
+    def _route(self) -> str:
+        return f"/v1/jobs/{self.id}"
+
+    def _update(self, data: Any) -> JobStatus:
+        self.last_status = JobStatus.from_json(data)
+        return self.last_status
+
+    def status(self) -> JobStatus:
+        """Refresh: the job with its frames, as the coordinator has it now."""
+        return self._update(self.client.http.json("GET", self._route, retry=True))
+
+    def wait(
+        self, progress: bool = True, poll: float = 1.0, timeout: float | None = None
+    ) -> JobStatus:
+        """Poll every ``poll`` seconds until the job is finished.
+
+        With ``progress``, a bar on stderr counts frames done and shows the
+        coordinator's tiles per second and ETA (its own figures, which know
+        about tiles in flight; tqdm's would only see whole frames). Returns
+        the final status if the job is done; raises :class:`JobFailed` if it
+        ended failed or cancelled, and a DuskError with code ``timeout`` if
+        ``timeout`` seconds pass first.
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        status = self.status()
+        with tqdm(
+            total=status.frames_total or None,
+            initial=status.frames_done,
+            desc=f"job {self.id}",
+            unit="frame",
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
+            "[{elapsed}{postfix}]",
+            file=sys.stderr,
+            disable=not progress,
+            dynamic_ncols=True,
+        ) as bar:
+            while True:
+                bar.set_postfix_str(_rate(status), refresh=False)
+                bar.update(status.frames_done - bar.n)
+                bar.refresh()
+                if status.finished:
+                    break
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise DuskError(
+                        None,
+                        "timeout",
+                        f"job {self.id} is still {status.state} after {timeout:g} s",
+                    )
+                time.sleep(poll)
+                status = self.status()
+        if status.state != "done":
+            raise JobFailed(status)
+        return status
+
+    def fetch(
+        self, out_dir: str | os.PathLike[str], progress: bool = False
+    ) -> list[Path]:
+        """Download the finished frames as ``out_dir/%04d.png`` (frame number).
+
+        A file already there is kept, not downloaded again; frames are
+        written to a temporary name and renamed, so a file with the final
+        name is always complete. Returns the paths of every finished frame,
+        in frame order. Unfinished frames are left out (a running job can
+        be fetched again later).
+        """
+        status = self.status()  # first, so a wrong id leaves no empty folder
+        folder = Path(out_dir)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise DuskError(
+                None, "io_error", f"cannot create {folder}: {err.strerror or err}"
+            ) from err
+        done = [f for f in status.frames or [] if f.done]
+        paths: list[Path] = []
+        bar = tqdm(
+            done,
+            desc=f"fetch job {self.id}",
+            unit="frame",
+            file=sys.stderr,
+            disable=not progress or not done,
+        )
+        for frame in bar:
+            dest = folder / f"{frame.frame:04d}.png"
+            if not dest.exists():
+                self._download(frame, dest)
+            paths.append(dest)
+        return paths
+
+    def _download(self, frame: FrameStatus, dest: Path) -> None:
+        route = frame.url if frame.url and frame.url.startswith("/") else None
+        route = route or f"{self._route}/frames/{frame.frame}"
+        http = self.client.http
+        response = http.request("GET", route, stream=True, retry=True)
+        tmp = dest.with_name(f".{dest.name}.{secrets.token_hex(4)}.part")
+        try:
+            with response, tmp.open("xb") as f:
+                for chunk in response.iter_content(1 << 16):
+                    f.write(chunk)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, dest)
+        except requests.RequestException as err:
+            tmp.unlink(missing_ok=True)
+            raise CoordinatorUnreachable(http.url, describe(err, http.timeout)) from err
+        except OSError as err:
+            tmp.unlink(missing_ok=True)
+            raise DuskError(
+                None, "io_error", f"cannot write {dest}: {err.strerror or err}"
+            ) from err
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def cancel(self) -> JobStatus:
+        """Stop handing out the job's tasks; finished frames stay."""
+        return self._update(self.client.http.json("POST", f"{self._route}/cancel"))
+
+    def retry(self) -> JobStatus:
+        """Queue a failed or cancelled job's unfinished tasks again."""
+        return self._update(self.client.http.json("POST", f"{self._route}/retry"))
+
+    def set_priority(self, priority: int) -> JobStatus:
+        """Change the priority (higher is handed out first)."""
+        return self._update(
+            self.client.http.json(
+                "PATCH", self._route, json={"priority": int(priority)}
+            )
+        )
+
+    def rename(self, name: str) -> JobStatus:
+        """Change the job's name."""
+        return self._update(
+            self.client.http.json("PATCH", self._route, json={"name": name})
+        )
+
+    def delete(self) -> None:
+        """Delete the job, its tasks and its files on the coordinator."""
+        self.client.http.request("DELETE", self._route, expect=(200, 204))
+        self.last_status = None
+
+
+def job_body(
+    scene: Mapping[str, Any],
+    *,
+    assets: Mapping[str, str],
+    frames: Frames | None = None,
+    size: Size | None = None,
+    aa: int | None = None,
+    glossy_samples: int | None = None,
+    tile: int | None = None,
+    name: str | None = None,
+    priority: int = 0,
+    overrides: Mapping[str, Any] | None = None,
+    client_token: str | None = None,
+) -> dict[str, Any]:
+    """The ``POST /v1/jobs`` body; optional fields are left out when unset.
+
+    Values are checked only for type and shape here; ranges (sizes, aa,
+    frames past the animation) are the coordinator's to judge, with the
+    renderer's own messages.
+    """
+    merged: dict[str, Any] = dict(overrides or {})
+    if size is not None:
+        merged["width"], merged["height"] = parse_size(size)
+    if aa is not None:
+        merged["aa"] = _integer("aa", aa)
+    if glossy_samples is not None:
+        merged["glossySamples"] = _integer("glossy_samples", glossy_samples)
+
+    body: dict[str, Any] = {"scene": dict(scene), "assets": dict(assets)}
+    if frames is not None:
+        body["frames"] = frame_list(frames)
+    if merged:
+        body["overrides"] = merged
+    if tile is not None:
+        body["split"] = {"tile": _integer("tile", tile)}
+    if name is not None:
+        body["name"] = name
+    body["priority"] = _integer("priority", priority)
+    if client_token is not None:
+        body["client_token"] = client_token
+    return body
+
+
+def parse_size(size: Size) -> tuple[int, int]:
+    """``"256x256"`` or ``(256, 256)`` as (width, height)."""
+    if isinstance(size, str):
+        w, sep, h = size.lower().partition("x")
+        try:
+            if sep:
+                return int(w), int(h)
+        except ValueError:
+            pass
+        raise DuskError(
+            None, "bad_request", f"size {size!r}: expected WIDTHxHEIGHT, e.g. 256x256"
+        )
+    width, height = size
+    return _integer("width", width), _integer("height", height)
+
+
+def frame_list(frames: Frames) -> str:
+    """A frame list for the API: a string as given, numbers joined by commas."""
+    if isinstance(frames, str):
+        return frames.strip()
+    if isinstance(frames, int):
+        return str(_integer("frames", frames))
+    numbers = [str(_integer("frames", f)) for f in frames]
+    if not numbers:
+        raise DuskError(None, "bad_frames", "frames: the list is empty")
+    return ",".join(numbers)
+
+
+def _integer(what: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise DuskError(
+            None, "bad_request", f"{what}: expected an integer, got {value!r}"
+        )
+    return value
+
+
+def _rate(status: JobStatus) -> str:
+    parts = [status.state]
+    if status.tiles_per_second is not None:
+        parts.append(f"{status.tiles_per_second:.1f} tiles/s")
+    if status.eta_seconds is not None and not status.finished:
+        parts.append(f"ETA {format_seconds(status.eta_seconds)}")
+    return ", ".join(parts)
+
+
+def format_seconds(seconds: float) -> str:
+    """``75`` as ``1:15``, ``3700`` as ``1:01:40``: a duration at a glance."""
+    total = max(0, round(seconds))
+    hours, rest = divmod(total, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"

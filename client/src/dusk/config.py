@@ -1,0 +1,141 @@
+"""Where the coordinator is and which token to show it.
+
+The CLI takes both from flags, the environment, or the coordinator's data
+folder, in a fixed order so a user can tell which one won:
+
+URL
+    ``--coordinator URL``, else ``$DUSK_COORDINATOR``, else the ``address``
+    file in the data folder (``--data DIR`` or ``$DUSK_DATA``; the
+    coordinator writes the address it bound there, e.g. ``127.0.0.1:43121``),
+    else ``http://127.0.0.1:8470``, the coordinator's default.
+Token
+    ``$DUSK_TOKEN``, else the file ``--token-file FILE``, else
+    ``DIR/client.token`` in the data folder.
+
+Addresses may be given with or without ``http://``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from .errors import DuskError
+
+DEFAULT_URL = "http://127.0.0.1:8470"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The resolved URL and token, and where each came from (for messages)."""
+
+    url: str
+    url_source: str
+    token: str | None
+    token_source: str | None
+
+
+def normalize_url(address: str) -> str:
+    """``127.0.0.1:8470`` or ``http://127.0.0.1:8470/`` as ``http://127.0.0.1:8470``."""
+    text = address.strip()
+    if not text:
+        raise DuskError(None, "bad_config", "the coordinator address is empty")
+    if "://" not in text:
+        text = "http://" + text
+    parts = urlsplit(text)
+    if parts.scheme not in ("http", "https") or not parts.netloc:
+        raise DuskError(
+            None,
+            "bad_config",
+            f"coordinator address {address!r}: expected HOST:PORT or http://HOST:PORT",
+        )
+    return text.rstrip("/")
+
+
+def resolve(
+    coordinator: str | None = None,
+    token_file: str | os.PathLike[str] | None = None,
+    data: str | os.PathLike[str] | None = None,
+    env: Mapping[str, str] | None = None,
+) -> Settings:
+    """Resolve the URL and token from the flags' values and ``env``.
+
+    ``env`` defaults to ``os.environ``; empty variables count as unset. A
+    token that is named (by flag or the data folder) but cannot be read is
+    an error; no token at all gives ``token=None``, for the caller to
+    refuse with :func:`require_token` when it needs one.
+    """
+    env = os.environ if env is None else env
+    data_dir = data if data is not None else env.get("DUSK_DATA") or None
+    url, url_source = _resolve_url(coordinator, env, data_dir)
+    token, token_source = _resolve_token(token_file, env, data_dir)
+    return Settings(
+        url=url, url_source=url_source, token=token, token_source=token_source
+    )
+
+
+def require_token(settings: Settings) -> str:
+    """The token, or a DuskError that says every place one may come from."""
+    if settings.token is None:
+        raise DuskError(
+            None,
+            "no_token",
+            "no client token: set DUSK_TOKEN, pass --token-file FILE, or point "
+            "--data (or DUSK_DATA) at the coordinator's data folder with its client.token",
+        )
+    return settings.token
+
+
+def _resolve_url(
+    coordinator: str | None,
+    env: Mapping[str, str],
+    data_dir: str | os.PathLike[str] | None,
+) -> tuple[str, str]:
+    if coordinator:
+        return normalize_url(coordinator), "--coordinator"
+    if env.get("DUSK_COORDINATOR"):
+        return normalize_url(env["DUSK_COORDINATOR"]), "DUSK_COORDINATOR"
+    if data_dir is not None:
+        address_file = Path(data_dir) / "address"
+        # A data folder without an address file is a coordinator that has
+        # not started yet (or predates the file): try the default port.
+        if address_file.exists():
+            return normalize_url(_read(address_file, "address file")), str(address_file)
+    return DEFAULT_URL, "default"
+
+
+def _resolve_token(
+    token_file: str | os.PathLike[str] | None,
+    env: Mapping[str, str],
+    data_dir: str | os.PathLike[str] | None,
+) -> tuple[str | None, str | None]:
+    if env.get("DUSK_TOKEN"):
+        return env["DUSK_TOKEN"].strip(), "DUSK_TOKEN"
+    if token_file is not None:
+        return _read_token(Path(token_file)), str(token_file)
+    if data_dir is not None:
+        path = Path(data_dir) / "client.token"
+        return _read_token(path), str(path)
+    return None, None
+
+
+def _read_token(path: Path) -> str:
+    token = _read(path, "token file")
+    if not token:
+        raise DuskError(None, "no_token", f"token file {path} is empty")
+    return token
+
+
+def _read(path: Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8").strip()
+    except FileNotFoundError:
+        raise DuskError(None, "bad_config", f"{what} {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        detail = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise DuskError(
+            None, "bad_config", f"cannot read {what} {path}: {detail}"
+        ) from err

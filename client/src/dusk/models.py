@@ -1,0 +1,155 @@
+"""Typed views of the coordinator's job JSON (``GET /v1/jobs/{id}``).
+
+Parsing is lenient on purpose: fields the coordinator adds later are kept
+in ``raw`` and otherwise ignored, and optional fields may be missing, so an
+older client keeps working against a newer coordinator. Fields the client
+cannot do without (``id``, ``state``) are required.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import DuskError
+
+#: States after which a job changes no more unless it is retried.
+FINISHED_STATES = frozenset({"done", "failed", "cancelled"})
+
+
+@dataclass(frozen=True)
+class TaskCounts:
+    """How many of a job's tasks (frames or tiles) are in each state."""
+
+    queued: int = 0
+    leased: int = 0
+    done: int = 0
+    failed: int = 0
+
+    @property
+    def total(self) -> int:
+        return self.queued + self.leased + self.done + self.failed
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any] | None) -> TaskCounts:
+        data = data or {}
+        return cls(
+            queued=int(data.get("queued", 0)),
+            leased=int(data.get("leased", 0)),
+            done=int(data.get("done", 0)),
+            failed=int(data.get("failed", 0)),
+        )
+
+
+@dataclass(frozen=True)
+class FrameStatus:
+    """One frame of a job; the times and ``rmse`` are set once it is done."""
+
+    frame: int
+    time: float | None
+    done: bool
+    wall_seconds: float | None = None
+    cpu_seconds: float | None = None
+    rmse: float | None = None
+    url: str | None = None
+    tiles_done: int | None = None
+    tiles_total: int | None = None
+    """Tile counts, when the coordinator sends them (not in API.md v1)."""
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> FrameStatus:
+        return cls(
+            frame=int(data["frame"]),
+            time=_opt_float(data.get("time")),
+            done=bool(data.get("done", False)),
+            wall_seconds=_opt_float(data.get("wall_seconds")),
+            cpu_seconds=_opt_float(data.get("cpu_seconds")),
+            rmse=_opt_float(data.get("rmse")),
+            url=data.get("url"),
+            tiles_done=_opt_int(data.get("tiles_done")),
+            tiles_total=_opt_int(data.get("tiles_total")),
+        )
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    """A job as the coordinator last described it.
+
+    ``frames`` is ``None`` in job lists (``GET /v1/jobs`` leaves them out)
+    and a list in frame order otherwise. ``tile`` is the tile side when the
+    job is split into tiles, ``None`` for one task a frame. ``raw`` is the
+    JSON as received, for ``--json`` and for fields this client predates.
+    """
+
+    id: int
+    state: str
+    name: str = "job"
+    priority: int = 0
+    error: str | None = None
+    build: str | None = None
+    created: float | None = None
+    width: int | None = None
+    height: int | None = None
+    tile: int | None = None
+    frames_total: int = 0
+    frames_done: int = 0
+    tasks: TaskCounts = field(default_factory=TaskCounts)
+    tiles_per_second: float | None = None
+    eta_seconds: float | None = None
+    frames: list[FrameStatus] | None = None
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def finished(self) -> bool:
+        """True once the job is done, failed or cancelled."""
+        return self.state in FINISHED_STATES
+
+    @classmethod
+    def from_json(cls, data: Any) -> JobStatus:
+        """Parse a job object; a shape the client cannot use is a DuskError."""
+        if not isinstance(data, Mapping):
+            raise DuskError(
+                None, "bad_response", "the coordinator sent a job that is not an object"
+            )
+        try:
+            split = data.get("split")
+            tile = split.get("tile") if isinstance(split, Mapping) else None
+            frames = data.get("frames")
+            return cls(
+                id=int(data["id"]),
+                state=str(data["state"]),
+                name=str(data.get("name", "job")),
+                priority=int(data.get("priority", 0)),
+                error=data.get("error"),
+                build=data.get("build"),
+                created=_opt_float(data.get("created")),
+                width=_opt_int(data.get("width")),
+                height=_opt_int(data.get("height")),
+                tile=_opt_int(tile),
+                frames_total=int(data.get("frames_total", 0)),
+                frames_done=int(data.get("frames_done", 0)),
+                tasks=TaskCounts.from_json(data.get("tasks")),
+                tiles_per_second=_opt_float(data.get("tiles_per_second")),
+                eta_seconds=_opt_float(data.get("eta_seconds")),
+                frames=(
+                    None
+                    if frames is None
+                    else [FrameStatus.from_json(f) for f in frames]
+                ),
+                raw=data,
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise DuskError(
+                None,
+                "bad_response",
+                f"the coordinator sent a job this client cannot read: {err!r}",
+            ) from err
+
+
+def _opt_float(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+def _opt_int(value: Any) -> int | None:
+    return None if value is None else int(value)

@@ -1,0 +1,324 @@
+"""The Python API against a fake coordinator."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import pytest
+import requests
+import responses
+
+import dusk
+from dusk import CoordinatorUnreachable, DuskError, JobFailed
+
+from .conftest import (
+    MESH_A,
+    MESH_B,
+    TOKEN,
+    URL,
+    error_body,
+    job_json,
+    posted,
+    scene_with_meshes,
+)
+
+PNG = b"\x89PNG\r\n\x1a\n" + b"frame bytes" * 100
+
+
+def sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def test_submit_uploads_only_missing_assets_and_sends_the_job(
+    client: dusk.Client, scene_file: Path, mock: responses.RequestsMock
+) -> None:
+    mock.head(f"{URL}/v1/assets/{sha(MESH_A)}", status=200)
+    mock.head(f"{URL}/v1/assets/{sha(MESH_B)}", status=404)
+    mock.put(
+        f"{URL}/v1/assets/{sha(MESH_B)}",
+        status=201,
+        json={"sha256": sha(MESH_B), "bytes": 1},
+    )
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(7, state="queued"))
+
+    job = client.submit(
+        scene_file,
+        frames="0-2",
+        size="320x240",
+        aa=2,
+        glossy_samples=3,
+        tile=64,
+        priority=5,
+        overrides={"numFrames": 3, "aa": 9},
+    )
+
+    assert (
+        job.id == 7
+        and job.last_status is not None
+        and job.last_status.state == "queued"
+    )
+    methods = [c.request.method for c in mock.calls]
+    assert methods == ["HEAD", "HEAD", "PUT", "POST"]
+    body = posted(mock.calls[3])
+    assert (
+        body["scene"] == scene_with_meshes()
+    )  # the paths as written; the coordinator rewrites
+    assert body["assets"] == {"assets/a.obj": sha(MESH_A), "assets/b.obj": sha(MESH_B)}
+    assert body["frames"] == "0-2"
+    assert body["overrides"] == {
+        "numFrames": 3,
+        "width": 320,
+        "height": 240,
+        "aa": 2,
+        "glossySamples": 3,
+    }
+    assert body["split"] == {"tile": 64}
+    assert body["name"] == "scene"  # the file's stem
+    assert body["priority"] == 5
+    assert len(body["client_token"]) == 32
+    assert mock.calls[3].request.headers["Authorization"] == f"Bearer {TOKEN}"
+
+
+def test_submit_a_dict_without_meshes_sends_only_what_is_set(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(3))
+    scene = {"root": {"children": [{"type": "sphere"}]}}
+    client.submit(scene, frames=[0, 4, 8])
+    assert len(mock.calls) == 1
+    body = posted(mock.calls[0])
+    assert set(body) == {"scene", "assets", "frames", "priority", "client_token"}
+    assert body["assets"] == {}
+    assert body["frames"] == "0,4,8"
+
+
+def test_submit_with_a_missing_mesh_uploads_nothing(
+    client: dusk.Client, scene_file: Path, mock: responses.RequestsMock
+) -> None:
+    (scene_file.parent / "assets" / "a.obj").unlink()
+    with pytest.raises(DuskError, match=r"root.children\[1\].children\[0\].mesh"):
+        client.submit(scene_file)
+    assert len(mock.calls) == 0
+
+
+def test_a_retried_submit_reuses_its_client_token(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    route = f"{URL}/v1/jobs"
+    mock.post(route, body=requests.ConnectionError("connection reset"))
+    mock.post(route, status=503, json=error_body("internal", "database is locked"))
+    mock.post(route, status=200, json=job_json(11))  # the token matched: the same job
+
+    job = client.submit({"root": {}})
+
+    assert job.id == 11
+    tokens = [posted(c)["client_token"] for c in mock.calls]
+    assert len(tokens) == 3 and len(set(tokens)) == 1
+
+    mock.post(route, status=201, json=job_json(12))
+    client.submit({"root": {}})
+    assert posted(mock.calls[-1])["client_token"] != tokens[0]
+
+
+def test_submit_gives_up_after_its_retries(mock: responses.RequestsMock) -> None:
+    client = dusk.Client(URL, TOKEN, retries=2, backoff=0)
+    mock.post(f"{URL}/v1/jobs", body=requests.ConnectionError("refused"))
+    with pytest.raises(
+        CoordinatorUnreachable, match=f"cannot reach the coordinator at {URL}"
+    ):
+        client.submit({"root": {}})
+    assert len(mock.calls) == 3
+
+
+def test_a_refused_scene_is_not_retried(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    message = 'scene: root.children[2].mat: no material "glas"'
+    mock.post(f"{URL}/v1/jobs", status=400, json=error_body("bad_scene", message))
+    with pytest.raises(DuskError) as caught:
+        client.submit({"root": {}})
+    assert (caught.value.status, caught.value.code, caught.value.message) == (
+        400,
+        "bad_scene",
+        message,
+    )
+    assert str(caught.value) == message
+    assert len(mock.calls) == 1
+
+
+def test_an_answer_without_an_error_body(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.get(f"{URL}/v1/jobs/7", status=418, body="<html>teapot</html>")
+    with pytest.raises(DuskError) as caught:
+        client.job(7)
+    assert caught.value.code == "http_418"
+    assert f"HTTP 418 I'm a Teapot from GET {URL}/v1/jobs/7" == str(caught.value)
+
+
+def test_reads_retry_on_5xx(client: dusk.Client, mock: responses.RequestsMock) -> None:
+    mock.get(f"{URL}/v1/jobs/7", status=502, body="bad gateway")
+    mock.get(f"{URL}/v1/jobs/7", json=job_json())
+    assert client.job(7).id == 7
+    assert len(mock.calls) == 2
+
+
+def test_unreachable_coordinator_is_a_dusk_error() -> None:
+    client = dusk.Client("127.0.0.1:9", TOKEN, retries=0)  # the discard port: refused
+    with pytest.raises(DuskError) as caught:
+        client.jobs()
+    assert str(caught.value).startswith(
+        "cannot reach the coordinator at http://127.0.0.1:9: "
+    )
+    assert caught.value.status is None and caught.value.code == "unreachable"
+
+
+def test_status_is_typed(client: dusk.Client, mock: responses.RequestsMock) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json())
+    status = client.job(7).status()
+    assert status.state == "running" and not status.finished
+    assert (status.width, status.height, status.tile) == (256, 256, 128)
+    assert status.tasks == dusk.TaskCounts(queued=6, leased=2, done=4, failed=0)
+    assert status.frames is not None and status.frames[0] == dusk.FrameStatus(
+        frame=0,
+        time=16.5,
+        done=True,
+        wall_seconds=1.9,
+        cpu_seconds=3.7,
+        rmse=0.0041,
+        url="/v1/jobs/7/frames/0",
+    )
+    assert status.frames[1].rmse is None
+
+
+def test_jobs_lists_handles(client: dusk.Client, mock: responses.RequestsMock) -> None:
+    listed = [job_json(9, frames=None, split="frame"), job_json(8, state="done")]
+    for job in listed:
+        job.pop("frames")
+    mock.get(f"{URL}/v1/jobs", json={"jobs": listed})
+    jobs = client.jobs()
+    assert [j.id for j in jobs] == [9, 8]
+    assert jobs[0].last_status is not None and jobs[0].last_status.frames is None
+    assert jobs[0].last_status.tile is None
+
+
+def running_then(final: dict[str, Any], mock: responses.RequestsMock) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(state="queued", frames_done=0))
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(state="running", frames_done=2))
+    mock.get(f"{URL}/v1/jobs/7", json=final)
+
+
+def test_wait_until_done(
+    client: dusk.Client,
+    mock: responses.RequestsMock,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    running_then(job_json(state="done", frames_done=3, eta_seconds=0.0), mock)
+    status = dusk.Job(client, 7).wait(progress=True, poll=0)
+    assert status.state == "done" and status.frames_done == 3
+    assert len(mock.calls) == 3
+    err = capsys.readouterr().err
+    assert "3/3 frames" in err and "tiles/s" in err
+
+
+def test_wait_on_a_failed_job_raises(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    running_then(job_json(state="failed", error="frame 2: renderer panicked"), mock)
+    with pytest.raises(
+        JobFailed, match="job 7 failed: frame 2: renderer panicked"
+    ) as caught:
+        dusk.Job(client, 7).wait(progress=False, poll=0)
+    assert caught.value.job.state == "failed"
+
+
+def test_wait_on_a_cancelled_job_raises(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(state="cancelled"))
+    with pytest.raises(DuskError, match="job 7 was cancelled"):
+        dusk.Job(client, 7).wait(progress=False, poll=0)
+
+
+def test_wait_with_a_timeout(client: dusk.Client, mock: responses.RequestsMock) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json())
+    with pytest.raises(DuskError, match="still running after 0 s"):
+        dusk.Job(client, 7).wait(progress=False, poll=0, timeout=0)
+
+
+def test_fetch_writes_finished_frames(
+    client: dusk.Client, mock: responses.RequestsMock, tmp_path: Path
+) -> None:
+    frames = job_json()["frames"]
+    frames[2].update(done=True)
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(frames=frames, frames_done=2))
+    mock.get(f"{URL}/v1/jobs/7/frames/0", body=PNG, content_type="image/png")
+    mock.get(f"{URL}/v1/jobs/7/frames/2", body=PNG + b"2", content_type="image/png")
+    out = tmp_path / "out" / "frames"
+    out.mkdir(parents=True)
+    (out / "0002.png").write_bytes(b"already here")
+
+    paths = dusk.Job(client, 7).fetch(out)
+
+    assert paths == [out / "0000.png", out / "0002.png"]
+    assert (out / "0000.png").read_bytes() == PNG
+    assert (out / "0002.png").read_bytes() == b"already here"  # kept, not fetched again
+    assert sorted(p.name for p in out.iterdir()) == [
+        "0000.png",
+        "0002.png",
+    ]  # no temporaries
+    assert [c.request.url for c in mock.calls] == [
+        f"{URL}/v1/jobs/7",
+        f"{URL}/v1/jobs/7/frames/0",
+    ]
+
+
+def test_fetch_leaves_no_partial_file(
+    client: dusk.Client, mock: responses.RequestsMock, tmp_path: Path
+) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json())
+    mock.get(
+        f"{URL}/v1/jobs/7/frames/0",
+        status=409,
+        json=error_body("conflict", "not finished"),
+    )
+    with pytest.raises(DuskError, match="not finished"):
+        dusk.Job(client, 7).fetch(tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_job_actions(client: dusk.Client, mock: responses.RequestsMock) -> None:
+    mock.post(f"{URL}/v1/jobs/7/cancel", json=job_json(state="cancelled"))
+    mock.post(f"{URL}/v1/jobs/7/retry", json=job_json(state="queued"))
+    mock.patch(f"{URL}/v1/jobs/7", json=job_json(priority=5))
+    mock.delete(f"{URL}/v1/jobs/7", status=204)
+    job = dusk.Job(client, 7)
+    assert job.cancel().state == "cancelled"
+    assert job.retry().state == "queued"
+    assert job.set_priority(5).priority == 5
+    job.delete()
+    assert posted(mock.calls[2]) == {"priority": 5}
+    assert [c.request.method for c in mock.calls] == ["POST", "POST", "PATCH", "DELETE"]
+
+
+def test_cancel_of_a_finished_job(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.post(
+        f"{URL}/v1/jobs/7/cancel",
+        status=409,
+        json=error_body("conflict", "job 7 is already done"),
+    )
+    with pytest.raises(DuskError, match="job 7 is already done") as caught:
+        dusk.Job(client, 7).cancel()
+    assert caught.value.status == 409
+    assert len(mock.calls) == 1  # actions are not retried
+
+
+def test_a_read_timeout_is_unreachable(mock: responses.RequestsMock) -> None:
+    client = dusk.Client(URL, TOKEN, timeout=2.5, retries=0)
+    mock.get(f"{URL}/v1/jobs", body=requests.ReadTimeout("read timed out"))
+    with pytest.raises(CoordinatorUnreachable, match="no answer within 2.5 s"):
+        client.jobs()
