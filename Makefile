@@ -1,5 +1,6 @@
 # dusk: two commands do everything.
-#   make demo   build, then render the sample scenes and say where they went
+#   make demo   build, start a local farm (coordinator + workers), render an
+#               animation on it through the client, then the sample scenes
 #   make test   build, then run every check CI runs
 # Each does its own set-up: cargo fetches and builds the Rust dependencies.
 
@@ -8,12 +9,16 @@ PYTHON ?= python3
 VENV := .venv
 VENV_PY := $(VENV)/bin/python
 RELEASE_BIN := target/release
+# The end-to-end tests run the test profile's binaries, which `make unit`
+# has already compiled (no second, LTO build).
+E2E_BIN := target/debug
+FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo test build lint unit scenes-check e2e venv bench bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo test build test-bins lint unit scenes-check e2e client-tests venv bench bench-embree sky-strip sky-convergence convergence clean
 
-demo: build
+demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
 	@for s in $(DEMO_SCENES); do \
 		$(RELEASE_BIN)/dusk-render scenes/$$s.json -o $(DEMO_OUT)/$$s.png --quiet || exit 1; \
@@ -29,10 +34,22 @@ demo: build
 	@$(MAKE) --no-print-directory sky-strip
 	@echo "demo images are in $(CURDIR)/$(DEMO_OUT)/"
 
+# The keyframed animation on a local farm: a coordinator and two workers
+# of one thread each, driven by the Python client (deploy/local/farm.sh
+# stops everything it started).
+farm-demo: build venv
+	@rm -rf $(FARM_DATA) $(DEMO_OUT)/farm
+	deploy/local/farm.sh --data $(FARM_DATA) --workers 2 --threads 1 -- \
+		$(VENV)/bin/dusk submit scenes/keyframes.json --tile 64 --name demo --wait --out $(DEMO_OUT)/farm
+	@echo "the farm rendered scenes/keyframes.json -> $(DEMO_OUT)/farm/ (logs in $(FARM_DATA)/logs/)"
+
 build:
 	$(CARGO) build --release --workspace --locked
 
-test: lint unit scenes-check e2e
+test-bins:
+	$(CARGO) build --profile test --workspace --bins --locked
+
+test: lint unit scenes-check client-tests e2e
 
 lint:
 	$(CARGO) fmt --all --check
@@ -44,15 +61,20 @@ unit:
 scenes-check:
 	$(PYTHON) scenes/tools/sample_scenes.py --check
 
+# The Python client's unit tests (a faked coordinator).
+client-tests: venv
+	$(VENV_PY) -m pytest -q client/tests
+
 # End-to-end tests in tests/ (pytest, real processes).
-e2e: venv
-	$(VENV_PY) -m pytest -q tests
+e2e: venv test-bins
+	DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests
 
 venv: $(VENV)/.installed
 
-$(VENV)/.installed: requirements-dev.txt
+$(VENV)/.installed: requirements-dev.txt client/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
+	$(VENV)/bin/pip install --quiet -e client
 	touch $@
 
 # Benchmarks are measurements, not tests: run them by hand and record the

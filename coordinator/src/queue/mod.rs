@@ -79,7 +79,8 @@ impl TaskState {
 
 const SCHEMA: &str = "
 CREATE TABLE IF NOT EXISTS jobs (
-    id INTEGER PRIMARY KEY,
+    -- AUTOINCREMENT: a deleted job's id is never given to a new job.
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
     name TEXT NOT NULL,
     priority INTEGER NOT NULL,
     state TEXT NOT NULL,

@@ -312,4 +312,6 @@ fn deleting_a_job_fences_its_leases() {
         Err(QueueError::Stale { .. })
     ));
     assert!(matches!(q.delete(j), Err(QueueError::NoSuchJob(_))));
+    let next = create(&mut q, &job(1, TileSplit::Frame));
+    assert!(next > j, "a deleted job's id is not reused");
 }

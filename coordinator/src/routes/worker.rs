@@ -57,7 +57,14 @@ pub async fn lease(
                 name: &request.worker,
                 build: &request.build,
             };
-            let lease = s.queue().lease(worker, t, seconds)?;
+            let lease = {
+                let mut queue = s.queue();
+                let expired = queue.expire(t)?;
+                if expired > 0 {
+                    tracing::info!(tasks = expired, "leases expired; tasks queued again");
+                }
+                queue.lease(worker, t, seconds)?
+            };
             let Some(l) = lease else {
                 s.metrics.asked(&request.worker, t);
                 return Ok(StatusCode::NO_CONTENT.into_response());

@@ -1,0 +1,147 @@
+"""The render farm end to end: a real coordinator, real workers and the
+Python client on loopback ports. Distributed frames must be byte-identical
+to `dusk-render` of the same scene, however they were tiled and whoever
+rendered them, and must survive killed workers and a killed coordinator.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from farm import (
+    ROOT,
+    Coordinator,
+    Worker,
+    animate_locally,
+    dusk,
+    files,
+    free_port,
+    render_still,
+    submit,
+    wait_until,
+)
+
+KEYFRAMES = ROOT / "scenes" / "keyframes.json"
+# Frames of about a second each, so that a kill lands mid-task.
+SLOW_FRAMES = ("--frames", "0-19x4", "--size", "160x160", "--aa", "5")
+
+
+@pytest.fixture
+def farm(tmp_path: Path) -> Iterator[tuple[Coordinator, list[Worker]]]:
+    """A coordinator and three single-threaded workers."""
+    coordinator = Coordinator(tmp_path / "farm").start()
+    workers = [Worker(coordinator, f"w{i}").start() for i in range(3)]
+    yield coordinator, workers
+    for w in workers:
+        w.kill(signal.SIGTERM)
+    coordinator.kill(signal.SIGTERM)
+
+
+def test_uneven_tiles_match_a_local_animation(farm, tmp_path: Path) -> None:
+    coordinator, _ = farm
+    job = submit(
+        coordinator,
+        str(KEYFRAMES),
+        "--frames",
+        "0-19x5",
+        "--size",
+        "48x40",
+        "--tile",
+        "20",
+        "--name",
+        "tiles",
+        "--wait",
+    )
+    dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+    animate_locally(KEYFRAMES, tmp_path / "local", "0-19x5", "48x40")
+    local, remote = files(tmp_path / "local"), files(tmp_path / "farm_frames")
+    assert sorted(remote) == ["0000.png", "0005.png", "0010.png", "0015.png"]
+    assert remote == local
+    status = coordinator.job(job)
+    assert status["state"] == "done"
+    assert all(f["rmse"] is not None and f["wall_seconds"] > 0 for f in status["frames"])
+
+
+def test_frame_split_with_a_mesh_asset(farm, tmp_path: Path) -> None:
+    coordinator, _ = farm
+    scene = ROOT / "scenes" / "phong.json"
+    job = submit(coordinator, str(scene), "--size", "40x32", "--wait")
+    dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+    render_still(scene, tmp_path / "local.png", "40x32")
+    assert (tmp_path / "farm_frames" / "0000.png").read_bytes() == (
+        tmp_path / "local.png"
+    ).read_bytes()
+
+
+def test_a_malformed_mesh_fails_the_job_with_its_message(farm, tmp_path: Path) -> None:
+    coordinator, _ = farm
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    scene = (ROOT / "scenes" / "phong.json").read_text()
+    scene = re.sub(r'"assets/[a-z_]+\.obj"', '"broken.obj"', scene)
+    (tmp_path / "broken.json").write_text(scene)
+    job = submit(coordinator, str(tmp_path / "broken.json"), "--size", "16x16")
+    wait_until("the job to fail", lambda: coordinator.job(job)["state"] == "failed")
+    status = dusk(coordinator, "status", str(job)).stdout
+    assert "failed" in status
+    assert "broken.obj" in status or "index" in status.lower(), status
+
+
+def accepted_tasks(workers: list[Worker]) -> list[int]:
+    """Task ids the workers' logs say the coordinator accepted."""
+    found: list[int] = []
+    for w in workers:
+        text = w.log.read_text() if w.log.exists() else ""
+        found += [int(t) for t in re.findall(r"tile uploaded task=(\d+)", text)]
+    return found
+
+
+def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
+    coordinator = Coordinator(tmp_path / "farm", args=["--lease-seconds", "2"]).start()
+    workers = [Worker(coordinator, f"w{i}").start() for i in range(2)]
+    try:
+        job = submit(coordinator, str(KEYFRAMES), *SLOW_FRAMES)
+        # Once a frame is in, both workers are busy: kill one mid-task.
+        wait_until("a first frame", lambda: coordinator.job(job)["tasks"]["done"] >= 1)
+        workers[0].kill(signal.SIGKILL)
+        wait_until("the job", lambda: coordinator.job(job)["state"] == "done", timeout=300)
+        log = (coordinator.data / "coordinator.log").read_text()
+        assert "leases expired" in log, "the killed worker's task went back to the queue"
+        dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+    finally:
+        for w in workers:
+            w.kill(signal.SIGTERM)
+        coordinator.kill(signal.SIGTERM)
+    animate_locally(KEYFRAMES, tmp_path / "local", "0-19x4", "160x160", "--aa", "5")
+    assert files(tmp_path / "farm_frames") == files(tmp_path / "local")
+
+
+def test_a_killed_coordinator_resumes_without_rendering_twice(tmp_path: Path) -> None:
+    port = free_port()
+    data = tmp_path / "farm"
+    coordinator = Coordinator(data, port=port, args=["--lease-seconds", "3"]).start()
+    workers = [Worker(coordinator, f"w{i}").start() for i in range(2)]
+    try:
+        job = submit(coordinator, str(KEYFRAMES), *SLOW_FRAMES, "--tile", "64")
+        wait_until("some tiles", lambda: coordinator.job(job)["tasks"]["done"] >= 4)
+        coordinator.kill(signal.SIGKILL)
+        time.sleep(0.5)
+        coordinator = Coordinator(data, port=port, args=["--lease-seconds", "3"]).start()
+        wait_until("the job", lambda: coordinator.job(job)["state"] == "done", timeout=300)
+        dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+        status = coordinator.job(job)
+    finally:
+        for w in workers:
+            w.kill(signal.SIGTERM)
+        coordinator.kill(signal.SIGTERM)
+    animate_locally(KEYFRAMES, tmp_path / "local", "0-19x4", "160x160", "--aa", "5")
+    assert files(tmp_path / "farm_frames") == files(tmp_path / "local")
+    accepted = accepted_tasks(workers)
+    total = status["tasks"]["done"]
+    assert total == 5 * 3 * 3
+    assert len(accepted) == total, "every task accepted exactly once"
+    assert len(set(accepted)) == total
