@@ -129,7 +129,10 @@ async fn expire_leases(state: AppState) {
         let result = state.blocking(|s| Ok(s.queue().expire(now())?)).await;
         match result {
             Ok(0) => {}
-            Ok(n) => tracing::info!(tasks = n, "leases expired; tasks queued again"),
+            Ok(n) => {
+                tracing::info!(tasks = n, "leases expired; tasks queued again");
+                state.work.notify_waiters();
+            }
             Err(e) => tracing::error!("expiring leases: {e}"),
         }
     }

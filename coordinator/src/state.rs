@@ -5,6 +5,8 @@
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use tokio::sync::Notify;
+
 use crate::assembly::Assembler;
 use crate::auth::Tokens;
 use crate::error::ApiError;
@@ -58,6 +60,9 @@ pub struct Shared {
     pub settings: Settings,
     pub assembler: Assembler,
     pub metrics: Metrics,
+    /// Woken whenever tasks become available (a job queued or retried, a
+    /// task released, failed or expired), for workers waiting on a lease.
+    pub work: Notify,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -80,6 +85,7 @@ impl AppState {
             settings,
             assembler: Assembler::default(),
             metrics: Metrics::default(),
+            work: Notify::new(),
         }))
     }
 

@@ -428,3 +428,41 @@ fn a_restart_keeps_accepted_tiles_and_open_leases() {
     drop(server);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_waiting_lease_is_answered_as_soon_as_work_arrives() {
+    let dir = temp_dir("longpoll");
+    let server = Server::start(&dir, Settings::default());
+    let (url, token) = (server.url.clone(), server.worker.clone());
+    let waiting = std::thread::spawn(move || {
+        let started = std::time::Instant::now();
+        let r = Client::new()
+            .post(format!("{url}/v1/lease"))
+            .bearer_auth(token)
+            .json(&json!({"worker": "w", "build": dusk_renderer::BUILD, "wait_seconds": 20}))
+            .send()
+            .unwrap();
+        (r.status(), started.elapsed())
+    });
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let r = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({"scene": scene_json(), "frames": "0", "overrides": {"width": 16, "height": 16}}),
+    );
+    assert_eq!(r.status(), StatusCode::CREATED);
+    let (status, elapsed) = waiting.join().unwrap();
+    assert_eq!(status, StatusCode::OK);
+    assert!(elapsed.as_secs_f64() < 10.0, "answered after {elapsed:?}");
+    // With nothing queued, a short wait ends in 204.
+    let started = std::time::Instant::now();
+    let r = server.post(
+        "/v1/lease",
+        &server.worker,
+        &json!({"worker": "w", "build": dusk_renderer::BUILD, "wait_seconds": 0.3}),
+    );
+    assert_eq!(r.status(), StatusCode::NO_CONTENT);
+    assert!(started.elapsed().as_secs_f64() >= 0.3);
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}

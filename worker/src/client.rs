@@ -161,13 +161,20 @@ impl Client {
         })
     }
 
-    /// `POST /v1/lease`: a task, or `None` when there is nothing for us.
-    pub fn lease(&self, worker: &str, build: &str) -> Result<Option<Lease>, ClientError> {
+    /// `POST /v1/lease`: a task, or `None` when there is nothing for us
+    /// within `wait` (the coordinator holds the request open that long).
+    pub fn lease(
+        &self,
+        worker: &str,
+        build: &str,
+        wait: Duration,
+    ) -> Result<Option<Lease>, ClientError> {
         let call = "POST /v1/lease".to_string();
-        let req = self
-            .http
-            .post(self.url("/v1/lease"))
-            .json(&json!({ "worker": worker, "build": build }));
+        let req = self.http.post(self.url("/v1/lease")).json(&json!({
+            "worker": worker,
+            "build": build,
+            "wait_seconds": wait.as_secs_f64(),
+        }));
         let (status, body) = self.send(&call, req)?;
         if status == StatusCode::NO_CONTENT {
             return Ok(None);

@@ -18,7 +18,7 @@
 //! that, and a supervisor should see the worker exit.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use dusk_renderer::Rect;
 use tracing::{debug, error, info, warn};
@@ -33,6 +33,10 @@ use crate::shutdown::{Current, Shutdown};
 
 /// Tries of a scene or asset download, a failure report or a release.
 const ATTEMPTS: u32 = 5;
+/// How long the coordinator may hold a lease request open waiting for
+/// work: new work starts at once instead of after a backoff, and a signal
+/// to an idle worker is still answered within this.
+const LONG_POLL: Duration = Duration::from_secs(5);
 /// Tries of a tile upload: the tile is the expensive part, so keep trying
 /// for about a default lease (0.5 + 1 + 2 + 4 + 8 + 10 + 10 s).
 const UPLOAD_ATTEMPTS: u32 = 8;
@@ -82,7 +86,8 @@ impl Worker {
                 info!("stopped");
                 return Ok(());
             }
-            match self.client.lease(&self.name, &self.build) {
+            let asked = Instant::now();
+            match self.client.lease(&self.name, &self.build, LONG_POLL) {
                 Ok(Some(lease)) => {
                     idle.reset();
                     if self.shutdown.requested() {
@@ -108,9 +113,14 @@ impl Worker {
                         info!("no task for this worker; exiting (--once)");
                         return Ok(());
                     }
-                    let delay = idle.next_delay();
-                    debug!("no task; asking again in {:.1} s", delay.as_secs_f64());
-                    self.shutdown.sleep(delay);
+                    // A coordinator that held the request for the whole
+                    // long poll has waited for us; one that answered at
+                    // once (an older one) gets the idle backoff.
+                    if asked.elapsed() < LONG_POLL.mul_f64(0.8) {
+                        let delay = idle.next_delay();
+                        debug!("no task; asking again in {:.1} s", delay.as_secs_f64());
+                        self.shutdown.sleep(delay);
+                    }
                 }
                 Err(e) if e.is_auth() => return Err(FatalError::Unauthorized(e)),
                 Err(e) if !e.is_retryable() => return Err(FatalError::Refused(e)),

@@ -37,6 +37,7 @@ pub async fn submit(
         .blocking(move |s| {
             let job = prepare_job(request, &s.data, &s.settings.jobs, now())?;
             let (id, new) = s.queue().create_job(&job)?;
+            s.work.notify_waiters();
             if new {
                 tracing::info!(
                     job = id,
@@ -104,6 +105,7 @@ pub async fn edit(
     state
         .blocking(move |s| {
             s.queue().update(id, edit.priority, edit.name.as_deref())?;
+            s.work.notify_waiters();
             Ok(Json(job_view(s, id)?))
         })
         .await
@@ -133,6 +135,7 @@ pub async fn retry(
     state
         .blocking(move |s| {
             s.queue().retry(id)?;
+            s.work.notify_waiters();
             tracing::info!(job = id, "job queued again");
             Ok(Json(job_view(s, id)?))
         })

@@ -1,6 +1,9 @@
 //! The worker protocol: lease, heartbeat, upload, fail, release; a job's
 //! scene; and the metrics endpoint.
 
+use std::sync::Arc;
+use std::time::Duration;
+
 use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, RawQuery, State};
@@ -9,6 +12,7 @@ use axum::response::{IntoResponse, Response};
 use dusk_renderer::ErrorSums;
 use serde::Deserialize;
 use serde_json::json;
+use tokio::time::Instant;
 
 use super::body;
 use crate::accept::accept_tile;
@@ -35,7 +39,13 @@ pub async fn scene(
 struct LeaseRequest {
     worker: String,
     build: String,
+    /// Long poll: how long to hold the request open for work to appear.
+    #[serde(default)]
+    wait_seconds: f64,
 }
+
+/// The longest long poll.
+const MAX_WAIT: f64 = 60.0;
 
 pub async fn lease(
     _: WorkerAuth,
@@ -49,6 +59,34 @@ pub async fn lease(
             "worker: must be 1 to 128 characters".into(),
         ));
     }
+    if !(request.wait_seconds.is_finite() && (0.0..=MAX_WAIT).contains(&request.wait_seconds)) {
+        return Err(ApiError::BadRequest(format!(
+            "wait_seconds: must be between 0 and {MAX_WAIT}"
+        )));
+    }
+    let deadline = Instant::now() + Duration::from_secs_f64(request.wait_seconds);
+    let request = Arc::new(request);
+    loop {
+        // Listen before looking, so work queued in between is not missed.
+        let work = state.work.notified();
+        tokio::pin!(work);
+        work.as_mut().enable();
+        if let Some(lease) = try_lease(&state, request.clone()).await? {
+            return Ok(lease);
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() || tokio::time::timeout(left, work).await.is_err() {
+            state.metrics.asked(&request.worker, now());
+            return Ok(StatusCode::NO_CONTENT.into_response());
+        }
+    }
+}
+
+/// One attempt at leasing a task: its JSON answer, or `None`.
+async fn try_lease(
+    state: &AppState,
+    request: Arc<LeaseRequest>,
+) -> Result<Option<Response>, ApiError> {
     state
         .blocking(move |s| {
             let t = now();
@@ -66,21 +104,22 @@ pub async fn lease(
                 queue.lease(worker, t, seconds)?
             };
             let Some(l) = lease else {
-                s.metrics.asked(&request.worker, t);
-                return Ok(StatusCode::NO_CONTENT.into_response());
+                return Ok(None);
             };
             s.metrics.leased(&request.worker, t);
             tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %request.worker, "leased");
-            Ok(Json(json!({
-                "task": l.task,
-                "job": l.job,
-                "frame": l.frame,
-                "time": l.time,
-                "rect": l.rect,
-                "epoch": l.epoch,
-                "lease_seconds": seconds,
-            }))
-            .into_response())
+            Ok(Some(
+                Json(json!({
+                    "task": l.task,
+                    "job": l.job,
+                    "frame": l.frame,
+                    "time": l.time,
+                    "rect": l.rect,
+                    "epoch": l.epoch,
+                    "lease_seconds": seconds,
+                }))
+                .into_response(),
+            ))
         })
         .await
 }
@@ -121,6 +160,7 @@ pub async fn release(
     state
         .blocking(move |s| {
             s.queue().release(task, request.epoch)?;
+            s.work.notify_waiters();
             tracing::info!(task, "task given back");
             Ok(Json(json!({})))
         })
@@ -150,6 +190,7 @@ pub async fn fail(
             s.queue()
                 .fail(task, request.epoch, &request.worker, &message)?;
             s.metrics.failed(&request.worker, now());
+            s.work.notify_waiters();
             tracing::warn!(task, worker = %request.worker, "task failed: {message}");
             Ok(Json(json!({})))
         })
