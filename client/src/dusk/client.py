@@ -208,7 +208,7 @@ class Job:
         return self._update(self.client.http.json("GET", self._route, retry=True))
 
     def wait(
-        self, progress: bool = True, poll: float = 1.0, timeout: float | None = None
+        self, progress: bool = True, poll: float = 0.25, timeout: float | None = None
     ) -> JobStatus:
         """Poll every ``poll`` seconds until the job is finished.
 
