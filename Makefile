@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo test build test-bins lint unit scenes-check e2e client-tests venv bench bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo test build test-bins lint unit scenes-check e2e client-tests venv bench bench-farm bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -81,6 +81,12 @@ $(VENV)/.installed: requirements-dev.txt client/pyproject.toml
 # figures in BENCHMARKS.md.
 bench:
 	$(CARGO) bench -p dusk-renderer --bench render
+
+# The farm: its overhead against a plain local animation (1×2 and 2×1
+# workers), and the coordinator alone under many simulated workers.
+bench-farm: build venv
+	$(VENV_PY) coordinator/benches/farm_overhead.py --rounds 3
+	$(CARGO) bench -p dusk-coordinator --bench load -- --workers 32 --tasks 2000
 
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv

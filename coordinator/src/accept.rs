@@ -5,7 +5,9 @@
 //! section with the lease check (so a stale upload can never overwrite an
 //! accepted tile). Only then is the answer sent. When the frame's last tile
 //! is in, the frame is encoded and written, then marked written, then its
-//! tile files go. A restart finishes any frame stopped in between.
+//! tile files go. Encoding and writing the frame happen after the worker
+//! has its answer ([`FinishFrame`]), so a worker never waits for assembly;
+//! a restart finishes any frame stopped in between.
 
 use crate::assembly::{Canvas, decode_tile};
 use crate::error::ApiError;
@@ -13,15 +15,30 @@ use crate::queue::{TaskPlace, TileReport};
 use crate::state::{Shared, now};
 use crate::storage::write_atomic;
 
-/// Accepts `png` as task `task`'s tile under lease `epoch`; returns
-/// whether it completed its frame.
+/// A frame whose last tile is in, to encode and write.
+#[derive(Debug)]
+pub struct FinishFrame {
+    pub job: i64,
+    pub frame: u32,
+    canvas: Canvas,
+}
+
+impl FinishFrame {
+    /// Encodes and writes the frame, marks it, removes its tiles.
+    pub fn run(self, s: &Shared) -> Result<(), ApiError> {
+        write_frame(s, self.job, self.frame, &self.canvas)
+    }
+}
+
+/// Accepts `png` as task `task`'s tile under lease `epoch`; returns the
+/// frame to finish when it was the frame's last tile.
 pub fn accept_tile(
     s: &Shared,
     task: i64,
     epoch: i64,
     report: &TileReport,
     png: &[u8],
-) -> Result<bool, ApiError> {
+) -> Result<Option<FinishFrame>, ApiError> {
     let place = s.queue().task_place(task)?;
     let [_, _, w, h] = place.rect;
     let max_pixels = u64::from(w) * u64::from(h);
@@ -54,13 +71,11 @@ pub fn accept_tile(
             |canvas| load_tiles(s, canvas, &earlier),
         )?
     };
-    match finished {
-        Some(canvas) => {
-            write_frame(s, place.job, place.frame, &canvas)?;
-            Ok(true)
-        }
-        None => Ok(false),
-    }
+    Ok(finished.map(|canvas| FinishFrame {
+        job: place.job,
+        frame: place.frame,
+        canvas,
+    }))
 }
 
 /// Fills a canvas from accepted tiles on disk.

@@ -136,6 +136,22 @@ fn scene_json() -> Value {
     serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap()
 }
 
+/// Waits for a job's frames to be written (assembly follows the last
+/// tile's answer).
+fn wait_done(server: &Server, id: i64) -> Value {
+    for _ in 0..500 {
+        let status: Value = server
+            .get(&format!("/v1/jobs/{id}"), &server.client)
+            .json()
+            .unwrap();
+        if status["state"] == "done" {
+            return status;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    panic!("job {id} did not finish");
+}
+
 fn error_code(r: Response) -> (StatusCode, String) {
     let status = r.status();
     let body: Value = r.json().unwrap();
@@ -203,11 +219,7 @@ fn tiled_frames_are_byte_identical_to_whole_local_renders() {
     assert_eq!(order[0], 0, "preview-first");
     assert_eq!(order[6], 6, "then the last frame");
 
-    let status: Value = server
-        .get(&format!("/v1/jobs/{id}"), &server.client)
-        .json()
-        .unwrap();
-    assert_eq!(status["state"], "done");
+    let status = wait_done(&server, id);
     assert_eq!(status["build"], dusk_renderer::BUILD);
     for (i, frame) in [0u32, 3, 6].iter().enumerate() {
         let bytes = server
@@ -416,6 +428,7 @@ fn a_restart_keeps_accepted_tiles_and_open_leases() {
     let (png, sums) = render(&prepared, scene.frame_time(0), &leased["rect"]);
     let r: Value = server.upload(&leased, png, sums).json().unwrap();
     assert_eq!(r["frame_done"], true);
+    wait_done(&server, id);
     let bytes = server
         .get(&format!("/v1/jobs/{id}/frames/0"), &server.client)
         .bytes()

@@ -248,12 +248,25 @@ pub async fn upload_tile(
         .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
     let report = query.report()?;
     let png = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
-    state
-        .blocking(move |s| {
-            let frame_done = accept_tile(s, task, query.epoch, &report, &png)?;
-            Ok(Json(json!({ "frame_done": frame_done })))
-        })
-        .await
+    let finish = state
+        .blocking(move |s| accept_tile(s, task, query.epoch, &report, &png))
+        .await?;
+    let frame_done = finish.is_some();
+    if let Some(finish) = finish {
+        // The tile is durable and recorded: answer now, assemble after.
+        let background = state.clone();
+        tokio::task::spawn_blocking(move || {
+            let (job, frame) = (finish.job, finish.frame);
+            if let Err(e) = finish.run(&background) {
+                tracing::error!(
+                    job,
+                    frame,
+                    "writing the frame: {e} (retried at the next start)"
+                );
+            }
+        });
+    }
+    Ok(Json(json!({ "frame_done": frame_done })))
 }
 
 pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Response, ApiError> {
