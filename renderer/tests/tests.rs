@@ -4,6 +4,7 @@
 mod util;
 
 mod analytic;
+mod cityscape;
 mod cli;
 mod determinism;
 mod dof;

@@ -1,0 +1,285 @@
+"""The seed's final scene: a small city at sunset, 510 frames from 16:30.
+
+The seed report (its script at the top and section 9) gives the materials,
+the ground, the two roads, the two office buildings with their procedural
+builders, the train with its two keyframes and the camera; this script keeps
+every value it shows. What it elides ("...") is ours, and said so below: the
+builders' insides (floor height, slab and glass proportions, cores), the
+water, the background blocks that make a skyline, the train's materials and
+the sky and fog settings.
+
+    dusk scene scenes/cityscape.py -o cityscape.json      # the JSON
+    dusk submit scenes/cityscape.py --frames 0-509x22 --size 256x256 --wait
+"""
+
+from __future__ import annotations
+
+import math
+
+from dusk.scene import (
+    Animation,
+    Camera,
+    Node,
+    Render,
+    Scene,
+    Sky,
+    cube,
+    cylinder,
+    group,
+    keyframe,
+    mesh,
+)
+
+FPS = 30
+#: Storey height in scene units (metres): ours, the seed does not say.
+FLOOR_HEIGHT = 4.0
+#: Thickness of each floor's concrete slab; the rest of a storey is glass.
+SLAB = 1.0
+#: How far the glass sits behind the slab edge.
+GLASS_INSET = 0.6
+#: Half the side of a column.
+COLUMN = 0.9
+
+
+def building(floors: int, width: float, column_positions: list[float]) -> Node:
+    """An office block `width` square with `floors` storeys, base on y=0.
+
+    Each storey is a concrete slab with a band of glass above it, set back
+    from the slab edge, around a solid core (so glass reflects and refracts
+    onto something). Columns run the full height at the corners and at
+    `column_positions` (fractions of the width) on the front and back.
+    """
+    half = width / 2
+    height = floors * FLOOR_HEIGHT
+    parts: list[Node] = [
+        cube(mat="building", tra=(0, height / 2, 0), sca=(half - 4, height / 2, half - 4))
+    ]
+    glass_half = (FLOOR_HEIGHT - SLAB) / 2
+    for f in range(floors):
+        base = f * FLOOR_HEIGHT
+        parts.append(cube(mat="building", tra=(0, base + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+        parts.append(
+            cube(
+                mat="buildingGlass",
+                tra=(0, base + SLAB + glass_half, 0),
+                sca=(half - GLASS_INSET, glass_half, half - GLASS_INSET),
+            )
+        )
+    parts.append(cube(mat="building", tra=(0, height + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+    column_xs = [-half + COLUMN, half - COLUMN] + [-half + p * width for p in column_positions]
+    for x in column_xs:
+        for z in (-half + COLUMN, half - COLUMN):
+            parts.append(
+                cube(mat="building", tra=(x, height / 2, z), sca=(COLUMN, height / 2, COLUMN))
+            )
+    return group(name=f"building_{floors}f", children=parts)
+
+
+def cylinder_building(floors: int, width: float, column_positions: list[float]) -> Node:
+    """A round tower `width` across with `floors` storeys, base on y=0.
+
+    As `building`, with round slabs and glass; its columns stand on the
+    front and back of the drum at `column_positions` (fractions of the
+    diameter, across the x axis).
+    """
+    radius = width / 2
+    height = floors * FLOOR_HEIGHT
+    parts: list[Node] = [
+        cylinder(mat="building", tra=(0, height / 2, 0), sca=(radius - 4, height / 2, radius - 4))
+    ]
+    glass_half = (FLOOR_HEIGHT - SLAB) / 2
+    glass_radius = radius - GLASS_INSET
+    for f in range(floors):
+        base = f * FLOOR_HEIGHT
+        parts.append(
+            cylinder(mat="building", tra=(0, base + SLAB / 2, 0), sca=(radius, SLAB / 2, radius))
+        )
+        parts.append(
+            cylinder(
+                mat="buildingGlass",
+                tra=(0, base + SLAB + glass_half, 0),
+                sca=(glass_radius, glass_half, glass_radius),
+            )
+        )
+    parts.append(
+        cylinder(mat="building", tra=(0, height + SLAB / 2, 0), sca=(radius, SLAB / 2, radius))
+    )
+    for p in column_positions:
+        x = -radius + p * width
+        z = math.sqrt(max(radius * radius - x * x, 0.0))
+        for side in (-1, 1):
+            parts.append(
+                cube(
+                    mat="building",
+                    tra=(x, height / 2, side * (z - COLUMN / 2)),
+                    sca=(COLUMN, height / 2, COLUMN),
+                )
+            )
+    return group(name=f"tower_{floors}f", children=parts)
+
+
+#: Background blocks for a skyline (ours): (x, z, floors, width, rotation).
+SKYLINE = [
+    (-150, -60, 14, 40, 5),
+    (-90, -150, 20, 36, -8),
+    (10, -120, 16, 44, 12),
+    (120, -110, 22, 38, 0),
+    (200, -40, 10, 46, -15),
+    (-220, -180, 26, 40, 10),
+    (60, -260, 30, 50, -5),
+    (230, -220, 18, 42, 20),
+]
+
+
+def scene() -> Scene:
+    s = Scene()
+    # The seed's materials, exactly.
+    s.material("grass", kd=(0.28, 0.56, 0.24), ks=(0, 0, 0), shininess=0)
+    s.material("road", kd=(0.2, 0.2, 0.2), ks=(0.2, 0.2, 0.2), shininess=200)
+    s.material("building", kd=(0.85, 0.8, 0.75), ks=(0.5, 0.5, 0.5), shininess=25)
+    s.material(
+        "buildingGlass",
+        kd=(0.6, 0.9, 0.9),
+        ks=(0.5, 0.5, 0.5),
+        shininess=100,
+        reflectivity=0.9,
+        transparency=0.9,
+        refractive_index=1.5,
+    )
+    s.material(
+        "water",
+        kd=(0.2, 0.2, 0.8),
+        ks=(0.8, 0.8, 0.8),
+        shininess=200,
+        reflectivity=0.8,
+        transparency=0.8,
+        refractive_index=1.33,
+    )
+    # The train's (the seed does not show them): painted metal, tinted glass.
+    # Behind the glass is the body itself (no openings are cut), so the
+    # glass is mostly reflective and only a little transparent.
+    s.material(
+        "trainBody",
+        kd=(0.82, 0.84, 0.86),
+        ks=(0.6, 0.6, 0.6),
+        shininess=80,
+        reflectivity=0.15,
+    )
+    s.material(
+        "trainGlass",
+        kd=(0.04, 0.06, 0.08),
+        ks=(0.9, 0.9, 0.9),
+        shininess=300,
+        reflectivity=0.35,
+        transparency=0.35,
+        refractive_index=1.5,
+    )
+
+    s.add(mesh("assets/plane.obj", name="mesh_ground", mat="grass", sca=10000))
+    s.add(
+        group(
+            name="node_scene",
+            tra=(0, 0, 0),
+            rot=("y", -10),
+            children=[
+                cube(name="cube_road1", mat="road", tra=(-40, 0.25, -1000), sca=(20, 0.25, 1200))
+            ],
+        )
+    )
+    s.add(cube(name="cube_road2", mat="road", tra=(-200, 0.25, 80), sca=(400, 0.25, 20)))
+    s.add(
+        group(
+            name="node_building1",
+            tra=(-5, 0, 15),
+            children=[building(floors=8, width=50, column_positions=[0.25, 0.75])],
+        )
+    )
+    s.add(
+        group(
+            name="node_building2",
+            tra=(90, 0, 15),
+            rot=("y", 20),
+            children=[cylinder_building(floors=12, width=50, column_positions=[0.5])],
+        )
+    )
+    # Ours: a canal between the second road and the buildings, waves shown
+    # with interpolated normals (seed section 10), and a skyline behind.
+    s.add(
+        mesh(
+            "assets/water.obj",
+            name="mesh_water",
+            mat="water",
+            smooth=True,
+            # Waves reach ±0.021 of the y scale: the surface stays above
+            # the ground in its troughs.
+            tra=(70, 0.7, 50),
+            sca=(130, 30, 9),
+        )
+    )
+    s.add(
+        group(
+            name="node_skyline",
+            children=[
+                group(
+                    tra=(x, 0, z),
+                    rot=("y", r),
+                    children=[building(floors=f, width=w, column_positions=[0.5])],
+                )
+                for x, z, f, w, r in SKYLINE
+            ],
+        )
+    )
+    # The seed's train: arrives 16.8–17.2 (easeOutQuad), leaves 17.4–18.2
+    # (easeInQuad).
+    s.add(
+        group(
+            name="node_train",
+            tra=(-25, 0.5, 200),
+            children=[
+                keyframe(
+                    name="keyframe_trainArrive",
+                    t0=16.8,
+                    t1=17.2,
+                    ease="easeOutQuad",
+                    tra=(0, 0, -200),
+                    children=[
+                        keyframe(
+                            name="keyframe_trainLeave",
+                            t0=17.4,
+                            t1=18.2,
+                            ease="easeInQuad",
+                            tra=(0, 0, -500),
+                            children=[
+                                group(
+                                    name="node_train",
+                                    sca=5,
+                                    children=[
+                                        mesh(
+                                            "assets/train.obj",
+                                            name="mesh_train",
+                                            mat="trainBody",
+                                            smooth=True,
+                                        ),
+                                        mesh(
+                                            "assets/train_glass.obj",
+                                            name="mesh_trainGlass",
+                                            mat="trainGlass",
+                                            smooth=True,
+                                        ),
+                                    ],
+                                )
+                            ],
+                        )
+                    ],
+                )
+            ],
+        )
+    )
+
+    s.camera = Camera(pos=(-80, 50, 160), dir=(0.5, 0, -1), up=(0, 1, 0), fov=90)
+    s.ambient_light = (0.3, 0.3, 0.3)
+    # Ours: the physical sky with fog at city scale.
+    s.sky = Sky(time_of_day=16.5, fog=True, fog_scale=20)
+    s.animation = Animation(start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS)
+    s.render = Render(width=1024, height=1024, aa=3, exposure=0.6)
+    return s
