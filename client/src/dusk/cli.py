@@ -7,7 +7,9 @@ standard error, and any failure is one line ``dusk: error: MESSAGE`` on
 standard error with exit status 1, never a traceback.
 
 Commands are registered in :data:`COMMANDS` (name, help, arguments,
-handler); a later ``dusk scene SCRIPT.py`` adds one entry there.
+handler). Settings (URL, token) are resolved only when a command first
+needs them, so ``dusk scene``, which talks to no coordinator, works
+without any.
 """
 
 from __future__ import annotations
@@ -18,21 +20,34 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 from . import config
 from ._version import __version__
 from .client import Client, Job, format_seconds
 from .errors import DuskError
 from .models import FrameStatus, JobStatus
+from .scene import dumps
+from .scenes import load_scene, rebase_meshes
+from .video import DEFAULT_FPS, encode
 
 Handler = Callable[[argparse.Namespace, "Context"], int]
 
 
 @dataclass
 class Context:
-    """What every command needs: the resolved settings and a client."""
+    """What commands need: the settings, resolved on first use, and a client."""
 
-    settings: config.Settings
+    coordinator: str | None = None
+    token_file: str | None = None
+    data: str | None = None
+    resolved: config.Settings | None = None
+
+    @property
+    def settings(self) -> config.Settings:
+        if self.resolved is None:
+            self.resolved = config.resolve(self.coordinator, self.token_file, self.data)
+        return self.resolved
 
     def client(self) -> Client:
         return Client(self.settings.url, config.require_token(self.settings))
@@ -49,13 +64,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         print("dusk: error: a command is required", file=sys.stderr)
         return 2
-    settings: config.Settings | None = None
+    ctx = Context(args.coordinator, args.token_file, args.data)
     try:
-        settings = config.resolve(args.coordinator, args.token_file, args.data)
         handler: Handler = args.handler
-        return handler(args, Context(settings))
+        return handler(args, ctx)
     except DuskError as err:
-        print(f"dusk: error: {_explain(err, settings)}", file=sys.stderr)
+        print(f"dusk: error: {_explain(err, ctx.resolved)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("dusk: interrupted", file=sys.stderr)
@@ -93,7 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.set_defaults(handler=None)
     commands = parser.add_subparsers(title="commands", metavar="COMMAND")
     for name, help_text, add_arguments, handler in COMMANDS:
-        sub = commands.add_parser(name, help=help_text, description=help_text)
+        # help is %-formatted by argparse, the description is not.
+        description = help_text.replace("%%", "%")
+        sub = commands.add_parser(name, help=help_text, description=description)
         _global_options(sub, defaults=False)
         add_arguments(sub)
         sub.set_defaults(handler=handler)
@@ -131,7 +147,12 @@ def _args_job(parser: argparse.ArgumentParser) -> None:
 
 
 def _args_submit(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scene", type=Path, metavar="SCENE.json", help="the scene file")
+    parser.add_argument(
+        "scene",
+        type=Path,
+        metavar="SCENE",
+        help="a scene file (.json) or a scene script (.py)",
+    )
     parser.add_argument(
         "--frames", metavar="LIST", help="frame list, e.g. 0-509x10 or 3,5-10"
     )
@@ -153,6 +174,7 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, metavar="DIR", help="wait, then fetch frames to DIR"
     )
+    _video(parser)
     _quiet(parser)
 
 
@@ -175,7 +197,48 @@ def _args_fetch(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="output folder"
     )
+    _video(parser)
     _quiet(parser)
+
+
+def _args_scene(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "script", type=Path, metavar="SCRIPT.py", help="the scene script (or a .json)"
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="OUT.json",
+        help="write the JSON here (default: standard output); mesh paths are "
+        "made relative to its folder",
+    )
+
+
+def _video(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--video",
+        type=Path,
+        metavar="FILE",
+        help="also encode the frames, in frame order, into FILE (H.264 .mp4)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=_fps,
+        default=DEFAULT_FPS,
+        metavar="N",
+        help=f"video frame rate (default {DEFAULT_FPS:g})",
+    )
+
+
+def _fps(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a frame rate: {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"not a frame rate: {text!r}")
+    return value
 
 
 def _args_priority(parser: argparse.ArgumentParser) -> None:
@@ -191,6 +254,10 @@ def _quiet(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
+    if args.video is not None and args.out is None:
+        raise DuskError(
+            None, "bad_request", "--video needs --out DIR, the folder for the frames"
+        )
     job = ctx.client().submit(
         args.scene,
         frames=args.frames,
@@ -213,6 +280,8 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         if args.out is not None:
             paths = job.fetch(args.out, progress=not args.quiet)
             print(f"{len(paths)} frames in {args.out.resolve()}", file=sys.stderr)
+            if args.video is not None:
+                _encode(paths, args.video, args.fps, sys.stderr)
     return 0
 
 
@@ -253,6 +322,36 @@ def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
             file=sys.stderr,
         )
     print(f"{len(paths)} frames in {args.out.resolve()}")
+    if args.video is not None:
+        if not paths:
+            raise DuskError(
+                None, "no_frames", f"job {job.id} has no finished frames to encode"
+            )
+        _encode(paths, args.video, args.fps, sys.stdout)
+    return 0
+
+
+def _encode(paths: list[Path], video: Path, fps: float, stream: TextIO) -> None:
+    encode(paths, video, fps)
+    print(f"video {video.resolve()}: {len(paths)} frames at {fps:g} fps", file=stream)
+
+
+def cmd_scene(args: argparse.Namespace, ctx: Context) -> int:
+    script: Path = args.script
+    scene = load_scene(script)
+    if args.output is None:
+        sys.stdout.write(dumps(scene) + "\n")
+        return 0
+    out: Path = args.output
+    rebase_meshes(scene, script.parent, out.parent, what=str(script))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(dumps(scene) + "\n", encoding="utf-8")
+    except OSError as err:
+        raise DuskError(
+            None, "io_error", f"cannot write {out}: {err.strerror or err}"
+        ) from err
+    print(f"wrote {out.resolve()}")
     return 0
 
 
@@ -290,6 +389,12 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
         "upload a scene's meshes and submit it as a job",
         _args_submit,
         cmd_submit,
+    ),
+    (
+        "scene",
+        "run a scene script and write its scene as JSON",
+        _args_scene,
+        cmd_scene,
     ),
     ("status", "a job's state, tasks and frames", _args_status, cmd_status),
     ("jobs", "every job, newest first, one line each", _args_jobs, cmd_jobs),

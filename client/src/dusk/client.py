@@ -26,7 +26,9 @@ from .config import normalize_url
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .http import Transport, describe
 from .models import FrameStatus, JobStatus
+from .scene import Scene, SceneError
 from .scenes import load_scene
+from .video import DEFAULT_FPS, encode
 
 log = logging.getLogger("dusk")
 
@@ -87,7 +89,7 @@ class Client:
 
     def submit(
         self,
-        scene: str | os.PathLike[str] | Mapping[str, Any],
+        scene: str | os.PathLike[str] | Mapping[str, Any] | Scene,
         frames: Frames | None = None,
         size: Size | None = None,
         aa: int | None = None,
@@ -100,8 +102,10 @@ class Client:
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
-        ``scene`` is a scene file's path or a scene dict. Mesh paths are
-        relative to ``base_dir``, by default the scene file's folder; a dict
+        ``scene`` is a scene file's path (JSON, or a ``.py`` scene script,
+        which is run here: see :mod:`dusk.scene`), a scene dict, or a
+        :class:`dusk.scene.Scene`. Mesh paths are relative to ``base_dir``,
+        by default the scene file's (or script's) folder; a dict or Scene
         with meshes needs ``base_dir``. ``frames`` is a frame list in the
         renderer's grammar (``"0-509x10"``) or an iterable of frame numbers;
         all frames when ``None``. ``size`` (``"WxH"`` or ``(w, h)``), ``aa``
@@ -115,8 +119,11 @@ class Client:
         again if the POST is retried after a lost answer, so a retry never
         makes a second job.
         """
-        if isinstance(scene, Mapping):
-            scene_json: dict[str, Any] = dict(scene)
+        if isinstance(scene, Scene):
+            scene_json: dict[str, Any] = _scene_json(scene)
+            folder = None if base_dir is None else Path(base_dir)
+        elif isinstance(scene, Mapping):
+            scene_json = dict(scene)
             folder = None if base_dir is None else Path(base_dir)
         elif isinstance(scene, (str, os.PathLike)):
             path = Path(scene)
@@ -126,7 +133,7 @@ class Client:
                 name = path.stem
         else:
             raise TypeError(
-                f"scene must be a path or a dict, not {type(scene).__name__}"
+                f"scene must be a path, a dict or a Scene, not {type(scene).__name__}"
             )
 
         assets = find_assets(scene_json, folder)
@@ -251,7 +258,11 @@ class Job:
         return status
 
     def fetch(
-        self, out_dir: str | os.PathLike[str], progress: bool = False
+        self,
+        out_dir: str | os.PathLike[str],
+        progress: bool = False,
+        video: str | os.PathLike[str] | None = None,
+        fps: float = DEFAULT_FPS,
     ) -> list[Path]:
         """Download the finished frames as ``out_dir/%04d.png`` (frame number).
 
@@ -260,6 +271,10 @@ class Job:
         name is always complete. Returns the paths of every finished frame,
         in frame order. Unfinished frames are left out (a running job can
         be fetched again later).
+
+        With ``video``, the finished frames are then encoded, in frame
+        order, into that file at ``fps`` frames a second (H.264, see
+        :func:`dusk.video.encode`).
         """
         status = self.status()  # first, so a wrong id leaves no empty folder
         folder = Path(out_dir)
@@ -283,6 +298,12 @@ class Job:
             if not dest.exists():
                 self._download(frame, dest)
             paths.append(dest)
+        if video is not None:
+            if not paths:
+                raise DuskError(
+                    None, "no_frames", f"job {self.id} has no finished frames to encode"
+                )
+            encode(paths, video, fps)
         return paths
 
     def _download(self, frame: FrameStatus, dest: Path) -> None:
@@ -336,6 +357,13 @@ class Job:
         """Delete the job, its tasks and its files on the coordinator."""
         self.client.http.request("DELETE", self._route, expect=(200, 204))
         self.last_status = None
+
+
+def _scene_json(scene: Scene) -> dict[str, Any]:
+    try:
+        return scene.to_dict()
+    except (SceneError, TypeError) as err:
+        raise DuskError(None, "bad_scene", f"scene: {err}") from err
 
 
 def job_body(

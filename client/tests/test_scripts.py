@@ -1,0 +1,351 @@
+"""Scene scripts: `dusk scene`, one-line errors, and submitting a .py."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import textwrap
+from pathlib import Path
+
+import pytest
+import responses
+
+import dusk
+from dusk import DuskError, cli
+from dusk.scene import Scene, load_script
+
+from .conftest import MESH_A, MESH_B, TOKEN, URL, job_json, posted
+
+SCRIPT = """
+from dusk.scene import Scene, Camera, Light, group, cube, mesh, keyframe
+
+
+def building(floors=3, width=50):
+    tower = group(name="building")
+    for floor in range(floors):
+        tower.add(cube(mat="wall", tra=(0, 2 * floor + 1, 0), sca=(width / 2, 1, 5)))
+    return tower
+
+
+def scene() -> Scene:
+    print("building a city")  # goes to stderr, not into the JSON
+    s = Scene()
+    s.material("wall", kd=(0.85, 0.8, 0.75))
+    s.add(building(floors=2, width=10))
+    s.add(mesh("assets/a.obj", mat="wall"))
+    s.add(keyframe(12, 13, tra=(0, 0, -5), children=[mesh("assets/b.obj")]))
+    s.lights.append(Light(pos=(5, 50, 5)))
+    s.camera = Camera(pos=(0, 20, 100), look_at=(0, 5, 0))
+    return s
+
+
+if __name__ == "__main__":
+    raise SystemExit("a scene script's main block must not run")
+"""
+
+EXPECTED = {
+    "materials": {"wall": {"kd": [0.85, 0.8, 0.75]}},
+    "root": {
+        "children": [
+            {
+                "name": "building",
+                "children": [
+                    {
+                        "type": "cube",
+                        "mat": "wall",
+                        "tra": [0, 1, 0],
+                        "sca": [5.0, 1, 5],
+                    },
+                    {
+                        "type": "cube",
+                        "mat": "wall",
+                        "tra": [0, 3, 0],
+                        "sca": [5.0, 1, 5],
+                    },
+                ],
+            },
+            {"type": "mesh", "mesh": "assets/a.obj", "mat": "wall"},
+            {
+                "type": "keyframe",
+                "t0": 12,
+                "t1": 13,
+                "tra": [0, 0, -5],
+                "children": [{"type": "mesh", "mesh": "assets/b.obj"}],
+            },
+        ]
+    },
+    "lights": [{"pos": [5, 50, 5]}],
+    "camera": {"pos": [0, 20, 100], "lookAt": [0, 5, 0]},
+}
+
+
+@pytest.fixture(autouse=True)
+def settings(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in ("DUSK_COORDINATOR", "DUSK_DATA", "DUSK_TOKEN"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("DUSK_COORDINATOR", URL)
+    monkeypatch.setenv("DUSK_TOKEN", TOKEN)
+
+
+@pytest.fixture
+def script(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """project/city.py with project/assets/{a,b}.obj; the cwd is elsewhere."""
+    folder = tmp_path / "project"
+    (folder / "assets").mkdir(parents=True)
+    (folder / "assets" / "a.obj").write_bytes(MESH_A)
+    (folder / "assets" / "b.obj").write_bytes(MESH_B)
+    path = folder / "city.py"
+    path.write_text(SCRIPT)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    return path
+
+
+def write_script(folder: Path, name: str, body: str) -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body).lstrip())
+    return path
+
+
+def one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("dusk: error: ")
+    assert "Traceback" not in err
+    return lines[0].removeprefix("dusk: error: ")
+
+
+def test_dusk_scene_prints_the_json(
+    script: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert cli.main(["scene", str(script)]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == EXPECTED
+    assert "building a city" in captured.err
+
+
+def test_dusk_scene_writes_the_json_file(
+    script: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = script.parent / "city.json"
+    assert cli.main(["scene", str(script), "-o", str(out)]) == 0
+    assert json.loads(out.read_text()) == EXPECTED
+    assert capsys.readouterr().out.strip() == f"wrote {out.resolve()}"
+
+
+def test_dusk_scene_needs_no_coordinator_settings(
+    script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A data folder with no client.token: an error only for commands that need one.
+    monkeypatch.delenv("DUSK_TOKEN")
+    monkeypatch.setenv("DUSK_DATA", str(tmp_path / "no-coordinator-yet"))
+    assert cli.main(["scene", str(script), "-o", str(tmp_path / "x.json")]) == 0
+
+
+def test_mesh_paths_follow_the_json_into_another_folder(
+    script: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "city.json"  # one folder above the script
+    assert cli.main(["scene", str(script), "-o", str(out)]) == 0
+    children = json.loads(out.read_text())["root"]["children"]
+    assert children[1]["mesh"] == "project/assets/a.obj"
+    assert children[2]["children"][0]["mesh"] == "project/assets/b.obj"
+
+    beside = script.parent / "out" / "city.json"  # the meshes are not in out/
+    assert cli.main(["scene", str(script), "-o", str(beside)]) == 1
+    message = one_error_line(capsys.readouterr().err.splitlines()[-1])
+    assert message == (
+        f"{script}: root.children[1].mesh: mesh 'assets/a.obj' is outside "
+        f"{beside.parent}, the folder the JSON's paths are relative to; write it "
+        "into the script's folder or one above it"
+    )
+    assert not beside.exists()
+
+
+def test_a_module_level_scene_and_absolute_mesh_paths(tmp_path: Path) -> None:
+    (tmp_path / "assets").mkdir()
+    (tmp_path / "assets" / "a.obj").write_bytes(MESH_A)
+    path = write_script(
+        tmp_path,
+        "ball.py",
+        """
+        from pathlib import Path
+        from dusk.scene import Scene, mesh, sphere
+        scene = Scene()
+        scene.add(sphere())
+        scene.add(mesh(Path(__file__).parent / "assets" / "a.obj"))
+        """,
+    )
+    assert dusk.scenes.load_scene(path)["root"]["children"] == [
+        {"type": "sphere"},
+        {"type": "mesh", "mesh": "assets/a.obj"},
+    ]
+
+
+def test_a_script_imports_helpers_beside_it(tmp_path: Path) -> None:
+    write_script(
+        tmp_path,
+        "towers.py",
+        """
+        from dusk.scene import cube
+        def tower(height):
+            return cube(sca=(1, height, 1), tra=(0, height, 0))
+        """,
+    )
+    path = write_script(
+        tmp_path,
+        "skyline.py",
+        """
+        from dusk.scene import Scene
+        from towers import tower
+        def scene():
+            s = Scene()
+            s.add(tower(10))
+            return s
+        """,
+    )
+    scene = load_script(path)
+    assert isinstance(scene, Scene)
+    assert scene.to_dict()["root"]["children"][0]["sca"] == [1, 10, 1]
+
+
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        (
+            """
+            from dusk.scene import Scene, cube
+            def scene():
+                s = Scene()
+                s.add(cub())
+                return s
+            """,
+            "line 4: NameError: name 'cub' is not defined",
+        ),
+        (
+            """
+            from dusk.scene import Scene, Sky
+            def scene():
+                s = Scene()
+                s.sky = Sky(timeofday=17)
+                return s
+            """,
+            (
+                "line 4: TypeError: Sky(): unknown field 'timeofday'; "
+                "did you mean 'timeOfDay'?"
+            ),
+        ),
+        (
+            """
+            from dusk.scene import Scene, cube
+            def scene():
+                return Scene(root=cube(tra=(1, 2)))
+            """,
+            r"line 3: Node.tra: expected [x, y, z], got (1, 2)",
+        ),
+        ("def scene(:\n    pass\n", "line 1: SyntaxError: invalid syntax"),
+        (
+            """
+            from dusk.scene import Scene, cube
+            scene = Scene()
+            scene.add(cube(mat="glas"))
+            """,
+            "root.children[0].mat: unknown material 'glas'",
+        ),
+        ("x = 1\n", "defines no scene"),
+        (
+            "def scene():\n    return 42\n",
+            "scene() returned int, not a dusk.scene.Scene",
+        ),
+        ("import sys\nsys.exit(3)\n", "line 2: the script called sys.exit(3)"),
+    ],
+    ids=[
+        "name",
+        "field",
+        "shape",
+        "syntax",
+        "material",
+        "none",
+        "not a scene",
+        "exit",
+    ],
+)
+def test_a_script_error_is_one_line_naming_the_script(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], body: str, expected: str
+) -> None:
+    path = write_script(tmp_path, "broken.py", body)
+    assert cli.main(["scene", str(path)]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    message = one_error_line(captured.err)
+    assert message.startswith(f"{path}: {expected}"), message
+
+
+def test_a_missing_script(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "nope.py"
+    assert cli.main(["scene", str(path)]) == 1
+    assert one_error_line(capsys.readouterr().err) == f"{path}: no such scene script"
+
+
+def test_a_script_error_in_the_api_keeps_its_cause(tmp_path: Path) -> None:
+    path = write_script(tmp_path, "zero.py", "def scene():\n    return 1 / 0\n")
+    with pytest.raises(DuskError) as caught:
+        load_script(path)
+    assert caught.value.code == "bad_scene"
+    assert str(caught.value) == f"{path}: line 2: ZeroDivisionError: division by zero"
+    assert isinstance(caught.value.__cause__, ZeroDivisionError)
+
+
+def sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def test_submit_a_script_uploads_its_meshes_from_its_folder(
+    script: Path, client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.head(f"{URL}/v1/assets/{sha(MESH_A)}", status=404)
+    mock.put(f"{URL}/v1/assets/{sha(MESH_A)}", status=201, json={})
+    mock.head(f"{URL}/v1/assets/{sha(MESH_B)}", status=200)
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(9, state="queued"))
+
+    job = client.submit(script, frames="0-2")
+
+    assert job.id == 9
+    put = [c for c in mock.calls if c.request.method == "PUT"]
+    assert len(put) == 1 and str(put[0].request.url).endswith(sha(MESH_A))
+    body = posted(mock.calls[-1])
+    assert body["scene"] == EXPECTED
+    assert body["assets"] == {"assets/a.obj": sha(MESH_A), "assets/b.obj": sha(MESH_B)}
+    assert body["name"] == "city"
+
+
+def test_submit_a_scene_object(
+    client: dusk.Client, mock: responses.RequestsMock, script: Path
+) -> None:
+    mock.head(f"{URL}/v1/assets/{sha(MESH_A)}", status=200)
+    mock.head(f"{URL}/v1/assets/{sha(MESH_B)}", status=200)
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(3, state="queued"))
+    client.submit(load_script(script), base_dir=script.parent)
+    assert posted(mock.calls[-1])["scene"] == EXPECTED
+
+
+def test_dusk_submit_takes_a_script(
+    script: Path, mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mock.head(f"{URL}/v1/assets/{sha(MESH_A)}", status=200)
+    mock.head(f"{URL}/v1/assets/{sha(MESH_B)}", status=200)
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(12, state="queued"))
+    assert cli.main(["submit", str(script), "--tile", "64"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "12"
+    body = posted(mock.calls[-1])
+    assert (body["name"], body["scene"]) == ("city", EXPECTED)
+
+
+def test_dusk_submit_of_a_broken_script_sends_nothing(
+    tmp_path: Path, mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write_script(tmp_path, "bad.py", "def scene():\n    raise KeyError('x')\n")
+    assert cli.main(["submit", str(path)]) == 1
+    assert one_error_line(capsys.readouterr().err) == f"{path}: line 2: KeyError: 'x'"
+    assert len(mock.calls) == 0
