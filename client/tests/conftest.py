@@ -15,6 +15,7 @@ import responses
 import dusk
 
 URL = "http://coord.test"
+REPO = Path(__file__).resolve().parents[2]
 TOKEN = "client-secret"
 
 
@@ -151,3 +152,12 @@ def png_bytes(width: int, height: int, rgb: tuple[int, int, int]) -> bytes:
         + chunk(b"IDAT", zlib.compress(row * height))
         + chunk(b"IEND", b"")
     )
+
+
+def renderer_binary() -> Path | None:
+    """The renderer built in this checkout (release first), if any."""
+    for build in ("release", "debug"):
+        binary = REPO / "target" / build / "dusk-render"
+        if binary.is_file():
+            return binary
+    return None

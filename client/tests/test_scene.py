@@ -34,7 +34,7 @@ from dusk.scene import (
     sphere,
 )
 
-REPO = Path(__file__).resolve().parents[2]
+from .conftest import REPO, renderer_binary
 
 
 def loose(function: Any) -> Any:
@@ -43,14 +43,6 @@ def loose(function: Any) -> Any:
 
 
 FORMAT_RS = REPO / "renderer" / "src" / "scene" / "format.rs"
-
-
-def renderer_binary() -> Path | None:
-    for build in ("release", "debug"):
-        binary = REPO / "target" / build / "dusk-render"
-        if binary.is_file():
-            return binary
-    return None
 
 
 def city() -> Scene:

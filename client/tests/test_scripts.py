@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
+import subprocess
 import textwrap
 from pathlib import Path
 
@@ -14,7 +16,7 @@ import dusk
 from dusk import DuskError, cli
 from dusk.scene import Scene, load_script
 
-from .conftest import MESH_A, MESH_B, TOKEN, URL, job_json, posted
+from .conftest import MESH_A, MESH_B, TOKEN, URL, job_json, posted, renderer_binary
 
 SCRIPT = """
 from dusk.scene import Scene, Camera, Light, group, cube, mesh, keyframe
@@ -349,3 +351,26 @@ def test_dusk_submit_of_a_broken_script_sends_nothing(
     assert cli.main(["submit", str(path)]) == 1
     assert one_error_line(capsys.readouterr().err) == f"{path}: line 2: KeyError: 'x'"
     assert len(mock.calls) == 0
+
+
+def test_the_readme_example_script_runs(tmp_path: Path) -> None:
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    blocks = re.findall(r"```python\n(# city\.py.*?)```", readme.read_text(), re.DOTALL)
+    assert len(blocks) == 1
+    (tmp_path / "assets").mkdir()
+    (tmp_path / "assets" / "train.obj").write_bytes(MESH_A)
+    path = tmp_path / "city.py"
+    path.write_text(blocks[0])
+    scene = dusk.scenes.load_scene(path)
+    assert scene["animation"]["numFrames"] == 510
+    out = tmp_path / "city.json"
+    assert cli.main(["scene", str(path), "-o", str(out)]) == 0
+    binary = renderer_binary()
+    if binary is not None:
+        result = subprocess.run(
+            [str(binary), "explain", str(out)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert result.returncode == 0, result.stderr
