@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo test build test-bins lint unit scenes-check e2e client-tests venv bench bench-farm bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test build test-bins lint unit scenes-check e2e client-tests venv bench bench-farm bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -34,14 +34,25 @@ demo: build venv farm-demo
 	@$(MAKE) --no-print-directory sky-strip
 	@echo "demo images are in $(CURDIR)/$(DEMO_OUT)/"
 
-# The keyframed animation on a local farm: a coordinator and two workers
-# of one thread each, driven by the Python client (deploy/local/farm.sh
-# stops everything it started).
+# A preview of the cityscape on a local farm (a coordinator and two workers
+# of one thread each) through the client's own overrides: every 22nd frame
+# at 256×256, then a video of them. deploy/local/farm.sh stops everything
+# it started.
+PREVIEW_OUT := $(DEMO_OUT)/cityscape_preview
 farm-demo: build venv
-	@rm -rf $(FARM_DATA) $(DEMO_OUT)/farm
+	@rm -rf $(FARM_DATA) $(PREVIEW_OUT)
 	deploy/local/farm.sh --data $(FARM_DATA) --workers 2 --threads 1 -- \
-		$(VENV)/bin/dusk submit scenes/keyframes.json --tile 64 --name demo --wait --out $(DEMO_OUT)/farm
-	@echo "the farm rendered scenes/keyframes.json -> $(DEMO_OUT)/farm/ (logs in $(FARM_DATA)/logs/)"
+		$(VENV)/bin/dusk submit scenes/cityscape.py --frames 0-509x22 --size 256x256 --tile 128 \
+		--name cityscape-preview --wait --out $(PREVIEW_OUT) --video $(DEMO_OUT)/cityscape_preview.mp4
+	@echo "the farm rendered a preview of scenes/cityscape.py: frames in $(PREVIEW_OUT)/, video $(DEMO_OUT)/cityscape_preview.mp4 (logs in $(FARM_DATA)/logs/)"
+
+# The whole cityscape, 510 frames at 1024×1024, on the local farm (hours on
+# this 2-core machine; BENCHMARKS.md has the measured cost per frame).
+cityscape: build venv
+	deploy/local/farm.sh --data out/farm-cityscape --workers 2 --threads 1 -- \
+		$(VENV)/bin/dusk submit scenes/cityscape.py --tile 128 --name cityscape \
+		--wait --out out/cityscape --video out/cityscape.mp4
+	@echo "the cityscape is in out/cityscape/ and out/cityscape.mp4"
 
 build:
 	$(CARGO) build --release --workspace --locked
@@ -58,8 +69,12 @@ lint:
 unit:
 	$(CARGO) test --workspace --locked
 
-scenes-check:
+# Generated scenes and meshes must match their generators.
+scenes-check: venv
 	$(PYTHON) scenes/tools/sample_scenes.py --check
+	$(PYTHON) scenes/tools/cityscape_assets.py --check
+	$(VENV)/bin/dusk scene scenes/cityscape.py | cmp - scenes/cityscape.json || \
+		(echo "scenes/cityscape.json is out of date: run $(VENV)/bin/dusk scene scenes/cityscape.py -o scenes/cityscape.json" >&2; exit 1)
 
 # The Python client's unit tests (a faked coordinator).
 client-tests: venv
@@ -87,6 +102,29 @@ bench:
 bench-farm: build venv
 	$(VENV_PY) coordinator/benches/farm_overhead.py --rounds 3
 	$(CARGO) bench -p dusk-coordinator --bench load -- --workers 32 --tasks 2000
+
+# Every seed figure rendered by dusk, lit as the seed lit them (the sun at
+# 17:00 with fog: scenes/gallery_*.json), for docs/gallery.md.
+GALLERY := docs/gallery
+CITYSCAPE_GALLERY_FRAME := 150
+gallery: build
+	@mkdir -p $(GALLERY)/keyframes
+	@for s in reflections refractions glossy; do \
+		$(RELEASE_BIN)/dusk-render scenes/gallery_$$s.json -o $(GALLERY)/$$s.png --quiet || exit 1; \
+	done
+	$(RELEASE_BIN)/dusk-render scenes/gallery_aa.json -o $(GALLERY)/aa_off.png --aa 1 --quiet
+	$(RELEASE_BIN)/dusk-render scenes/gallery_aa.json -o $(GALLERY)/aa_on.png --quiet
+	$(RELEASE_BIN)/dusk-render scenes/gallery_dof.json -o $(GALLERY)/dof_off.png --set camera.blurAmount=0 --quiet
+	$(RELEASE_BIN)/dusk-render scenes/gallery_dof.json -o $(GALLERY)/dof_on.png --quiet
+	@for t in 12 13 14 15 16 17 18; do \
+		$(RELEASE_BIN)/dusk-render scenes/sky_day.json -o $(GALLERY)/sky_$$t.png --time $$t --size 256x144 --quiet || exit 1; \
+	done
+	$(RELEASE_BIN)/dusk-render animate scenes/gallery_keyframes.json --out $(GALLERY)/keyframes/%04d.png --frames 0-19x2 --quiet
+	$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(GALLERY)/fog_off.png --set sky.fog=false --quiet
+	$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(GALLERY)/fog_on.png --quiet
+	$(RELEASE_BIN)/dusk-render scenes/gallery_phong.json -o $(GALLERY)/phong.png --quiet
+	$(RELEASE_BIN)/dusk-render animate scenes/cityscape.json --out $(GALLERY)/cityscape_%04d.png --frames $(CITYSCAPE_GALLERY_FRAME) --quiet
+	@echo "gallery images are in $(GALLERY)/ (shown by docs/gallery.md)"
 
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv

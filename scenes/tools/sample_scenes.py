@@ -353,6 +353,40 @@ def fog() -> dict[str, Any]:
     }
 
 
+GALLERY_TIME = 17.0
+
+
+def _shift_keyframes(node: Node, hours: float) -> None:
+    if node.get("type") == "keyframe":
+        node["t0"] = round(node["t0"] + hours, 9)
+        node["t1"] = round(node["t1"] + hours, 9)
+    for child in node.get("children", []):
+        _shift_keyframes(child, hours)
+
+
+def seed_lit(scene: dict[str, Any]) -> dict[str, Any]:
+    """The scene lit as the seed lit its figures: by the sun at 17:00 with
+    fog (no point lights, no gradient background), over grass to the
+    horizon. An animation is moved to start at 17:00, its keyframes with it.
+    """
+    lit = json.loads(json.dumps(scene))
+    lit.pop("lights", None)
+    lit["render"].pop("background", None)
+    lit["render"]["exposure"] = 0.6
+    lit["sky"] = {"timeOfDay": GALLERY_TIME, "fogScale": 20}
+    lit["materials"]["galleryGrass"] = {"kd": [0.28, 0.56, 0.24], "ks": [0, 0, 0], "shininess": 0}
+    lit["root"]["children"].insert(
+        0,
+        {"name": "ground", "type": "plane", "mat": "galleryGrass", "tra": [0, -0.1, 0], "sca": 10000},
+    )
+    animation = lit.get("animation")
+    if animation:
+        shift = GALLERY_TIME - animation["startTimeOfDay"]
+        animation["startTimeOfDay"] = GALLERY_TIME
+        _shift_keyframes(lit["root"], shift)
+    return lit
+
+
 def text(scene: dict[str, Any]) -> str:
     return json.dumps(scene, indent=1) + "\n"
 
@@ -367,6 +401,14 @@ def main(argv: list[str]) -> int:
         "aa.json": text(aa()),
         "phong.json": text(phong()),
         "fog.json": text(fog()),
+        # The gallery's versions (make gallery), lit by the sun at 17:00.
+        "gallery_reflections.json": text(seed_lit(reflections())),
+        "gallery_refractions.json": text(seed_lit(refractions())),
+        "gallery_glossy.json": text(seed_lit(glossy())),
+        "gallery_dof.json": text(seed_lit(dof())),
+        "gallery_aa.json": text(seed_lit(aa())),
+        "gallery_keyframes.json": text(seed_lit(keyframes())),
+        "gallery_phong.json": text(seed_lit(phong())),
         "assets/torus_lowpoly.obj": torus_obj(16, 8, 0.42),
         "assets/waves.obj": waves_obj(12, 5.0, 0.08),
     }
