@@ -107,28 +107,36 @@ fn malformed_json_is_rejected_with_its_position() {
     assert!(msg.contains("trailing"), "{msg}");
 }
 
+/// A number that is no finite f32 is refused at its path: by the parser
+/// ("number out of range", at the element) or by validation ("not a
+/// finite", at the field).
+fn assert_non_finite_rejected(json: &str, path: &str) {
+    let msg = rejection(json);
+    assert!(
+        msg.starts_with(path),
+        "expected the error at {path}, got: {msg}"
+    );
+    assert!(
+        msg.contains("not a finite") || msg.contains("out of range"),
+        "{msg}"
+    );
+}
+
 #[test]
 fn non_finite_numbers_are_rejected() {
-    // JSON has no NaN or Infinity; numbers beyond f32 become infinite.
-    assert_rejected(
+    // JSON has no NaN or Infinity; numbers beyond f32 are refused.
+    assert_non_finite_rejected(
         r#"{"root": {"children": [{"type": "sphere", "tra": [1e39, 0, 0]}]}}"#,
         "root.children[0].tra",
-        "not a finite",
     );
-    assert_rejected(
+    assert_non_finite_rejected(
         r#"{"root": {"children": [{"type": "sphere", "sca": 1e39}]}}"#,
         "root.children[0].sca",
-        "not a finite",
     );
-    assert_rejected(
-        &with(r#""camera": {"pos": [0, 0, 1e40]}"#),
-        "camera.pos",
-        "not a finite",
-    );
-    assert_rejected(
+    assert_non_finite_rejected(&with(r#""camera": {"pos": [0, 0, 1e40]}"#), "camera.pos");
+    assert_non_finite_rejected(
         &with(r#""lights": [{"pos": [0, 1e300, 0]}]"#),
         "lights[0].pos",
-        "not a finite",
     );
     let msg = rejection(&with(r#""ambientLight": [NaN, 0, 0]"#));
     assert!(msg.contains("invalid JSON"), "{msg}");

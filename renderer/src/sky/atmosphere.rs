@@ -58,7 +58,7 @@ impl Atmosphere {
     #[inline]
     pub fn transmittance(&self, depth: OpticalDepth) -> DVec3 {
         let tau = self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie);
-        DVec3::new((-tau.x).exp(), (-tau.y).exp(), (-tau.z).exp())
+        DVec3::new(libm::exp(-tau.x), libm::exp(-tau.y), libm::exp(-tau.z))
     }
 }
 
@@ -96,8 +96,8 @@ impl std::ops::Mul<f64> for OpticalDepth {
 pub fn density(h: f64) -> OpticalDepth {
     let h = h.max(0.0);
     OpticalDepth {
-        rayleigh: (-h / RAYLEIGH_SCALE_HEIGHT).exp(),
-        mie: (-h / MIE_SCALE_HEIGHT).exp(),
+        rayleigh: libm::exp(-h / RAYLEIGH_SCALE_HEIGHT),
+        mie: libm::exp(-h / MIE_SCALE_HEIGHT),
     }
 }
 

@@ -84,7 +84,7 @@ impl SkyModel {
         let light = match self.sun_light {
             SunLightModel::Transmittance => sunlight(&self.atmosphere, sun, 0.0),
             SunLightModel::SkyColor => {
-                let fraction = visible_fraction(sun.y.clamp(-1.0, 1.0).asin());
+                let fraction = visible_fraction(libm::asin(sun.y.clamp(-1.0, 1.0)));
                 scatter(
                     &self.atmosphere,
                     self.method,
@@ -154,7 +154,7 @@ impl FrameSky {
                 (s.inscatter, s.transmittance)
             }
         };
-        if self.model.sun_disc && d.dot(self.sun) > SUN_ANGULAR_RADIUS.cos() {
+        if self.model.sun_disc && d.dot(self.sun) > libm::cos(SUN_ANGULAR_RADIUS) {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
             l += atm.sun_intensity / solid_angle * toward;
         }

@@ -15,7 +15,7 @@ pub const SUN_ANGULAR_RADIUS: f64 = 0.004_65;
 /// at 6:00, stands overhead at noon and sets at −Z at 18:00.
 pub fn sun_direction(time_of_day: f64) -> DVec3 {
     let theta = PI * (time_of_day - 6.0) / 12.0;
-    DVec3::new(0.0, theta.sin(), theta.cos())
+    DVec3::new(0.0, libm::sin(theta), libm::cos(theta))
 }
 
 /// The fraction of the sun's disc above the horizon plane, for a disc whose
@@ -25,7 +25,7 @@ pub fn sun_direction(time_of_day: f64) -> DVec3 {
 /// as the disc crosses the horizon instead of popping off.
 pub fn visible_fraction(elevation: f64) -> f64 {
     let a = (elevation / SUN_ANGULAR_RADIUS).clamp(-1.0, 1.0);
-    ((PI / 2.0 + a.asin() + a * (1.0 - a * a).sqrt()) / PI).clamp(0.0, 1.0)
+    ((PI / 2.0 + libm::asin(a) + a * (1.0 - a * a).sqrt()) / PI).clamp(0.0, 1.0)
 }
 
 /// Sunlight arriving at altitude `h` metres above the scene origin: the
@@ -35,7 +35,7 @@ pub fn visible_fraction(elevation: f64) -> f64 {
 /// Phong term has no 1/π).
 pub fn sunlight(atm: &Atmosphere, sun: DVec3, h: f64) -> DVec3 {
     let p = DVec3::new(0.0, PLANET_RADIUS + h, 0.0);
-    let elevation = sun.y.clamp(-1.0, 1.0).asin();
+    let elevation = libm::asin(sun.y.clamp(-1.0, 1.0));
     let fraction = visible_fraction(elevation);
     if fraction == 0.0 || in_earth_shadow(p, sun) && sun.y < -SUN_ANGULAR_RADIUS {
         return DVec3::ZERO;

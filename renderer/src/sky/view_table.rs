@@ -38,7 +38,11 @@ pub struct SkyViewTable {
 /// The direction of azimuth `phi` and elevation `e` (radians): the
 /// convention of `dusk-render sky` (φ = 0 looks along −Z).
 fn direction(phi: f64, e: f64) -> DVec3 {
-    DVec3::new(phi.sin() * e.cos(), e.sin(), -phi.cos() * e.cos())
+    DVec3::new(
+        libm::sin(phi) * libm::cos(e),
+        libm::sin(e),
+        -libm::cos(phi) * libm::cos(e),
+    )
 }
 
 /// Elevation of row `k` of a half (0 nearest the horizon), unsigned.
@@ -77,8 +81,8 @@ impl SkyViewTable {
 
     /// The scattering sums toward unit direction `d`.
     pub fn sums(&self, d: DVec3) -> ScatterSums {
-        let e = d.y.clamp(-1.0, 1.0).asin();
-        let phi = d.x.atan2(-d.z);
+        let e = libm::asin(d.y.clamp(-1.0, 1.0));
+        let phi = libm::atan2(d.x, -d.z);
         // Fractional row within the half the direction is in.
         let half = if e >= 0.0 { 0 } else { HALF_ROWS };
         let fr = ((e.abs() / FRAC_PI_2).sqrt() * HALF_ROWS as f64 - 0.5)

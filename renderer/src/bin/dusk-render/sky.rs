@@ -71,9 +71,9 @@ fn direction(u: u32, v: u32, w: u32, h: u32) -> Vec3 {
     let phi = 2.0 * PI * (f64::from(u) + 0.5) / f64::from(w) - PI;
     let theta = PI / 2.0 - PI * (f64::from(v) + 0.5) / f64::from(h);
     DVec3::new(
-        phi.sin() * theta.cos(),
-        theta.sin(),
-        -phi.cos() * theta.cos(),
+        libm::sin(phi) * libm::cos(theta),
+        libm::sin(theta),
+        -libm::cos(phi) * libm::cos(theta),
     )
     .as_vec3()
 }
