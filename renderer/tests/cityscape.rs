@@ -64,7 +64,7 @@ fn first_and_last_frames_render_finite_at_64() {
     scene.render.width = 64;
     scene.render.height = 64;
     scene.validate().unwrap();
-    let animation = scene.animation.clone().expect("the cityscape is animated");
+    let animation = scene.animation.expect("the cityscape is animated");
     assert_eq!(animation.num_frames, 510);
     let prepared = PreparedScene::new(&scene).unwrap();
     for frame in [0, animation.num_frames - 1] {

@@ -330,6 +330,11 @@ pub struct SkySettings {
     /// `reference`].
     #[serde(default)]
     pub view_samples: Option<u32>,
+    /// View-ray steps of the fog integral [default: 16 for `table` (fog
+    /// paths are short and nearly level; ACCURACY.md), 2048 for
+    /// `reference`; `seed` uses its view count].
+    #[serde(default)]
+    pub fog_samples: Option<u32>,
     /// Light-ray samples of the `seed` method [default 16].
     #[serde(default)]
     pub light_samples: Option<u32>,

@@ -203,6 +203,7 @@ fn check_sky(s: &SkySettings) -> Check {
     }
     for (name, value) in [
         ("viewSamples", s.view_samples),
+        ("fogSamples", s.fog_samples),
         ("lightSamples", s.light_samples),
     ] {
         if let Some(n) = value.filter(|n| !(1..=65536).contains(n)) {

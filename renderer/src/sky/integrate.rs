@@ -227,17 +227,23 @@ fn graded_march(
 /// [start, end] split into at most three pieces, each lit by the sun or in
 /// the planet's shadow: the shadow is the half-cylinder of radius R behind
 /// the planet, {x : x·s < 0, |x − (x·s)s| < R}.
-fn lit_pieces(p: DVec3, d: DVec3, start: f64, end: f64, sun: DVec3) -> Vec<(f64, f64, bool)> {
+/// (Returned as an iterator over a fixed array: this runs for every sky and
+/// fog evaluation, and a `Vec` here cost 3% of a frame in allocations.)
+fn lit_pieces(
+    p: DVec3,
+    d: DVec3,
+    start: f64,
+    end: f64,
+    sun: DVec3,
+) -> impl Iterator<Item = (f64, f64, bool)> {
     let shadow = shadow_interval(p, d, sun)
         .map(|(a, b)| (a.max(start), b.min(end)))
         .filter(|(a, b)| b > a);
-    match shadow {
-        None => vec![(start, end, true)],
-        Some((a, b)) => [(start, a, true), (a, b, false), (b, end, true)]
-            .into_iter()
-            .filter(|(x, y, _)| y > x)
-            .collect(),
-    }
+    let pieces = match shadow {
+        None => [(start, end, true), (end, end, true), (end, end, true)],
+        Some((a, b)) => [(start, a, true), (a, b, false), (b, end, true)],
+    };
+    pieces.into_iter().filter(|(x, y, _)| y > x)
 }
 
 /// Where the line p + t·d is inside the shadow half-cylinder, if anywhere.

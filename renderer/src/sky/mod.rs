@@ -13,6 +13,7 @@
 //! and never calls into this module.
 
 mod atmosphere;
+pub mod fog_study;
 mod integrate;
 mod phase;
 pub mod study;
@@ -32,11 +33,20 @@ pub use view_table::SkyViewTable;
 
 use crate::scene::{SkyMethod, SkySettings, SunLightModel};
 
+/// Default view steps of the fog integral with the `table` method: fog
+/// paths are short and nearly level, and 16 graded steps keep its
+/// in-scattered light within 1.1% (daylight, worst path) of the converged
+/// value at 0.57× the cost of 32 (`dusk-render fog-convergence`,
+/// ACCURACY.md).
+pub const FOG_SAMPLES: u32 = 16;
+
 /// A scene's sky, ready for any frame time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SkyModel {
     pub atmosphere: Atmosphere,
     pub method: Method,
+    /// The fog integral's method: the same with fewer view steps.
+    pub fog_method: Method,
     /// Look the sky up in a per-frame table instead of integrating it per
     /// ray (fog is always integrated).
     pub sky_view: bool,
@@ -60,6 +70,18 @@ impl SkyModel {
                 view: s.view_samples.unwrap_or(2048),
             },
         };
+        let fog_method = match method {
+            Method::Seed { light, .. } => Method::Seed {
+                view: s.fog_samples.unwrap_or(s.view_samples.unwrap_or(8)),
+                light,
+            },
+            Method::Table { .. } => Method::Table {
+                view: s.fog_samples.unwrap_or(FOG_SAMPLES),
+            },
+            Method::Reference { .. } => Method::Reference {
+                view: s.fog_samples.unwrap_or(2048),
+            },
+        };
         if matches!(method, Method::Table { .. }) {
             // Build the shared table now, not inside the first pixel.
             TransmittanceTable::shared();
@@ -67,6 +89,7 @@ impl SkyModel {
         Self {
             atmosphere: Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity),
             method,
+            fog_method,
             sky_view: s.sky_view,
             sun_disc: s.sun_disc,
             sun_light: s.sun_light,
@@ -169,7 +192,7 @@ impl FrameSky {
         let distance = f64::from(t) * self.model.fog_scale;
         let s = scatter(
             &self.model.atmosphere,
-            self.model.method,
+            self.model.fog_method,
             p,
             h,
             dir.as_dvec3(),

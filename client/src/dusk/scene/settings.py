@@ -200,6 +200,8 @@ class Sky:
     """How the scattering integral is evaluated, default "table"."""
     view_samples: int | None = json_field(default=None, kind=integer)
     """``viewSamples``: steps along the view ray (default by method)."""
+    fog_samples: int | None = json_field(default=None, kind=integer)
+    """``fogSamples``: steps along each fog path (default by method)."""
     light_samples: int | None = json_field(default=None, kind=integer)
     """``lightSamples``: ``seed`` method only, default 16."""
     mie_g: float | None = json_field(default=None, kind=number)

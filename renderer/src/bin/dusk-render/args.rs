@@ -26,6 +26,8 @@ pub enum Command {
     Sky(SkyArgs),
     /// Measure the sky integrators' error against their run time.
     SkyConvergence(ConvergenceArgs),
+    /// Measure the fog integral's error against its run time by view steps.
+    FogConvergence(FogConvergenceArgs),
     /// Render an animation's frames to numbered PNGs.
     Animate(AnimateArgs),
     /// Print what rendering the scene will and will not do.
@@ -39,6 +41,7 @@ const SUBCOMMANDS: &[&str] = &[
     "render",
     "sky",
     "sky-convergence",
+    "fog-convergence",
     "animate",
     "explain",
     "convergence",
@@ -160,6 +163,20 @@ pub struct AnimateArgs {
     /// No progress bar and no summary.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct FogConvergenceArgs {
+    /// Where to write the table as CSV.
+    #[arg(long, default_value = "out/fog_convergence.csv")]
+    pub csv: PathBuf,
+    /// View steps of the converged reference.
+    #[arg(long, default_value_t = 4096)]
+    pub reference_steps: u32,
+    /// Worker threads for the reference [default: all cores]; settings are
+    /// always timed on one.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
 }
 
 #[derive(Debug, Args)]

@@ -124,7 +124,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn write_error(file: &std::path::Path, source: std::io::Error) -> CliError {
+pub fn write_error(file: &std::path::Path, source: std::io::Error) -> CliError {
     CliError::Output(dusk_renderer::film::OutputError::Write {
         file: file.to_path_buf(),
         source,

@@ -16,6 +16,7 @@
 mod animate;
 mod args;
 mod convergence;
+mod fog_convergence;
 mod overrides;
 mod render;
 mod sample_convergence;
@@ -41,6 +42,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run(&args),
         Command::Sky(args) => sky::run(&args),
         Command::SkyConvergence(args) => convergence::run(&args),
+        Command::FogConvergence(args) => fog_convergence::run(&args),
         Command::Animate(args) => animate::run(&args),
         Command::Explain(args) => explain(&args),
         Command::Convergence(args) => sample_convergence::run(&args),
