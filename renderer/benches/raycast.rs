@@ -66,7 +66,7 @@ fn primary_rays(side: u32) -> Rays {
     let forward = (Vec3::new(0.0, 0.0, 0.0) - eye).normalize();
     let right = forward.cross(Vec3::Y).normalize();
     let up = right.cross(forward);
-    let half = (25f32).to_radians().tan();
+    let half = libm::tanf(25f32.to_radians());
     let mut rays = Vec::with_capacity((side * side) as usize);
     for y in 0..side {
         for x in 0..side {

@@ -90,6 +90,8 @@ impl Camera {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

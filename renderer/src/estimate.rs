@@ -84,6 +84,8 @@ pub fn rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

@@ -217,6 +217,8 @@ impl ToneMapper {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

@@ -28,12 +28,16 @@ pub struct View {
 /// The sun at `elevation` degrees, toward −Z (the sunset side).
 pub fn sun_at(elevation: f64) -> DVec3 {
     let e = elevation.to_radians();
-    DVec3::new(0.0, e.sin(), -e.cos())
+    DVec3::new(0.0, libm::sin(e), -libm::cos(e))
 }
 
 fn direction(azimuth: f64, elevation: f64) -> DVec3 {
     let (a, e) = (azimuth.to_radians(), elevation.to_radians());
-    DVec3::new(a.sin() * e.cos(), e.sin(), -a.cos() * e.cos())
+    DVec3::new(
+        libm::sin(a) * libm::cos(e),
+        libm::sin(e),
+        -libm::cos(a) * libm::cos(e),
+    )
 }
 
 /// The study's view directions for a sun at `sun_elevation`: 24 azimuths
@@ -58,8 +62,8 @@ pub fn views(sun_elevation: f64) -> Vec<View> {
         let ring = 1.0 + 9.0 * f64::from(k % 3) / 2.0;
         let angle = f64::from(k) * 15.0;
         let (e, a) = (
-            sun_elevation + ring * angle.to_radians().sin(),
-            ring * angle.to_radians().cos(),
+            sun_elevation + ring * libm::sin(angle.to_radians()),
+            ring * libm::cos(angle.to_radians()),
         );
         let e = e.clamp(-89.0, 89.0);
         views.push(View {
@@ -235,6 +239,8 @@ pub fn errors(got: &Radiances, truth: &Radiances) -> Errors {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

@@ -48,6 +48,8 @@ pub fn sunlight(atm: &Atmosphere, sun: DVec3, h: f64) -> DVec3 {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
 

@@ -1,5 +1,8 @@
 //! Physical checks and numerical stability of the sky.
 
+// Tests compute expected values with std's functions; pixels never do.
+#![allow(clippy::disallowed_methods)]
+
 use glam::DVec3;
 
 use super::*;

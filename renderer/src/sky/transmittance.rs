@@ -131,6 +131,8 @@ impl TransmittanceTable {
 }
 
 #[cfg(test)]
+// Tests compute expected values with std's functions; pixels never do.
+#[allow(clippy::disallowed_methods)]
 mod tests {
     use super::super::atmosphere::{MIE_SCALE_HEIGHT, RAYLEIGH_SCALE_HEIGHT};
     use super::*;

@@ -68,7 +68,7 @@ impl SkyViewTable {
                 };
                 let s = scatter_sums(atm, method, p, h, direction(phi, e), f64::INFINITY, sun)
                     .unwrap_or_default();
-                let ln = |v: DVec3| (v + DVec3::splat(TINY)).as_vec3().map(f32::ln);
+                let ln = |v: DVec3| (v + DVec3::splat(TINY)).as_vec3().map(libm::logf);
                 (ln(s.rayleigh), ln(s.mie))
             })
             .collect();
@@ -99,7 +99,7 @@ impl SkyViewTable {
             let top = at(table, r0, a0).lerp(at(table, r0, a1), wa);
             let bottom = at(table, r1, a0).lerp(at(table, r1, a1), wa);
             let ln = top.lerp(bottom, wr);
-            (ln.map(f32::exp).as_dvec3() - DVec3::splat(TINY)).max(DVec3::ZERO)
+            (ln.map(libm::expf).as_dvec3() - DVec3::splat(TINY)).max(DVec3::ZERO)
         };
         ScatterSums {
             rayleigh: lerp(&self.log_rayleigh),
