@@ -47,11 +47,13 @@ farm-demo: build venv
 	@echo "the farm rendered a preview of scenes/cityscape.py: frames in $(PREVIEW_OUT)/, video $(DEMO_OUT)/cityscape_preview.mp4 (logs in $(FARM_DATA)/logs/)"
 
 # The whole cityscape, 510 frames at 1024×1024, on the local farm (hours on
-# this 2-core machine; BENCHMARKS.md has the measured cost per frame).
+# this 2-core machine; BENCHMARKS.md has the measured cost per frame). The
+# farm's data folder persists and the submission has a fixed client token,
+# so an interrupted run resumes where it stopped when run again.
 cityscape: build venv
 	deploy/local/farm.sh --data out/farm-cityscape --workers 2 --threads 1 -- \
 		$(VENV)/bin/dusk submit scenes/cityscape.py --tile 128 --name cityscape \
-		--wait --out out/cityscape --video out/cityscape.mp4
+		--client-token cityscape-1024 --wait --out out/cityscape --video out/cityscape.mp4
 	@echo "the cityscape is in out/cityscape/ and out/cityscape.mp4"
 
 build:

@@ -122,6 +122,14 @@ def test_a_retried_submit_reuses_its_client_token(
     assert posted(mock.calls[-1])["client_token"] != tokens[0]
 
 
+def test_an_explicit_client_token_is_sent_as_given(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.post(f"{URL}/v1/jobs", status=200, json=job_json(7))
+    assert client.submit({"root": {}}, client_token="cityscape-v1").id == 7
+    assert posted(mock.calls[-1])["client_token"] == "cityscape-v1"
+
+
 def test_submit_gives_up_after_its_retries(mock: responses.RequestsMock) -> None:
     client = dusk.Client(URL, TOKEN, retries=2, backoff=0)
     mock.post(f"{URL}/v1/jobs", body=requests.ConnectionError("refused"))

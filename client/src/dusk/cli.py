@@ -169,6 +169,12 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "--priority", type=int, default=0, metavar="P", help="higher runs first"
     )
     parser.add_argument(
+        "--client-token",
+        metavar="TOKEN",
+        help="idempotency key: submitting again with the same token returns "
+        "the first job instead of a new one (resume a long render)",
+    )
+    parser.add_argument(
         "--wait", action="store_true", help="wait for the job to finish"
     )
     parser.add_argument(
@@ -267,6 +273,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         tile=args.tile,
         name=args.name,
         priority=args.priority,
+        client_token=args.client_token,
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.

@@ -99,6 +99,7 @@ class Client:
         priority: int = 0,
         overrides: Mapping[str, Any] | None = None,
         base_dir: str | os.PathLike[str] | None = None,
+        client_token: str | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -115,9 +116,11 @@ class Client:
         of that side; one task a frame when ``None``. ``name`` defaults to
         the scene file's stem.
 
-        The submission carries a fresh random ``client_token`` that is sent
-        again if the POST is retried after a lost answer, so a retry never
-        makes a second job.
+        The submission carries a ``client_token`` (``client_token``, else a
+        fresh random one) that is sent again if the POST is retried after a
+        lost answer, so a retry never makes a second job. Given explicitly,
+        it makes submitting again return the first job: a long render
+        interrupted on the client's side is resumed, not restarted.
         """
         if isinstance(scene, Scene):
             scene_json: dict[str, Any] = _scene_json(scene)
@@ -156,7 +159,7 @@ class Client:
             name=name,
             priority=priority,
             overrides=overrides,
-            client_token=secrets.token_hex(16),
+            client_token=client_token or secrets.token_hex(16),
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         data = self.http.json(
