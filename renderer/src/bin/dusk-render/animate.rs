@@ -53,7 +53,7 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         if !args.quiet {
             let line = format!("frame {frame}: {}", crate::render::error_line(&tile));
             if bar.is_hidden() {
-                println!("{line}");
+                out!("{line}");
             } else {
                 bar.println(line);
             }
@@ -73,7 +73,7 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
     bar.finish_and_clear();
     if !args.quiet && !errors.is_empty() {
         errors.sort_by(f64::total_cmp);
-        println!(
+        out!(
             "estimated error per frame (RMSE, linear): min {:.3e}, median {:.3e}, max {:.3e}",
             errors[0],
             errors[errors.len() / 2],
@@ -82,7 +82,7 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
     }
     if !args.quiet {
         let wall = started.elapsed().as_secs_f64();
-        println!(
+        out!(
             "wrote {} frames ({}×{}) to {} in {wall:.2} s: {:.3} s per frame, {:.2} Mrays/s",
             frames.0.len(),
             rect.width,
@@ -92,7 +92,7 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
             rays as f64 / wall / 1e6
         );
         shares.sort_by(f64::total_cmp);
-        println!(
+        out!(
             "per-frame preparation (placing animated instances, the sun): median {:.2}% of a frame's time{}",
             100.0 * shares[shares.len() / 2],
             if prepared.is_animated() {

@@ -58,10 +58,10 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
     let mut csv = String::from(
         "method,view,light,ns_per_eval,mean_rel_lum,max_rel_lum_day,p95_rel_lum_twilight,max_rel_lum_twilight,max_chroma\n",
     );
-    println!(
+    out!(
         "| method | view × light | ns/eval | mean rel. lum. | max rel. lum. (sun ≥ 3°) | p95 twilight | max twilight | max chroma |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    out!("|---|---|---|---|---|---|---|---|");
     for m in SETTINGS {
         // Three timed passes on one thread; the median time, the errors of the last.
         let mut times = Vec::new();
@@ -80,9 +80,13 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
         } else {
             format!("{view}")
         };
-        println!(
+        out!(
             "| {name} | {samples} | {ns:.0} | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |",
-            e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
+            e.mean,
+            e.max_day,
+            e.p95_twilight,
+            e.max_twilight,
+            e.max_chroma
         );
         let _ = writeln!(
             csv,
@@ -93,7 +97,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
     let (looked_up, ns, build) =
         pool.install(|| study::evaluate_view_table(&atm, Method::Table { view: 32 }));
     let e = study::errors(&looked_up, &truth);
-    println!(
+    out!(
         "| sky-view table of table 32 | 192 × 108 | {ns:.0} (+ {:.0} ms per frame to build) | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |",
         build * 1e3,
         e.mean,
@@ -107,7 +111,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
         "table+view,32,0,{ns:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
         e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
     );
-    println!(
+    out!(
         "reference self-check ({} vs {} steps): mean {:.1e}, max (sun ≥ 3°) {:.1e}, max twilight {:.1e}",
         args.reference_steps / 2,
         args.reference_steps,
@@ -120,7 +124,7 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
         std::fs::create_dir_all(dir).map_err(|source| write_error(&args.csv, source))?;
     }
     std::fs::write(&args.csv, csv).map_err(|source| write_error(&args.csv, source))?;
-    println!("wrote {}", args.csv.display());
+    out!("wrote {}", args.csv.display());
     Ok(())
 }
 
@@ -145,7 +149,7 @@ fn print_sunlight(atm: &Atmosphere) {
             }
         }
     }
-    println!("sun light colour, max relative error per channel (sun 0° to 90°): {worst:.1e}");
+    out!("sun light colour, max relative error per channel (sun 0° to 90°): {worst:.1e}");
 }
 
 fn fine_sunlight(atm: &Atmosphere, sun: DVec3) -> DVec3 {

@@ -28,12 +28,12 @@ pub fn run(args: &FogConvergenceArgs) -> Result<(), CliError> {
     let mut csv = String::from(
         "method,view,ns_per_eval,max_rel_inscatter_day,p95_rel_inscatter_twilight,max_rel_inscatter_twilight,max_abs_transmittance\n",
     );
-    println!(
+    out!(
         "| method | steps | ns/eval | max rel. in-scatter, day | p95 twilight | max twilight | max abs. transmittance |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    out!("|---|---|---|---|---|---|---|");
     let mut row = |name: &str, steps: u32, ns: f64, e: fog_study::FogErrors| {
-        println!(
+        out!(
             "| {name} | {steps} | {ns:.0} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |",
             e.max_inscatter_day,
             e.p95_inscatter_twilight,

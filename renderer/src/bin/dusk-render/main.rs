@@ -5,6 +5,7 @@
 //!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--set PATH=JSON] [--quiet]
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
+//! dusk-render fog-convergence [--csv OUT.csv] [--reference-steps N]
 //! dusk-render animate SCENE.json --out DIR/%04d.png [--frames LIST] [--size WxH] [--aa N]
 //! dusk-render explain SCENE.json
 //! dusk-render convergence SCENE.json [--size WxH] [--csv OUT.csv]
@@ -12,6 +13,15 @@
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
 //! works as is.
+
+/// `println!` for the command's output, which stops quietly when standard
+/// output is closed (`dusk-render ... | head`) instead of panicking.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
 
 mod animate;
 mod args;
@@ -32,7 +42,7 @@ use args::{Cli, Command};
 fn explain(args: &args::ExplainArgs) -> Result<(), render::CliError> {
     let scene = render::load_scene(&args.scene, &args.sets, None, None)?;
     let prepared = render::prepare(&args.scene, &scene)?;
-    println!("{}", dusk_renderer::RenderPlan::of(&prepared));
+    out!("{}", dusk_renderer::RenderPlan::of(&prepared));
     Ok(())
 }
 

@@ -117,7 +117,7 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     }
     if !args.quiet {
         print_summary(args, rect, pool.current_num_threads(), wall, &tile.stats);
-        println!("{}", error_line(&tile));
+        out!("{}", error_line(&tile));
     }
     Ok(())
 }
@@ -146,7 +146,7 @@ pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError
 }
 
 fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &RayStats) {
-    println!(
+    out!(
         "wrote {} ({}×{}) in {:.3} s on {} threads: {:.2} Mrays/s",
         args.output.display(),
         rect.width,
@@ -155,7 +155,7 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         threads,
         s.total_rays() as f64 / wall / 1e6
     );
-    println!(
+    out!(
         "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
         s.primary,
         s.lens,

@@ -35,16 +35,16 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
     let mut csv = String::from(
         "aa,glossy_samples,passes,samples_per_pixel,seconds,true_rmse,estimated_rmse\n",
     );
-    println!(
+    out!(
         "| aa | glossySamples | samples/pixel | seconds | true RMSE | estimated | estimated / true |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    out!("|---|---|---|---|---|---|---|");
     for (aa, glossy) in SETTINGS {
         let tile = render(aa, 2, glossy)?;
         let truth = dusk_renderer::estimate::rmse(&tile.pixels, &reference.pixels);
         let estimate = tile.error.rmse().unwrap_or(0.0);
         let spp = tile.stats.primary / tile.pixels.len() as u64;
-        println!(
+        out!(
             "| {aa} | {glossy} | {spp} | {:.3} | {truth:.3e} | {estimate:.3e} | {:.2} |",
             tile.wall_seconds,
             estimate / truth
@@ -55,7 +55,7 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
             tile.wall_seconds
         );
     }
-    println!(
+    out!(
         "reference's own estimated error: {:.3e}",
         reference.error.rmse().unwrap_or(0.0)
     );
@@ -66,7 +66,7 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
                 source,
             })
         })?;
-        println!("wrote {}", file.display());
+        out!("wrote {}", file.display());
     }
     Ok(())
 }

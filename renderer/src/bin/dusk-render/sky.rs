@@ -58,7 +58,7 @@ pub fn run(args: &SkyArgs) -> Result<(), CliError> {
     let rgb: Vec<u8> = pixels.iter().flat_map(|p| mapper.map(*p)).collect();
     let png = args.output.with_extension("png");
     film::write_png(&png, w, h, &rgb)?;
-    println!(
+    out!(
         "wrote {} (linear) and {} ({w}×{h}, time {time})",
         args.output.display(),
         png.display()
