@@ -192,6 +192,14 @@ def test_status_summary(
     ]
 
 
+def test_status_shows_the_coordinators_warning(
+    mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(warning="no worker has asked for work"))
+    assert cli.main(["status", "7"]) == 0
+    assert "warning  no worker has asked for work" in capsys.readouterr().out
+
+
 def test_status_shows_no_time_for_a_frame_not_started(
     mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -9,12 +9,22 @@ use std::sync::Mutex;
 const WINDOW: f64 = 60.0;
 
 /// What one worker has done.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone)]
 pub struct WorkerCounts {
     pub leases: u64,
     pub tiles: u64,
     pub failures: u64,
     pub last_seen: f64,
+    /// The renderer build it last asked for work with.
+    pub build: String,
+}
+
+/// Workers that asked for work in the last minute, by whether their
+/// build can take a job's tasks.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct WorkerBuilds {
+    pub compatible: usize,
+    pub other: usize,
 }
 
 #[derive(Debug, Default)]
@@ -57,19 +67,36 @@ impl Metrics {
         self.inner.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    pub fn leased(&self, worker: &str, now: f64) {
+    pub fn leased(&self, worker: &str, build: &str, now: f64) {
         let mut m = self.lock();
         let w = m.workers.entry(worker.to_string()).or_default();
         w.leases += 1;
         w.last_seen = now;
+        build.clone_into(&mut w.build);
     }
 
-    pub fn asked(&self, worker: &str, now: f64) {
-        self.lock()
-            .workers
-            .entry(worker.to_string())
-            .or_default()
-            .last_seen = now;
+    pub fn asked(&self, worker: &str, build: &str, now: f64) {
+        let mut m = self.lock();
+        let w = m.workers.entry(worker.to_string()).or_default();
+        w.last_seen = now;
+        build.clone_into(&mut w.build);
+    }
+
+    /// Workers heard from in the last minute that can (`build` is the
+    /// job's, or the job has none yet) and cannot take a job's tasks.
+    pub fn builds(&self, build: Option<&str>, now: f64) -> WorkerBuilds {
+        let m = self.lock();
+        let mut out = WorkerBuilds::default();
+        for w in m.workers.values().filter(|w| w.last_seen >= now - WINDOW) {
+            if w.build.is_empty() {
+                continue;
+            }
+            match build {
+                Some(b) if b != w.build => out.other += 1,
+                _ => out.compatible += 1,
+            }
+        }
+        out
     }
 
     pub fn tile(&self, job: i64, worker: &str, now: f64) {
@@ -198,9 +225,20 @@ mod tests {
     }
 
     #[test]
+    fn workers_are_told_apart_by_build() {
+        let m = Metrics::default();
+        m.asked("a", "build-1", 100.0);
+        m.leased("b", "build-2", 100.0);
+        m.asked("old", "build-1", 10.0);
+        let b = m.builds(Some("build-1"), 101.0);
+        assert_eq!((b.compatible, b.other), (1, 1), "old is not recent");
+        assert_eq!(m.builds(None, 101.0).compatible, 2);
+    }
+
+    #[test]
     fn the_exposition_has_every_family() {
         let m = Metrics::default();
-        m.leased("w\"1", 1.0);
+        m.leased("w\"1", "b", 1.0);
         m.tile(1, "w\"1", 2.0);
         let text = m.render(3.0, &[("queued", 4)], 4, &[("running".into(), 1)]);
         for needle in [

@@ -479,3 +479,43 @@ fn a_waiting_lease_is_answered_as_soon_as_work_arrives() {
     drop(server);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_job_whose_build_no_worker_has_says_so() {
+    let dir = temp_dir("builds");
+    let server = Server::start(&dir, Settings::default());
+    let r = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({"scene": scene_json(), "frames": "0-1", "overrides": {"width": 16, "height": 16}}),
+    );
+    let id = r.json::<Value>().unwrap()["id"].as_i64().unwrap();
+    // An old build starts the job; then the farm is upgraded.
+    let lease = |build: &str| {
+        server.post(
+            "/v1/lease",
+            &server.worker,
+            &json!({"worker": "w", "build": build}),
+        )
+    };
+    assert_eq!(lease("dusk-renderer 0.0.9+old").status(), StatusCode::OK);
+    let job: Value = server
+        .get(&format!("/v1/jobs/{id}"), &server.client)
+        .json()
+        .unwrap();
+    assert_eq!(job["warning"], Value::Null);
+    assert_eq!(job["workers"]["compatible"], 1);
+    assert_eq!(lease(dusk_renderer::BUILD).status(), StatusCode::NO_CONTENT);
+    let job: Value = server
+        .get(&format!("/v1/jobs/{id}"), &server.client)
+        .json()
+        .unwrap();
+    assert_eq!(job["workers"]["other_build"], 1);
+    let warning = job["warning"].as_str().unwrap();
+    assert!(
+        warning.contains("0.0.9+old") && warning.contains("another build"),
+        "{warning}"
+    );
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}

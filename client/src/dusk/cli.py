@@ -463,6 +463,9 @@ def format_status(status: JobStatus) -> str:
         lines.append(f"rate     {', '.join(rate)}")
     if status.error:
         lines.append(f"error    {' '.join(status.error.split())}")
+    warning = status.raw.get("warning")
+    if isinstance(warning, str) and warning:
+        lines.append(f"warning  {warning}")
     if status.frames:
         lines.append("")
         lines.append(

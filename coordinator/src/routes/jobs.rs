@@ -11,19 +11,26 @@ use serde_json::{Value, json};
 use super::{body, view};
 use crate::auth::ClientAuth;
 use crate::error::ApiError;
+use crate::queue::JobRecord;
 use crate::state::{AppState, Shared, now};
 use crate::submit::{JobRequest, prepare_job};
 
 /// The job's full view.
 fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
-    let queue = s.queue();
-    let record = queue.job(id)?;
-    let frames = queue.frames(id)?;
-    Ok(view::job(
-        &record,
-        Some(&frames),
-        s.metrics.job_rate(id, now()),
-    ))
+    let (record, frames) = {
+        let queue = s.queue();
+        (queue.job(id)?, queue.frames(id)?)
+    };
+    Ok(view::job(&record, Some(&frames), live(s, &record)))
+}
+
+/// A job's rate and the workers that could take its tasks, now.
+fn live(s: &Shared, record: &JobRecord) -> view::Live {
+    let t = now();
+    view::Live {
+        tiles_per_second: s.metrics.job_rate(record.id, t),
+        workers: s.metrics.builds(record.build.as_deref(), t),
+    }
 }
 
 pub async fn submit(
@@ -62,10 +69,10 @@ pub async fn list(_: ClientAuth, State(state): State<AppState>) -> Result<Json<V
     state
         .blocking(|s| {
             let records = s.queue().jobs()?;
-            let t = now();
+
             let jobs: Vec<Value> = records
                 .iter()
-                .map(|r| view::job(r, None, s.metrics.job_rate(r.id, t)))
+                .map(|r| view::job(r, None, live(s, r)))
                 .collect();
             Ok(Json(json!({ "jobs": jobs })))
         })

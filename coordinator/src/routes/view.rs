@@ -2,10 +2,36 @@
 
 use serde_json::{Value, json};
 
+use crate::metrics::WorkerBuilds;
 use crate::queue::{FrameRecord, JobRecord, TileSplit};
 
+/// What the coordinator knows of a job beyond its record: its recent rate
+/// and the workers that could take its tasks.
+#[derive(Debug, Clone, Copy)]
+pub struct Live {
+    pub tiles_per_second: f64,
+    pub workers: WorkerBuilds,
+}
+
+/// Why a job with work left is not moving, if the workers say so.
+fn warning(record: &JobRecord, workers: WorkerBuilds, remaining: i64) -> Option<String> {
+    let runnable = record.state == "queued" || record.state == "running";
+    if !runnable || remaining == 0 || workers.compatible > 0 {
+        return None;
+    }
+    Some(match (&record.build, workers.other) {
+        (Some(build), n) if n > 0 => format!(
+            "no worker of this job's renderer build ({build}) has asked for work in the last \
+             minute; {n} worker(s) of another build have, and a job runs on one build: \
+             run workers of this build, or submit the job again"
+        ),
+        _ => "no worker has asked for work in the last minute".to_string(),
+    })
+}
+
 /// A job, with its frames when given.
-pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, tiles_per_second: f64) -> Value {
+pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Value {
+    let tiles_per_second = live.tiles_per_second;
     let remaining = record.tasks.queued + record.tasks.leased;
     let eta =
         (tiles_per_second > 0.0 && remaining > 0).then(|| remaining as f64 / tiles_per_second);
@@ -34,6 +60,11 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, tiles_per_second:
         },
         "tiles_per_second": tiles_per_second,
         "eta_seconds": eta,
+        "workers": {
+            "compatible": live.workers.compatible,
+            "other_build": live.workers.other,
+        },
+        "warning": warning(record, live.workers, remaining),
     });
     if let Some(frames) = frames {
         view["frames"] = frames.iter().map(|f| frame(record.id, f)).collect();

@@ -76,7 +76,7 @@ pub async fn lease(
         }
         let left = deadline.saturating_duration_since(Instant::now());
         if left.is_zero() || tokio::time::timeout(left, work).await.is_err() {
-            state.metrics.asked(&request.worker, now());
+            state.metrics.asked(&request.worker, &request.build, now());
             return Ok(StatusCode::NO_CONTENT.into_response());
         }
     }
@@ -106,7 +106,7 @@ async fn try_lease(
             let Some(l) = lease else {
                 return Ok(None);
             };
-            s.metrics.leased(&request.worker, t);
+            s.metrics.leased(&request.worker, &request.build, t);
             tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %request.worker, "leased");
             Ok(Some(
                 Json(json!({
