@@ -15,6 +15,7 @@ the sky and fog settings.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from dusk.scene import (
     Animation,
@@ -41,37 +42,47 @@ GLASS_INSET = 0.6
 COLUMN = 0.9
 
 
+def storeys(shape: Callable[..., Node], floors: int, half: float) -> list[Node]:
+    """The body shared by both builders: a solid core, then per storey a
+    concrete slab with a band of glass above it set back from the slab edge
+    (so glass reflects and refracts onto something), then the roof slab;
+    `shape` is `cube` or `cylinder`, `half` the half-width (or radius)."""
+    height = floors * FLOOR_HEIGHT
+    glass_half = (FLOOR_HEIGHT - SLAB) / 2
+    glass = half - GLASS_INSET
+    parts = [shape(mat="building", tra=(0, height / 2, 0), sca=(half - 4, height / 2, half - 4))]
+    for f in range(floors):
+        base = f * FLOOR_HEIGHT
+        parts.append(shape(mat="building", tra=(0, base + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+        parts.append(
+            shape(
+                mat="buildingGlass",
+                tra=(0, base + SLAB + glass_half, 0),
+                sca=(glass, glass_half, glass),
+            )
+        )
+    parts.append(shape(mat="building", tra=(0, height + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+    return parts
+
+
+def column(x: float, z: float, height: float) -> Node:
+    """A full-height column standing at (x, z)."""
+    return cube(mat="building", tra=(x, height / 2, z), sca=(COLUMN, height / 2, COLUMN))
+
+
 def building(floors: int, width: float, column_positions: list[float]) -> Node:
     """An office block `width` square with `floors` storeys, base on y=0.
 
-    Each storey is a concrete slab with a band of glass above it, set back
-    from the slab edge, around a solid core (so glass reflects and refracts
-    onto something). Columns run the full height at the corners and at
-    `column_positions` (fractions of the width) on the front and back.
+    Columns run the full height at the corners and at `column_positions`
+    (fractions of the width) on the front and back.
     """
     half = width / 2
     height = floors * FLOOR_HEIGHT
-    parts: list[Node] = [
-        cube(mat="building", tra=(0, height / 2, 0), sca=(half - 4, height / 2, half - 4))
-    ]
-    glass_half = (FLOOR_HEIGHT - SLAB) / 2
-    for f in range(floors):
-        base = f * FLOOR_HEIGHT
-        parts.append(cube(mat="building", tra=(0, base + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
-        parts.append(
-            cube(
-                mat="buildingGlass",
-                tra=(0, base + SLAB + glass_half, 0),
-                sca=(half - GLASS_INSET, glass_half, half - GLASS_INSET),
-            )
-        )
-    parts.append(cube(mat="building", tra=(0, height + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+    parts = storeys(cube, floors, half)
     column_xs = [-half + COLUMN, half - COLUMN] + [-half + p * width for p in column_positions]
     for x in column_xs:
         for z in (-half + COLUMN, half - COLUMN):
-            parts.append(
-                cube(mat="building", tra=(x, height / 2, z), sca=(COLUMN, height / 2, COLUMN))
-            )
+            parts.append(column(x, z, height))
     return group(name=f"building_{floors}f", children=parts)
 
 
@@ -84,37 +95,12 @@ def cylinder_building(floors: int, width: float, column_positions: list[float]) 
     """
     radius = width / 2
     height = floors * FLOOR_HEIGHT
-    parts: list[Node] = [
-        cylinder(mat="building", tra=(0, height / 2, 0), sca=(radius - 4, height / 2, radius - 4))
-    ]
-    glass_half = (FLOOR_HEIGHT - SLAB) / 2
-    glass_radius = radius - GLASS_INSET
-    for f in range(floors):
-        base = f * FLOOR_HEIGHT
-        parts.append(
-            cylinder(mat="building", tra=(0, base + SLAB / 2, 0), sca=(radius, SLAB / 2, radius))
-        )
-        parts.append(
-            cylinder(
-                mat="buildingGlass",
-                tra=(0, base + SLAB + glass_half, 0),
-                sca=(glass_radius, glass_half, glass_radius),
-            )
-        )
-    parts.append(
-        cylinder(mat="building", tra=(0, height + SLAB / 2, 0), sca=(radius, SLAB / 2, radius))
-    )
+    parts = storeys(cylinder, floors, radius)
     for p in column_positions:
         x = -radius + p * width
         z = math.sqrt(max(radius * radius - x * x, 0.0))
         for side in (-1, 1):
-            parts.append(
-                cube(
-                    mat="building",
-                    tra=(x, height / 2, side * (z - COLUMN / 2)),
-                    sca=(COLUMN, height / 2, COLUMN),
-                )
-            )
+            parts.append(column(x, side * (z - COLUMN / 2), height))
     return group(name=f"tower_{floors}f", children=parts)
 
 
