@@ -52,23 +52,22 @@ pub fn accept_tile(
     let finished = {
         let mut queue = s.queue();
         queue.check_live(task, epoch)?;
-        let (width, height) = {
-            let job = queue.job(place.job)?;
-            (job.width, job.height)
-        };
+        let size = queue.frame_size(place.job)?;
         write_atomic(&s.data.tile(place.job, task), png)
             .map_err(|e| ApiError::internal("storing a tile", e))?;
         let accepted = queue.accept_tile(task, epoch, report)?;
         s.metrics.tile(place.job, &accepted.worker, now());
         let complete = accepted.accepted.frame_complete;
-        let earlier = queue.done_tiles(place.job, place.frame)?;
+        // The frame's earlier tiles are read back only when its canvas was
+        // lost to a restart.
+        let queue = &*queue;
         s.assembler.place(
             (place.job, place.frame),
-            (width, height),
+            size,
             place.rect,
             &rgb,
             complete,
-            |canvas| load_tiles(s, canvas, &earlier),
+            |canvas| load_tiles(s, canvas, &queue.done_tiles(place.job, place.frame)?),
         )?
     };
     Ok(finished.map(|canvas| FinishFrame {

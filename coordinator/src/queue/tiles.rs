@@ -39,21 +39,38 @@ pub struct TaskPlace {
     pub rect: [u32; 4],
 }
 
+impl TaskPlace {
+    /// From a row of `id, job_id, frame, x, y, w, h`.
+    fn from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<Self> {
+        Ok(Self {
+            task: r.get(0)?,
+            job: r.get(1)?,
+            frame: r.get(2)?,
+            rect: [r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?],
+        })
+    }
+}
+
 impl Queue {
+    /// A job's frame size (width, height).
+    pub fn frame_size(&self, job: i64) -> Result<(u32, u32), QueueError> {
+        self.db
+            .query_row(
+                "SELECT width, height FROM jobs WHERE id = ?1",
+                params![job],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?
+            .ok_or(QueueError::NoSuchJob(job))
+    }
+
     /// Where a task belongs, whatever its state.
     pub fn task_place(&self, task: i64) -> Result<TaskPlace, QueueError> {
         self.db
             .query_row(
                 "SELECT id, job_id, frame, x, y, w, h FROM tasks WHERE id = ?1",
                 params![task],
-                |r| {
-                    Ok(TaskPlace {
-                        task: r.get(0)?,
-                        job: r.get(1)?,
-                        frame: r.get(2)?,
-                        rect: [r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?],
-                    })
-                },
+                TaskPlace::from_row,
             )
             .optional()?
             .ok_or(QueueError::NoSuchTask(task))
@@ -65,14 +82,7 @@ impl Queue {
             "SELECT id, job_id, frame, x, y, w, h FROM tasks
              WHERE job_id = ?1 AND frame = ?2 AND state = 'done' ORDER BY id",
         )?;
-        let rows = q.query_map(params![job, frame], |r| {
-            Ok(TaskPlace {
-                task: r.get(0)?,
-                job: r.get(1)?,
-                frame: r.get(2)?,
-                rect: [r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?],
-            })
-        })?;
+        let rows = q.query_map(params![job, frame], TaskPlace::from_row)?;
         Ok(rows.collect::<Result<_, _>>()?)
     }
 
