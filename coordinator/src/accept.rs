@@ -8,10 +8,15 @@
 //! tile files go. Encoding and writing the frame happen after the worker
 //! has its answer ([`FinishFrame`]), so a worker never waits for assembly;
 //! a restart finishes any frame stopped in between.
+//!
+//! A worker whose answer was lost (the coordinator died after recording
+//! the tile) sends the same upload again under the same lease: that is
+//! acknowledged as [`TileOutcome::AlreadyAccepted`] and changes nothing, so
+//! the worker learns the truth and the tile still counts once.
 
 use crate::assembly::{Canvas, decode_tile};
 use crate::error::ApiError;
-use crate::queue::{TaskPlace, TileReport};
+use crate::queue::{QueueError, TaskPlace, TileReport};
 use crate::state::{Shared, now};
 use crate::storage::write_atomic;
 
@@ -30,15 +35,23 @@ impl FinishFrame {
     }
 }
 
-/// Accepts `png` as task `task`'s tile under lease `epoch`; returns the
-/// frame to finish when it was the frame's last tile.
+/// What became of an uploaded tile.
+#[derive(Debug)]
+pub enum TileOutcome {
+    /// Recorded now; `finish` is the frame to write when it was the last tile.
+    Accepted { finish: Option<FinishFrame> },
+    /// Recorded earlier under this same lease: a retried upload.
+    AlreadyAccepted,
+}
+
+/// Accepts `png` as task `task`'s tile under lease `epoch`.
 pub fn accept_tile(
     s: &Shared,
     task: i64,
     epoch: i64,
     report: &TileReport,
     png: &[u8],
-) -> Result<Option<FinishFrame>, ApiError> {
+) -> Result<TileOutcome, ApiError> {
     let place = s.queue().task_place(task)?;
     let [_, _, w, h] = place.rect;
     let max_pixels = u64::from(w) * u64::from(h);
@@ -51,7 +64,13 @@ pub fn accept_tile(
     let rgb = decode_tile(png, w, h)?;
     let finished = {
         let mut queue = s.queue();
-        queue.check_live(task, epoch)?;
+        match queue.check_live(task, epoch) {
+            Ok(()) => {}
+            Err(QueueError::Stale { .. }) if queue.accepted_under(task, epoch)? => {
+                return Ok(TileOutcome::AlreadyAccepted);
+            }
+            Err(e) => return Err(e.into()),
+        }
         let size = queue.frame_size(place.job)?;
         write_atomic(&s.data.tile(place.job, task), png)
             .map_err(|e| ApiError::internal("storing a tile", e))?;
@@ -70,11 +89,13 @@ pub fn accept_tile(
             |canvas| load_tiles(s, canvas, &queue.done_tiles(place.job, place.frame)?),
         )?
     };
-    Ok(finished.map(|canvas| FinishFrame {
-        job: place.job,
-        frame: place.frame,
-        canvas,
-    }))
+    Ok(TileOutcome::Accepted {
+        finish: finished.map(|canvas| FinishFrame {
+            job: place.job,
+            frame: place.frame,
+            canvas,
+        }),
+    })
 }
 
 /// Fills a canvas from accepted tiles on disk.

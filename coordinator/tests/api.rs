@@ -210,11 +210,15 @@ fn tiled_frames_are_byte_identical_to_whole_local_renders() {
         let (png, sums) = render(&prepared, scene.frame_time(frame), &lease["rect"]);
         let r = server.upload(&lease, png.clone(), sums);
         assert_eq!(r.status(), StatusCode::OK);
-        // The same tile again is refused: its lease is finished.
-        assert_eq!(
-            error_code(server.upload(&lease, png, sums)),
-            (StatusCode::CONFLICT, "stale_lease".into())
-        );
+        let first: Value = r.json().unwrap();
+        assert_eq!(first["already_accepted"], false);
+        // The same upload again (its answer lost, say) is acknowledged and
+        // changes nothing: the exact RMSE below shows it was not counted.
+        let again = server.upload(&lease, png, sums);
+        assert_eq!(again.status(), StatusCode::OK);
+        let again: Value = again.json().unwrap();
+        assert_eq!(again["already_accepted"], true);
+        assert_eq!(again["frame_done"], false);
     }
     assert_eq!(order[0], 0, "preview-first");
     assert_eq!(order[6], 6, "then the last frame");

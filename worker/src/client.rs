@@ -55,6 +55,10 @@ pub struct TileReport {
 pub struct Accepted {
     #[serde(default)]
     pub frame_done: bool,
+    /// The coordinator had this tile already, from this lease: an earlier
+    /// upload went in but its answer was lost.
+    #[serde(default)]
+    pub already_accepted: bool,
 }
 
 /// A call that did not succeed. `call` names it (`PUT /v1/tasks/812/tile`).

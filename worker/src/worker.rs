@@ -174,7 +174,7 @@ impl Worker {
                 true
             }
             Ok(tile) => {
-                self.upload(lease, rect, tile, &beat, started);
+                self.upload(lease, rect, tile, started);
                 true
             }
             Err(Problem::Job(e)) => {
@@ -274,19 +274,16 @@ impl Worker {
     }
 
     /// Uploads a rendered tile, retrying transport failures (the
-    /// coordinator accepts a tile at most once, so a duplicate is safe).
-    fn upload(
-        &self,
-        lease: &Lease,
-        rect: Rect,
-        tile: Rendered,
-        beat: &Heartbeat,
-        started: Instant,
-    ) {
+    /// coordinator accepts a tile at most once, and answers a retry of an
+    /// upload it took with `already_accepted`, so a duplicate is safe).
+    /// Only the upload's own answer says whether the lease is lost: a
+    /// heartbeat refused after a coordinator restart may mean the tile went
+    /// in just before it.
+    fn upload(&self, lease: &Lease, rect: Rect, tile: Rendered, started: Instant) {
         let Rendered { png, report, time } = tile;
         let result = retry(
             UPLOAD_ATTEMPTS,
-            || beat.lost(),
+            || false,
             || {
                 self.client
                     .upload_tile(lease.task, lease.epoch, &report, png.clone())
@@ -303,6 +300,7 @@ impl Worker {
                 cpu_seconds = format_args!("{:.3}", report.cpu_seconds),
                 seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
                 frame_done = accepted.frame_done,
+                already_accepted = accepted.already_accepted,
                 "tile uploaded"
             ),
             Err(e) if e.lease_lost() => self.lost(lease),

@@ -246,6 +246,42 @@ fn an_upload_that_gets_no_good_answer_is_retried() {
     assert!(log.contains("database is locked"), "{log}");
 }
 
+/// The coordinator recorded the first upload but its answer was lost (it
+/// died): its heartbeats then refuse the finished lease, and only the
+/// retried upload can say the tile went in.
+#[test]
+fn an_upload_whose_answer_was_lost_is_retried_and_acknowledged() {
+    let puts = AtomicU32::new(0);
+    let fake = Fake::start(
+        move |r: &Request| match (r.method.as_str(), r.path.as_str()) {
+            ("POST", "/v1/lease") => lease(1, 7, [0, 0, 16, 16], 3, 0.15),
+            ("GET", "/v1/jobs/7/scene") => Reply::json(200, minimal_scene(16, 16)),
+            ("PUT", "/v1/tasks/1/tile") => {
+                if puts.fetch_add(1, Ordering::SeqCst) == 0 {
+                    // Long enough for a refused 50 ms heartbeat.
+                    std::thread::sleep(Duration::from_millis(300));
+                    Reply::error(503, "internal", "shutting down")
+                } else {
+                    Reply::json(200, json!({"frame_done": false, "already_accepted": true}))
+                }
+            }
+            ("POST", "/v1/tasks/1/heartbeat") if puts.load(Ordering::SeqCst) > 0 => {
+                Reply::error(409, "stale_lease", "task 1 epoch 3 is not live")
+            }
+            ("POST", "/v1/tasks/1/heartbeat") => Reply::json(200, json!({"lease_seconds": 0.15})),
+            _ => Reply::no_content(),
+        },
+    );
+    let dir = temp_dir("lost-answer");
+    let (status, log) = worker(&fake.url(), &dir, &["--once"]).wait(EXIT);
+    assert!(status.success(), "{log}");
+    assert_eq!(fake.calls("PUT", "/v1/tasks/1/tile").len(), 2, "{log}");
+    assert!(log.contains("already_accepted=true"), "{log}");
+    assert!(log.contains("tile uploaded"), "{log}");
+    assert!(!log.contains("no longer ours"), "{log}");
+    assert!(fake.calls("POST", "/v1/tasks/1/fail").is_empty(), "{log}");
+}
+
 #[test]
 fn a_coordinator_that_starts_late_is_waited_for() {
     let port = TcpListener::bind("127.0.0.1:0").unwrap();

@@ -108,6 +108,11 @@ fn stale_epochs_are_refused_and_nothing_is_accepted_twice() {
         ),
         "done once"
     );
+    assert!(q.accepted_under(second.task, second.epoch).unwrap());
+    assert!(
+        !q.accepted_under(first.task, first.epoch).unwrap(),
+        "the expired lease did not deliver it"
+    );
     assert_eq!(q.status(j).unwrap().state, "running", "until written");
     assert_eq!(q.unwritten_frames().unwrap(), vec![(j, 0)]);
     q.mark_written(j, 0).unwrap();

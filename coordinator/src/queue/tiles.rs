@@ -93,6 +93,20 @@ impl Queue {
         Ok(())
     }
 
+    /// Whether the task was accepted under lease `epoch` (so an upload
+    /// under it again is a retry whose answer was lost).
+    pub fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, QueueError> {
+        Ok(self
+            .db
+            .query_row(
+                "SELECT 1 FROM tasks WHERE id = ?1 AND epoch = ?2 AND state = 'done'",
+                params![task, epoch],
+                |_| Ok(()),
+            )
+            .optional()?
+            .is_some())
+    }
+
     /// Marks a leased task done and adds its report to its frame. The
     /// caller has already stored the tile where assembly will find it.
     pub fn accept_tile(

@@ -15,7 +15,7 @@ use serde_json::json;
 use tokio::time::Instant;
 
 use super::body;
-use crate::accept::accept_tile;
+use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
 use crate::queue::{TaskState, TileReport, WorkerId};
@@ -248,9 +248,21 @@ pub async fn upload_tile(
         .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
     let report = query.report()?;
     let png = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
-    let finish = state
+    let finish = match state
         .blocking(move |s| accept_tile(s, task, query.epoch, &report, &png))
-        .await?;
+        .await?
+    {
+        TileOutcome::Accepted { finish } => finish,
+        TileOutcome::AlreadyAccepted => {
+            tracing::info!(
+                task,
+                "tile upload retried after an answer was lost: already accepted"
+            );
+            return Ok(Json(
+                json!({ "frame_done": false, "already_accepted": true }),
+            ));
+        }
+    };
     let frame_done = finish.is_some();
     if let Some(finish) = finish {
         // The tile is durable and recorded: answer now, assemble after.
@@ -266,7 +278,9 @@ pub async fn upload_tile(
             }
         });
     }
-    Ok(Json(json!({ "frame_done": frame_done })))
+    Ok(Json(
+        json!({ "frame_done": frame_done, "already_accepted": false }),
+    ))
 }
 
 pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Response, ApiError> {
