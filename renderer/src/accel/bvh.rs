@@ -1,10 +1,13 @@
 //! A bounding volume hierarchy over anything with bounds.
 //!
 //! Built top-down as a binary tree with binned surface-area-heuristic
-//! splits over all three axes, then collapsed into a 4-wide tree: each node
-//! holds the boxes of up to four children side by side (structure of
-//! arrays, 128 bytes), so one SIMD slab test checks all four and the tree
-//! is half as deep, which halves the cache misses of a ray's descent.
+//! splits over all three axes, then collapsed into an 8-wide tree: each
+//! node holds the boxes of up to eight children side by side (structure of
+//! arrays in two halves of four, 256 bytes), so two independent 4-lane
+//! SIMD slab tests check all eight and the tree is a third as deep as the
+//! binary one. A ray's descent is a chain of dependent loads, each a cache
+//! miss once the tree outgrows the cache, so fewer levels is what counts;
+//! the four cache lines of one node are fetched together.
 //! Traversal visits hit children nearest first from a fixed stack and never
 //! opens a subtree that starts beyond the current hit. The primitives stay
 //! with the caller: the BVH only reorders indices and calls back with them,
@@ -24,12 +27,19 @@ const TRAVERSAL_COST: f32 = 0.5;
 /// Depth cap of the binary build tree.
 const MAX_DEPTH: usize = 62;
 /// Children per node of the traversal tree.
-const WIDTH: usize = 4;
+const WIDTH: usize = 8;
+/// SIMD lanes of one slab test; a node is WIDTH / LANES halves.
+const LANES: usize = 4;
+const HALVES: usize = WIDTH / LANES;
 /// Traversal stack: at most WIDTH − 1 entries pushed per level.
 const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
-/// Trees at most this deep (in wide nodes) use the small stack.
-const SHALLOW_DEPTH: usize = 10;
+/// The stack is zeroed on every query, so trees at most this deep (in wide
+/// nodes) get a smaller one: a scene's top level, and meshes of up to
+/// millions of triangles.
+const SHALLOW_DEPTH: usize = 4;
 const SHALLOW_STACK: usize = (WIDTH - 1) * SHALLOW_DEPTH + 1;
+const MEDIUM_DEPTH: usize = 12;
+const MEDIUM_STACK: usize = (WIDTH - 1) * MEDIUM_DEPTH + 1;
 
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
@@ -76,19 +86,34 @@ impl Child {
     }
 }
 
-/// A node of the traversal tree: up to four children's boxes, as
-/// structure of arrays (`min[axis][child]`), and where each child leads.
+/// A node of the traversal tree: up to eight children's boxes, as
+/// structure of arrays, and where each child leads.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct WideNode {
-    min: [[f32; WIDTH]; 3],
-    max: [[f32; WIDTH]; 3],
+    /// `planes[half][axis][lane]` is the lower bound on `axis` of child
+    /// `LANES·half + lane`, `planes[half][3 + axis][lane]` its upper bound,
+    /// so a ray picks its near and far plane per axis once (by its
+    /// direction's signs), not per node.
+    planes: [[[f32; LANES]; 6]; HALVES],
     index: [u32; WIDTH],
     /// 0: interior node; else leaf size (unused slots: 0, and not in `used`).
     count: [u16; WIDTH],
     /// Bit k set: child slot k is in use.
     used: u32,
-    _pad: u32,
+}
+
+impl WideNode {
+    const EMPTY: Self = {
+        let lower = [f32::INFINITY; LANES];
+        let upper = [f32::NEG_INFINITY; LANES];
+        Self {
+            planes: [[lower, lower, lower, upper, upper, upper]; HALVES],
+            index: [0; WIDTH],
+            count: [0; WIDTH],
+            used: 0,
+        }
+    };
 }
 
 /// What a closure tells the any-hit traversal.
@@ -174,20 +199,14 @@ impl Bvh {
             kids.extend_from_slice(&tree.pairs[opened.offset as usize].0);
         }
         let slot = self.nodes.len();
-        self.nodes.push(WideNode {
-            min: [[f32::INFINITY; WIDTH]; 3],
-            max: [[f32::NEG_INFINITY; WIDTH]; 3],
-            index: [0; WIDTH],
-            count: [0; WIDTH],
-            used: 0,
-            _pad: 0,
-        });
+        self.nodes.push(WideNode::EMPTY);
         for (k, kid) in kids.iter().enumerate() {
             let child = self.collapse(tree, kid, depth + 1);
             let wide = &mut self.nodes[slot];
             for axis in 0..3 {
-                wide.min[axis][k] = kid.min[axis];
-                wide.max[axis][k] = kid.max[axis];
+                let (half, lane) = (k / LANES, k % LANES);
+                wide.planes[half][axis][lane] = kid.min[axis];
+                wide.planes[half][3 + axis][lane] = kid.max[axis];
             }
             wide.index[k] = child.index;
             wide.count[k] = child.count as u16;
@@ -260,6 +279,8 @@ impl Bvh {
         // top level) get a small one.
         if self.depth <= SHALLOW_DEPTH {
             self.closest_with::<SHALLOW_STACK, F>(o, d, t_max, test)
+        } else if self.depth <= MEDIUM_DEPTH {
+            self.closest_with::<MEDIUM_STACK, F>(o, d, t_max, test)
         } else {
             self.closest_with::<STACK, F>(o, d, t_max, test)
         }
@@ -319,7 +340,7 @@ impl Bvh {
                         continue;
                     }
                     _ => {
-                        // Three or four: insertion sort by entry distance,
+                        // Three or more: insertion sort by entry distance,
                         // push all but the nearest, farthest first.
                         let mut order = [(0u64, 0.0f32); WIDTH];
                         let mut n = 0;
@@ -368,6 +389,8 @@ impl Bvh {
     {
         if self.depth <= SHALLOW_DEPTH {
             self.any_with::<SHALLOW_STACK, F>(o, d, t_max, visit)
+        } else if self.depth <= MEDIUM_DEPTH {
+            self.any_with::<MEDIUM_STACK, F>(o, d, t_max, visit)
         } else {
             self.any_with::<STACK, F>(o, d, t_max, visit)
         }
@@ -461,9 +484,26 @@ impl BinaryTree {
 }
 
 /// A ray prepared for slab tests against nodes.
+///
+/// Per axis the ray meets a box's lower plane first when it runs towards
+/// +axis and its upper plane first otherwise, so `near[axis]` and
+/// `far[axis]` index [`WideNode::planes`] and no per-node min/max sorts
+/// the two distances. pbrt widens the exit distance by 2γ₃ so that
+/// rounding never culls a box the ray grazes; here the widening is folded
+/// into the far planes' reciprocal (`inv_far`, by 4γ₃, which also covers
+/// that product's own rounding), which takes a multiply off every node
+/// test's dependency chain.
 struct BoxRay {
     o: [Vec4; 3],
     inv_d: [Vec4; 3],
+    inv_far: [Vec4; 3],
+    near: [usize; 3],
+    far: [usize; 3],
+}
+
+/// How much the exit distances are widened (see [`BoxRay`]).
+fn far_widening() -> f32 {
+    1.0 + 4.0 * gamma(3)
 }
 
 impl BoxRay {
@@ -477,32 +517,38 @@ impl BoxRay {
                 1.0 / c
             }
         };
+        let inv = [inv(d.x), inv(d.y), inv(d.z)];
+        // By the reciprocal's sign, so that −0 picks like a negative.
+        let backwards = |axis: usize| inv[axis].is_sign_negative();
+        let near = [0, 1, 2].map(|a| if backwards(a) { 3 + a } else { a });
+        let far = [0, 1, 2].map(|a| if backwards(a) { a } else { 3 + a });
         Self {
             o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
-            inv_d: [
-                Vec4::splat(inv(d.x)),
-                Vec4::splat(inv(d.y)),
-                Vec4::splat(inv(d.z)),
-            ],
+            inv_d: inv.map(Vec4::splat),
+            inv_far: inv.map(|i| Vec4::splat(i * far_widening())),
+            near,
+            far,
         }
     }
 
-    /// Entry distances of the ray into the node's four boxes within
-    /// [0, t_max], and a bit mask of the boxes it meets. The exit distance
-    /// is widened by 2γ₃ (pbrt) so that rounding never culls a box the ray
-    /// grazes; zero-thickness boxes still hit.
+    /// Entry distances of the ray into the node's eight boxes within
+    /// [0, t_max], and a bit mask of the boxes it meets (zero-thickness
+    /// boxes included).
     #[inline(always)]
     fn entries(&self, node: &WideNode, t_max: f32) -> ([f32; WIDTH], u32) {
-        let mut near = Vec4::ZERO;
-        let mut far = Vec4::splat(t_max);
-        for axis in 0..3 {
-            let t0 = (Vec4::from(node.min[axis]) - self.o[axis]) * self.inv_d[axis];
-            let t1 = (Vec4::from(node.max[axis]) - self.o[axis]) * self.inv_d[axis];
-            near = near.max(t0.min(t1));
-            far = far.min(t0.max(t1));
+        let far_limit = Vec4::splat(t_max * far_widening());
+        let mut entry = [0.0; WIDTH];
+        let mut mask = 0;
+        for (half, planes) in node.planes.iter().enumerate() {
+            let t_near = |a: usize| (Vec4::from(planes[self.near[a]]) - self.o[a]) * self.inv_d[a];
+            let t_far = |a: usize| (Vec4::from(planes[self.far[a]]) - self.o[a]) * self.inv_far[a];
+            // Balanced trees of max/min: two steps of latency, not three.
+            let near = t_near(0).max(t_near(1)).max(t_near(2).max(Vec4::ZERO));
+            let far = t_far(0).min(t_far(1)).min(t_far(2).min(far_limit));
+            entry[half * LANES..(half + 1) * LANES].copy_from_slice(&near.to_array());
+            mask |= near.cmple(far).bitmask() << (half * LANES);
         }
-        let far = far * (1.0 + 2.0 * gamma(3));
-        (near.to_array(), near.cmple(far).bitmask())
+        (entry, mask)
     }
 
     /// Whether the ray meets `b` within [0, t_max].
