@@ -158,6 +158,11 @@ fn main() {
     }
     let mesh = mesh.expect("at least one run");
     println!(
+        "packets: {} ({:.0}% of their lanes used)",
+        mesh.packet_count(),
+        100.0 * mesh.triangle_count() as f64 / (4 * mesh.packet_count()) as f64
+    );
+    println!(
         "BVH build (1 thread, includes vertex normals): median {:.3} s",
         median(build_times)
     );

@@ -19,9 +19,8 @@ use crate::geometry::{Aabb, gamma};
 
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
-/// Leaves never hold more than this many primitives unless they all share
-/// one centroid.
-const MAX_LEAF: usize = 4;
+/// Leaves of one-at-a-time primitives (see [`LeafShape`]).
+const SINGLE: LeafShape = LeafShape { group: 1, max: 4 };
 /// Relative cost of a node traversal step against one primitive test.
 const TRAVERSAL_COST: f32 = 0.5;
 /// Depth cap of the binary build tree.
@@ -116,6 +115,27 @@ impl WideNode {
     };
 }
 
+/// How leaves are tested, which sets what a leaf costs the SAH.
+///
+/// A caller that tests `group` primitives at once (a SIMD packet of
+/// triangles) pays per started group, so the SAH rightly prefers leaves of
+/// whole groups: fewer, fuller leaves and a shallower tree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LeafShape {
+    /// Primitives tested together.
+    pub group: usize,
+    /// Leaves never hold more than this many primitives unless they all
+    /// share one centroid.
+    pub max: usize,
+}
+
+impl LeafShape {
+    /// The SAH cost of testing `n` primitives, in group tests.
+    fn cost(self, n: usize) -> f32 {
+        n.div_ceil(self.group) as f32
+    }
+}
+
 /// What a closure tells the any-hit traversal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Visit {
@@ -127,8 +147,6 @@ pub enum Visit {
 /// primitive indices in leaf order.
 #[derive(Debug, Clone, Default)]
 pub struct Bvh {
-    /// Leaf slots are the primitive indices (see `with_identity_order`).
-    identity: bool,
     /// Depth of the wide tree (1 for a lone root).
     depth: usize,
     nodes: Vec<WideNode>,
@@ -138,9 +156,18 @@ pub struct Bvh {
 }
 
 /// The binary tree the build makes before collapsing it.
-#[derive(Default)]
 struct BinaryTree {
+    shape: LeafShape,
     pairs: Vec<NodePair>,
+}
+
+impl Default for BinaryTree {
+    fn default() -> Self {
+        Self {
+            shape: SINGLE,
+            pairs: Vec::new(),
+        }
+    }
 }
 
 struct BuildItem {
@@ -150,8 +177,14 @@ struct BuildItem {
 }
 
 impl Bvh {
-    /// Builds over the given primitive bounds; empty boxes are left out.
+    /// Builds over the given primitive bounds, for primitives tested one at
+    /// a time; empty boxes are left out.
     pub fn build(bounds: &[Aabb]) -> Self {
+        Self::build_with(bounds, SINGLE)
+    }
+
+    /// Builds with leaves shaped for `shape`; empty boxes are left out.
+    pub fn build_with(bounds: &[Aabb], shape: LeafShape) -> Self {
         let mut items: Vec<BuildItem> = bounds
             .iter()
             .enumerate()
@@ -164,7 +197,10 @@ impl Bvh {
             .collect();
         let mut bvh = Bvh::default();
         if !items.is_empty() {
-            let mut tree = BinaryTree::default();
+            let mut tree = BinaryTree {
+                shape,
+                ..BinaryTree::default()
+            };
             tree.pairs.reserve(items.len());
             let root = tree.build_node(&mut items, 0, 0);
             bvh.root_bounds = Aabb::new(root.min.into(), root.max.into());
@@ -233,26 +269,46 @@ impl Bvh {
         &self.order
     }
 
-    /// The same tree reporting leaf slots instead of primitive indices, for
-    /// callers that have stored their primitives in [`Bvh::leaf_order`].
-    pub fn with_identity_order(mut self) -> Self {
-        for (slot, index) in self.order.iter_mut().enumerate() {
-            *index = slot as u32;
+    /// Renumbers every leaf's first slot by `f(first, count)`, for callers
+    /// that store a leaf's primitives in their own layout (packets); the
+    /// leaf callbacks of [`Bvh::closest_leaf`] and [`Bvh::any_leaf`] then
+    /// get the new numbers. Leaves are visited in depth-first order.
+    pub fn map_leaves(&mut self, mut f: impl FnMut(u32, u32) -> u32) {
+        let Some(root) = self.root else {
+            return;
+        };
+        if root.count > 0 {
+            self.root = Some(Child {
+                index: f(root.index, root.count),
+                count: root.count,
+            });
+            return;
         }
-        self.identity = true;
-        self
+        let mut pending = vec![root.index as usize];
+        while let Some(n) = pending.pop() {
+            let node = &mut self.nodes[n];
+            for k in 0..WIDTH {
+                if node.used & (1 << k) == 0 {
+                    continue;
+                }
+                if node.count[k] > 0 {
+                    node.index[k] = f(node.index[k], u32::from(node.count[k]));
+                }
+            }
+            // Interior children last-first onto the stack, so the first is
+            // renumbered first.
+            for k in (0..WIDTH).rev() {
+                if node.used & (1 << k) != 0 && node.count[k] == 0 {
+                    pending.push(node.index[k] as usize);
+                }
+            }
+        }
     }
 
     /// The primitive indices of a leaf.
     #[inline]
     fn leaf(&self, leaf: Child) -> impl Iterator<Item = u32> + '_ {
-        (leaf.index..leaf.index + leaf.count).map(move |slot| {
-            if self.identity {
-                slot
-            } else {
-                self.order[slot as usize]
-            }
-        })
+        (leaf.index..leaf.index + leaf.count).map(move |slot| self.order[slot as usize])
     }
 
     /// Bounds of everything in the hierarchy.
@@ -271,9 +327,33 @@ impl Bvh {
     /// beyond the current hit is never opened. Returns the final `t_max` if
     /// anything was hit.
     #[inline]
-    pub fn closest<F>(&self, o: Vec3, d: Vec3, t_max: f32, test: F) -> Option<f32>
+    pub fn closest<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut test: F) -> Option<f32>
     where
         F: FnMut(u32, f32) -> Option<f32>,
+    {
+        self.closest_leaf(o, d, t_max, |first, count, mut t_max| {
+            let mut hit = None;
+            for prim in self.leaf(Child {
+                index: first,
+                count,
+            }) {
+                if let Some(t) = test(prim, t_max) {
+                    t_max = t;
+                    hit = Some(t);
+                }
+            }
+            hit
+        })
+    }
+
+    /// [`Bvh::closest`] with the leaf left to the caller: `test(first,
+    /// count, t_max)` tests the leaf's primitives (slots `first..first +
+    /// count`, or as renumbered by [`Bvh::map_leaves`]) and returns the
+    /// nearest hit closer than `t_max`.
+    #[inline]
+    pub fn closest_leaf<F>(&self, o: Vec3, d: Vec3, t_max: f32, test: F) -> Option<f32>
+    where
+        F: FnMut(u32, u32, f32) -> Option<f32>,
     {
         // The stack is zeroed on every call, so shallow trees (most scenes'
         // top level) get a small one.
@@ -295,7 +375,7 @@ impl Bvh {
         mut test: F,
     ) -> Option<f32>
     where
-        F: FnMut(u32, f32) -> Option<f32>,
+        F: FnMut(u32, u32, f32) -> Option<f32>,
     {
         let mut current = self.root?;
         let ray = BoxRay::new(o, d);
@@ -308,11 +388,9 @@ impl Bvh {
         let mut top = 0usize;
         loop {
             if current.count > 0 {
-                for prim in self.leaf(current) {
-                    if let Some(t) = test(prim, t_max) {
-                        t_max = t;
-                        hit = true;
-                    }
+                if let Some(t) = test(current.index, current.count, t_max) {
+                    t_max = t;
+                    hit = true;
                 }
             } else {
                 let node = &self.nodes[current.index as usize];
@@ -383,9 +461,29 @@ impl Bvh {
     /// Visits every primitive whose box the segment (0, t_max) touches,
     /// until `visit` says stop. Returns true if it stopped early.
     #[inline]
-    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, visit: F) -> bool
+    pub fn any<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
     where
         F: FnMut(u32) -> Visit,
+    {
+        self.any_leaf(o, d, t_max, |first, count| {
+            for prim in self.leaf(Child {
+                index: first,
+                count,
+            }) {
+                if visit(prim) == Visit::Stop {
+                    return Visit::Stop;
+                }
+            }
+            Visit::Continue
+        })
+    }
+
+    /// [`Bvh::any`] with the leaf left to the caller: `visit(first, count)`
+    /// as for [`Bvh::closest_leaf`].
+    #[inline]
+    pub fn any_leaf<F>(&self, o: Vec3, d: Vec3, t_max: f32, visit: F) -> bool
+    where
+        F: FnMut(u32, u32) -> Visit,
     {
         if self.depth <= SHALLOW_DEPTH {
             self.any_with::<SHALLOW_STACK, F>(o, d, t_max, visit)
@@ -399,7 +497,7 @@ impl Bvh {
     #[inline]
     fn any_with<const N: usize, F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
     where
-        F: FnMut(u32) -> Visit,
+        F: FnMut(u32, u32) -> Visit,
     {
         let Some(mut current) = self.root else {
             return false;
@@ -412,10 +510,8 @@ impl Bvh {
         let mut top = 0usize;
         loop {
             if current.count > 0 {
-                for prim in self.leaf(current) {
-                    if visit(prim) == Visit::Stop {
-                        return true;
-                    }
+                if visit(current.index, current.count) == Visit::Stop {
+                    return true;
                 }
             } else {
                 let node = &self.nodes[current.index as usize];
@@ -457,10 +553,10 @@ impl BinaryTree {
         if items.len() <= 1 || depth >= MAX_DEPTH {
             return leaf;
         }
-        let split = best_split(items, bounds).or_else(|| {
+        let split = best_split(items, bounds, self.shape).or_else(|| {
             // SAH found no useful split (or all centroids coincide): keep a
             // small leaf, split a big one evenly along the widest axis.
-            (items.len() > MAX_LEAF).then(|| {
+            (items.len() > self.shape.max).then(|| {
                 let axis = bounds.extent().max_position();
                 items.sort_by(|a, b| a.centroid[axis].total_cmp(&b.centroid[axis]));
                 (axis, items.len() / 2)
@@ -566,7 +662,7 @@ impl BoxRay {
 /// The SAH-best split of `items` into a prefix and a suffix (the items are
 /// partitioned in place), as (axis, prefix length), trying every axis;
 /// `None` when a leaf is cheaper and small enough.
-fn best_split(items: &mut [BuildItem], bounds: Aabb) -> Option<(usize, usize)> {
+fn best_split(items: &mut [BuildItem], bounds: Aabb, shape: LeafShape) -> Option<(usize, usize)> {
     let centroid_bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.grow(it.centroid));
     let extent = centroid_bounds.extent();
     let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, last left bin)
@@ -600,7 +696,7 @@ fn best_split(items: &mut [BuildItem], bounds: Aabb) -> Option<(usize, usize)> {
             if nl == 0 || nr == 0 {
                 continue;
             }
-            let cost = acc.area() * nl as f32 + right_area[b + 1] * nr as f32;
+            let cost = acc.area() * shape.cost(nl) + right_area[b + 1] * shape.cost(nr);
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, axis, b));
             }
@@ -609,8 +705,8 @@ fn best_split(items: &mut [BuildItem], bounds: Aabb) -> Option<(usize, usize)> {
     let (cost, axis, last_left) = best?;
     let parent_area = bounds.area().max(f32::MIN_POSITIVE);
     let split_cost = TRAVERSAL_COST + cost / parent_area;
-    let leaf_cost = items.len() as f32;
-    if !cost.is_finite() || (split_cost >= leaf_cost && items.len() <= MAX_LEAF) {
+    let leaf_cost = shape.cost(items.len());
+    if !cost.is_finite() || (split_cost >= leaf_cost && items.len() <= shape.max) {
         return None;
     }
     let bin_of = binning(centroid_bounds, axis);
@@ -722,6 +818,51 @@ mod tests {
         let mut order = bvh.order.clone();
         order.sort_unstable();
         assert_eq!(order, (0..1000).collect::<Vec<u32>>());
+    }
+
+    #[test]
+    fn grouped_leaves_are_fuller_and_renumbered() {
+        let prims = boxes(2000);
+        let shape = LeafShape { group: 4, max: 8 };
+        let mut bvh = Bvh::build_with(&prims, shape);
+        let order = bvh.order.clone();
+        let mut leaves = Vec::new();
+        // Renumber leaves 0, 1, 2, … in visiting order, as packets would be.
+        bvh.map_leaves(|first, count| {
+            assert!(count as usize <= shape.max);
+            leaves.push((first, count));
+            leaves.len() as u32 - 1
+        });
+        let mut covered: Vec<u32> = leaves
+            .iter()
+            .flat_map(|&(first, count)| order[first as usize..(first + count) as usize].to_vec())
+            .collect();
+        covered.sort_unstable();
+        assert_eq!(
+            covered,
+            (0..2000).collect::<Vec<u32>>(),
+            "each primitive once"
+        );
+        let mut single = Bvh::build(&prims);
+        let mut single_leaves = 0;
+        single.map_leaves(|first, _| {
+            single_leaves += 1;
+            first
+        });
+        assert!(
+            leaves.len() < single_leaves,
+            "grouped tests make fuller leaves: {} against {single_leaves}",
+            leaves.len()
+        );
+        // Every leaf a ray reaches comes back under its new number.
+        let o = prims[0].centroid() - Vec3::new(200.0, 0.0, 0.0);
+        let mut seen = Vec::new();
+        bvh.any_leaf(o, Vec3::X, f32::INFINITY, |leaf, count| {
+            assert_eq!(leaves[leaf as usize].1, count);
+            seen.push(leaf);
+            Visit::Continue
+        });
+        assert!(!seen.is_empty());
     }
 
     #[test]

@@ -15,12 +15,14 @@ mod ray;
 mod sphere;
 mod transform;
 mod triangle;
+mod triangle4;
 
 pub use aabb::Aabb;
 pub use error_bounds::{gamma, offset_ray_origin};
 pub use ray::Ray;
 pub use transform::Transform;
 pub use triangle::{RayShear, TriangleHit};
+pub use triangle4::{PACKET, PacketShear, TrianglePacket};
 
 use glam::Vec3;
 

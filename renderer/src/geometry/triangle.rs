@@ -35,13 +35,7 @@ pub struct TriangleHit {
 impl RayShear {
     /// The shear for o + t·d (d need not be normalised, but non-zero).
     pub fn new(origin: Vec3, d: Vec3) -> Self {
-        let kz = d.abs().max_position();
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        // Keep the winding: swapping x and y when looking down −z.
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        let [kx, ky, kz] = shear_axes(d);
         let perm = match (kx, ky, kz) {
             (1, 2, 0) => 0,
             (2, 1, 0) => 1,
@@ -94,17 +88,7 @@ impl RayShear {
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
         if u == 0.0 || v == 0.0 || w == 0.0 {
-            let (ax, ay, bx, by, cx, cy) = (
-                f64::from(ax),
-                f64::from(ay),
-                f64::from(bx),
-                f64::from(by),
-                f64::from(cx),
-                f64::from(cy),
-            );
-            u = (cx * by - cy * bx) as f32;
-            v = (ax * cy - ay * cx) as f32;
-            w = (bx * ay - by * ax) as f32;
+            [u, v, w] = edge_functions_f64([ax, ay, bx, by, cx, cy]);
         }
         if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
             return None;
@@ -132,6 +116,30 @@ impl RayShear {
             b: [u * inv, v * inv, w * inv],
         })
     }
+}
+
+/// The axes (kx, ky, kz) of the sheared space: z along the direction's
+/// largest component, x and y keeping the winding.
+pub(super) fn shear_axes(d: Vec3) -> [usize; 3] {
+    let kz = d.abs().max_position();
+    let mut kx = (kz + 1) % 3;
+    let mut ky = (kx + 1) % 3;
+    // Keep the winding: swapping x and y when looking down −z.
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    [kx, ky, kz]
+}
+
+/// The three edge functions of a sheared triangle (ax, ay, bx, by, cx,
+/// cy) in f64, for when some came out exactly zero in f32.
+pub(super) fn edge_functions_f64(sheared: [f32; 6]) -> [f32; 3] {
+    let [ax, ay, bx, by, cx, cy] = sheared.map(f64::from);
+    [
+        (cx * by - cy * bx) as f32,
+        (ax * cy - ay * cx) as f32,
+        (bx * ay - by * ax) as f32,
+    ]
 }
 
 #[cfg(test)]

@@ -3,8 +3,11 @@
 //! A mesh lives in its object space with a BVH over its triangles; the
 //! scene places it any number of times as instances (a transform and a
 //! material each), so a file used by several nodes is loaded and indexed
-//! once. Triangles are stored in BVH leaf order for locality, each with the
-//! index it had in the file.
+//! once. Triangles are stored by BVH leaf, in depth-first leaf order for
+//! locality, as SIMD packets of four ([`TrianglePacket`]): a leaf is one or
+//! two packets, tested a packet at a time, and the BVH is built for that
+//! (leaves of whole packets). A triangle's slot is 4·packet + lane; its
+//! packet keeps the index it had in the file.
 
 pub mod generate;
 mod normals;
@@ -12,23 +15,30 @@ mod obj;
 
 use glam::Vec3;
 
-use crate::accel::{Bvh, Visit};
-use crate::geometry::{Aabb, RayShear, TriangleHit, gamma};
+use crate::accel::{Bvh, LeafShape, Visit};
+use crate::geometry::{Aabb, PACKET, PacketShear, TriangleHit, TrianglePacket, gamma};
 
 pub use obj::{MeshError, parse_obj};
+
+/// Leaves of whole packets; at most two packets a leaf.
+const LEAVES: LeafShape = LeafShape {
+    group: PACKET,
+    max: 2 * PACKET,
+};
 
 /// An indexed triangle mesh ready for ray queries.
 #[derive(Debug, Clone)]
 pub struct TriangleMesh {
     /// One unit normal per position (from the file, or computed).
     normals: Vec<Vec3>,
-    /// Vertex indices, in BVH leaf order.
+    /// Vertex indices by slot (a packet's unused lanes repeat a used one).
     triangles: Vec<[u32; 3]>,
-    /// The same triangles' corner positions, stored inline so that a leaf
+    /// The corner positions, four triangles to a packet, so that a leaf
     /// test reads one contiguous run of memory.
-    corners: Vec<[Vec3; 3]>,
-    /// For each stored triangle, its index among the file's triangles.
-    file_index: Vec<u32>,
+    packets: Vec<TrianglePacket>,
+    /// Triangles kept (slots in unused lanes not counted).
+    triangle_count: usize,
+    /// Leaves numbered by first packet, counted in triangles.
     bvh: Bvh,
     /// Triangles dropped at load because they had no area.
     pub degenerate_dropped: usize,
@@ -36,7 +46,7 @@ pub struct TriangleMesh {
     pub normals_from_file: bool,
 }
 
-/// A ray's hit on a mesh: stored triangle slot, distance, barycentrics.
+/// A ray's hit on a mesh: triangle slot, distance, barycentrics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeshHit {
     pub triangle: u32,
@@ -82,21 +92,32 @@ impl TriangleMesh {
                 Aabb::new(a.min(b).min(c), a.max(b).max(c))
             })
             .collect();
-        let bvh = Bvh::build(&bounds);
-        // Store triangles in leaf order so leaves read contiguous memory.
+        let mut bvh = Bvh::build_with(&bounds, LEAVES);
         let order = bvh.leaf_order().to_vec();
-        let triangles: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
-        let file_index: Vec<u32> = order.iter().map(|&i| file_index[i as usize]).collect();
-        let bvh = bvh.with_identity_order();
-        let corners = triangles
-            .iter()
-            .map(|t| t.map(|i| positions[i as usize]))
-            .collect();
+        let triangle_count = order.len();
+        let (mut packets, mut slots) = (Vec::new(), Vec::new());
+        // Each leaf's triangles into whole packets, leaves depth-first.
+        bvh.map_leaves(|first, count| {
+            let packet = packets.len() as u32;
+            let leaf = &order[first as usize..(first + count) as usize];
+            for chunk in leaf.chunks(PACKET) {
+                let corners: Vec<([Vec3; 3], u32)> = chunk
+                    .iter()
+                    .map(|&i| {
+                        let corners = triangles[i as usize].map(|v| positions[v as usize]);
+                        (corners, file_index[i as usize])
+                    })
+                    .collect();
+                packets.push(TrianglePacket::new(&corners));
+                slots.extend((0..PACKET).map(|l| chunk[l.min(chunk.len() - 1)]));
+            }
+            packet
+        });
         Self {
-            corners,
             normals,
-            triangles,
-            file_index,
+            triangles: slots.iter().map(|&i| triangles[i as usize]).collect(),
+            packets,
+            triangle_count,
             bvh,
             degenerate_dropped,
             normals_from_file,
@@ -104,7 +125,13 @@ impl TriangleMesh {
     }
 
     pub fn triangle_count(&self) -> usize {
-        self.triangles.len()
+        self.triangle_count
+    }
+
+    /// SIMD packets the triangles are stored in (a measure of how full
+    /// the leaves are: `triangle_count / (4 · packet_count)`).
+    pub fn packet_count(&self) -> usize {
+        self.packets.len()
     }
 
     pub fn bounds(&self) -> Aabb {
@@ -113,12 +140,29 @@ impl TriangleMesh {
 
     /// The file's index of the triangle stored at `slot`.
     pub fn file_triangle(&self, slot: u32) -> u32 {
-        self.file_index[slot as usize]
+        self.packets[slot as usize / PACKET].id(slot as usize % PACKET)
     }
 
     #[inline]
     fn vertices(&self, slot: u32) -> [Vec3; 3] {
-        self.corners[slot as usize]
+        self.packets[slot as usize / PACKET].corners(slot as usize % PACKET)
+    }
+
+    /// A leaf's packets (from `first`, `count` triangles) as (packet, lanes
+    /// in use), with the lane of slot `skip` left out.
+    #[inline]
+    fn leaf_packets(first: u32, count: u32, skip: Option<u32>) -> impl Iterator<Item = (u32, u32)> {
+        (0..count.div_ceil(PACKET as u32)).map(move |k| {
+            let packet = first + k;
+            let used = (count - k * PACKET as u32).min(PACKET as u32);
+            let mut lanes = (1u32 << used) - 1;
+            if let Some(skip) = skip
+                && skip / PACKET as u32 == packet
+            {
+                lanes &= !(1 << (skip % PACKET as u32));
+            }
+            (packet, lanes)
+        })
     }
 
     /// The nearest hit along o + t·d in (0, t_max), skipping triangle slot
@@ -126,20 +170,25 @@ impl TriangleMesh {
     /// leaving it again).
     #[inline]
     pub fn closest(&self, o: Vec3, d: Vec3, t_max: f32, skip: Option<u32>) -> Option<MeshHit> {
-        let shear = RayShear::new(o, d);
+        let shear = PacketShear::new(o, d);
         let mut best = None;
-        self.bvh.closest(o, d, t_max, |slot, t_max| {
-            if Some(slot) == skip {
-                return None;
-            }
-            let [a, b, c] = self.vertices(slot);
-            let hit = shear.intersect(a, b, c, t_max)?;
-            best = Some(MeshHit {
-                triangle: slot,
-                hit,
-            });
-            Some(hit.t)
-        })?;
+        self.bvh
+            .closest_leaf(o, d, t_max, |first, count, mut t_max| {
+                let mut nearest = None;
+                for (packet, lanes) in Self::leaf_packets(first, count, skip) {
+                    if let Some((lane, hit)) =
+                        shear.closest(&self.packets[packet as usize], t_max, lanes)
+                    {
+                        t_max = hit.t;
+                        nearest = Some(hit.t);
+                        best = Some(MeshHit {
+                            triangle: packet * PACKET as u32 + lane as u32,
+                            hit,
+                        });
+                    }
+                }
+                nearest
+            })?;
         best
     }
 
@@ -154,16 +203,17 @@ impl TriangleMesh {
         skip: Option<u32>,
         mut crossing: impl FnMut() -> Visit,
     ) -> bool {
-        let shear = RayShear::new(o, d);
-        self.bvh.any(o, d, t_max, |slot| {
-            if Some(slot) == skip {
-                return Visit::Continue;
+        let shear = PacketShear::new(o, d);
+        self.bvh.any_leaf(o, d, t_max, |first, count| {
+            for (packet, lanes) in Self::leaf_packets(first, count, skip) {
+                let crossed = shear.crossed(&self.packets[packet as usize], t_max, lanes);
+                for _ in 0..crossed.count_ones() {
+                    if crossing() == Visit::Stop {
+                        return Visit::Stop;
+                    }
+                }
             }
-            let [a, b, c] = self.vertices(slot);
-            match shear.intersect(a, b, c, t_max) {
-                Some(_) => crossing(),
-                None => Visit::Continue,
-            }
+            Visit::Continue
         })
     }
 

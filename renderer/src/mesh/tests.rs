@@ -123,7 +123,7 @@ fn skipping_the_spawn_triangle() {
 fn interpolated_normal_equals_vertex_normal_at_vertices() {
     let (p, t) = icosphere(1);
     let m = mesh((p, t));
-    for slot in 0..m.triangle_count() as u32 {
+    for slot in 0..m.triangles.len() as u32 {
         let tri = m.triangles[slot as usize];
         for k in 0..3 {
             let mut b = [0.0; 3];
@@ -135,7 +135,7 @@ fn interpolated_normal_equals_vertex_normal_at_vertices() {
             let expect = m.normals[tri[k] as usize];
             assert!((s.shading_n - expect).length() < 1e-6);
             // On a sphere, angle-weighted normals point along the position.
-            assert!((expect - m.corners[slot as usize][k]).length() < 0.05);
+            assert!((expect - m.vertices(slot)[k]).length() < 0.05);
         }
     }
 }
