@@ -13,6 +13,7 @@
 //! with the caller: the BVH only reorders indices and calls back with them,
 //! so the same code serves scene primitives and mesh triangles.
 
+use arrayvec::ArrayVec;
 use glam::{Vec3, Vec4};
 
 use crate::geometry::{Aabb, gamma};
@@ -30,15 +31,9 @@ const WIDTH: usize = 8;
 /// SIMD lanes of one slab test; a node is WIDTH / LANES halves.
 const LANES: usize = 4;
 const HALVES: usize = WIDTH / LANES;
-/// Traversal stack: at most WIDTH − 1 entries pushed per level.
+/// Traversal stack: at most WIDTH − 1 entries pushed per level (it is
+/// never initialised, so its size costs nothing per query).
 const STACK: usize = (WIDTH - 1) * MAX_DEPTH + 1;
-/// The stack is zeroed on every query, so trees at most this deep (in wide
-/// nodes) get a smaller one: a scene's top level, and meshes of up to
-/// millions of triangles.
-const SHALLOW_DEPTH: usize = 4;
-const SHALLOW_STACK: usize = (WIDTH - 1) * SHALLOW_DEPTH + 1;
-const MEDIUM_DEPTH: usize = 12;
-const MEDIUM_STACK: usize = (WIDTH - 1) * MEDIUM_DEPTH + 1;
 
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
@@ -68,21 +63,6 @@ struct NodePair([Node; 2]);
 struct Child {
     index: u32,
     count: u32,
-}
-
-impl Child {
-    /// Packed into one word for the traversal stack (zero-initialised
-    /// arrays of plain integers cost a memset, not a loop).
-    fn pack(self) -> u64 {
-        u64::from(self.index) | (u64::from(self.count) << 32)
-    }
-
-    fn unpack(word: u64) -> Self {
-        Self {
-            index: word as u32,
-            count: (word >> 32) as u32,
-        }
-    }
 }
 
 /// A node of the traversal tree: up to eight children's boxes, as
@@ -147,8 +127,6 @@ pub enum Visit {
 /// primitive indices in leaf order.
 #[derive(Debug, Clone, Default)]
 pub struct Bvh {
-    /// Depth of the wide tree (1 for a lone root).
-    depth: usize,
     nodes: Vec<WideNode>,
     root: Option<Child>,
     root_bounds: Aabb,
@@ -205,7 +183,7 @@ impl Bvh {
             let root = tree.build_node(&mut items, 0, 0);
             bvh.root_bounds = Aabb::new(root.min.into(), root.max.into());
             bvh.nodes.reserve(tree.pairs.len() / 2 + 1);
-            bvh.root = Some(bvh.collapse(&tree, &root, 1));
+            bvh.root = Some(bvh.collapse(&tree, &root));
         }
         bvh.order = items.iter().map(|it| it.index).collect();
         bvh
@@ -214,8 +192,7 @@ impl Bvh {
     /// Turns the binary subtree at `node` into wide nodes; returns its
     /// reference. A node's four children are found by opening, while fewer
     /// than four, the interior child of largest surface area.
-    fn collapse(&mut self, tree: &BinaryTree, node: &Node, depth: usize) -> Child {
-        self.depth = self.depth.max(depth);
+    fn collapse(&mut self, tree: &BinaryTree, node: &Node) -> Child {
         if node.count > 0 {
             return Child {
                 index: node.offset,
@@ -237,7 +214,7 @@ impl Bvh {
         let slot = self.nodes.len();
         self.nodes.push(WideNode::EMPTY);
         for (k, kid) in kids.iter().enumerate() {
-            let child = self.collapse(tree, kid, depth + 1);
+            let child = self.collapse(tree, kid);
             let wide = &mut self.nodes[slot];
             for axis in 0..3 {
                 let (half, lane) = (k / LANES, k % LANES);
@@ -351,29 +328,7 @@ impl Bvh {
     /// count`, or as renumbered by [`Bvh::map_leaves`]) and returns the
     /// nearest hit closer than `t_max`.
     #[inline]
-    pub fn closest_leaf<F>(&self, o: Vec3, d: Vec3, t_max: f32, test: F) -> Option<f32>
-    where
-        F: FnMut(u32, u32, f32) -> Option<f32>,
-    {
-        // The stack is zeroed on every call, so shallow trees (most scenes'
-        // top level) get a small one.
-        if self.depth <= SHALLOW_DEPTH {
-            self.closest_with::<SHALLOW_STACK, F>(o, d, t_max, test)
-        } else if self.depth <= MEDIUM_DEPTH {
-            self.closest_with::<MEDIUM_STACK, F>(o, d, t_max, test)
-        } else {
-            self.closest_with::<STACK, F>(o, d, t_max, test)
-        }
-    }
-
-    #[inline]
-    fn closest_with<const N: usize, F>(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        mut t_max: f32,
-        mut test: F,
-    ) -> Option<f32>
+    pub fn closest_leaf<F>(&self, o: Vec3, d: Vec3, mut t_max: f32, mut test: F) -> Option<f32>
     where
         F: FnMut(u32, u32, f32) -> Option<f32>,
     {
@@ -383,9 +338,8 @@ impl Bvh {
             return None;
         }
         let mut hit = false;
-        let mut stack = [0u64; N];
-        let mut stack_t = [0f32; N];
-        let mut top = 0usize;
+        // Pending subtrees with their entry distances, nearest on top.
+        let mut stack: ArrayVec<(Child, f32), STACK> = ArrayVec::new();
         loop {
             if current.count > 0 {
                 if let Some(t) = test(current.index, current.count, t_max) {
@@ -411,48 +365,35 @@ impl Bvh {
                         let a = bits.trailing_zeros() as usize;
                         let b = (bits & (bits - 1)).trailing_zeros() as usize;
                         let (first, second) = if near[a] <= near[b] { (a, b) } else { (b, a) };
-                        stack[top] = child(second).pack();
-                        stack_t[top] = near[second];
-                        top += 1;
+                        stack.push((child(second), near[second]));
                         current = child(first);
                         continue;
                     }
                     _ => {
                         // Three or more: insertion sort by entry distance,
                         // push all but the nearest, farthest first.
-                        let mut order = [(0u64, 0.0f32); WIDTH];
-                        let mut n = 0;
+                        let mut order: ArrayVec<(Child, f32), WIDTH> = ArrayVec::new();
                         while bits != 0 {
                             let k = bits.trailing_zeros() as usize;
                             bits &= bits - 1;
-                            let entry = (child(k).pack(), near[k]);
-                            let mut j = n;
-                            while j > 0 && order[j - 1].1 > entry.1 {
-                                order[j] = order[j - 1];
-                                j -= 1;
-                            }
-                            order[j] = entry;
-                            n += 1;
+                            let at = order.iter().position(|e| e.1 > near[k]);
+                            order.insert(at.unwrap_or(order.len()), (child(k), near[k]));
                         }
-                        for k in (1..n).rev() {
-                            stack[top] = order[k].0;
-                            stack_t[top] = order[k].1;
-                            top += 1;
-                        }
-                        current = Child::unpack(order[0].0);
+                        stack.extend(order[1..].iter().rev().copied());
+                        current = order[0].0;
                         continue;
                     }
                 }
             }
             // Pop the nearest pending subtree that can still hold a closer hit.
             loop {
-                if top == 0 {
-                    return hit.then_some(t_max);
-                }
-                top -= 1;
-                if stack_t[top] <= t_max {
-                    current = Child::unpack(stack[top]);
-                    break;
+                match stack.pop() {
+                    None => return hit.then_some(t_max),
+                    Some((next, entry)) if entry <= t_max => {
+                        current = next;
+                        break;
+                    }
+                    Some(_) => {}
                 }
             }
         }
@@ -481,21 +422,7 @@ impl Bvh {
     /// [`Bvh::any`] with the leaf left to the caller: `visit(first, count)`
     /// as for [`Bvh::closest_leaf`].
     #[inline]
-    pub fn any_leaf<F>(&self, o: Vec3, d: Vec3, t_max: f32, visit: F) -> bool
-    where
-        F: FnMut(u32, u32) -> Visit,
-    {
-        if self.depth <= SHALLOW_DEPTH {
-            self.any_with::<SHALLOW_STACK, F>(o, d, t_max, visit)
-        } else if self.depth <= MEDIUM_DEPTH {
-            self.any_with::<MEDIUM_STACK, F>(o, d, t_max, visit)
-        } else {
-            self.any_with::<STACK, F>(o, d, t_max, visit)
-        }
-    }
-
-    #[inline]
-    fn any_with<const N: usize, F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
+    pub fn any_leaf<F>(&self, o: Vec3, d: Vec3, t_max: f32, mut visit: F) -> bool
     where
         F: FnMut(u32, u32) -> Visit,
     {
@@ -506,8 +433,7 @@ impl Bvh {
         if !ray.hits_box(&self.root_bounds, t_max) {
             return false;
         }
-        let mut stack = [0u64; N];
-        let mut top = 0usize;
+        let mut stack: ArrayVec<Child, STACK> = ArrayVec::new();
         loop {
             if current.count > 0 {
                 if visit(current.index, current.count) == Visit::Stop {
@@ -520,19 +446,16 @@ impl Bvh {
                 while bits != 0 {
                     let k = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    stack[top] = Child {
+                    stack.push(Child {
                         index: node.index[k],
                         count: u32::from(node.count[k]),
-                    }
-                    .pack();
-                    top += 1;
+                    });
                 }
             }
-            if top == 0 {
-                return false;
+            match stack.pop() {
+                Some(next) => current = next,
+                None => return false,
             }
-            top -= 1;
-            current = Child::unpack(stack[top]);
         }
     }
 }
