@@ -22,8 +22,11 @@ use crate::geometry::{Aabb, gamma};
 const BINS: usize = 16;
 /// Leaves of one-at-a-time primitives (see [`LeafShape`]).
 const SINGLE: LeafShape = LeafShape { group: 1, max: 4 };
-/// Relative cost of a node traversal step against one primitive test.
-const TRAVERSAL_COST: f32 = 0.5;
+/// Relative cost of a node traversal step against one primitive (or
+/// packet) test: an 8-wide node test costs about what a 4-triangle packet
+/// test does. 1.0 gave 3% fewer node visits than 0.5 on the 1M-triangle
+/// benchmark mesh.
+const TRAVERSAL_COST: f32 = 1.0;
 /// Depth cap of the binary build tree.
 const MAX_DEPTH: usize = 62;
 /// Children per node of the traversal tree.
