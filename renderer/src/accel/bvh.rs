@@ -21,12 +21,11 @@ use crate::geometry::{Aabb, gamma};
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
 /// Leaves of one-at-a-time primitives (see [`LeafShape`]).
-const SINGLE: LeafShape = LeafShape { group: 1, max: 4 };
-/// Relative cost of a node traversal step against one primitive (or
-/// packet) test: an 8-wide node test costs about what a 4-triangle packet
-/// test does. 1.0 gave 3% fewer node visits than 0.5 on the 1M-triangle
-/// benchmark mesh.
-const TRAVERSAL_COST: f32 = 1.0;
+const SINGLE: LeafShape = LeafShape {
+    group: 1,
+    max: 4,
+    traversal: 0.5,
+};
 /// Depth cap of the binary build tree.
 const MAX_DEPTH: usize = 62;
 /// Children per node of the traversal tree.
@@ -103,13 +102,15 @@ impl WideNode {
 /// A caller that tests `group` primitives at once (a SIMD packet of
 /// triangles) pays per started group, so the SAH rightly prefers leaves of
 /// whole groups: fewer, fuller leaves and a shallower tree.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LeafShape {
     /// Primitives tested together.
     pub group: usize,
     /// Leaves never hold more than this many primitives unless they all
     /// share one centroid.
     pub max: usize,
+    /// What a node step costs against one group test, for the SAH.
+    pub traversal: f32,
 }
 
 impl LeafShape {
@@ -630,7 +631,7 @@ fn best_split(items: &mut [BuildItem], bounds: Aabb, shape: LeafShape) -> Option
     }
     let (cost, axis, last_left) = best?;
     let parent_area = bounds.area().max(f32::MIN_POSITIVE);
-    let split_cost = TRAVERSAL_COST + cost / parent_area;
+    let split_cost = shape.traversal + cost / parent_area;
     let leaf_cost = shape.cost(items.len());
     if !cost.is_finite() || (split_cost >= leaf_cost && items.len() <= shape.max) {
         return None;
@@ -749,7 +750,11 @@ mod tests {
     #[test]
     fn grouped_leaves_are_fuller_and_renumbered() {
         let prims = boxes(2000);
-        let shape = LeafShape { group: 4, max: 8 };
+        let shape = LeafShape {
+            group: 4,
+            max: 8,
+            traversal: 1.0,
+        };
         let mut bvh = Bvh::build_with(&prims, shape);
         let order = bvh.order.clone();
         let mut leaves = Vec::new();
