@@ -69,6 +69,37 @@ fn closest_hit_equals_brute_force() {
 }
 
 #[test]
+fn crossings_count_every_triangle_on_the_segment_but_the_skipped_one() {
+    let data = bumpy_torus(40, 20, 0.35, 0.2);
+    let m = mesh(data.clone());
+    let (positions, triangles) = data;
+    let mut rng = SampleKey::pixel(5, 0.0, 0, 0).rng();
+    let mut crossed = 0;
+    for ray in 0..1500 {
+        let o = random_unit(&mut rng) * 2.0;
+        let d = (random_unit(&mut rng) * 0.5 - o).normalize();
+        let t_max = if ray % 2 == 0 { f32::INFINITY } else { 2.0 };
+        let shear = crate::geometry::RayShear::new(o, d);
+        let hit: Vec<u32> = (0..triangles.len() as u32)
+            .filter(|&i| {
+                let [a, b, c] = triangles[i as usize].map(|k| positions[k as usize]);
+                shear.intersect(a, b, c, t_max).is_some()
+            })
+            .collect();
+        // Skip the nearest triangle's slot, as a ray leaving it would.
+        let skip = m.closest(o, d, t_max, None).map(|h| h.triangle);
+        let mut n = 0;
+        m.crossings(o, d, t_max, skip, || {
+            n += 1;
+            Visit::Continue
+        });
+        assert_eq!(n, hit.len() - usize::from(skip.is_some()), "ray {ray}");
+        crossed += n;
+    }
+    assert!(crossed > 500, "only {crossed} crossings");
+}
+
+#[test]
 fn rays_at_vertices_and_edges_from_inside_never_escape() {
     let (positions, triangles) = icosphere(3);
     let m = mesh((positions.clone(), triangles.clone()));
