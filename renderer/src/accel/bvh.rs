@@ -10,8 +10,10 @@
 //! the four cache lines of one node are fetched together.
 //! Traversal visits hit children nearest first from a fixed stack and never
 //! opens a subtree that starts beyond the current hit. The primitives stay
-//! with the caller: the BVH only reorders indices and calls back with them,
-//! so the same code serves scene primitives and mesh triangles.
+//! with the caller: the BVH only reorders indices and calls back with them
+//! (a primitive or a whole leaf at a time), so the same code serves scene
+//! primitives and mesh triangles; [`LeafShape`] tells the build how the
+//! caller tests a leaf (one at a time, or packets of four triangles).
 
 use arrayvec::ArrayVec;
 use glam::{Vec3, Vec4};

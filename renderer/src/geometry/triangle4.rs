@@ -200,17 +200,18 @@ fn select_mask(m: BVec4A, a: BVec4A, b: BVec4A) -> BVec4A {
 mod tests {
     use super::*;
     use crate::geometry::RayShear;
+    use crate::sampler::SampleKey;
+
+    /// Uniform numbers in [−1, 1), deterministic per seed.
+    fn signed_uniform(seed: u64) -> impl FnMut() -> f32 {
+        let mut rng = SampleKey::pixel(seed, 0.0, 0, 0).rng();
+        move || rng.next_f32() * 2.0 - 1.0
+    }
 
     /// A deterministic scatter of triangles around the origin, some large,
-    /// some tiny, some edge-on.
+    /// some tiny, some without area.
     fn triangles(n: usize) -> Vec<[Vec3; 3]> {
-        let mut state = 7u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut next = signed_uniform(7);
         (0..n)
             .map(|i| {
                 let c = Vec3::new(next(), next(), next());
@@ -231,13 +232,7 @@ mod tests {
             .chunks(PACKET)
             .map(|c| TrianglePacket::new(&c.iter().map(|&t| (t, 0)).collect::<Vec<_>>()))
             .collect();
-        let mut state = 99u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut next = signed_uniform(99);
         let mut hits = 0;
         for _ in 0..4000 {
             let o = Vec3::new(next(), next(), next()) * 2.0;
