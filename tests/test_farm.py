@@ -105,8 +105,9 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
     workers = [Worker(coordinator, f"w{i}").start() for i in range(2)]
     try:
         job = submit(coordinator, str(KEYFRAMES), *SLOW_FRAMES)
-        # Once a frame is in, both workers are busy: kill one mid-task.
+        # Once a frame is in and both workers hold a lease, kill one mid-task.
         wait_until("a first frame", lambda: coordinator.job(job)["tasks"]["done"] >= 1)
+        wait_until("two leases", lambda: coordinator.job(job)["tasks"]["leased"] == 2)
         workers[0].kill(signal.SIGKILL)
         wait_until("the job", lambda: coordinator.job(job)["state"] == "done", timeout=300)
         log = (coordinator.data / "coordinator.log").read_text()
