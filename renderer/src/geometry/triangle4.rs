@@ -2,11 +2,11 @@
 //! [`RayShear`](super::RayShear), lane for lane, in 4-wide SIMD.
 //!
 //! Mesh leaves store their triangles in packets of four, structure of
-//! arrays, so one packet is 160 contiguous bytes (with ids) and one test. Every lane
-//! computes exactly what the scalar test computes, in the same order (no
-//! fused operations), including the f64 recomputation of edge functions
-//! that come out exactly zero, so a packet hits what four scalar tests
-//! hit, and meshes stay watertight.
+//! arrays, so one packet is 160 contiguous bytes (with ids) and one test.
+//! Every lane computes exactly what the scalar test computes, in the same
+//! order (no fused operations), including the f64 recomputation of edge
+//! functions that come out exactly zero, so a packet hits what four scalar
+//! tests hit, and meshes stay watertight.
 
 use glam::{BVec4A, Vec3, Vec4};
 
