@@ -29,6 +29,37 @@ const LEAVES: LeafShape = LeafShape {
     traversal: 1.0,
 };
 
+/// Stores each leaf's triangles as whole packets, leaves depth-first, and
+/// renumbers the BVH's leaves by their first packet. Returns the packets
+/// and, for each slot (4·packet + lane), its index into `triangles`.
+fn pack_leaves(
+    bvh: &mut Bvh,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    file_index: &[u32],
+) -> (Vec<TrianglePacket>, Vec<u32>) {
+    let order = bvh.leaf_order().to_vec();
+    let (mut packets, mut slots) = (Vec::new(), Vec::new());
+    bvh.map_leaves(|first, count| {
+        let packet = packets.len() as u32;
+        let leaf = &order[first as usize..(first + count) as usize];
+        for chunk in leaf.chunks(PACKET) {
+            let lanes: Vec<([Vec3; 3], u32)> = chunk
+                .iter()
+                .map(|&i| {
+                    let corners = triangles[i as usize].map(|v| positions[v as usize]);
+                    (corners, file_index[i as usize])
+                })
+                .collect();
+            packets.push(TrianglePacket::new(&lanes));
+            // Unused lanes repeat the chunk's last triangle, as the packet does.
+            slots.extend((0..PACKET).map(|l| chunk[l.min(chunk.len() - 1)]));
+        }
+        packet
+    });
+    (packets, slots)
+}
+
 /// An indexed triangle mesh ready for ray queries.
 #[derive(Debug, Clone)]
 pub struct TriangleMesh {
@@ -96,26 +127,8 @@ impl TriangleMesh {
             })
             .collect();
         let mut bvh = Bvh::build_with(&bounds, LEAVES);
-        let order = bvh.leaf_order().to_vec();
-        let triangle_count = order.len();
-        let (mut packets, mut slots) = (Vec::new(), Vec::new());
-        // Each leaf's triangles into whole packets, leaves depth-first.
-        bvh.map_leaves(|first, count| {
-            let packet = packets.len() as u32;
-            let leaf = &order[first as usize..(first + count) as usize];
-            for chunk in leaf.chunks(PACKET) {
-                let corners: Vec<([Vec3; 3], u32)> = chunk
-                    .iter()
-                    .map(|&i| {
-                        let corners = triangles[i as usize].map(|v| positions[v as usize]);
-                        (corners, file_index[i as usize])
-                    })
-                    .collect();
-                packets.push(TrianglePacket::new(&corners));
-                slots.extend((0..PACKET).map(|l| chunk[l.min(chunk.len() - 1)]));
-            }
-            packet
-        });
+        let triangle_count = bvh.leaf_order().len();
+        let (packets, slots) = pack_leaves(&mut bvh, &positions, &triangles, &file_index);
         Self {
             normals,
             triangles: slots.iter().map(|&i| triangles[i as usize]).collect(),
