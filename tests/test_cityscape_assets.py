@@ -116,8 +116,9 @@ def test_check_names_a_stale_file(tmp_path: Path) -> None:
     """--check fails, naming the file, when a committed file differs."""
     tools = tmp_path / "tools"
     tools.mkdir()
+    for source in (SCRIPT, SCRIPT.with_name("generated.py")):
+        (tools / source.name).write_text(source.read_text())
     script = tools / SCRIPT.name
-    script.write_text(SCRIPT.read_text())
     subprocess.run([sys.executable, str(script)], check=True)
     (tmp_path / "assets" / "train_glass.obj").write_text("# edited by hand\n")
     run = subprocess.run(

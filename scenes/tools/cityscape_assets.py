@@ -5,7 +5,7 @@ surface for the water.
 
 Run from anywhere: `python3 scenes/tools/cityscape_assets.py`. The outputs are
 committed; `--check` regenerates them in memory and exits 1 naming every
-committed file that differs (the contract of sample_scenes.py).
+committed file that differs (the contract of generated.py).
 
 Model units. `plane.obj` is the square [-1, 1]² at y = 0 (the renderer's
 half-size-1 convention: the seed's `sca: 10000` gives a 20 km ground).
@@ -28,6 +28,8 @@ import math
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
+
+from generated import write_or_check
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 SCRIPT = "scenes/tools/cityscape_assets.py"
@@ -523,21 +525,8 @@ FILES: dict[str, Callable[[], str]] = {
 
 
 def main(argv: list[str]) -> int:
-    check = "--check" in argv
-    stale = []
-    for name, make in FILES.items():
-        path = ASSETS / name
-        content = make()
-        if check:
-            if not path.exists() or path.read_text() != content:
-                stale.append(f"assets/{name}")
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(content)
-    if stale:
-        print(f"out of date (run {Path(__file__).name}): {', '.join(stale)}", file=sys.stderr)
-        return 1
-    return 0
+    files = {f"assets/{name}": make() for name, make in FILES.items()}
+    return write_or_check(ASSETS.parent, files, argv, __file__)
 
 
 if __name__ == "__main__":

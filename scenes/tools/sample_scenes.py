@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from generated import write_or_check
+
 SCENES = Path(__file__).resolve().parent.parent
 
 Node = dict[str, Any]
@@ -412,20 +414,7 @@ def main(argv: list[str]) -> int:
         "assets/torus_lowpoly.obj": torus_obj(16, 8, 0.42),
         "assets/waves.obj": waves_obj(12, 5.0, 0.08),
     }
-    check = "--check" in argv
-    stale = []
-    for name, content in files.items():
-        path = SCENES / name
-        if check:
-            if not path.exists() or path.read_text() != content:
-                stale.append(name)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(content)
-    if stale:
-        print(f"out of date (run {Path(__file__).name}): {', '.join(stale)}", file=sys.stderr)
-        return 1
-    return 0
+    return write_or_check(SCENES, files, argv, __file__)
 
 
 if __name__ == "__main__":
