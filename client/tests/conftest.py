@@ -161,3 +161,12 @@ def renderer_binary() -> Path | None:
         if binary.is_file():
             return binary
     return None
+
+
+@pytest.fixture
+def fake_coordinator_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The test talks to the fake coordinator, whatever the real environment says."""
+    for name in ("DUSK_COORDINATOR", "DUSK_DATA", "DUSK_TOKEN"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("DUSK_COORDINATOR", URL)
+    monkeypatch.setenv("DUSK_TOKEN", TOKEN)

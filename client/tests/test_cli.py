@@ -10,18 +10,12 @@ import responses
 
 from dusk import cli
 
-from .conftest import TOKEN, URL, error_body, job_json, posted
+from .conftest import URL, error_body, job_json, posted
 
 PNG = b"\x89PNG\r\n\x1a\nfake"
 
 
-@pytest.fixture(autouse=True)
-def settings(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every test talks to the fake coordinator, whatever the real environment says."""
-    for name in ("DUSK_COORDINATOR", "DUSK_DATA", "DUSK_TOKEN"):
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("DUSK_COORDINATOR", URL)
-    monkeypatch.setenv("DUSK_TOKEN", TOKEN)
+pytestmark = pytest.mark.usefixtures("fake_coordinator_env")
 
 
 def one_error_line(err: str) -> str:

@@ -16,7 +16,7 @@ import dusk
 from dusk import DuskError, cli
 from dusk.scene import Scene, load_script
 
-from .conftest import MESH_A, MESH_B, TOKEN, URL, job_json, posted, renderer_binary
+from .conftest import MESH_A, MESH_B, URL, job_json, posted, renderer_binary
 
 SCRIPT = """
 from dusk.scene import Scene, Camera, Light, group, cube, mesh, keyframe
@@ -81,12 +81,7 @@ EXPECTED = {
 }
 
 
-@pytest.fixture(autouse=True)
-def settings(monkeypatch: pytest.MonkeyPatch) -> None:
-    for name in ("DUSK_COORDINATOR", "DUSK_DATA", "DUSK_TOKEN"):
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("DUSK_COORDINATOR", URL)
-    monkeypatch.setenv("DUSK_TOKEN", TOKEN)
+pytestmark = pytest.mark.usefixtures("fake_coordinator_env")
 
 
 @pytest.fixture
