@@ -3,6 +3,7 @@
 //!
 //! ```text
 //! cargo bench -p dusk-renderer --bench raycast -- [--triangles N] [--runs R] [--out DIR]
+//!     [--only primary|incoherent] [--threads 1,2] [--side S]
 //! ```
 //!
 //! Builds a bumpy torus of about N triangles (default 1,000,000), then
@@ -28,6 +29,7 @@ struct Options {
     out: Option<PathBuf>,
     side: u32,
     only: Option<String>,
+    threads: Vec<usize>,
 }
 
 fn options() -> Options {
@@ -37,6 +39,7 @@ fn options() -> Options {
         out: None,
         side: 1024,
         only: None,
+        threads: vec![1, 2],
     };
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -48,6 +51,12 @@ fn options() -> Options {
             "--side" => o.side = value().parse().expect("--side S"),
             "--out" => o.out = Some(PathBuf::from(value())),
             "--only" => o.only = Some(value()),
+            "--threads" => {
+                o.threads = value()
+                    .split(',')
+                    .map(|n| n.parse().expect("--threads N[,N...]"))
+                    .collect()
+            }
             _ => {
                 i += 1;
                 continue;
@@ -105,12 +114,17 @@ struct Answer {
     b2: f32,
 }
 
-fn cast(mesh: &TriangleMesh, rays: &[(Vec3, Vec3)]) -> Vec<Answer> {
-    rays.par_chunks(4096)
-        .flat_map_iter(|chunk| {
-            chunk
-                .iter()
-                .map(|&(o, d)| match mesh.closest(o, d, f32::INFINITY, None) {
+/// Casts every ray into its slot of `answers` (as long as `rays`), in
+/// chunks over the current rayon pool. Answers go straight to their slots:
+/// collecting per-chunk iterators into a new vector cost ~24 ns a ray,
+/// an eighth of a primary ray's time, which is harness, not ray casting.
+fn cast(mesh: &TriangleMesh, rays: &[(Vec3, Vec3)], answers: &mut [Answer]) {
+    answers
+        .par_chunks_mut(4096)
+        .zip(rays.par_chunks(4096))
+        .for_each(|(answers, rays)| {
+            for (answer, &(o, d)) in answers.iter_mut().zip(rays) {
+                *answer = match mesh.closest(o, d, f32::INFINITY, None) {
                     Some(h) => Answer {
                         t: h.hit.t,
                         triangle: mesh.file_triangle(h.triangle) as i32,
@@ -122,9 +136,9 @@ fn cast(mesh: &TriangleMesh, rays: &[(Vec3, Vec3)]) -> Vec<Answer> {
                         triangle: -1,
                         ..Answer::default()
                     },
-                })
-        })
-        .collect()
+                };
+            }
+        });
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -172,7 +186,8 @@ fn main() {
         ("primary", primary_rays(o.side)),
         ("incoherent", random_rays(o.side * o.side, b.min, b.max)),
     ];
-    let pools: Vec<_> = [1usize, 2]
+    let pools: Vec<_> = o
+        .threads
         .iter()
         .map(|&n| {
             (
@@ -192,11 +207,14 @@ fn main() {
         }
         let mut times = vec![Vec::new(); pools.len()];
         // Warm-up: page in the mesh and the rays once before timing.
-        let mut answers = pools[1].1.install(|| cast(&mesh, rays));
+        let mut answers = vec![Answer::default(); rays.len()];
+        pools[pools.len() - 1]
+            .1
+            .install(|| cast(&mesh, rays, &mut answers));
         for _ in 0..o.runs {
             for (k, (_, pool)) in pools.iter().enumerate() {
                 let start = Instant::now();
-                answers = pool.install(|| cast(&mesh, rays));
+                pool.install(|| cast(&mesh, rays, &mut answers));
                 times[k].push(start.elapsed().as_secs_f64());
             }
         }
