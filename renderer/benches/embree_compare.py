@@ -195,10 +195,10 @@ def run(data: Path, runs: int, parallel: bool) -> dict[str, Any]:
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_dusk(data: Path) -> dict[tuple[str, int], float]:
-    """One run of the dusk raycast bench; its Mrays/s by (ray set, threads)."""
+def run_dusk(data: Path, runs: int) -> dict[tuple[str, int], float]:
+    """One run of the dusk raycast bench (medians of `runs` casts); its Mrays/s by (ray set, threads)."""
     out = subprocess.run(
-        ["cargo", "bench", "--quiet", "-p", "dusk-renderer", "--bench", "raycast", "--", "--runs", "1", "--out", str(data)],
+        ["cargo", "bench", "--quiet", "-p", "dusk-renderer", "--bench", "raycast", "--", "--runs", str(runs), "--out", str(data)],
         cwd=ROOT,
         check=True,
         capture_output=True,
@@ -213,16 +213,16 @@ def run_dusk(data: Path) -> dict[tuple[str, int], float]:
     return rates
 
 
-def side_by_side(data: Path, rounds: int) -> None:
-    """Alternates dusk and Embree runs and prints medians and ratios."""
+def side_by_side(data: Path, rounds: int, runs: int) -> None:
+    """Alternates dusk and Embree runs (each the median of `runs` casts per ray set) and prints medians and ratios."""
     dusk_runs: list[dict[tuple[str, int], float]] = []
     embree_runs: list[dict[str, Any]] = []
     for r in range(rounds):
-        dusk_runs.append(run_dusk(data))
-        embree_runs.append(run(data, 1, True))
+        dusk_runs.append(run_dusk(data, runs))
+        embree_runs.append(run(data, runs, True))
         print(f"round {r + 1}/{rounds} done", file=sys.stderr)
     med = statistics.median
-    print(f"mesh: {embree_runs[0]['triangles']} triangles; medians of {rounds} alternating rounds")
+    print(f"mesh: {embree_runs[0]['triangles']} triangles; medians of {rounds} alternating rounds of {runs} casts each")
     print(f"BVH build, 1 thread: dusk {med(d[('build', 1)] for d in dusk_runs):.3f} s, "
           f"Embree {med(e['embree_build_s'] for e in embree_runs):.3f} s")
     print("| rays | threads | dusk Mrays/s | Embree Mrays/s | dusk / Embree |")
@@ -239,14 +239,14 @@ def side_by_side(data: Path, rounds: int) -> None:
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("data", type=Path, help="folder written by the raycast bench's --out")
-    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=3, help="casts per ray set (per round with --dusk)")
     parser.add_argument("--no-parallel", action="store_true", help="skip the 2-process Embree run")
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--dusk", action="store_true", help="run dusk's bench too, alternating, and print both")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds with --dusk")
     args = parser.parse_args(argv)
     if args.dusk:
-        side_by_side(args.data.resolve(), args.rounds)
+        side_by_side(args.data.resolve(), args.rounds, args.runs)
         return 0
     result = run(args.data, args.runs, not args.no_parallel)
     print(f"Embree (embreex, robust) on {result['triangles']} triangles: build {result['embree_build_s']:.3f} s")
