@@ -216,6 +216,9 @@ fn main() {
                 let start = Instant::now();
                 pool.install(|| cast(&mesh, rays, &mut answers));
                 times[k].push(start.elapsed().as_secs_f64());
+                if std::env::var_os("RAYCAST_VERBOSE").is_some() {
+                    eprintln!("{name} pool {k}: {:.3} s", times[k].last().unwrap());
+                }
             }
         }
         let hits = answers.iter().filter(|a| a.triangle >= 0).count();

@@ -19,6 +19,7 @@ pub mod camera;
 pub mod estimate;
 pub mod film;
 pub mod geometry;
+pub mod memory;
 pub mod mesh;
 pub mod plan;
 pub mod prepare;

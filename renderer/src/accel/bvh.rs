@@ -16,9 +16,11 @@
 //! caller tests a leaf (one at a time, or packets of four triangles).
 
 use arrayvec::ArrayVec;
+use bytemuck::{Pod, Zeroable};
 use glam::{Vec3, Vec4};
 
 use crate::geometry::{Aabb, gamma};
+use crate::memory::LargeArray;
 
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
@@ -71,7 +73,7 @@ struct Child {
 
 /// A node of the traversal tree: up to eight children's boxes, as
 /// structure of arrays, and where each child leads.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
 #[repr(C, align(64))]
 struct WideNode {
     /// `planes[half][axis][lane]` is the lower bound on `axis` of child
@@ -84,6 +86,8 @@ struct WideNode {
     count: [u16; WIDTH],
     /// Bit k set: child slot k is in use.
     used: u32,
+    /// To the 64-byte boundary (plain data has no hidden padding).
+    _pad: [u32; 3],
 }
 
 impl WideNode {
@@ -95,6 +99,7 @@ impl WideNode {
             index: [0; WIDTH],
             count: [0; WIDTH],
             used: 0,
+            _pad: [0; 3],
         }
     };
 }
@@ -133,7 +138,8 @@ pub enum Visit {
 /// primitive indices in leaf order.
 #[derive(Debug, Clone, Default)]
 pub struct Bvh {
-    nodes: Vec<WideNode>,
+    /// On huge pages when large (see [`LargeArray`]).
+    nodes: LargeArray<WideNode>,
     root: Option<Child>,
     root_bounds: Aabb,
     order: Vec<u32>,
@@ -188,53 +194,12 @@ impl Bvh {
             tree.pairs.reserve(items.len());
             let root = tree.build_node(&mut items, 0, 0);
             bvh.root_bounds = Aabb::new(root.min.into(), root.max.into());
-            bvh.nodes.reserve(tree.pairs.len() / 2 + 1);
-            bvh.root = Some(bvh.collapse(&tree, &root));
+            let mut nodes = Vec::with_capacity(tree.pairs.len() / 2 + 1);
+            bvh.root = Some(tree.collapse(&root, &mut nodes));
+            bvh.nodes = LargeArray::from(nodes);
         }
         bvh.order = items.iter().map(|it| it.index).collect();
         bvh
-    }
-
-    /// Turns the binary subtree at `node` into wide nodes; returns its
-    /// reference. A node's four children are found by opening, while fewer
-    /// than four, the interior child of largest surface area.
-    fn collapse(&mut self, tree: &BinaryTree, node: &Node) -> Child {
-        if node.count > 0 {
-            return Child {
-                index: node.offset,
-                count: node.count,
-            };
-        }
-        let mut kids: Vec<Node> = tree.pairs[node.offset as usize].0.to_vec();
-        while kids.len() < WIDTH {
-            let area = |n: &Node| Aabb::new(n.min.into(), n.max.into()).area();
-            let Some(open) = (0..kids.len())
-                .filter(|&k| kids[k].count == 0)
-                .max_by(|&a, &b| area(&kids[a]).total_cmp(&area(&kids[b])))
-            else {
-                break;
-            };
-            let opened = kids.remove(open);
-            kids.extend_from_slice(&tree.pairs[opened.offset as usize].0);
-        }
-        let slot = self.nodes.len();
-        self.nodes.push(WideNode::EMPTY);
-        for (k, kid) in kids.iter().enumerate() {
-            let child = self.collapse(tree, kid);
-            let wide = &mut self.nodes[slot];
-            for axis in 0..3 {
-                let (half, lane) = (k / LANES, k % LANES);
-                wide.planes[half][axis][lane] = kid.min[axis];
-                wide.planes[half][3 + axis][lane] = kid.max[axis];
-            }
-            wide.index[k] = child.index;
-            wide.count[k] = child.count as u16;
-            wide.used |= 1 << k;
-        }
-        Child {
-            index: slot as u32,
-            count: 0,
-        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -343,6 +308,7 @@ impl Bvh {
         if !ray.hits_box(&self.root_bounds, t_max) {
             return None;
         }
+        let nodes: &[WideNode] = &self.nodes;
         let mut hit = false;
         // Pending subtrees with their entry distances, nearest on top.
         let mut stack: ArrayVec<(Child, f32), STACK> = ArrayVec::new();
@@ -353,9 +319,10 @@ impl Bvh {
                     hit = true;
                 }
             } else {
-                let node = &self.nodes[current.index as usize];
+                let node = &nodes[current.index as usize];
                 let (near, mask) = ray.entries(node, t_max);
-                let mut bits = mask & node.used;
+                // Unused slots hold inverted boxes, which no ray meets.
+                let mut bits = mask;
                 let child = |k: usize| Child {
                     index: node.index[k],
                     count: u32::from(node.count[k]),
@@ -439,6 +406,7 @@ impl Bvh {
         if !ray.hits_box(&self.root_bounds, t_max) {
             return false;
         }
+        let nodes: &[WideNode] = &self.nodes;
         let mut stack: ArrayVec<Child, STACK> = ArrayVec::new();
         loop {
             if current.count > 0 {
@@ -446,9 +414,8 @@ impl Bvh {
                     return true;
                 }
             } else {
-                let node = &self.nodes[current.index as usize];
-                let (_, mask) = ray.entries(node, t_max);
-                let mut bits = mask & node.used;
+                let node = &nodes[current.index as usize];
+                let (_, mut bits) = ray.entries(node, t_max);
                 while bits != 0 {
                     let k = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
@@ -467,6 +434,49 @@ impl Bvh {
 }
 
 impl BinaryTree {
+    /// Turns the binary subtree at `node` into wide nodes (appended to
+    /// `nodes`); returns its
+    /// reference. A node's four children are found by opening, while fewer
+    /// than four, the interior child of largest surface area.
+    fn collapse(&self, node: &Node, nodes: &mut Vec<WideNode>) -> Child {
+        if node.count > 0 {
+            return Child {
+                index: node.offset,
+                count: node.count,
+            };
+        }
+        let mut kids: Vec<Node> = self.pairs[node.offset as usize].0.to_vec();
+        while kids.len() < WIDTH {
+            let area = |n: &Node| Aabb::new(n.min.into(), n.max.into()).area();
+            let Some(open) = (0..kids.len())
+                .filter(|&k| kids[k].count == 0)
+                .max_by(|&a, &b| area(&kids[a]).total_cmp(&area(&kids[b])))
+            else {
+                break;
+            };
+            let opened = kids.remove(open);
+            kids.extend_from_slice(&self.pairs[opened.offset as usize].0);
+        }
+        let slot = nodes.len();
+        nodes.push(WideNode::EMPTY);
+        for (k, kid) in kids.iter().enumerate() {
+            let child = self.collapse(kid, nodes);
+            let wide = &mut nodes[slot];
+            for axis in 0..3 {
+                let (half, lane) = (k / LANES, k % LANES);
+                wide.planes[half][axis][lane] = kid.min[axis];
+                wide.planes[half][3 + axis][lane] = kid.max[axis];
+            }
+            wide.index[k] = child.index;
+            wide.count[k] = child.count as u16;
+            wide.used |= 1 << k;
+        }
+        Child {
+            index: slot as u32,
+            count: 0,
+        }
+    }
+
     /// Builds the subtree over `items` (whose first element sits at `start`
     /// in the final order) at `depth`, and returns its node.
     fn build_node(&mut self, items: &mut [BuildItem], start: usize, depth: usize) -> Node {
@@ -550,6 +560,7 @@ impl BoxRay {
         Self {
             o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv_d: inv.map(Vec4::splat),
+            // Widening ±MAX overflows to ±∞ on purpose: see `entries`.
             inv_far: inv.map(|i| Vec4::splat(i * far_widening())),
             near,
             far,
@@ -568,6 +579,14 @@ impl BoxRay {
             let t_near = |a: usize| (Vec4::from(planes[self.near[a]]) - self.o[a]) * self.inv_d[a];
             let t_far = |a: usize| (Vec4::from(planes[self.far[a]]) - self.o[a]) * self.inv_far[a];
             // Balanced trees of max/min: two steps of latency, not three.
+            // A ray parallel to an axis (inverse ±MAX, widened to ±∞) whose
+            // origin lies exactly on a child's plane gets 0·∞ = NaN for
+            // that exit distance. SSE's min returns its second operand when
+            // either is NaN, and `far_limit` is never NaN, so in this order
+            // a NaN never survives to the comparison: it drops that axis
+            // (and perhaps its partner) from the exit, which can only
+            // admit the box. That is right for a ray running along the
+            // box's face, which must reach primitives on it.
             let near = t_near(0).max(t_near(1)).max(t_near(2).max(Vec4::ZERO));
             let far = t_far(0).min(t_far(1)).min(t_far(2).min(far_limit));
             entry[half * LANES..(half + 1) * LANES].copy_from_slice(&near.to_array());
@@ -796,6 +815,81 @@ mod tests {
             Visit::Continue
         });
         assert!(!seen.is_empty());
+    }
+
+    /// Whether o + t·d, t ≥ 0, touches the closed box `b`, with zero
+    /// direction components handled exactly (no 0·∞).
+    fn touches(b: &Aabb, o: Vec3, d: Vec3) -> bool {
+        let (mut near, mut far) = (0.0f32, f32::INFINITY);
+        for a in 0..3 {
+            if d[a] == 0.0 {
+                if o[a] < b.min[a] || o[a] > b.max[a] {
+                    return false;
+                }
+            } else {
+                let (t0, t1) = ((b.min[a] - o[a]) / d[a], (b.max[a] - o[a]) / d[a]);
+                near = near.max(t0.min(t1));
+                far = far.min(t0.max(t1));
+            }
+        }
+        near <= far
+    }
+
+    #[test]
+    fn unused_slots_are_never_entered() {
+        // Three boxes, a leaf each: one node with five unused (inverted)
+        // slots. Rays along the axes, with +0 and −0 components and
+        // origins on the boxes' planes, must reach every box brute force
+        // says they touch (a box merely grazed along a face may be
+        // admitted too: that is only conservative), each once, and never
+        // anything through an unused slot.
+        let prims = vec![
+            Aabb::new(Vec3::ZERO, Vec3::ONE),
+            Aabb::new(Vec3::new(2.0, 0.0, 0.0), Vec3::new(3.0, 1.0, 1.0)),
+            Aabb::new(Vec3::new(0.0, 2.0, 0.0), Vec3::new(1.0, 3.0, 1.0)),
+        ];
+        let one_each = LeafShape {
+            group: 1,
+            max: 1,
+            traversal: 0.5,
+        };
+        let bvh = Bvh::build_with(&prims, one_each);
+        assert_eq!(bvh.node_count(), 1);
+        for o in [
+            Vec3::splat(-1.0),
+            Vec3::ZERO,
+            Vec3::new(0.5, 0.5, -1.0),
+            Vec3::splat(4.0),
+        ] {
+            for d in [
+                Vec3::X,
+                -Vec3::X,
+                Vec3::Y,
+                Vec3::new(-0.0, 1.0, -0.0),
+                -Vec3::Z,
+                Vec3::ONE,
+            ] {
+                let mut seen = Vec::new();
+                bvh.any(o, d, f32::INFINITY, |i| {
+                    seen.push(i);
+                    Visit::Continue
+                });
+                seen.sort_unstable();
+                let before = seen.len();
+                seen.dedup();
+                assert_eq!(seen.len(), before, "a box twice: o {o} d {d}");
+                for i in (0..3).filter(|&i| touches(&prims[i as usize], o, d)) {
+                    assert!(seen.contains(&i), "box {i} missed: o {o} d {d}");
+                }
+                let axis_parallel = (0..3).any(|a| d[a] == 0.0);
+                if !axis_parallel {
+                    let expected: Vec<u32> = (0..3)
+                        .filter(|&i| touches(&prims[i as usize], o, d))
+                        .collect();
+                    assert_eq!(seen, expected, "o {o} d {d}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! functions that come out exactly zero, so a packet hits what four scalar
 //! tests hit, and meshes stay watertight.
 
+use bytemuck::{Pod, Zeroable};
 use glam::{BVec4A, Vec3, Vec4};
 
 use super::TriangleHit;
@@ -17,7 +18,7 @@ use super::triangle::{edge_functions_f64, shear_axes};
 /// lane's triangle, `ids` each lane's caller-given id (a hit's id is then
 /// in the memory its test just read). Unused lanes repeat a used one and
 /// are masked out.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
 #[repr(C, align(16))]
 pub struct TrianglePacket {
     v: [[Vec4; 3]; 3],

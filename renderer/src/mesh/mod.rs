@@ -17,6 +17,7 @@ use glam::Vec3;
 
 use crate::accel::{Bvh, LeafShape, Visit};
 use crate::geometry::{Aabb, PACKET, PacketShear, TriangleHit, TrianglePacket, gamma};
+use crate::memory::LargeArray;
 
 pub use obj::{MeshError, parse_obj};
 
@@ -68,8 +69,8 @@ pub struct TriangleMesh {
     /// Vertex indices by slot (a packet's unused lanes repeat a used one).
     triangles: Vec<[u32; 3]>,
     /// The corner positions, four triangles to a packet, so that a leaf
-    /// test reads one contiguous run of memory.
-    packets: Vec<TrianglePacket>,
+    /// test reads one contiguous run of memory (on huge pages when large).
+    packets: LargeArray<TrianglePacket>,
     /// Triangles kept (slots in unused lanes not counted).
     triangle_count: usize,
     /// Leaves numbered by first packet, counted in triangles.
@@ -132,7 +133,7 @@ impl TriangleMesh {
         Self {
             normals,
             triangles: slots.iter().map(|&i| triangles[i as usize]).collect(),
-            packets,
+            packets: LargeArray::from(packets),
             triangle_count,
             bvh,
             degenerate_dropped,
@@ -187,13 +188,14 @@ impl TriangleMesh {
     #[inline]
     pub fn closest(&self, o: Vec3, d: Vec3, t_max: f32, skip: Option<u32>) -> Option<MeshHit> {
         let shear = PacketShear::new(o, d);
+        let packets: &[TrianglePacket] = &self.packets;
         let mut best = None;
         self.bvh
             .closest_leaf(o, d, t_max, |first, count, mut t_max| {
                 let mut nearest = None;
                 for (packet, lanes) in Self::leaf_packets(first, count, skip) {
                     if let Some((lane, hit)) =
-                        shear.closest(&self.packets[packet as usize], t_max, lanes)
+                        shear.closest(&packets[packet as usize], t_max, lanes)
                     {
                         t_max = hit.t;
                         nearest = Some(hit.t);
@@ -220,9 +222,10 @@ impl TriangleMesh {
         mut crossing: impl FnMut() -> Visit,
     ) -> bool {
         let shear = PacketShear::new(o, d);
+        let packets: &[TrianglePacket] = &self.packets;
         self.bvh.any_leaf(o, d, t_max, |first, count| {
             for (packet, lanes) in Self::leaf_packets(first, count, skip) {
-                let crossed = shear.crossed(&self.packets[packet as usize], t_max, lanes);
+                let crossed = shear.crossed(&packets[packet as usize], t_max, lanes);
                 for _ in 0..crossed.count_ones() {
                     if crossing() == Visit::Stop {
                         return Visit::Stop;
