@@ -12,7 +12,9 @@
 //! camera) and 1M incoherent rays (random origins in the mesh's bounds,
 //! uniformly random directions). With `--out DIR` it writes the mesh, the
 //! rays and dusk's hits as raw little-endian arrays for the Python side.
-//! Medians of R runs (default 3), thread counts interleaved.
+//! Medians of R runs (default 3), thread counts interleaved; it also prints
+//! the tree's shape (nodes, children a node, leaves, leaf depth), and with
+//! RAYCAST_VERBOSE set every run's time.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -175,6 +177,16 @@ fn main() {
         "packets: {} ({:.0}% of their lanes used)",
         mesh.packet_count(),
         100.0 * mesh.triangle_count() as f64 / (4 * mesh.packet_count()) as f64
+    );
+    let shape = mesh.tree_shape();
+    println!(
+        "tree: {} nodes ({:.2} children each), {} leaves ({:.2} triangles each), leaf depth mean {:.2}, max {}",
+        shape.nodes,
+        shape.children as f64 / shape.nodes as f64,
+        shape.leaves,
+        mesh.triangle_count() as f64 / shape.leaves as f64,
+        shape.mean_depth,
+        shape.max_depth
     );
     println!(
         "BVH build (1 thread, includes vertex normals): median {:.3} s",

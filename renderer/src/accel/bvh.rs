@@ -1,7 +1,8 @@
 //! A bounding volume hierarchy over anything with bounds.
 //!
 //! Built top-down as a binary tree with binned surface-area-heuristic
-//! splits over all three axes, then collapsed into an 8-wide tree: each
+//! splits over all three axes, then collapsed into an 8-wide tree by the
+//! same heuristic, optimally (see `collapse`): each
 //! node holds the boxes of up to eight children side by side (structure of
 //! arrays in two halves of four, 256 bytes), so two independent 4-lane
 //! SIMD slab tests check all eight and the tree is a third as deep as the
@@ -14,6 +15,8 @@
 //! (a primitive or a whole leaf at a time), so the same code serves scene
 //! primitives and mesh triangles; [`LeafShape`] tells the build how the
 //! caller tests a leaf (one at a time, or packets of four triangles).
+
+mod collapse;
 
 use arrayvec::ArrayVec;
 use bytemuck::{Pod, Zeroable};
@@ -127,6 +130,17 @@ impl LeafShape {
     }
 }
 
+/// Counts describing a built tree (see [`Bvh::shape`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TreeShape {
+    pub nodes: usize,
+    pub leaves: usize,
+    /// Children over all nodes (nodes and leaves).
+    pub children: usize,
+    pub mean_depth: f64,
+    pub max_depth: usize,
+}
+
 /// What a closure tells the any-hit traversal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Visit {
@@ -209,6 +223,39 @@ impl Bvh {
     /// Wide nodes in the tree.
     pub fn node_count(&self) -> usize {
         self.nodes.len()
+    }
+
+    /// Shape of the tree: wide nodes, leaves, children per node, and the
+    /// mean and deepest leaf depth (in wide nodes above it).
+    pub fn shape(&self) -> TreeShape {
+        let mut shape = TreeShape::default();
+        let Some(root) = self.root else {
+            return shape;
+        };
+        let mut pending = vec![(root, 0usize)];
+        let mut depth_sum = 0;
+        while let Some((child, depth)) = pending.pop() {
+            if child.count > 0 {
+                shape.leaves += 1;
+                depth_sum += depth;
+                shape.max_depth = shape.max_depth.max(depth);
+                continue;
+            }
+            let node = &self.nodes[child.index as usize];
+            shape.nodes += 1;
+            for k in (0..WIDTH).filter(|k| node.used & (1 << k) != 0) {
+                shape.children += 1;
+                pending.push((
+                    Child {
+                        index: node.index[k],
+                        count: u32::from(node.count[k]),
+                    },
+                    depth + 1,
+                ));
+            }
+        }
+        shape.mean_depth = depth_sum as f64 / shape.leaves.max(1) as f64;
+        shape
     }
 
     /// Primitive indices in leaf order: leaf slots [offset, offset + count)
@@ -343,17 +390,27 @@ impl Bvh {
                         continue;
                     }
                     _ => {
-                        // Three or more: insertion sort by entry distance,
-                        // push all but the nearest, farthest first.
-                        let mut order: ArrayVec<(Child, f32), WIDTH> = ArrayVec::new();
+                        // Three or more: insertion sort of (entry, slot) by
+                        // entry (stable: ties keep slot order), in a plain
+                        // array so that no shift is a memmove call; push all
+                        // but the nearest, farthest first.
+                        let mut order = [(0.0f32, 0usize); WIDTH];
+                        let mut n = 0;
                         while bits != 0 {
                             let k = bits.trailing_zeros() as usize;
                             bits &= bits - 1;
-                            let at = order.iter().position(|e| e.1 > near[k]);
-                            order.insert(at.unwrap_or(order.len()), (child(k), near[k]));
+                            let mut at = n;
+                            while at > 0 && order[at - 1].0 > near[k] {
+                                order[at] = order[at - 1];
+                                at -= 1;
+                            }
+                            order[at] = (near[k], k);
+                            n += 1;
                         }
-                        stack.extend(order[1..].iter().rev().copied());
-                        current = order[0].0;
+                        for &(entry, k) in order[1..n].iter().rev() {
+                            stack.push((child(k), entry));
+                        }
+                        current = child(order[0].1);
                         continue;
                     }
                 }
@@ -434,49 +491,6 @@ impl Bvh {
 }
 
 impl BinaryTree {
-    /// Turns the binary subtree at `node` into wide nodes (appended to
-    /// `nodes`); returns its
-    /// reference. A node's four children are found by opening, while fewer
-    /// than four, the interior child of largest surface area.
-    fn collapse(&self, node: &Node, nodes: &mut Vec<WideNode>) -> Child {
-        if node.count > 0 {
-            return Child {
-                index: node.offset,
-                count: node.count,
-            };
-        }
-        let mut kids: Vec<Node> = self.pairs[node.offset as usize].0.to_vec();
-        while kids.len() < WIDTH {
-            let area = |n: &Node| Aabb::new(n.min.into(), n.max.into()).area();
-            let Some(open) = (0..kids.len())
-                .filter(|&k| kids[k].count == 0)
-                .max_by(|&a, &b| area(&kids[a]).total_cmp(&area(&kids[b])))
-            else {
-                break;
-            };
-            let opened = kids.remove(open);
-            kids.extend_from_slice(&self.pairs[opened.offset as usize].0);
-        }
-        let slot = nodes.len();
-        nodes.push(WideNode::EMPTY);
-        for (k, kid) in kids.iter().enumerate() {
-            let child = self.collapse(kid, nodes);
-            let wide = &mut nodes[slot];
-            for axis in 0..3 {
-                let (half, lane) = (k / LANES, k % LANES);
-                wide.planes[half][axis][lane] = kid.min[axis];
-                wide.planes[half][3 + axis][lane] = kid.max[axis];
-            }
-            wide.index[k] = child.index;
-            wide.count[k] = child.count as u16;
-            wide.used |= 1 << k;
-        }
-        Child {
-            index: slot as u32,
-            count: 0,
-        }
-    }
-
     /// Builds the subtree over `items` (whose first element sits at `start`
     /// in the final order) at `depth`, and returns its node.
     fn build_node(&mut self, items: &mut [BuildItem], start: usize, depth: usize) -> Node {
@@ -890,6 +904,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn collapsed_nodes_are_nearly_full() {
+        let prims = boxes(5000);
+        let shape = LeafShape {
+            group: 4,
+            max: 8,
+            traversal: 1.0,
+        };
+        let tree = Bvh::build_with(&prims, shape).shape();
+        let fill = tree.children as f64 / tree.nodes as f64;
+        assert!(fill > 6.0, "{fill:.2} children a node: {tree:?}");
+        let levels = (tree.leaves as f64).log(WIDTH as f64).ceil() as usize;
+        assert!(tree.max_depth <= levels + 2, "{tree:?}");
     }
 
     #[test]

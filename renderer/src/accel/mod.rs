@@ -2,4 +2,4 @@
 
 mod bvh;
 
-pub use bvh::{Bvh, LeafShape, Visit};
+pub use bvh::{Bvh, LeafShape, TreeShape, Visit};

@@ -15,7 +15,7 @@ mod obj;
 
 use glam::Vec3;
 
-use crate::accel::{Bvh, LeafShape, Visit};
+use crate::accel::{Bvh, LeafShape, TreeShape, Visit};
 use crate::geometry::{Aabb, PACKET, PacketShear, TriangleHit, TrianglePacket, gamma};
 use crate::memory::LargeArray;
 
@@ -149,6 +149,11 @@ impl TriangleMesh {
     /// the leaves are: `triangle_count / (4 · packet_count)`).
     pub fn packet_count(&self) -> usize {
         self.packets.len()
+    }
+
+    /// The shape of the mesh's BVH.
+    pub fn tree_shape(&self) -> TreeShape {
+        self.bvh.shape()
     }
 
     pub fn bounds(&self) -> Aabb {
