@@ -130,7 +130,7 @@ gallery: build
 
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv
-	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3
+	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3 --runs 3
 
 # Error against run time of the sky integrators (ACCURACY.md).
 sky-convergence: build venv
