@@ -699,6 +699,13 @@ fn partition<T>(items: &mut [T], pred: impl Fn(&T) -> bool) -> usize {
 mod tests {
     use super::*;
 
+    /// Leaves shaped like a mesh's: packets of four, at most two.
+    const PACKET_LEAVES: LeafShape = LeafShape {
+        group: 4,
+        max: 8,
+        traversal: 1.0,
+    };
+
     /// Unit boxes on a jittered grid, as a stand-in for primitives.
     fn boxes(n: usize) -> Vec<Aabb> {
         let mut state = 12345u64;
@@ -785,11 +792,7 @@ mod tests {
     #[test]
     fn grouped_leaves_are_fuller_and_renumbered() {
         let prims = boxes(2000);
-        let shape = LeafShape {
-            group: 4,
-            max: 8,
-            traversal: 1.0,
-        };
+        let shape = PACKET_LEAVES;
         let mut bvh = Bvh::build_with(&prims, shape);
         let order = bvh.order.clone();
         let mut leaves = Vec::new();
@@ -909,11 +912,7 @@ mod tests {
     #[test]
     fn collapsed_nodes_are_nearly_full() {
         let prims = boxes(5000);
-        let shape = LeafShape {
-            group: 4,
-            max: 8,
-            traversal: 1.0,
-        };
+        let shape = PACKET_LEAVES;
         let tree = Bvh::build_with(&prims, shape).shape();
         let fill = tree.children as f64 / tree.nodes as f64;
         assert!(fill > 6.0, "{fill:.2} children a node: {tree:?}");
