@@ -94,6 +94,20 @@ struct WideNode {
 }
 
 impl WideNode {
+    /// Where child slot `k` leads.
+    #[inline(always)]
+    fn child(&self, k: usize) -> Child {
+        Child {
+            index: self.index[k],
+            count: u32::from(self.count[k]),
+        }
+    }
+
+    /// The slots in use, first to last.
+    fn used_slots(&self) -> impl DoubleEndedIterator<Item = usize> + '_ {
+        (0..WIDTH).filter(|k| self.used & (1 << k) != 0)
+    }
+
     const EMPTY: Self = {
         let lower = [f32::INFINITY; LANES];
         let upper = [f32::NEG_INFINITY; LANES];
@@ -243,15 +257,9 @@ impl Bvh {
             }
             let node = &self.nodes[child.index as usize];
             shape.nodes += 1;
-            for k in (0..WIDTH).filter(|k| node.used & (1 << k) != 0) {
+            for k in node.used_slots() {
                 shape.children += 1;
-                pending.push((
-                    Child {
-                        index: node.index[k],
-                        count: u32::from(node.count[k]),
-                    },
-                    depth + 1,
-                ));
+                pending.push((node.child(k), depth + 1));
             }
         }
         shape.mean_depth = depth_sum as f64 / shape.leaves.max(1) as f64;
@@ -282,21 +290,15 @@ impl Bvh {
         let mut pending = vec![root.index as usize];
         while let Some(n) = pending.pop() {
             let node = &mut self.nodes[n];
-            for k in 0..WIDTH {
-                if node.used & (1 << k) == 0 {
-                    continue;
-                }
+            for k in node.used_slots().collect::<ArrayVec<usize, WIDTH>>() {
                 if node.count[k] > 0 {
                     node.index[k] = f(node.index[k], u32::from(node.count[k]));
                 }
             }
             // Interior children last-first onto the stack, so the first is
             // renumbered first.
-            for k in (0..WIDTH).rev() {
-                if node.used & (1 << k) != 0 && node.count[k] == 0 {
-                    pending.push(node.index[k] as usize);
-                }
-            }
+            let interior = node.used_slots().rev().map(|k| node.child(k));
+            pending.extend(interior.filter(|c| c.count == 0).map(|c| c.index as usize));
         }
     }
 
@@ -370,10 +372,7 @@ impl Bvh {
                 let (near, mask) = ray.entries(node, t_max);
                 // Unused slots hold inverted boxes, which no ray meets.
                 let mut bits = mask;
-                let child = |k: usize| Child {
-                    index: node.index[k],
-                    count: u32::from(node.count[k]),
-                };
+                let child = |k: usize| node.child(k);
                 match bits.count_ones() {
                     0 => {}
                     1 => {
@@ -476,10 +475,7 @@ impl Bvh {
                 while bits != 0 {
                     let k = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    stack.push(Child {
-                        index: node.index[k],
-                        count: u32::from(node.count[k]),
-                    });
+                    stack.push(node.child(k));
                 }
             }
             match stack.pop() {

@@ -10,6 +10,14 @@ fn mesh((p, t): generate::MeshData) -> TriangleMesh {
     TriangleMesh::new(p, None, t)
 }
 
+/// A bumpy torus as a mesh, with its positions and triangles for brute
+/// force.
+fn torus_and_triangles(u: u32, v: u32) -> (TriangleMesh, Vec<Vec3>, Vec<[u32; 3]>) {
+    let data = bumpy_torus(u, v, 0.35, 0.2);
+    let (positions, triangles) = data.clone();
+    (mesh(data), positions, triangles)
+}
+
 fn random_unit(rng: &mut crate::sampler::Rng) -> Vec3 {
     loop {
         let v = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - Vec3::ONE;
@@ -34,9 +42,7 @@ fn icosphere_is_closed_and_outward() {
 
 #[test]
 fn closest_hit_equals_brute_force() {
-    let data = bumpy_torus(60, 40, 0.35, 0.2);
-    let m = mesh(data.clone());
-    let (positions, triangles) = data;
+    let (m, positions, triangles) = torus_and_triangles(60, 40);
     let mut rng = SampleKey::pixel(3, 0.0, 0, 0).rng();
     let mut hits = 0;
     for _ in 0..3000 {
@@ -70,9 +76,7 @@ fn closest_hit_equals_brute_force() {
 
 #[test]
 fn crossings_count_every_triangle_on_the_segment_but_the_skipped_one() {
-    let data = bumpy_torus(40, 20, 0.35, 0.2);
-    let m = mesh(data.clone());
-    let (positions, triangles) = data;
+    let (m, positions, triangles) = torus_and_triangles(40, 20);
     let mut rng = SampleKey::pixel(5, 0.0, 0, 0).rng();
     let mut crossed = 0;
     for ray in 0..1500 {
