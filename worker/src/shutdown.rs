@@ -2,7 +2,10 @@
 //!
 //! The first signal asks the worker to finish: the task being rendered is
 //! completed and uploaded (it may be minutes of CPU), then the worker exits
-//! 0; an idle worker exits at once. A second signal means "now": a render
+//! 0; an idle worker (waiting on the coordinator's long poll, or backing
+//! off) exits at once, from the signal thread, without waiting for the
+//! poll to return. (A lease the coordinator hands out in that very instant
+//! is not lost: it expires and the task is queued again.) A second signal means "now": a render
 //! cannot be interrupted, so the signal thread itself gives the task back
 //! with `release` (so it is re-queued at once instead of when its lease
 //! expires, and without counting as a failure) and exits the process.
@@ -29,6 +32,8 @@ pub struct Current {
 pub enum Action {
     /// Finish the current task, then exit.
     Finish,
+    /// No task held: exit now.
+    Exit,
     /// Give the task (if any) back and exit now.
     Abandon(Option<Current>),
 }
@@ -59,6 +64,10 @@ impl Shutdown {
             Action::Finish => tracing::info!(
                 "stopping after the current task (signal again to give it back and stop now)"
             ),
+            Action::Exit => {
+                tracing::info!("stopped");
+                std::process::exit(0);
+            }
             Action::Abandon(current) => {
                 if let Some(Current { task, epoch }) = current {
                     match client.release(task, epoch) {
@@ -83,7 +92,11 @@ impl Shutdown {
         state.signals += 1;
         wake.notify_all();
         if state.signals == 1 {
-            Action::Finish
+            if state.current.is_some() {
+                Action::Finish
+            } else {
+                Action::Exit
+            }
         } else {
             Action::Abandon(state.current)
         }
@@ -135,6 +148,13 @@ mod tests {
         assert_eq!(s.signal(), Action::Abandon(Some(current)));
         s.set_current(None);
         assert_eq!(s.signal(), Action::Abandon(None));
+    }
+
+    #[test]
+    fn an_idle_worker_exits_on_the_first_signal() {
+        let s = Shutdown::new();
+        assert_eq!(s.signal(), Action::Exit);
+        assert!(s.requested());
     }
 
     #[test]

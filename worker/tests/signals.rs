@@ -17,6 +17,23 @@ fn a_signal_while_idle_stops_at_once() {
     assert!(status.success(), "{log}");
 }
 
+#[test]
+fn a_signal_during_the_long_poll_stops_at_once() {
+    // A coordinator that holds the lease request far longer than the test.
+    let fake = Fake::start(|r: &Request| {
+        if r.is("POST", "/v1/lease") {
+            std::thread::sleep(Duration::from_secs(30));
+        }
+        Reply::no_content()
+    });
+    let dir = temp_dir("poll-signal");
+    let running = worker(&fake.url(), &dir, &[]);
+    fake.wait_for("POST", "/v1/lease", EXIT);
+    running.terminate();
+    let (status, log) = running.wait(Duration::from_secs(5));
+    assert!(status.success(), "{log}");
+}
+
 /// A coordinator whose scene takes `delay` to arrive, so that a signal
 /// comes while the task is in hand.
 fn slow_scene(delay: Duration) -> impl Fn(&Request) -> Reply + Send + Sync + 'static {
