@@ -64,9 +64,11 @@ test-bins:
 
 test: lint unit scenes-check client-tests e2e
 
+# Clippy in the test profile: the build scripts and proc macros it compiles
+# (and the C of SQLite) are then the ones `make unit` reuses, not a second set.
 lint:
 	$(CARGO) fmt --all --check
-	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
+	$(CARGO) clippy --workspace --all-targets --locked --profile test -- -D warnings
 
 unit:
 	$(CARGO) test --workspace --locked

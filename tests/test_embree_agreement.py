@@ -24,8 +24,10 @@ def raycast_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("raycast")
     subprocess.run(
         [
-            # The test profile shares the unit tests' build: no second, LTO build.
-            "cargo", "bench", "--quiet", "--profile", "test", "-p", "dusk-renderer",
+            # The test profile and the whole workspace's features share the
+            # unit tests' build: no second, LTO build, and no rebuild of the
+            # dependencies for the renderer's features alone (90 s).
+            "cargo", "bench", "--quiet", "--profile", "test", "--workspace",
             "--bench", "raycast", "--",
             "--triangles", "100000", "--side", "320", "--runs", "1", "--out", str(out),
         ],
