@@ -50,10 +50,18 @@ def storeys(shape: Callable[..., Node], floors: int, half: float) -> list[Node]:
     height = floors * FLOOR_HEIGHT
     glass_half = (FLOOR_HEIGHT - SLAB) / 2
     glass = half - GLASS_INSET
-    parts = [shape(mat="building", tra=(0, height / 2, 0), sca=(half - 4, height / 2, half - 4))]
+    parts = [
+        shape(
+            mat="building", tra=(0, height / 2, 0), sca=(half - 4, height / 2, half - 4)
+        )
+    ]
     for f in range(floors):
         base = f * FLOOR_HEIGHT
-        parts.append(shape(mat="building", tra=(0, base + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+        parts.append(
+            shape(
+                mat="building", tra=(0, base + SLAB / 2, 0), sca=(half, SLAB / 2, half)
+            )
+        )
         parts.append(
             shape(
                 mat="buildingGlass",
@@ -61,13 +69,17 @@ def storeys(shape: Callable[..., Node], floors: int, half: float) -> list[Node]:
                 sca=(glass, glass_half, glass),
             )
         )
-    parts.append(shape(mat="building", tra=(0, height + SLAB / 2, 0), sca=(half, SLAB / 2, half)))
+    parts.append(
+        shape(mat="building", tra=(0, height + SLAB / 2, 0), sca=(half, SLAB / 2, half))
+    )
     return parts
 
 
 def column(x: float, z: float, height: float) -> Node:
     """A full-height column standing at (x, z)."""
-    return cube(mat="building", tra=(x, height / 2, z), sca=(COLUMN, height / 2, COLUMN))
+    return cube(
+        mat="building", tra=(x, height / 2, z), sca=(COLUMN, height / 2, COLUMN)
+    )
 
 
 def building(floors: int, width: float, column_positions: list[float]) -> Node:
@@ -79,7 +91,9 @@ def building(floors: int, width: float, column_positions: list[float]) -> Node:
     half = width / 2
     height = floors * FLOOR_HEIGHT
     parts = storeys(cube, floors, half)
-    column_xs = [-half + COLUMN, half - COLUMN] + [-half + p * width for p in column_positions]
+    column_xs = [-half + COLUMN, half - COLUMN] + [
+        -half + p * width for p in column_positions
+    ]
     for x in column_xs:
         for z in (-half + COLUMN, half - COLUMN):
             parts.append(column(x, z, height))
@@ -168,11 +182,18 @@ def scene() -> Scene:
             tra=(0, 0, 0),
             rot=("y", -10),
             children=[
-                cube(name="cube_road1", mat="road", tra=(-40, 0.25, -1000), sca=(20, 0.25, 1200))
+                cube(
+                    name="cube_road1",
+                    mat="road",
+                    tra=(-40, 0.25, -1000),
+                    sca=(20, 0.25, 1200),
+                )
             ],
         )
     )
-    s.add(cube(name="cube_road2", mat="road", tra=(-200, 0.25, 80), sca=(400, 0.25, 20)))
+    s.add(
+        cube(name="cube_road2", mat="road", tra=(-200, 0.25, 80), sca=(400, 0.25, 20))
+    )
     s.add(
         group(
             name="node_building1",
@@ -266,6 +287,8 @@ def scene() -> Scene:
     s.ambient_light = (0.3, 0.3, 0.3)
     # Ours: the physical sky with fog at city scale.
     s.sky = Sky(time_of_day=16.5, fog=True, fog_scale=20)
-    s.animation = Animation(start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS)
+    s.animation = Animation(
+        start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS
+    )
     s.render = Render(width=1024, height=1024, aa=3, exposure=0.6)
     return s

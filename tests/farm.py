@@ -33,7 +33,9 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def wait_until(what: str, ready: Any, timeout: float = 120.0, poll: float = 0.05) -> Any:
+def wait_until(
+    what: str, ready: Any, timeout: float = 120.0, poll: float = 0.05
+) -> Any:
     """Polls `ready()` until it returns something truthy."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -71,7 +73,9 @@ class Coordinator:
         assert self.proc.stdout is not None
         address = self.proc.stdout.readline().strip()
         if not address:
-            raise RuntimeError(f"coordinator did not start; see {self.data / 'coordinator.log'}")
+            raise RuntimeError(
+                f"coordinator did not start; see {self.data / 'coordinator.log'}"
+            )
         self.port = int(address.rsplit(":", 1)[1])
         self.url = f"http://{address}"
         return self
@@ -152,7 +156,9 @@ def dusk(
         timeout=600,
     )
     if check and result.returncode != 0:
-        raise AssertionError(f"dusk {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
+        raise AssertionError(
+            f"dusk {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}"
+        )
     return result
 
 
@@ -186,7 +192,15 @@ def animate_locally(scene: Path, out: Path, frames: str, size: str, *args: str) 
 def render_still(scene: Path, out: Path, size: str) -> None:
     """`dusk-render` of a still scene."""
     subprocess.run(
-        [str(BIN / "dusk-render"), str(scene), "-o", str(out), "--size", size, "--quiet"],
+        [
+            str(BIN / "dusk-render"),
+            str(scene),
+            "-o",
+            str(out),
+            "--size",
+            size,
+            "--quiet",
+        ],
         check=True,
         cwd=ROOT,
         stdout=subprocess.DEVNULL,

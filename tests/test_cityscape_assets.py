@@ -30,7 +30,12 @@ class Obj:
     objects: dict[str, list[tuple[tuple[int, int], ...]]] = field(default_factory=dict)
 
     def triangles(self, prefix: str = "") -> list[tuple[tuple[int, int], ...]]:
-        return [t for name, ts in self.objects.items() if name.startswith(prefix) for t in ts]
+        return [
+            t
+            for name, ts in self.objects.items()
+            if name.startswith(prefix)
+            for t in ts
+        ]
 
     def points(self, prefix: str = "") -> list[Vec]:
         return [self.positions[v] for t in self.triangles(prefix) for v, _ in t]
@@ -84,7 +89,11 @@ def dot(a: Vec, b: Vec) -> float:
 
 
 def cross(a: Vec, b: Vec) -> Vec:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return (
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    )
 
 
 def length(a: Vec) -> float:
@@ -107,7 +116,10 @@ def bounds(points: list[Vec]) -> tuple[Vec, Vec]:
 
 def test_committed_files_are_what_the_script_writes() -> None:
     run = subprocess.run(
-        [sys.executable, str(SCRIPT), "--check"], capture_output=True, text=True, check=False
+        [sys.executable, str(SCRIPT), "--check"],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert run.returncode == 0, run.stderr
 
@@ -122,7 +134,10 @@ def test_check_names_a_stale_file(tmp_path: Path) -> None:
     subprocess.run([sys.executable, str(script)], check=True)
     (tmp_path / "assets" / "train_glass.obj").write_text("# edited by hand\n")
     run = subprocess.run(
-        [sys.executable, str(script), "--check"], capture_output=True, text=True, check=False
+        [sys.executable, str(script), "--check"],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert run.returncode == 1
     assert run.stderr.strip().endswith(": assets/train_glass.obj"), run.stderr
@@ -145,7 +160,9 @@ def test_well_formed(meshes: dict[str, Obj], name: str) -> None:
     # normals agree), and smoothing never crosses a hard edge: a normal
     # averaged over a right-angled edge would lean 45 degrees off its face.
     worst = max(
-        degrees_between(face_normal(obj, t), obj.normals[vn]) for t in triangles for _, vn in t
+        degrees_between(face_normal(obj, t), obj.normals[vn])
+        for t in triangles
+        for _, vn in t
     )
     assert worst < 41, f"a vertex normal is {worst:.1f} degrees off its face"
 
@@ -208,7 +225,11 @@ def test_train_dimensions(meshes: dict[str, Obj]) -> None:
         lo, hi = bounds(obj.points(name))
         # At the scene's sca 5: 20 to 25 long, ~3.5 wide, ~4 tall.
         assert 4.0 <= hi[2] - lo[2] <= 5.0, (name, lo, hi)
-        assert abs(hi[0] - lo[0] - 0.7) < 0.05 and abs(lo[0] + hi[0]) < 1e-6, (name, lo, hi)
+        assert abs(hi[0] - lo[0] - 0.7) < 0.05 and abs(lo[0] + hi[0]) < 1e-6, (
+            name,
+            lo,
+            hi,
+        )
         assert 0.75 <= hi[1] <= 0.85, (name, hi)
         fronts.append((lo[2], hi[2]))
     # In a row along z, with gaps between them.
@@ -250,7 +271,11 @@ def closest_on_triangle(p: Vec, a: Vec, b: Vec, c: Vec) -> Vec:
     va = d3 * d6 - d5 * d4
     if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return (b[0] + w * (c[0] - b[0]), b[1] + w * (c[1] - b[1]), b[2] + w * (c[2] - b[2]))
+        return (
+            b[0] + w * (c[0] - b[0]),
+            b[1] + w * (c[1] - b[1]),
+            b[2] + w * (c[2] - b[2]),
+        )
     denom = 1 / (va + vb + vc)
     v, w = vb * denom, vc * denom
     return (
@@ -283,7 +308,11 @@ def test_glass_sits_just_outside_the_body(meshes: dict[str, Obj]) -> None:
                     grid.setdefault((x, y, z), []).append((a, b, c))
     for p in set(glass.points()):
         best, side = math.inf, 0.0
-        here = (math.floor(p[0] / cell), math.floor(p[1] / cell), math.floor(p[2] / cell))
+        here = (
+            math.floor(p[0] / cell),
+            math.floor(p[1] / cell),
+            math.floor(p[2] / cell),
+        )
         for a, b, c in grid.get(here, []):
             q = closest_on_triangle(p, a, b, c)
             d = length(sub(p, q))
@@ -322,6 +351,9 @@ def test_water_normals_are_the_surface_normals(meshes: dict[str, Obj]) -> None:
         worst = max(worst, degrees_between(normal_of[v], (-dx, 1, -dz)))
     assert worst < 3, f"a normal is {worst:.2f} degrees off the surface's"
     tilts.sort()
-    assert 4 < tilts[len(tilts) // 2] and tilts[-1] < 40, (tilts[len(tilts) // 2], tilts[-1])
+    assert 4 < tilts[len(tilts) // 2] and tilts[-1] < 40, (
+        tilts[len(tilts) // 2],
+        tilts[-1],
+    )
     lo, hi = bounds(obj.positions)
     assert 0.004 <= max(-lo[1], hi[1]) <= 0.04

@@ -27,9 +27,23 @@ def raycast_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
             # The test profile and the whole workspace's features share the
             # unit tests' build: no second, LTO build, and no rebuild of the
             # dependencies for the renderer's features alone (90 s).
-            "cargo", "bench", "--quiet", "--profile", "test", "--workspace",
-            "--bench", "raycast", "--",
-            "--triangles", "100000", "--side", "320", "--runs", "1", "--out", str(out),
+            "cargo",
+            "bench",
+            "--quiet",
+            "--profile",
+            "test",
+            "--workspace",
+            "--bench",
+            "raycast",
+            "--",
+            "--triangles",
+            "100000",
+            "--side",
+            "320",
+            "--runs",
+            "1",
+            "--out",
+            str(out),
         ],
         cwd=ROOT,
         check=True,
@@ -64,7 +78,11 @@ def test_compare_detects_a_leak(raycast_data: Path) -> None:
     scene = embree_compare.embree_scene(positions, triangles)
     origins, dirs = embree_compare.load(raycast_data, "primary")
     embree = embree_compare.embree_cast(scene, origins, dirs)
-    dusk = np.fromfile(raycast_data / "primary_dusk.f32", dtype="<f4").reshape(-1, 4).copy()
+    dusk = (
+        np.fromfile(raycast_data / "primary_dusk.f32", dtype="<f4")
+        .reshape(-1, 4)
+        .copy()
+    )
     hit = np.where(dusk[:, 1].view(np.int32) >= 0)[0][:10]
     dusk[hit, 1] = np.array([-1] * len(hit), dtype=np.int32).view(np.float32)
     a = embree_compare.compare(dusk, embree, origins, dirs)

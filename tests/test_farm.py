@@ -64,7 +64,9 @@ def test_uneven_tiles_match_a_local_animation(farm, tmp_path: Path) -> None:
     assert remote == local
     status = coordinator.job(job)
     assert status["state"] == "done"
-    assert all(f["rmse"] is not None and f["wall_seconds"] > 0 for f in status["frames"])
+    assert all(
+        f["rmse"] is not None and f["wall_seconds"] > 0 for f in status["frames"]
+    )
 
 
 def test_frame_split_with_a_mesh_asset(farm, tmp_path: Path) -> None:
@@ -109,9 +111,13 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
         wait_until("a first frame", lambda: coordinator.job(job)["tasks"]["done"] >= 1)
         wait_until("two leases", lambda: coordinator.job(job)["tasks"]["leased"] == 2)
         workers[0].kill(signal.SIGKILL)
-        wait_until("the job", lambda: coordinator.job(job)["state"] == "done", timeout=300)
+        wait_until(
+            "the job", lambda: coordinator.job(job)["state"] == "done", timeout=300
+        )
         log = (coordinator.data / "coordinator.log").read_text()
-        assert "leases expired" in log, "the killed worker's task went back to the queue"
+        assert (
+            "leases expired" in log
+        ), "the killed worker's task went back to the queue"
         dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
     finally:
         for w in workers:
@@ -131,8 +137,12 @@ def test_a_killed_coordinator_resumes_without_rendering_twice(tmp_path: Path) ->
         wait_until("some tiles", lambda: coordinator.job(job)["tasks"]["done"] >= 4)
         coordinator.kill(signal.SIGKILL)
         time.sleep(0.5)
-        coordinator = Coordinator(data, port=port, args=["--lease-seconds", "3"]).start()
-        wait_until("the job", lambda: coordinator.job(job)["state"] == "done", timeout=300)
+        coordinator = Coordinator(
+            data, port=port, args=["--lease-seconds", "3"]
+        ).start()
+        wait_until(
+            "the job", lambda: coordinator.job(job)["state"] == "done", timeout=300
+        )
         dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
         status = coordinator.job(job)
     finally:

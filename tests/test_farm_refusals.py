@@ -95,7 +95,9 @@ def test_oversized_bodies_and_wrong_tiles_are_refused(coordinator: Coordinator) 
 
 def test_client_errors_are_one_line(coordinator: Coordinator, tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
-    bad.write_text((ROOT / "scenes" / "keyframes.json").read_text().replace('"fov"', '"fvo"', 1))
+    bad.write_text(
+        (ROOT / "scenes" / "keyframes.json").read_text().replace('"fov"', '"fvo"', 1)
+    )
     result = dusk(coordinator, "submit", str(bad), check=False)
     assert result.returncode == 1
     assert "Traceback" not in result.stderr

@@ -33,21 +33,48 @@ SCENE = ROOT / "scenes" / "keyframes.json"
 def local(out: Path, frames: str, size: str) -> float:
     started = time.perf_counter()
     subprocess.run(
-        [str(BIN / "dusk-render"), "animate", str(SCENE), "--out", str(out / "%04d.png"),
-         "--frames", frames, "--size", size, "--threads", "2", "--quiet"],
+        [
+            str(BIN / "dusk-render"),
+            "animate",
+            str(SCENE),
+            "--out",
+            str(out / "%04d.png"),
+            "--frames",
+            frames,
+            "--size",
+            size,
+            "--threads",
+            "2",
+            "--quiet",
+        ],
         check=True,
     )
     return time.perf_counter() - started
 
 
-def farm(work: Path, out: Path, frames: str, size: str, workers: int, threads: int) -> float:
+def farm(
+    work: Path, out: Path, frames: str, size: str, workers: int, threads: int
+) -> float:
     coordinator = Coordinator(work / "data").start()
-    procs = [Worker(coordinator, f"w{i}", threads=threads).start() for i in range(workers)]
+    procs = [
+        Worker(coordinator, f"w{i}", threads=threads).start() for i in range(workers)
+    ]
     try:
         time.sleep(1.0)  # the workers are up and long-polling
         started = time.perf_counter()
-        dusk(coordinator, "submit", str(SCENE), "--frames", frames, "--size", size,
-             "--wait", "-q", "--out", str(out))
+        dusk(
+            coordinator,
+            "submit",
+            str(SCENE),
+            "--frames",
+            frames,
+            "--size",
+            size,
+            "--wait",
+            "-q",
+            "--out",
+            str(out),
+        )
         return time.perf_counter() - started
     finally:
         for w in procs:
@@ -78,15 +105,21 @@ def main() -> None:
                 print(f"round {r + 1}: {name:9} {seconds:7.2f} s", flush=True)
             reference = files(base / f"local_{r}" / "frames")
             for name in ("farm_1×2", "farm_2×1"):
-                assert files(base / f"{name}_{r}" / "frames") == reference, f"{name} differs"
+                assert (
+                    files(base / f"{name}_{r}" / "frames") == reference
+                ), f"{name} differs"
                 shutil.rmtree(base / f"{name}_{r}")
             shutil.rmtree(base / f"local_{r}")
     base_median = statistics.median(runs["local"])
-    print(f"\nframes {args.frames} at {args.size} (byte-identical to local in every round)")
+    print(
+        f"\nframes {args.frames} at {args.size} (byte-identical to local in every round)"
+    )
     for name, seconds in runs.items():
         m = statistics.median(seconds)
-        print(f"{name:9} median {m:7.2f} s  ratio to local {m / base_median:.3f}  runs "
-              + ", ".join(f"{s:.2f}" for s in seconds))
+        print(
+            f"{name:9} median {m:7.2f} s  ratio to local {m / base_median:.3f}  runs "
+            + ", ".join(f"{s:.2f}" for s in seconds)
+        )
 
 
 if __name__ == "__main__":

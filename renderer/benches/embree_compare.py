@@ -81,7 +81,9 @@ def load(data: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def load_mesh(data: Path) -> tuple[np.ndarray, np.ndarray]:
     positions = np.fromfile(data / "positions.f32", dtype="<f4").reshape(-1, 3)
-    triangles = np.fromfile(data / "triangles.u32", dtype="<u4").reshape(-1, 3).astype(np.int32)
+    triangles = (
+        np.fromfile(data / "triangles.u32", dtype="<u4").reshape(-1, 3).astype(np.int32)
+    )
     return positions, triangles
 
 
@@ -91,7 +93,9 @@ def embree_scene(positions: np.ndarray, triangles: np.ndarray) -> rtcs.EmbreeSce
     return scene
 
 
-def embree_cast(scene: rtcs.EmbreeScene, origins: np.ndarray, dirs: np.ndarray) -> dict[str, np.ndarray]:
+def embree_cast(
+    scene: rtcs.EmbreeScene, origins: np.ndarray, dirs: np.ndarray
+) -> dict[str, np.ndarray]:
     return scene.run(origins, dirs, output=1)
 
 
@@ -114,11 +118,18 @@ def embree_parallel_seconds(data: Path, name: str, parts: int) -> float:
     with mp.Manager() as manager:
         barrier = manager.Barrier(parts)
         with mp.get_context("fork").Pool(parts) as pool:
-            times = pool.map(_worker, [(str(data), name, k, parts, barrier) for k in range(parts)])
+            times = pool.map(
+                _worker, [(str(data), name, k, parts, barrier) for k in range(parts)]
+            )
     return max(times)
 
 
-def compare(dusk: np.ndarray, embree: dict[str, np.ndarray], origins: np.ndarray, dirs: np.ndarray) -> Agreement:
+def compare(
+    dusk: np.ndarray,
+    embree: dict[str, np.ndarray],
+    origins: np.ndarray,
+    dirs: np.ndarray,
+) -> Agreement:
     t_d = dusk[:, 0]
     tri_d = dusk[:, 1].view(np.int32)
     b_d = np.stack([1.0 - dusk[:, 2] - dusk[:, 3], dusk[:, 2], dusk[:, 3]], axis=1)
@@ -133,7 +144,9 @@ def compare(dusk: np.ndarray, embree: dict[str, np.ndarray], origins: np.ndarray
     point = origins[both] + dirs[both] * t_e[both, None]
     scale = np.maximum(t_e[both], SHORT_HIT_SCALE * np.abs(point).max(axis=1))
     ng = embree["Ng"][both]
-    cosine = np.abs(np.sum(ng * dirs[both], axis=1)) / np.maximum(np.linalg.norm(ng, axis=1), 1e-30)
+    cosine = np.abs(np.sum(ng * dirs[both], axis=1)) / np.maximum(
+        np.linalg.norm(ng, axis=1), 1e-30
+    )
     weight = np.minimum(1.0, cosine / GRAZING_COSINE)
     rel[both] = weight * np.abs(t_d[both] - t_e[both]) / np.maximum(scale, 1e-30)
     edge_d = np.min(b_d, axis=1)
@@ -159,7 +172,9 @@ def compare(dusk: np.ndarray, embree: dict[str, np.ndarray], origins: np.ndarray
         distance_over_tolerance=int(np.sum(rel[both] > DISTANCE_TOLERANCE)),
         disagreements=int(differ.sum()),
         disagreements_off_edge=off_edge,
-        disagreement_max_edge_distance=float(edge_of_disagreement.max()) if differ.any() else 0.0,
+        disagreement_max_edge_distance=(
+            float(edge_of_disagreement.max()) if differ.any() else 0.0
+        ),
         leaks=leaks,
     )
 
@@ -170,9 +185,15 @@ def run(data: Path, runs: int, parallel: bool) -> dict[str, Any]:
     for _ in range(runs):
         start = time.perf_counter()
         scene = embree_scene(positions, triangles)
-        embree_cast(scene, np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # commit
+        embree_cast(
+            scene, np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32)
+        )  # commit
         builds.append(time.perf_counter() - start)
-    result: dict[str, Any] = {"triangles": len(triangles), "embree_build_s": statistics.median(builds), "sets": {}}
+    result: dict[str, Any] = {
+        "triangles": len(triangles),
+        "embree_build_s": statistics.median(builds),
+        "sets": {},
+    }
     for name in ("primary", "incoherent"):
         origins, dirs = load(data, name)
         embree_cast(scene, origins[:4096], dirs[:4096])  # warm-up
@@ -182,10 +203,15 @@ def run(data: Path, runs: int, parallel: bool) -> dict[str, Any]:
             start = time.perf_counter()
             hits = embree_cast(scene, origins, dirs)
             single.append(time.perf_counter() - start)
-        entry: dict[str, Any] = {"rays": len(origins), "embree_1_thread_mrays": len(origins) / statistics.median(single) / 1e6}
+        entry: dict[str, Any] = {
+            "rays": len(origins),
+            "embree_1_thread_mrays": len(origins) / statistics.median(single) / 1e6,
+        }
         if parallel:
             two = [embree_parallel_seconds(data, name, 2) for _ in range(runs)]
-            entry["embree_2_threads_mrays"] = len(origins) / statistics.median(two) / 1e6
+            entry["embree_2_threads_mrays"] = (
+                len(origins) / statistics.median(two) / 1e6
+            )
         dusk = np.fromfile(data / f"{name}_dusk.f32", dtype="<f4").reshape(-1, 4)
         entry["agreement"] = asdict(compare(dusk, hits, origins, dirs))
         result["sets"][name] = entry
@@ -198,14 +224,29 @@ ROOT = Path(__file__).resolve().parents[2]
 def run_dusk(data: Path, runs: int) -> dict[tuple[str, int], float]:
     """One run of the dusk raycast bench (medians of `runs` casts); its Mrays/s by (ray set, threads)."""
     out = subprocess.run(
-        ["cargo", "bench", "--quiet", "-p", "dusk-renderer", "--bench", "raycast", "--", "--runs", str(runs), "--out", str(data)],
+        [
+            "cargo",
+            "bench",
+            "--quiet",
+            "-p",
+            "dusk-renderer",
+            "--bench",
+            "raycast",
+            "--",
+            "--runs",
+            str(runs),
+            "--out",
+            str(data),
+        ],
         cwd=ROOT,
         check=True,
         capture_output=True,
         text=True,
     ).stdout
     rates = {}
-    for name, threads, rate in re.findall(r"^\| (primary|incoherent) \| (\d) \| ([0-9.]+) \|", out, re.M):
+    for name, threads, rate in re.findall(
+        r"^\| (primary|incoherent) \| (\d) \| ([0-9.]+) \|", out, re.M
+    ):
         rates[(name, int(threads))] = float(rate)
     build = re.search(r"BVH build .*median ([0-9.]+) s", out)
     if build:
@@ -222,13 +263,20 @@ def side_by_side(data: Path, rounds: int, runs: int) -> None:
         embree_runs.append(run(data, runs, True))
         print(f"round {r + 1}/{rounds} done", file=sys.stderr)
     med = statistics.median
-    print(f"mesh: {embree_runs[0]['triangles']} triangles; medians of {rounds} alternating rounds of {runs} casts each")
-    print(f"BVH build, 1 thread: dusk {med(d[('build', 1)] for d in dusk_runs):.3f} s, "
-          f"Embree {med(e['embree_build_s'] for e in embree_runs):.3f} s")
+    print(
+        f"mesh: {embree_runs[0]['triangles']} triangles; medians of {rounds} alternating rounds of {runs} casts each"
+    )
+    print(
+        f"BVH build, 1 thread: dusk {med(d[('build', 1)] for d in dusk_runs):.3f} s, "
+        f"Embree {med(e['embree_build_s'] for e in embree_runs):.3f} s"
+    )
     print("| rays | threads | dusk Mrays/s | Embree Mrays/s | dusk / Embree |")
     print("|---|---|---|---|---|")
     for name in ("primary", "incoherent"):
-        for threads, key in ((1, "embree_1_thread_mrays"), (2, "embree_2_threads_mrays")):
+        for threads, key in (
+            (1, "embree_1_thread_mrays"),
+            (2, "embree_2_threads_mrays"),
+        ):
             d = med(run[(name, threads)] for run in dusk_runs)
             e = med(run["sets"][name][key] for run in embree_runs)
             print(f"| {name} | {threads} | {d:.2f} | {e:.2f} | {d / e:.2f} |")
@@ -237,24 +285,42 @@ def side_by_side(data: Path, rounds: int, runs: int) -> None:
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("data", type=Path, help="folder written by the raycast bench's --out")
-    parser.add_argument("--runs", type=int, default=3, help="casts per ray set (per round with --dusk)")
-    parser.add_argument("--no-parallel", action="store_true", help="skip the 2-process Embree run")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "data", type=Path, help="folder written by the raycast bench's --out"
+    )
+    parser.add_argument(
+        "--runs", type=int, default=3, help="casts per ray set (per round with --dusk)"
+    )
+    parser.add_argument(
+        "--no-parallel", action="store_true", help="skip the 2-process Embree run"
+    )
     parser.add_argument("--json", type=Path, help="also write the results here")
-    parser.add_argument("--dusk", action="store_true", help="run dusk's bench too, alternating, and print both")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds with --dusk")
+    parser.add_argument(
+        "--dusk",
+        action="store_true",
+        help="run dusk's bench too, alternating, and print both",
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternating rounds with --dusk"
+    )
     args = parser.parse_args(argv)
     if args.dusk:
         side_by_side(args.data.resolve(), args.rounds, args.runs)
         return 0
     result = run(args.data, args.runs, not args.no_parallel)
-    print(f"Embree (embreex, robust) on {result['triangles']} triangles: build {result['embree_build_s']:.3f} s")
+    print(
+        f"Embree (embreex, robust) on {result['triangles']} triangles: build {result['embree_build_s']:.3f} s"
+    )
     print("| rays | Embree 1 thread Mrays/s | Embree 2 threads Mrays/s |")
     print("|---|---|---|")
     for name, entry in result["sets"].items():
         two = entry.get("embree_2_threads_mrays")
-        print(f"| {name} | {entry['embree_1_thread_mrays']:.2f} | {'' if two is None else f'{two:.2f}'} |")
+        print(
+            f"| {name} | {entry['embree_1_thread_mrays']:.2f} | {'' if two is None else f'{two:.2f}'} |"
+        )
     for name, entry in result["sets"].items():
         print(f"{name}: {json.dumps(entry['agreement'])}")
     if args.json:
@@ -262,7 +328,9 @@ def main(argv: list[str]) -> int:
     bad = [
         name
         for name, e in result["sets"].items()
-        if e["agreement"]["leaks"] or e["agreement"]["disagreements_off_edge"] or e["agreement"]["distance_over_tolerance"]
+        if e["agreement"]["leaks"]
+        or e["agreement"]["disagreements_off_edge"]
+        or e["agreement"]["distance_over_tolerance"]
     ]
     if bad:
         print(f"disagreement beyond tolerance in: {', '.join(bad)}", file=sys.stderr)

@@ -33,16 +33,32 @@ def main(argv: list[str]) -> int:
         for method, points in by_method.items():
             x = [float(p["ns_per_eval"]) for p in points]
             y = [max(float(p[column]), 1e-7) for p in points]
-            labels = [f"{p['view']}×{p['light']}" if p["light"] != "0" else p["view"] for p in points]
+            labels = [
+                f"{p['view']}×{p['light']}" if p["light"] != "0" else p["view"]
+                for p in points
+            ]
             ax.loglog(x, y, marker="o", label=method)
             for xi, yi, label in zip(x, y, labels):
-                ax.annotate(label, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        ax.axhline(0.01 if column.endswith("day") else 0.03, color="grey", linestyle="--", linewidth=0.8)
+                ax.annotate(
+                    label,
+                    (xi, yi),
+                    textcoords="offset points",
+                    xytext=(4, 4),
+                    fontsize=7,
+                )
+        ax.axhline(
+            0.01 if column.endswith("day") else 0.03,
+            color="grey",
+            linestyle="--",
+            linewidth=0.8,
+        )
         ax.set_xlabel("nanoseconds per sky evaluation (one thread)")
         ax.set_title(title, fontsize=10)
         ax.grid(True, which="both", linewidth=0.3)
         ax.legend()
-    fig.suptitle("dusk sky integrators: error against run time (reference: 2048 graded steps, exact light depth)")
+    fig.suptitle(
+        "dusk sky integrators: error against run time (reference: 2048 graded steps, exact light depth)"
+    )
     fig.tight_layout()
     fig.savefig(target, dpi=110)
     print(f"wrote {target}")

@@ -19,15 +19,33 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 def main(argv: list[str]) -> int:
     target, sources = Path(argv[0]), [Path(a) for a in argv[1:]]
-    fig, axes = plt.subplots(1, len(sources), figsize=(5.5 * len(sources), 4.5), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(sources), figsize=(5.5 * len(sources), 4.5), squeeze=False
+    )
     for ax, source in zip(axes[0], sources):
         rows = sorted(csv.DictReader(source.open()), key=lambda r: float(r["seconds"]))
         seconds = [float(r["seconds"]) for r in rows]
-        ax.loglog(seconds, [float(r["true_rmse"]) for r in rows], marker="o", label="true RMSE")
-        ax.loglog(seconds, [float(r["estimated_rmse"]) for r in rows], marker="x", linestyle="--", label="estimated")
+        ax.loglog(
+            seconds,
+            [float(r["true_rmse"]) for r in rows],
+            marker="o",
+            label="true RMSE",
+        )
+        ax.loglog(
+            seconds,
+            [float(r["estimated_rmse"]) for r in rows],
+            marker="x",
+            linestyle="--",
+            label="estimated",
+        )
         for r, s in zip(rows, seconds):
-            ax.annotate(f"aa {r['aa']}, g {r['glossy_samples']}", (s, float(r["true_rmse"])),
-                        textcoords="offset points", xytext=(4, 4), fontsize=7)
+            ax.annotate(
+                f"aa {r['aa']}, g {r['glossy_samples']}",
+                (s, float(r["true_rmse"])),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize=7,
+            )
         ax.set_title(source.stem.replace("convergence_", ""), fontsize=10)
         ax.set_xlabel("seconds per frame (2 threads)")
         ax.set_ylabel("RMSE, linear radiance")

@@ -87,7 +87,11 @@ def dot(a: Vec, b: Vec) -> float:
 
 
 def cross(a: Vec, b: Vec) -> Vec:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return (
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    )
 
 
 def unit(a: Vec) -> Vec:
@@ -140,7 +144,9 @@ class Solid:
                 k = (j + 1) % n
                 self.quad(front[j], front[k], back[k], back[j])
 
-    def cylinder_x(self, centre: Vec, radius: float, x0: float, x1: float, sides: int) -> None:
+    def cylinder_x(
+        self, centre: Vec, radius: float, x0: float, x1: float, sides: int
+    ) -> None:
         """A closed cylinder along x from x0 to x1 (a wheel), one vertex at
         its lowest point."""
         _, cy, cz = centre
@@ -158,9 +164,14 @@ class Solid:
         self.fan((x0, cy, cz), near[::-1])
 
 
-def arc(cx: float, cy: float, r: float, a0: float, a1: float, n: int) -> list[tuple[float, float]]:
+def arc(
+    cx: float, cy: float, r: float, a0: float, a1: float, n: int
+) -> list[tuple[float, float]]:
     return [
-        (cx + r * math.cos(a0 + (a1 - a0) * i / n), cy + r * math.sin(a0 + (a1 - a0) * i / n))
+        (
+            cx + r * math.cos(a0 + (a1 - a0) * i / n),
+            cy + r * math.sin(a0 + (a1 - a0) * i / n),
+        )
         for i in range(n + 1)
     ]
 
@@ -223,7 +234,10 @@ def body(solid: Solid, z0: float, z1: float, nose: bool) -> None:
         solid.fan((0.0, centre_y, z0), front[::-1])
         return
     z_join = z0 + NOSE_LENGTH
-    rings = [[nose_point(x, y, nose_u(k), z_join) for x, y in loop] for k in range(NOSE_RINGS + 1)]
+    rings = [
+        [nose_point(x, y, nose_u(k), z_join) for x, y in loop]
+        for k in range(NOSE_RINGS + 1)
+    ]
     rings.reverse()
     solid.rings(rings + [back])
     tip = nose_point(0.0, centre_y, 1.0, z_join)
@@ -241,7 +255,9 @@ def running_gear(solid: Solid, z0: float, z1: float, nose: bool) -> None:
         for za in (zc - axle_half, zc + axle_half):
             for x0, x1 in ((0.215, 0.255), (-0.255, -0.215)):
                 solid.cylinder_x((0.0, wheel_r, za), wheel_r, x0, x1, 16)
-    solid.box((-0.30, 0.08, front_bogie + 0.38), (0.30, FLOOR + 0.01, back_bogie - 0.38))
+    solid.box(
+        (-0.30, 0.08, front_bogie + 0.38), (0.30, FLOOR + 0.01, back_bogie - 0.38)
+    )
 
 
 def train() -> Solid:
@@ -301,7 +317,9 @@ def roof_point(v: float) -> tuple[float, float]:
         x, y = s, ROOF
     else:
         a = math.pi / 2 - (s - flat) / ROOF_RADIUS
-        x, y = flat + ROOF_RADIUS * math.cos(a), ROOF - ROOF_RADIUS + ROOF_RADIUS * math.sin(a)
+        x, y = flat + ROOF_RADIUS * math.cos(
+            a
+        ), ROOF - ROOF_RADIUS + ROOF_RADIUS * math.sin(a)
     return (math.copysign(x, v) if v else 0.0, y)
 
 
@@ -336,8 +354,12 @@ def windscreen(solid: Solid, z_join: float) -> None:
     for i in range(nu):
         for j in range(nv):
             # Rows run forward (u up, -z) and columns left to right (v, +x).
-            solid.quad(outer[i][j], outer[i][j + 1], outer[i + 1][j + 1], outer[i + 1][j])
-            solid.quad(inner[i][j], inner[i + 1][j], inner[i + 1][j + 1], inner[i][j + 1])
+            solid.quad(
+                outer[i][j], outer[i][j + 1], outer[i + 1][j + 1], outer[i + 1][j]
+            )
+            solid.quad(
+                inner[i][j], inner[i + 1][j], inner[i + 1][j + 1], inner[i][j + 1]
+            )
     rim_outer = (
         [outer[0][j] for j in range(nv)]
         + [outer[i][nv] for i in range(nu)]
@@ -406,7 +428,9 @@ def bounds_line(points: Iterable[Vec]) -> str:
     pts = list(points)
     lo = [min(p[i] for p in pts) for i in range(3)]
     hi = [max(p[i] for p in pts) for i in range(3)]
-    return "bounds: " + " ".join(f"{a:.3f}..{b:.3f}" for a, b in zip(lo, hi)) + " (x y z)"
+    return (
+        "bounds: " + " ".join(f"{a:.3f}..{b:.3f}" for a, b in zip(lo, hi)) + " (x y z)"
+    )
 
 
 def solid_obj(title: str, about: list[str], solid: Solid) -> str:

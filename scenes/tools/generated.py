@@ -13,7 +13,9 @@ from collections.abc import Mapping
 from pathlib import Path
 
 
-def write_or_check(root: Path, files: Mapping[str, str], argv: list[str], script: str) -> int:
+def write_or_check(
+    root: Path, files: Mapping[str, str], argv: list[str], script: str
+) -> int:
     """Writes `files` (paths relative to `root`: contents) or, with `--check`
     in `argv`, compares them; returns the exit status."""
     check = "--check" in argv
@@ -27,6 +29,9 @@ def write_or_check(root: Path, files: Mapping[str, str], argv: list[str], script
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(content)
     if stale:
-        print(f"out of date (run {Path(script).name}): {', '.join(stale)}", file=sys.stderr)
+        print(
+            f"out of date (run {Path(script).name}): {', '.join(stale)}",
+            file=sys.stderr,
+        )
         return 1
     return 0

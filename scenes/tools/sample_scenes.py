@@ -61,11 +61,18 @@ def reflections() -> dict[str, Any]:
             "reflectivity": r,
         }
         spheres.append(
-            {"name": f"sphere_{name}", "type": "sphere", "mat": name, "tra": [(k - 2) * 2.5, 1, 0]}
+            {
+                "name": f"sphere_{name}",
+                "type": "sphere",
+                "mat": name,
+                "tra": [(k - 2) * 2.5, 1, 0],
+            }
         )
     return {
         "materials": materials,
-        "root": {"children": [checker(12, 2.0), {"name": "spheres", "children": spheres}]},
+        "root": {
+            "children": [checker(12, 2.0), {"name": "spheres", "children": spheres}]
+        },
         "lights": [
             {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
             {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
@@ -81,7 +88,12 @@ def refractions() -> dict[str, Any]:
     materials = dict(CHECKER_MATERIALS)
     materials.update(
         {
-            "mirror": {"kd": [0.2, 0.2, 0.2], "ks": [0.5, 0.5, 0.5], "shininess": 100, "reflectivity": 1.0},
+            "mirror": {
+                "kd": [0.2, 0.2, 0.2],
+                "ks": [0.5, 0.5, 0.5],
+                "shininess": 100,
+                "reflectivity": 1.0,
+            },
             "halfGlass": {
                 "kd": [0.2, 0.2, 0.2],
                 "ks": [0.5, 0.5, 0.5],
@@ -90,14 +102,31 @@ def refractions() -> dict[str, Any]:
                 "transparency": 0.5,
                 "refractiveIndex": 1.33,
             },
-            "poleRed": {"kd": [0.85, 0.15, 0.1], "ks": [0.3, 0.3, 0.3], "shininess": 30},
-            "poleGreen": {"kd": [0.15, 0.7, 0.2], "ks": [0.3, 0.3, 0.3], "shininess": 30},
-            "poleBlue": {"kd": [0.15, 0.3, 0.85], "ks": [0.3, 0.3, 0.3], "shininess": 30},
+            "poleRed": {
+                "kd": [0.85, 0.15, 0.1],
+                "ks": [0.3, 0.3, 0.3],
+                "shininess": 30,
+            },
+            "poleGreen": {
+                "kd": [0.15, 0.7, 0.2],
+                "ks": [0.3, 0.3, 0.3],
+                "shininess": 30,
+            },
+            "poleBlue": {
+                "kd": [0.15, 0.3, 0.85],
+                "ks": [0.3, 0.3, 0.3],
+                "shininess": 30,
+            },
         }
     )
     spheres: list[Node] = [
         {"name": "sphere_mirror", "type": "sphere", "mat": "mirror", "tra": [-5, 1, 0]},
-        {"name": "sphere_halfGlass", "type": "sphere", "mat": "halfGlass", "tra": [-2.5, 1, 0]},
+        {
+            "name": "sphere_halfGlass",
+            "type": "sphere",
+            "mat": "halfGlass",
+            "tra": [-2.5, 1, 0],
+        },
     ]
     for k, ior in enumerate([1.33, 1.5, 1.7]):
         name = f"glass{int(round(ior * 100))}"
@@ -108,7 +137,14 @@ def refractions() -> dict[str, Any]:
             "transparency": 1.0,
             "refractiveIndex": ior,
         }
-        spheres.append({"name": f"sphere_{name}", "type": "sphere", "mat": name, "tra": [k * 2.5, 1, 0]})
+        spheres.append(
+            {
+                "name": f"sphere_{name}",
+                "type": "sphere",
+                "mat": name,
+                "tra": [k * 2.5, 1, 0],
+            }
+        )
     poles = [
         {
             "name": f"pole{i}",
@@ -152,19 +188,36 @@ def dof() -> dict[str, Any]:
     the second from the left (render with `--set camera.blurAmount=0` for
     the figure's sharp half)."""
     materials = dict(CHECKER_MATERIALS)
-    colours = [[0.85, 0.2, 0.15], [0.2, 0.7, 0.25], [0.2, 0.35, 0.85], [0.9, 0.75, 0.2], [0.7, 0.3, 0.8]]
+    colours = [
+        [0.85, 0.2, 0.15],
+        [0.2, 0.7, 0.25],
+        [0.2, 0.35, 0.85],
+        [0.9, 0.75, 0.2],
+        [0.7, 0.3, 0.8],
+    ]
     boxes = []
     eye = [0.0, 2.2, 9.0]
     positions = [[-3.0 + 2.2 * k, 0.8, 3.0 - 4.0 * k] for k in range(5)]
     for k, (colour, pos) in enumerate(zip(colours, positions)):
         materials[f"box{k}"] = {"kd": colour, "ks": [0.4, 0.4, 0.4], "shininess": 40}
-        boxes.append({"type": "cube", "mat": f"box{k}", "tra": pos, "rot": ["y", 20 * k], "sca": 0.8})
+        boxes.append(
+            {
+                "type": "cube",
+                "mat": f"box{k}",
+                "tra": pos,
+                "rot": ["y", 20 * k],
+                "sca": 0.8,
+            }
+        )
     target = positions[1]
     focus = math.dist(eye, target)
     return {
         "materials": materials,
         "root": {"children": [checker(16, 2.0), {"name": "boxes", "children": boxes}]},
-        "lights": [{"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]}, {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]}],
+        "lights": [
+            {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
+            {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
+        ],
         "ambientLight": [0.15, 0.15, 0.15],
         "camera": {
             "pos": eye,
@@ -181,7 +234,11 @@ def keyframes() -> dict[str, Any]:
     """Seed figure 7: a cube that drops (easeOutQuad), then moves right,
     turns 90° and grows at once (easeInOutQuad): 20 frames."""
     materials = dict(CHECKER_MATERIALS)
-    materials["cube"] = {"kd": [0.85, 0.35, 0.2], "ks": [0.5, 0.5, 0.5], "shininess": 50}
+    materials["cube"] = {
+        "kd": [0.85, 0.35, 0.2],
+        "ks": [0.5, 0.5, 0.5],
+        "shininess": 50,
+    }
     cube = {
         "name": "node_cube",
         "tra": [-2.5, 4.0, 0],
@@ -212,7 +269,10 @@ def keyframes() -> dict[str, Any]:
     return {
         "materials": materials,
         "root": {"children": [checker(12, 2.0), cube]},
-        "lights": [{"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]}, {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]}],
+        "lights": [
+            {"pos": [-6, 10, 8], "color": [0.9, 0.88, 0.85]},
+            {"pos": [8, 6, 6], "color": [0.35, 0.35, 0.4]},
+        ],
         "ambientLight": [0.15, 0.15, 0.15],
         "camera": {"pos": [0, 4, 12], "lookAt": [0, 1.5, 0], "fov": 45},
         "render": {"width": 320, "height": 240, "background": SKY_GRADIENT},
@@ -225,9 +285,18 @@ def aa() -> dict[str, Any]:
     shows as jagged edges and moiré (render with --aa 1 and with the default)."""
     materials = dict(CHECKER_MATERIALS)
     materials["pole"] = {"kd": [0.9, 0.75, 0.2], "ks": [0.4, 0.4, 0.4], "shininess": 40}
-    materials["block"] = {"kd": [0.3, 0.55, 0.85], "ks": [0.4, 0.4, 0.4], "shininess": 40}
+    materials["block"] = {
+        "kd": [0.3, 0.55, 0.85],
+        "ks": [0.4, 0.4, 0.4],
+        "shininess": 40,
+    }
     poles = [
-        {"type": "cylinder", "mat": "pole", "tra": [-6 + i * 1.2, 2.5, -6 - i * 2.0], "sca": [0.06, 2.5, 0.06]}
+        {
+            "type": "cylinder",
+            "mat": "pole",
+            "tra": [-6 + i * 1.2, 2.5, -6 - i * 2.0],
+            "sca": [0.06, 2.5, 0.06],
+        }
         for i in range(10)
     ]
     return {
@@ -236,7 +305,14 @@ def aa() -> dict[str, Any]:
             "children": [
                 checker(40, 1.5),
                 {"name": "poles", "children": poles},
-                {"name": "block", "type": "cube", "mat": "block", "tra": [2.5, 1, 2], "rot": ["y", 25], "sca": 1},
+                {
+                    "name": "block",
+                    "type": "cube",
+                    "mat": "block",
+                    "tra": [2.5, 1, 2],
+                    "rot": ["y", 25],
+                    "sca": 1,
+                },
             ]
         },
         "lights": [{"pos": [-10, 12, 10], "color": [1, 1, 1]}],
@@ -254,7 +330,9 @@ def torus_obj(u: int, v: int, minor: float) -> str:
         for j in range(v):
             b = 2 * math.pi * j / v
             ring = 1 + minor * math.cos(b)
-            lines.append(f"v {ring * math.cos(a):.6f} {minor * math.sin(b):.6f} {ring * math.sin(a):.6f}")
+            lines.append(
+                f"v {ring * math.cos(a):.6f} {minor * math.sin(b):.6f} {ring * math.sin(a):.6f}"
+            )
     for i in range(u):
         for j in range(v):
             a, b = i * v + j, ((i + 1) % u) * v + j
@@ -285,7 +363,11 @@ def phong() -> dict[str, Any]:
     """Seed figure 10: coarse meshes shaded flat (left) and with
     interpolated normals (right): a torus and a patch of water."""
     materials = dict(CHECKER_MATERIALS)
-    materials["clay"] = {"kd": [0.85, 0.45, 0.25], "ks": [0.6, 0.6, 0.6], "shininess": 60}
+    materials["clay"] = {
+        "kd": [0.85, 0.45, 0.25],
+        "ks": [0.6, 0.6, 0.6],
+        "shininess": 60,
+    }
     materials["water"] = {
         "kd": [0.2, 0.2, 0.8],
         "ks": [0.8, 0.8, 0.8],
@@ -300,10 +382,23 @@ def phong() -> dict[str, Any]:
             "name": "smooth" if smooth else "flat",
             "tra": [x, 0, 0],
             "children": [
-                {"type": "mesh", "mesh": "assets/torus_lowpoly.obj", "smooth": smooth, "mat": "clay",
-                 "tra": [0, 1.1, -0.5], "rot": ["x", 60], "sca": 1.1},
-                {"type": "mesh", "mesh": "assets/waves.obj", "smooth": smooth, "mat": "water",
-                 "tra": [0, 0.15, 1.6], "sca": [1.5, 1, 1.0]},
+                {
+                    "type": "mesh",
+                    "mesh": "assets/torus_lowpoly.obj",
+                    "smooth": smooth,
+                    "mat": "clay",
+                    "tra": [0, 1.1, -0.5],
+                    "rot": ["x", 60],
+                    "sca": 1.1,
+                },
+                {
+                    "type": "mesh",
+                    "mesh": "assets/waves.obj",
+                    "smooth": smooth,
+                    "mat": "water",
+                    "tra": [0, 0.15, 1.6],
+                    "sca": [1.5, 1, 1.0],
+                },
             ],
         }
 
@@ -376,10 +471,20 @@ def seed_lit(scene: dict[str, Any]) -> dict[str, Any]:
     lit["render"].pop("background", None)
     lit["render"]["exposure"] = 0.6
     lit["sky"] = {"timeOfDay": GALLERY_TIME, "fogScale": 20}
-    lit["materials"]["galleryGrass"] = {"kd": [0.28, 0.56, 0.24], "ks": [0, 0, 0], "shininess": 0}
+    lit["materials"]["galleryGrass"] = {
+        "kd": [0.28, 0.56, 0.24],
+        "ks": [0, 0, 0],
+        "shininess": 0,
+    }
     lit["root"]["children"].insert(
         0,
-        {"name": "ground", "type": "plane", "mat": "galleryGrass", "tra": [0, -0.1, 0], "sca": 10000},
+        {
+            "name": "ground",
+            "type": "plane",
+            "mat": "galleryGrass",
+            "tra": [0, -0.1, 0],
+            "sca": 10000,
+        },
     )
     animation = lit.get("animation")
     if animation:
