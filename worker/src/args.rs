@@ -39,6 +39,11 @@ pub struct Args {
     /// ~/.cache/dusk/assets].
     #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
+    /// The size the asset folder is kept under, in MiB: least recently
+    /// used assets are deleted past it (none used in the last ten
+    /// minutes).
+    #[arg(long, value_name = "MIB", default_value_t = 4096)]
+    pub cache_limit_mib: u64,
     /// Exit after one task, or as soon as the coordinator has none.
     #[arg(long)]
     pub once: bool,

@@ -17,13 +17,21 @@
 //! Names are checked to be 64 lowercase hex digits before they touch the
 //! file system, so a scene cannot point a mesh outside the cache.
 //!
-//! The cache only grows; delete the folder while no worker runs to empty it.
+//! The folder is kept under a size limit, least recently used first: a
+//! lookup that finds an asset sets its modification time to now, and after
+//! each download the oldest assets are deleted until the folder fits.
+//! Assets used in the last [`EVICTION_GRACE`] are never deleted, so an
+//! asset another worker has just looked up (and is about to load) stays;
+//! the folder may exceed the limit by those. A deleted asset is simply
+//! downloaded again when a job names it; a render never needs the file
+//! after its scene is loaded.
 
 use std::collections::HashSet;
 use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, SystemTime};
 
 use sha2::{Digest, Sha256};
 
@@ -49,10 +57,15 @@ impl AssetError {
     }
 }
 
+/// How recently used an asset must not be to be deleted for space.
+pub const EVICTION_GRACE: Duration = Duration::from_secs(600);
+
 /// The folder of verified assets.
 #[derive(Debug)]
 pub struct AssetCache {
     dir: PathBuf,
+    /// The folder's size limit in bytes.
+    limit: u64,
     /// Names hashed (or stored) by this process.
     verified: HashSet<String>,
 }
@@ -61,14 +74,16 @@ pub struct AssetCache {
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 impl AssetCache {
-    /// Opens (creating if needed) the cache folder.
-    pub fn open(dir: &Path) -> Result<Self, AssetError> {
+    /// Opens (creating if needed) the cache folder, kept under `limit`
+    /// bytes.
+    pub fn open(dir: &Path, limit: u64) -> Result<Self, AssetError> {
         std::fs::create_dir_all(dir).map_err(|source| AssetError::Io {
             path: dir.to_path_buf(),
             source,
         })?;
         Ok(Self {
             dir: dir.to_path_buf(),
+            limit,
             verified: HashSet::new(),
         })
     }
@@ -85,7 +100,17 @@ impl AssetCache {
         check_name(sha256)?;
         let path = self.dir.join(sha256);
         if self.verified.contains(sha256) {
-            return Ok(Some(path));
+            return match touch(&path) {
+                // Deleted for space by another worker since: download again.
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                    self.verified.remove(sha256);
+                    Ok(None)
+                }
+                result => {
+                    warn_untouched(&path, result);
+                    Ok(Some(path))
+                }
+            };
         }
         let mut file = match File::open(&path) {
             Ok(file) => file,
@@ -104,6 +129,8 @@ impl AssetCache {
             );
             return Ok(None);
         }
+        drop(file);
+        warn_untouched(&path, touch(&path));
         self.verified.insert(sha256.to_string());
         Ok(Some(path))
     }
@@ -129,7 +156,99 @@ impl AssetCache {
             return Err(AssetError::Io { path, source });
         }
         self.verified.insert(sha256.to_string());
+        self.evict(SystemTime::now());
         Ok(path)
+    }
+
+    /// Deletes the least recently used assets (but none used within
+    /// [`EVICTION_GRACE`] of `now`) until the folder fits its limit. Space
+    /// is best effort: a failure is logged, never a task's problem.
+    fn evict(&mut self, now: SystemTime) {
+        let mut assets = match self.assets() {
+            Ok(assets) => assets,
+            Err(e) => {
+                tracing::warn!("asset cache {}: {e}", self.dir.display());
+                return;
+            }
+        };
+        let mut total: u64 = assets.iter().map(|a| a.bytes).sum();
+        assets.sort_by_key(|a| a.used);
+        for asset in assets {
+            if total <= self.limit {
+                break;
+            }
+            let recent = now.duration_since(asset.used).unwrap_or_default() < EVICTION_GRACE;
+            if recent {
+                continue;
+            }
+            match std::fs::remove_file(self.dir.join(&asset.name)) {
+                Ok(()) => {
+                    tracing::info!(
+                        asset = asset.name,
+                        bytes = asset.bytes,
+                        "asset deleted for space"
+                    );
+                }
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    tracing::warn!(asset = asset.name, "cannot delete the asset: {e}");
+                    continue;
+                }
+            }
+            total -= asset.bytes;
+            self.verified.remove(&asset.name);
+        }
+    }
+
+    /// The assets in the folder (temporary files and anything not named
+    /// like an asset left out), with their sizes and last use.
+    fn assets(&self) -> io::Result<Vec<CachedAsset>> {
+        let mut assets = Vec::new();
+        for entry in std::fs::read_dir(&self.dir)? {
+            let entry = entry?;
+            let Some(name) = entry.file_name().to_str().map(str::to_string) else {
+                continue;
+            };
+            if check_name(&name).is_err() {
+                continue;
+            }
+            let meta = match entry.metadata() {
+                Ok(meta) => meta,
+                // Deleted by another worker while listing.
+                Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(e),
+            };
+            assets.push(CachedAsset {
+                name,
+                bytes: meta.len(),
+                used: meta.modified()?,
+            });
+        }
+        Ok(assets)
+    }
+}
+
+/// An asset file, for eviction.
+struct CachedAsset {
+    name: String,
+    bytes: u64,
+    used: SystemTime,
+}
+
+/// Marks an asset as used now (its modification time: the cache's
+/// last-use clock).
+fn touch(path: &Path) -> io::Result<()> {
+    File::options()
+        .write(true)
+        .open(path)?
+        .set_modified(SystemTime::now())
+}
+
+/// An asset whose use cannot be recorded is still used; it may only be
+/// deleted for space sooner than it should.
+fn warn_untouched(path: &Path, result: io::Result<()>) {
+    if let Err(e) = result {
+        tracing::warn!("cannot mark {} as used: {e}", path.display());
     }
 }
 
@@ -185,7 +304,7 @@ mod tests {
     #[test]
     fn stored_assets_are_found_again() {
         let dir = temp_dir("store");
-        let mut cache = AssetCache::open(&dir).unwrap();
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
         let bytes = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
         let name = sha256_hex(bytes);
         assert_eq!(cache.lookup(&name).unwrap(), None);
@@ -193,7 +312,7 @@ mod tests {
         assert_eq!(path, dir.join(&name));
         assert_eq!(std::fs::read(&path).unwrap(), bytes);
         // A second process (a fresh cache) verifies and uses the file.
-        let mut other = AssetCache::open(&dir).unwrap();
+        let mut other = AssetCache::open(&dir, u64::MAX).unwrap();
         assert_eq!(other.lookup(&name).unwrap(), Some(path));
         // No temporary files are left behind.
         let entries: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
@@ -204,7 +323,7 @@ mod tests {
     #[test]
     fn bytes_with_the_wrong_hash_are_refused() {
         let dir = temp_dir("mismatch");
-        let mut cache = AssetCache::open(&dir).unwrap();
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
         let name = sha256_hex(b"what was uploaded");
         let err = cache.store(&name, b"what arrived").unwrap_err();
         assert!(matches!(&err, AssetError::HashMismatch { expected, .. } if *expected == name));
@@ -220,7 +339,7 @@ mod tests {
     #[test]
     fn a_damaged_cache_file_is_downloaded_again() {
         let dir = temp_dir("damaged");
-        let mut cache = AssetCache::open(&dir).unwrap();
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
         let bytes = b"the real bytes";
         let name = sha256_hex(bytes);
         std::fs::write(dir.join(&name), b"the real by").unwrap();
@@ -231,10 +350,87 @@ mod tests {
         std::fs::remove_dir_all(dir).unwrap();
     }
 
+    /// Sets a file's last use to `ago` before now.
+    fn used_ago(path: &Path, ago: Duration) {
+        File::options()
+            .write(true)
+            .open(path)
+            .unwrap()
+            .set_modified(SystemTime::now() - ago)
+            .unwrap();
+    }
+
+    fn names_in(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn the_least_recently_used_assets_go_when_the_folder_is_over_its_limit() {
+        let dir = temp_dir("evict");
+        let mut cache = AssetCache::open(&dir, 100).unwrap();
+        let [a, b, c] = [[b'a'; 40], [b'b'; 40], [b'c'; 40]];
+        let [na, nb, nc] = [&a, &b, &c].map(|bytes| sha256_hex(bytes));
+        cache.store(&na, &a).unwrap();
+        cache.store(&nb, &b).unwrap();
+        used_ago(&dir.join(&na), EVICTION_GRACE * 3);
+        used_ago(&dir.join(&nb), EVICTION_GRACE * 2);
+        // 120 bytes: the oldest (a) goes, b is enough to keep.
+        cache.store(&nc, &c).unwrap();
+        let mut kept = vec![nb.clone(), nc.clone()];
+        kept.sort();
+        assert_eq!(names_in(&dir), kept);
+        // This process had verified a; it notices the file is gone.
+        assert_eq!(cache.lookup(&na).unwrap(), None);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn recently_used_assets_stay_even_over_the_limit() {
+        let dir = temp_dir("grace");
+        let mut cache = AssetCache::open(&dir, 10).unwrap();
+        let names: Vec<String> = [b"first asset", b"other asset"]
+            .iter()
+            .map(|bytes| {
+                let name = sha256_hex(*bytes);
+                cache.store(&name, *bytes).unwrap();
+                name
+            })
+            .collect();
+        assert_eq!(names_in(&dir).len(), 2, "{names:?}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_lookup_marks_the_asset_used() {
+        let dir = temp_dir("touch");
+        let bytes = b"v 0 0 0\n";
+        let name = sha256_hex(bytes);
+        AssetCache::open(&dir, u64::MAX)
+            .unwrap()
+            .store(&name, bytes)
+            .unwrap();
+        let path = dir.join(&name);
+        used_ago(&path, EVICTION_GRACE * 2);
+        let used = || std::fs::metadata(&path).unwrap().modified().unwrap();
+        let before = used();
+        let mut fresh = AssetCache::open(&dir, u64::MAX).unwrap();
+        fresh.lookup(&name).unwrap().unwrap();
+        assert!(used() > before + EVICTION_GRACE, "hashed and marked");
+        used_ago(&path, EVICTION_GRACE * 2);
+        fresh.lookup(&name).unwrap().unwrap();
+        assert!(used() > before + EVICTION_GRACE, "already verified, marked");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
     #[test]
     fn names_that_are_not_hashes_never_reach_the_disk() {
         let dir = temp_dir("names");
-        let mut cache = AssetCache::open(&dir).unwrap();
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
         let upper = sha256_hex(b"x").to_uppercase();
         for bad in [
             "../../etc/passwd",

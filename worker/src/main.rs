@@ -80,7 +80,10 @@ fn run(args: &Args) -> Result<(), StartError> {
         .thread_name(|i| format!("render-{i}"))
         .build()
         .map_err(|e| StartError::Threads(threads, e))?;
-    let assets = AssetCache::open(&args.cache_dir())?;
+    let assets = AssetCache::open(
+        &args.cache_dir(),
+        args.cache_limit_mib.saturating_mul(1 << 20),
+    )?;
     let shutdown = Shutdown::install(client.clone()).map_err(StartError::Signals)?;
     let name = args.worker_name();
     tracing::info!(

@@ -236,7 +236,7 @@ mod tests {
     #[test]
     fn a_malformed_mesh_fails_with_the_renderers_message() {
         let dir = temp_dir("badmesh");
-        let mut cache = AssetCache::open(&dir).unwrap();
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
         let obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
         let name = sha256_hex(obj);
         cache.store(&name, obj).unwrap();
