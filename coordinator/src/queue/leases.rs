@@ -3,7 +3,7 @@
 
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
-use super::{Queue, QueueError, TaskState, WORKER_FAILURE_LIMIT, expire_in};
+use super::{Queue, QueueError, TaskState, WORKER_FAILURE_LIMIT};
 
 /// Who is asking for work: a worker's name and its renderer build.
 #[derive(Debug, Clone, Copy)]
@@ -38,13 +38,11 @@ impl Queue {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        // Expired leases go back first, so that a waiting worker gets them
-        // without waiting for the server's once-a-second sweep; logged the
-        // same way as the sweep, for whoever looks for a dead worker.
-        let expired = expire_in(&tx, now)?;
-        if expired > 0 {
-            tracing::info!(tasks = expired, "leases expired; tasks queued again");
-        }
+        tx.execute(
+            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+             WHERE state = 'leased' AND lease_expires < ?1",
+            params![now],
+        )?;
         let next = tx
             .query_row(
                 "SELECT t.id, t.job_id, t.frame, f.time, t.x, t.y, t.w, t.h, t.epoch

@@ -159,7 +159,11 @@ impl Queue {
 
     /// Returns expired leases to the queue; how many.
     pub fn expire(&mut self, now: f64) -> Result<usize, QueueError> {
-        expire_in(&self.db, now)
+        Ok(self.db.execute(
+            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+             WHERE state = 'leased' AND lease_expires < ?1",
+            params![now],
+        )?)
     }
 
     /// Task counts by state over all jobs, and tasks queued in runnable
@@ -196,16 +200,6 @@ impl Queue {
             .optional()?
             .ok_or(QueueError::NoSuchJob(job))
     }
-}
-
-/// Returns leases that expired before `now` to the queue, within `db`'s
-/// current transaction if it has one; how many.
-fn expire_in(db: &rusqlite::Connection, now: f64) -> Result<usize, QueueError> {
-    Ok(db.execute(
-        "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
-         WHERE state = 'leased' AND lease_expires < ?1",
-        params![now],
-    )?)
 }
 
 #[cfg(test)]
