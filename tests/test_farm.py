@@ -107,9 +107,22 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
     workers = [Worker(coordinator, f"w{i}").start() for i in range(2)]
     try:
         job = submit(coordinator, str(KEYFRAMES), *SLOW_FRAMES)
-        # Once a frame is in and both workers hold a lease, kill one mid-task.
-        wait_until("a first frame", lambda: coordinator.job(job)["tasks"]["done"] >= 1)
-        wait_until("two leases", lambda: coordinator.job(job)["tasks"]["leased"] == 2)
+
+        # Kill w0 right after it has taken its next task, so that it dies
+        # holding a lease. (Waiting for any first frame instead raced: the
+        # two workers finish their first frames together, and w0 could be
+        # uploading, not rendering, when the kill came.)
+        def w0_rendering() -> bool:
+            uploads = len(accepted_tasks(workers[:1]))
+            leased = coordinator.job(job)["tasks"]["leased"]
+            return (
+                uploads >= 1
+                and leased == 2
+                and len(accepted_tasks(workers[:1])) == uploads
+            )
+
+        wait_until("w0's first tile", lambda: accepted_tasks(workers[:1]))
+        wait_until("w0 on its next task", w0_rendering)
         workers[0].kill(signal.SIGKILL)
         wait_until(
             "the job", lambda: coordinator.job(job)["state"] == "done", timeout=300
