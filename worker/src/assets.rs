@@ -94,23 +94,22 @@ impl AssetCache {
     }
 
     /// The asset's file if the cache has it with the right bytes; `None`
-    /// when it must be downloaded (missing, or damaged: the download then
-    /// replaces it).
+    /// when it must be downloaded (missing, deleted for space by another
+    /// worker, or damaged: the download then replaces it). Marks the file
+    /// used first, so that no worker deletes it for space while this one
+    /// hashes and loads it.
     pub fn lookup(&mut self, sha256: &str) -> Result<Option<PathBuf>, AssetError> {
         check_name(sha256)?;
         let path = self.dir.join(sha256);
+        match touch(&path) {
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                self.verified.remove(sha256);
+                return Ok(None);
+            }
+            result => warn_untouched(&path, result),
+        }
         if self.verified.contains(sha256) {
-            return match touch(&path) {
-                // Deleted for space by another worker since: download again.
-                Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                    self.verified.remove(sha256);
-                    Ok(None)
-                }
-                result => {
-                    warn_untouched(&path, result);
-                    Ok(Some(path))
-                }
-            };
+            return Ok(Some(path));
         }
         let mut file = match File::open(&path) {
             Ok(file) => file,
@@ -129,10 +128,26 @@ impl AssetCache {
             );
             return Ok(None);
         }
-        drop(file);
-        warn_untouched(&path, touch(&path));
         self.verified.insert(sha256.to_string());
         Ok(Some(path))
+    }
+
+    /// Marks assets used now (a job's meshes, whose scene is kept in
+    /// memory, are then not the first to go).
+    pub fn mark_used<'a>(&self, names: impl IntoIterator<Item = &'a str>) {
+        for name in names {
+            if check_name(name).is_ok() {
+                match touch(&self.dir.join(name)) {
+                    Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                    result => warn_untouched(&self.dir.join(name), result),
+                }
+            }
+        }
+    }
+
+    /// Forgets that this process verified `sha256` (its file went away).
+    pub fn forget(&mut self, sha256: &str) {
+        self.verified.remove(sha256);
     }
 
     /// Verifies `bytes` against their name and stores them; the file's path.
@@ -156,14 +171,18 @@ impl AssetCache {
             return Err(AssetError::Io { path, source });
         }
         self.verified.insert(sha256.to_string());
-        self.evict(SystemTime::now());
         Ok(path)
     }
 
-    /// Deletes the least recently used assets (but none used within
-    /// [`EVICTION_GRACE`] of `now`) until the folder fits its limit. Space
-    /// is best effort: a failure is logged, never a task's problem.
-    fn evict(&mut self, now: SystemTime) {
+    /// Deletes the least recently used assets until the folder fits its
+    /// limit, but none in `keep` (the scene just loaded) and none used
+    /// within [`EVICTION_GRACE`]: each file's time is read again just
+    /// before it goes, so an asset another worker has looked up since the
+    /// listing stays. Temporary files of downloads that died (older than
+    /// the grace period) go too. Space is best effort: a failure is
+    /// logged, never a task's problem.
+    pub fn make_room<'a>(&mut self, keep: impl IntoIterator<Item = &'a str>) {
+        let keep: HashSet<&str> = keep.into_iter().collect();
         let mut assets = match self.assets() {
             Ok(assets) => assets,
             Err(e) => {
@@ -177,11 +196,12 @@ impl AssetCache {
             if total <= self.limit {
                 break;
             }
-            let recent = now.duration_since(asset.used).unwrap_or_default() < EVICTION_GRACE;
-            if recent {
+            let path = self.dir.join(&asset.name);
+            let used = std::fs::metadata(&path).and_then(|m| m.modified());
+            if keep.contains(asset.name.as_str()) || used.is_ok_and(recent) {
                 continue;
             }
-            match std::fs::remove_file(self.dir.join(&asset.name)) {
+            match std::fs::remove_file(&path) {
                 Ok(()) => {
                     tracing::info!(
                         asset = asset.name,
@@ -209,15 +229,23 @@ impl AssetCache {
             let Some(name) = entry.file_name().to_str().map(str::to_string) else {
                 continue;
             };
-            if check_name(&name).is_err() {
-                continue;
-            }
             let meta = match entry.metadata() {
                 Ok(meta) => meta,
                 // Deleted by another worker while listing.
                 Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
                 Err(e) => return Err(e),
             };
+            if name.starts_with('.') && name.ends_with(".tmp") {
+                // A download that died (killed worker, full disk); a live
+                // one is renamed into place within seconds.
+                if !meta.modified().is_ok_and(recent) {
+                    let _ = std::fs::remove_file(entry.path());
+                }
+                continue;
+            }
+            if check_name(&name).is_err() {
+                continue;
+            }
             assets.push(CachedAsset {
                 name,
                 bytes: meta.len(),
@@ -233,6 +261,14 @@ struct CachedAsset {
     name: String,
     bytes: u64,
     used: SystemTime,
+}
+
+/// Whether a file time is within [`EVICTION_GRACE`] of now (or ahead).
+fn recent(time: SystemTime) -> bool {
+    match SystemTime::now().duration_since(time) {
+        Ok(ago) => ago < EVICTION_GRACE,
+        Err(_) => true,
+    }
 }
 
 /// Marks an asset as used now (its modification time: the cache's
@@ -373,19 +409,22 @@ mod tests {
     fn the_least_recently_used_assets_go_when_the_folder_is_over_its_limit() {
         let dir = temp_dir("evict");
         let mut cache = AssetCache::open(&dir, 100).unwrap();
-        let [a, b, c] = [[b'a'; 40], [b'b'; 40], [b'c'; 40]];
-        let [na, nb, nc] = [&a, &b, &c].map(|bytes| sha256_hex(bytes));
-        cache.store(&na, &a).unwrap();
-        cache.store(&nb, &b).unwrap();
-        used_ago(&dir.join(&na), EVICTION_GRACE * 3);
-        used_ago(&dir.join(&nb), EVICTION_GRACE * 2);
-        // 120 bytes: the oldest (a) goes, b is enough to keep.
-        cache.store(&nc, &c).unwrap();
-        let mut kept = vec![nb.clone(), nc.clone()];
+        let [a, b, c, d] = [[b'a'; 40], [b'b'; 40], [b'c'; 40], [b'd'; 40]];
+        let [na, nb, nc, nd] = [&a, &b, &c, &d].map(|bytes| sha256_hex(bytes));
+        for (name, bytes) in [(&na, &a), (&nb, &b), (&nc, &c), (&nd, &d)] {
+            cache.store(name, bytes).unwrap();
+        }
+        used_ago(&dir.join(&na), EVICTION_GRACE * 4);
+        used_ago(&dir.join(&nb), EVICTION_GRACE * 3);
+        used_ago(&dir.join(&nc), EVICTION_GRACE * 2);
+        // 160 bytes: a is kept (the scene just loaded), then the oldest
+        // others go until it fits: b and c; d is recent.
+        cache.make_room([na.as_str()]);
+        let mut kept = vec![na.clone(), nd.clone()];
         kept.sort();
         assert_eq!(names_in(&dir), kept);
-        // This process had verified a; it notices the file is gone.
-        assert_eq!(cache.lookup(&na).unwrap(), None);
+        // This process had verified b; it notices the file is gone.
+        assert_eq!(cache.lookup(&nb).unwrap(), None);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -393,15 +432,38 @@ mod tests {
     fn recently_used_assets_stay_even_over_the_limit() {
         let dir = temp_dir("grace");
         let mut cache = AssetCache::open(&dir, 10).unwrap();
-        let names: Vec<String> = [b"first asset", b"other asset"]
-            .iter()
-            .map(|bytes| {
-                let name = sha256_hex(*bytes);
-                cache.store(&name, *bytes).unwrap();
-                name
-            })
-            .collect();
-        assert_eq!(names_in(&dir).len(), 2, "{names:?}");
+        for bytes in [b"first asset", b"other asset"] {
+            cache.store(&sha256_hex(bytes), bytes).unwrap();
+        }
+        cache.make_room([]);
+        assert_eq!(names_in(&dir).len(), 2);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn an_asset_deleted_by_another_worker_is_downloaded_again() {
+        let dir = temp_dir("gone");
+        let bytes = b"v 1 2 3\n";
+        let name = sha256_hex(bytes);
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
+        cache.store(&name, bytes).unwrap();
+        assert!(cache.lookup(&name).unwrap().is_some(), "verified");
+        // Another worker's make_room deletes it.
+        std::fs::remove_file(dir.join(&name)).unwrap();
+        assert_eq!(cache.lookup(&name).unwrap(), None);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn temporary_files_of_dead_downloads_are_cleared() {
+        let dir = temp_dir("temps");
+        let mut cache = AssetCache::open(&dir, 0).unwrap();
+        let (old, live) = (dir.join(".abc.1.0.tmp"), dir.join(".abc.2.0.tmp"));
+        std::fs::write(&old, b"half a mesh").unwrap();
+        std::fs::write(&live, b"being written").unwrap();
+        used_ago(&old, EVICTION_GRACE * 2);
+        cache.make_room([]);
+        assert_eq!(names_in(&dir), vec![".abc.2.0.tmp".to_string()]);
         std::fs::remove_dir_all(dir).unwrap();
     }
 

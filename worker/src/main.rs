@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! dusk-worker --coordinator URL --token-file DIR/worker.token [--threads N]
-//!             [--name NAME] [--cache DIR] [--once]
+//!             [--name NAME] [--cache DIR] [--cache-limit-mib MIB] [--once]
 //! ```
 //!
 //! The worker leases tiles from the coordinator (`coordinator/API.md`),

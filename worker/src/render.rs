@@ -52,6 +52,8 @@ pub enum TaskError {
 pub struct Job {
     pub scene: Scene,
     pub prepared: PreparedScene,
+    /// The SHA-256 names of its mesh assets.
+    pub assets: Vec<String>,
 }
 
 /// One rendered tile, ready to upload.
@@ -90,7 +92,15 @@ pub fn meshes(scene: &Scene) -> Vec<(String, String)> {
 pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
     scene.asset_dir = Some(asset_dir.to_path_buf());
     let prepared = PreparedScene::new(&scene)?;
-    Ok(Job { scene, prepared })
+    let assets = meshes(&scene)
+        .into_iter()
+        .map(|(sha256, _)| sha256)
+        .collect();
+    Ok(Job {
+        scene,
+        prepared,
+        assets,
+    })
 }
 
 /// Renders `rect` of frame `frame` on `pool` and encodes it as PNG.

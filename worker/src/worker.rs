@@ -34,8 +34,8 @@ use crate::shutdown::{Current, Shutdown};
 /// Tries of a scene or asset download, a failure report or a release.
 const ATTEMPTS: u32 = 5;
 /// How long the coordinator may hold a lease request open waiting for
-/// work: new work starts at once instead of after a backoff, and a signal
-/// to an idle worker is still answered within this.
+/// work: new work starts at once instead of after a backoff. (A signal
+/// does not wait for it: see `shutdown`.)
 const LONG_POLL: Duration = Duration::from_secs(5);
 /// Tries of a tile upload: the tile is the expensive part, so keep trying
 /// for about a default lease (0.5 + 1 + 2 + 4 + 8 + 10 + 10 s).
@@ -204,6 +204,8 @@ impl Worker {
     /// with its meshes and prepared now.
     fn load(&mut self, job: u64, beat: &Heartbeat) -> Result<Arc<Job>, Problem> {
         if let Some(prepared) = self.scenes.get(job) {
+            self.assets
+                .mark_used(prepared.assets.iter().map(String::as_str));
             return Ok(prepared);
         }
         let started = Instant::now();
@@ -222,7 +224,13 @@ impl Worker {
             }
             self.fetch_asset(sha256, path, beat)?;
         }
-        let prepared = render::prepare(scene, self.assets.dir()).map_err(Problem::Job)?;
+        let prepared = match render::prepare(scene, self.assets.dir()) {
+            Ok(prepared) => prepared,
+            Err(e) => return Err(self.unless_deleted(&meshes, Problem::Job(e))),
+        };
+        // The meshes are in memory now: room for the next job's.
+        self.assets
+            .make_room(meshes.iter().map(|(sha256, _)| sha256.as_str()));
         for warning in &prepared.prepared.warnings {
             warn!(job, "scene: {warning}");
         }
@@ -236,6 +244,28 @@ impl Worker {
         let prepared = Arc::new(prepared);
         self.scenes.insert(job, Arc::clone(&prepared));
         Ok(prepared)
+    }
+
+    /// `problem`, unless one of the scene's assets has gone from the cache
+    /// since it was looked up (deleted for space by another worker): then
+    /// the job is not at fault, and the task is given back to be fetched
+    /// again.
+    fn unless_deleted(&mut self, meshes: &[(String, String)], problem: Problem) -> Problem {
+        let gone: Vec<&str> = meshes
+            .iter()
+            .map(|(sha256, _)| sha256.as_str())
+            .filter(|sha256| !self.assets.dir().join(sha256).exists())
+            .collect();
+        if gone.is_empty() {
+            return problem;
+        }
+        for sha256 in &gone {
+            self.assets.forget(sha256);
+        }
+        Problem::Unavailable(format!(
+            "asset {} left the cache while the scene loaded",
+            gone.join(", ")
+        ))
     }
 
     /// Makes sure the cache holds the asset `sha256` (used at `path`).
