@@ -64,13 +64,11 @@ test-bins:
 
 test: lint unit scenes-check client-tests e2e
 
-# Clippy in the test profile: the build scripts and proc macros it compiles
-# (and the C of SQLite) are then the ones `make unit` reuses, not a second set.
 PYTHON_SOURCES := client tests scenes renderer/benches coordinator/benches
 lint: venv
 	$(CARGO) fmt --all --check
 	$(VENV)/bin/black --check --quiet --config client/pyproject.toml $(PYTHON_SOURCES)
-	$(CARGO) clippy --workspace --all-targets --locked --profile test -- -D warnings
+	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
 unit:
 	$(CARGO) test --workspace --locked
