@@ -18,13 +18,14 @@
 //! file system, so a scene cannot point a mesh outside the cache.
 //!
 //! The folder is kept under a size limit, least recently used first: a
-//! lookup that finds an asset sets its modification time to now, and after
-//! each download the oldest assets are deleted until the folder fits.
-//! Assets used in the last [`EVICTION_GRACE`] are never deleted, so an
-//! asset another worker has just looked up (and is about to load) stays;
-//! the folder may exceed the limit by those. A deleted asset is simply
-//! downloaded again when a job names it; a render never needs the file
-//! after its scene is loaded.
+//! lookup sets the asset's modification time to now, before hashing it,
+//! and [`AssetCache::make_room`] (run before a scene's downloads and after
+//! the scene is loaded) deletes the oldest assets until the folder fits.
+//! It never deletes the scene's own assets, nor any used in the last
+//! [`EVICTION_GRACE`], so an asset another worker has just looked up (and
+//! is about to load) stays; the folder may exceed the limit by those. A
+//! deleted asset is simply downloaded again when a job names it; a render
+//! never needs the file after its scene is loaded.
 
 use std::collections::HashSet;
 use std::fs::File;
@@ -59,6 +60,8 @@ impl AssetError {
 
 /// How recently used an asset must not be to be deleted for space.
 pub const EVICTION_GRACE: Duration = Duration::from_secs(600);
+/// How old a temporary file must be to count as a dead download's.
+const TEMP_GRACE: Duration = Duration::from_secs(24 * 3600);
 
 /// The folder of verified assets.
 #[derive(Debug)]
@@ -237,8 +240,14 @@ impl AssetCache {
             };
             if name.starts_with('.') && name.ends_with(".tmp") {
                 // A download that died (killed worker, full disk); a live
-                // one is renamed into place within seconds.
-                if !meta.modified().is_ok_and(recent) {
+                // one is renamed into place within seconds of its last
+                // write.
+                let stale = meta.modified().is_ok_and(|t| {
+                    SystemTime::now()
+                        .duration_since(t)
+                        .is_ok_and(|ago| ago > TEMP_GRACE)
+                });
+                if stale {
                     let _ = std::fs::remove_file(entry.path());
                 }
                 continue;
@@ -414,6 +423,9 @@ mod tests {
         for (name, bytes) in [(&na, &a), (&nb, &b), (&nc, &c), (&nd, &d)] {
             cache.store(name, bytes).unwrap();
         }
+        // Another worker has verified b.
+        let mut other = AssetCache::open(&dir, u64::MAX).unwrap();
+        assert!(other.lookup(&nb).unwrap().is_some());
         used_ago(&dir.join(&na), EVICTION_GRACE * 4);
         used_ago(&dir.join(&nb), EVICTION_GRACE * 3);
         used_ago(&dir.join(&nc), EVICTION_GRACE * 2);
@@ -423,8 +435,8 @@ mod tests {
         let mut kept = vec![na.clone(), nd.clone()];
         kept.sort();
         assert_eq!(names_in(&dir), kept);
-        // This process had verified b; it notices the file is gone.
-        assert_eq!(cache.lookup(&nb).unwrap(), None);
+        // The other worker notices that b is gone.
+        assert_eq!(other.lookup(&nb).unwrap(), None);
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -455,13 +467,30 @@ mod tests {
     }
 
     #[test]
+    fn scenes_in_memory_mark_their_assets_used() {
+        let dir = temp_dir("mark");
+        let mut cache = AssetCache::open(&dir, u64::MAX).unwrap();
+        let name = sha256_hex(b"kept in memory");
+        cache.store(&name, b"kept in memory").unwrap();
+        used_ago(&dir.join(&name), EVICTION_GRACE * 2);
+        cache.mark_used([name.as_str(), "not-a-name", &sha256_hex(b"absent")]);
+        let used = std::fs::metadata(dir.join(&name))
+            .unwrap()
+            .modified()
+            .unwrap();
+        assert!(recent(used));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
     fn temporary_files_of_dead_downloads_are_cleared() {
         let dir = temp_dir("temps");
         let mut cache = AssetCache::open(&dir, 0).unwrap();
         let (old, live) = (dir.join(".abc.1.0.tmp"), dir.join(".abc.2.0.tmp"));
         std::fs::write(&old, b"half a mesh").unwrap();
         std::fs::write(&live, b"being written").unwrap();
-        used_ago(&old, EVICTION_GRACE * 2);
+        used_ago(&old, TEMP_GRACE * 2);
+        used_ago(&live, EVICTION_GRACE * 2);
         cache.make_room([]);
         assert_eq!(names_in(&dir), vec![".abc.2.0.tmp".to_string()]);
         std::fs::remove_dir_all(dir).unwrap();

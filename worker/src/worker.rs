@@ -20,6 +20,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use dusk_renderer::PrepareError;
 use dusk_renderer::Rect;
 use tracing::{debug, error, info, warn};
 
@@ -218,7 +219,14 @@ impl Worker {
         })?;
         let scene = render::parse(&text).map_err(Problem::Job)?;
         let meshes = render::meshes(&scene);
-        for (sha256, path) in &meshes {
+        let names = || meshes.iter().map(|(sha256, _)| sha256.as_str());
+        // Room for what is missing (the scene's own assets stay). The
+        // second pass marks every asset used again just before loading,
+        // and fetches again any that another worker deleted for space
+        // during a long first pass; for an asset already verified it is
+        // one file-time update.
+        self.assets.make_room(names());
+        for (sha256, path) in meshes.iter().chain(&meshes) {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
@@ -226,11 +234,22 @@ impl Worker {
         }
         let prepared = match render::prepare(scene, self.assets.dir()) {
             Ok(prepared) => prepared,
-            Err(e) => return Err(self.unless_deleted(&meshes, Problem::Job(e))),
+            // Every mesh file here is a verified cache file, so failing to
+            // read one is this machine's fault (deleted for space by
+            // another worker after all, I/O, permissions), not the job's.
+            Err(TaskError::Prepare(PrepareError::Read { file, source, .. })) => {
+                if let Some(name) = file.file_name().and_then(|n| n.to_str()) {
+                    self.assets.forget(name);
+                }
+                return Err(Problem::Unavailable(format!(
+                    "cannot read the cached asset {}: {source}",
+                    file.display()
+                )));
+            }
+            Err(e) => return Err(Problem::Job(e)),
         };
         // The meshes are in memory now: room for the next job's.
-        self.assets
-            .make_room(meshes.iter().map(|(sha256, _)| sha256.as_str()));
+        self.assets.make_room(names());
         for warning in &prepared.prepared.warnings {
             warn!(job, "scene: {warning}");
         }
@@ -244,28 +263,6 @@ impl Worker {
         let prepared = Arc::new(prepared);
         self.scenes.insert(job, Arc::clone(&prepared));
         Ok(prepared)
-    }
-
-    /// `problem`, unless one of the scene's assets has gone from the cache
-    /// since it was looked up (deleted for space by another worker): then
-    /// the job is not at fault, and the task is given back to be fetched
-    /// again.
-    fn unless_deleted(&mut self, meshes: &[(String, String)], problem: Problem) -> Problem {
-        let gone: Vec<&str> = meshes
-            .iter()
-            .map(|(sha256, _)| sha256.as_str())
-            .filter(|sha256| !self.assets.dir().join(sha256).exists())
-            .collect();
-        if gone.is_empty() {
-            return problem;
-        }
-        for sha256 in &gone {
-            self.assets.forget(sha256);
-        }
-        Problem::Unavailable(format!(
-            "asset {} left the cache while the scene loaded",
-            gone.join(", ")
-        ))
     }
 
     /// Makes sure the cache holds the asset `sha256` (used at `path`).
