@@ -140,9 +140,10 @@ impl AssetCache {
     pub fn mark_used<'a>(&self, names: impl IntoIterator<Item = &'a str>) {
         for name in names {
             if check_name(name).is_ok() {
-                match touch(&self.dir.join(name)) {
+                let path = self.dir.join(name);
+                match touch(&path) {
                     Err(e) if e.kind() == io::ErrorKind::NotFound => {}
-                    result => warn_untouched(&self.dir.join(name), result),
+                    result => warn_untouched(&path, result),
                 }
             }
         }
@@ -181,18 +182,23 @@ impl AssetCache {
     /// limit, but none in `keep` (the scene just loaded) and none used
     /// within [`EVICTION_GRACE`]: each file's time is read again just
     /// before it goes, so an asset another worker has looked up since the
-    /// listing stays. Temporary files of downloads that died (older than
-    /// the grace period) go too. Space is best effort: a failure is
+    /// listing stays. Temporary files of downloads that died go too. Space is best effort: a failure is
     /// logged, never a task's problem.
     pub fn make_room<'a>(&mut self, keep: impl IntoIterator<Item = &'a str>) {
         let keep: HashSet<&str> = keep.into_iter().collect();
-        let mut assets = match self.assets() {
-            Ok(assets) => assets,
+        let Listing {
+            mut assets,
+            dead_downloads,
+        } = match self.listing() {
+            Ok(listing) => listing,
             Err(e) => {
                 tracing::warn!("asset cache {}: {e}", self.dir.display());
                 return;
             }
         };
+        for temp in dead_downloads {
+            let _ = std::fs::remove_file(temp);
+        }
         let mut total: u64 = assets.iter().map(|a| a.bytes).sum();
         assets.sort_by_key(|a| a.used);
         for asset in assets {
@@ -201,7 +207,7 @@ impl AssetCache {
             }
             let path = self.dir.join(&asset.name);
             let used = std::fs::metadata(&path).and_then(|m| m.modified());
-            if keep.contains(asset.name.as_str()) || used.is_ok_and(recent) {
+            if keep.contains(asset.name.as_str()) || used.is_ok_and(|t| within(t, EVICTION_GRACE)) {
                 continue;
             }
             match std::fs::remove_file(&path) {
@@ -223,10 +229,13 @@ impl AssetCache {
         }
     }
 
-    /// The assets in the folder (temporary files and anything not named
-    /// like an asset left out), with their sizes and last use.
-    fn assets(&self) -> io::Result<Vec<CachedAsset>> {
-        let mut assets = Vec::new();
+    /// The folder's assets with their sizes and last use, and the
+    /// temporary files of downloads that died (killed worker, full disk;
+    /// a live one is renamed into place within seconds of its last
+    /// write, so one untouched for [`TEMP_GRACE`] is dead). Anything else
+    /// is left out.
+    fn listing(&self) -> io::Result<Listing> {
+        let mut listing = Listing::default();
         for entry in std::fs::read_dir(&self.dir)? {
             let entry = entry?;
             let Some(name) = entry.file_name().to_str().map(str::to_string) else {
@@ -239,30 +248,26 @@ impl AssetCache {
                 Err(e) => return Err(e),
             };
             if name.starts_with('.') && name.ends_with(".tmp") {
-                // A download that died (killed worker, full disk); a live
-                // one is renamed into place within seconds of its last
-                // write.
-                let stale = meta.modified().is_ok_and(|t| {
-                    SystemTime::now()
-                        .duration_since(t)
-                        .is_ok_and(|ago| ago > TEMP_GRACE)
-                });
-                if stale {
-                    let _ = std::fs::remove_file(entry.path());
+                if !meta.modified().is_ok_and(|t| within(t, TEMP_GRACE)) {
+                    listing.dead_downloads.push(entry.path());
                 }
-                continue;
+            } else if check_name(&name).is_ok() {
+                listing.assets.push(CachedAsset {
+                    name,
+                    bytes: meta.len(),
+                    used: meta.modified()?,
+                });
             }
-            if check_name(&name).is_err() {
-                continue;
-            }
-            assets.push(CachedAsset {
-                name,
-                bytes: meta.len(),
-                used: meta.modified()?,
-            });
         }
-        Ok(assets)
+        Ok(listing)
     }
+}
+
+/// What [`AssetCache::listing`] finds.
+#[derive(Default)]
+struct Listing {
+    assets: Vec<CachedAsset>,
+    dead_downloads: Vec<PathBuf>,
 }
 
 /// An asset file, for eviction.
@@ -272,10 +277,10 @@ struct CachedAsset {
     used: SystemTime,
 }
 
-/// Whether a file time is within [`EVICTION_GRACE`] of now (or ahead).
-fn recent(time: SystemTime) -> bool {
+/// Whether a file time is within `span` of now (or ahead of it).
+fn within(time: SystemTime, span: Duration) -> bool {
     match SystemTime::now().duration_since(time) {
-        Ok(ago) => ago < EVICTION_GRACE,
+        Ok(ago) => ago < span,
         Err(_) => true,
     }
 }
@@ -478,7 +483,7 @@ mod tests {
             .unwrap()
             .modified()
             .unwrap();
-        assert!(recent(used));
+        assert!(within(used, EVICTION_GRACE));
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -4,8 +4,10 @@
 //! completed and uploaded (it may be minutes of CPU), then the worker exits
 //! 0; an idle worker (waiting on the coordinator's long poll, or backing
 //! off) exits at once, from the signal thread, without waiting for the
-//! poll to return. (A lease the coordinator hands out in that very instant
-//! is not lost: it expires and the task is queued again.) A second signal means "now": a render
+//! poll to return. (A lease the coordinator hands out in that very
+//! instant is not lost: it expires and the task is queued again.)
+//!
+//! A second signal means "now": a render
 //! cannot be interrupted, so the signal thread itself gives the task back
 //! with `release` (so it is re-queued at once instead of when its lease
 //! expires, and without counting as a failure) and exits the process.
