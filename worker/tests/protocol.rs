@@ -80,6 +80,53 @@ fn mesh_assets_are_downloaded_verified_and_shared_through_the_cache() {
     assert_eq!(again.calls("PUT", "/v1/tasks/1/tile").len(), 1, "{log}");
 }
 
+#[test]
+fn a_cached_mesh_that_cannot_be_read_gives_the_task_back() {
+    // Job 7 puts the mesh in the cache, verified by this process; before
+    // job 8 (the same mesh) is leased its file turns into something that
+    // cannot be read, as if another worker had replaced it after the
+    // lookup. That is this machine's trouble, not the job's: the task goes
+    // back to the queue, unfailed.
+    let obj = std::fs::read(scenes().join("assets/torus_lowpoly.obj")).unwrap();
+    let name = sha256(&obj);
+    let mut scene = minimal_scene(16, 16);
+    scene["root"]["children"] = json!([{ "type": "mesh", "mesh": name, "mat": "red" }]);
+    let dir = temp_dir("unreadable");
+    let cached = dir.join("cache").join(&name);
+    let leases = AtomicU32::new(0);
+    let fake = Fake::start(
+        move |r: &Request| match (r.method.as_str(), r.path.as_str()) {
+            ("POST", "/v1/lease") => match leases.fetch_add(1, Ordering::SeqCst) {
+                0 => lease(1, 7, [0, 0, 16, 16], 3, 30.0),
+                1 => {
+                    std::fs::remove_file(&cached).unwrap();
+                    std::fs::create_dir(&cached).unwrap();
+                    lease(2, 8, [0, 0, 16, 16], 3, 30.0)
+                }
+                _ => Reply::no_content(),
+            },
+            ("GET", "/v1/jobs/7/scene" | "/v1/jobs/8/scene") => Reply::json(200, scene.clone()),
+            ("GET", path) if path.ends_with(name.as_str()) => Reply::bytes(obj.clone()),
+            ("PUT", "/v1/tasks/1/tile") => Reply::json(200, json!({"frame_done": false})),
+            ("POST", path) if path.ends_with("/heartbeat") => {
+                Reply::json(200, json!({"lease_seconds": 30.0}))
+            }
+            ("POST", path) if path.ends_with("/fail") || path.ends_with("/release") => Reply::ok(),
+            _ => Reply::error(404, "not_found", "no such route"),
+        },
+    );
+    // Not `--once`: that would stop after the first task.
+    let running = worker(&fake.url(), &dir, &[]);
+    fake.wait_for("POST", "/v1/tasks/2/release", EXIT);
+    running.terminate();
+    let (status, log) = running.wait(EXIT);
+    assert!(status.success(), "{log}");
+    assert_eq!(fake.calls("PUT", "/v1/tasks/1/tile").len(), 1, "{log}");
+    assert_eq!(fake.calls("POST", "/v1/tasks/2/release").len(), 1, "{log}");
+    assert!(fake.calls("POST", "/v1/tasks/2/fail").is_empty(), "{log}");
+    assert!(log.contains("cannot read the cached asset"), "{log}");
+}
+
 /// The one failure report, after checking nothing was uploaded.
 fn failure(fake: &Fake) -> serde_json::Value {
     assert!(fake.calls("PUT", "/v1/tasks/1/tile").is_empty());
