@@ -285,8 +285,9 @@ def scene() -> Scene:
 
     s.camera = Camera(pos=(-80, 50, 160), dir=(0.5, 0, -1), up=(0, 1, 0), fov=90)
     s.ambient_light = (0.3, 0.3, 0.3)
-    # Ours: the physical sky with fog at city scale.
-    s.sky = Sky(time_of_day=16.5, fog=True, fog_scale=20)
+    # Ours: the physical sky with fog at city scale, looked up in the
+    # per-frame sky-view table (2.2x faster frames; ACCURACY.md, "Sky").
+    s.sky = Sky(time_of_day=16.5, fog=True, fog_scale=20, sky_view=True)
     s.animation = Animation(
         start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS
     )

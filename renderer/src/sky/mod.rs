@@ -163,16 +163,18 @@ impl FrameSky {
     }
 
     /// Radiance of the sky seen along a ray leaving the scene. With the
-    /// sky-view table, every ray sees the sky of the eye's altitude (within
-    /// a scene of tens of metres the difference is far below the table's
-    /// 1% accuracy); without it, the ray's own origin is used.
+    /// sky-view table, rays see the sky of the eye's altitude (within a
+    /// scene of tens of metres the difference is far below the table's
+    /// accuracy), except where the table does not hold it (see
+    /// [`SkyViewTable::sums`]); otherwise the ray's own origin is used.
     pub fn radiance(&self, origin: Vec3, dir: Vec3) -> Vec3 {
         let d = dir.as_dvec3();
         let atm = &self.model.atmosphere;
-        let (mut l, toward) = match &self.view {
-            Some(table) => (table.radiance(atm, d, self.sun), self.toward_sun),
+        let (p, h) = Self::locate(origin);
+        let looked_up = self.view.as_ref().and_then(|table| table.sums(h, d));
+        let (mut l, toward) = match looked_up {
+            Some(sums) => (sums.radiance(atm, d.dot(self.sun)), self.toward_sun),
             None => {
-                let (p, h) = Self::locate(origin);
                 let s = scatter(atm, self.model.method, p, h, d, f64::INFINITY, self.sun);
                 (s.inscatter, s.transmittance)
             }

@@ -104,22 +104,35 @@ pub fn evaluate(atm: &Atmosphere, method: Method) -> (Radiances, f64) {
     (out, ns)
 }
 
+/// What [`evaluate_view_table`] measured.
+#[derive(Debug, Clone)]
+pub struct ViewTableRun {
+    pub radiances: Radiances,
+    /// Mean nanoseconds per lookup (one thread).
+    pub ns_per_lookup: f64,
+    /// Mean seconds per table build.
+    pub build_seconds: f64,
+    /// For each of [`SUN_ELEVATIONS`], the table's cells that integrate
+    /// directly (out of [`super::SkyViewTable::CELLS`]).
+    pub direct_cells: Vec<usize>,
+}
+
 /// Evaluates the sky-view table built with `method` (one table per sun,
-/// built on the current pool) over the study; returns the radiances, the
-/// mean nanoseconds per lookup (one thread) and the mean seconds per table
-/// build.
-pub fn evaluate_view_table(atm: &Atmosphere, method: Method) -> (Radiances, f64, f64) {
+/// built on the current pool) over the study.
+pub fn evaluate_view_table(atm: &Atmosphere, method: Method) -> ViewTableRun {
     let (_, h) = eye();
     let mut build = 0.0;
     let mut lookup = 0.0;
     let mut count = 0u64;
-    let out = SUN_ELEVATIONS
+    let mut direct_cells = Vec::new();
+    let radiances = SUN_ELEVATIONS
         .iter()
         .map(|&e| {
             let sun = sun_at(e);
             let start = Instant::now();
             let table = super::SkyViewTable::build(atm, method, h, sun);
             build += start.elapsed().as_secs_f64();
+            direct_cells.push(table.direct_cells());
             let start = Instant::now();
             let r: Vec<DVec3> = views(e)
                 .iter()
@@ -132,11 +145,12 @@ pub fn evaluate_view_table(atm: &Atmosphere, method: Method) -> (Radiances, f64,
             r
         })
         .collect();
-    (
-        out,
-        lookup * 1e9 / count as f64,
-        build / SUN_ELEVATIONS.len() as f64,
-    )
+    ViewTableRun {
+        radiances,
+        ns_per_lookup: lookup * 1e9 / count as f64,
+        build_seconds: build / SUN_ELEVATIONS.len() as f64,
+        direct_cells,
+    }
 }
 
 /// The reference radiances, in parallel on the current rayon pool.

@@ -5,7 +5,9 @@
 use std::fmt::Write as _;
 
 use dusk_renderer::sky::study::{self, SUN_ELEVATIONS};
-use dusk_renderer::sky::{Atmosphere, Method, PLANET_RADIUS, optical_depth_to_top, sunlight};
+use dusk_renderer::sky::{
+    Atmosphere, Method, PLANET_RADIUS, SkyViewTable, optical_depth_to_top, sunlight,
+};
 use glam::DVec3;
 
 use crate::args::ConvergenceArgs;
@@ -94,12 +96,12 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
             e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
         );
     }
-    let (looked_up, ns, build) =
-        pool.install(|| study::evaluate_view_table(&atm, Method::Table { view: 32 }));
-    let e = study::errors(&looked_up, &truth);
+    let run = pool.install(|| study::evaluate_view_table(&atm, Method::Table { view: 32 }));
+    let ns = run.ns_per_lookup;
+    let e = study::errors(&run.radiances, &truth);
     out!(
         "| sky-view table of table 32 | 192 × 108 | {ns:.0} (+ {:.0} ms per frame to build) | {:.2e} | {:.2e} | {:.2e} | {:.2e} | {:.2e} |",
-        build * 1e3,
+        run.build_seconds * 1e3,
         e.mean,
         e.max_day,
         e.p95_twilight,
@@ -110,6 +112,18 @@ pub fn run(args: &ConvergenceArgs) -> Result<(), CliError> {
         csv,
         "table+view,32,0,{ns:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
         e.mean, e.max_day, e.p95_twilight, e.max_twilight, e.max_chroma
+    );
+    let direct: Vec<String> = SUN_ELEVATIONS
+        .iter()
+        .zip(&run.direct_cells)
+        .map(|(e, &n)| {
+            let share = 100.0 * n as f64 / SkyViewTable::CELLS as f64;
+            format!("{e}°: {n} ({share:.1}%)")
+        })
+        .collect();
+    out!(
+        "sky-view cells integrated directly, by sun elevation: {}",
+        direct.join(", ")
     );
     out!(
         "reference self-check ({} vs {} steps): mean {:.1e}, max (sun ≥ 3°) {:.1e}, max twilight {:.1e}",
