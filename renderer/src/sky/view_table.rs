@@ -387,6 +387,21 @@ mod tests {
     }
 
     #[test]
+    fn rays_from_other_altitudes_near_the_horizon_are_left_to_the_caller() {
+        // From 50 m the limb is 0.23° below the horizontal; a ray from the
+        // ground at −0.2° meets the ground, one from 50 m passes into space.
+        let atm = Atmosphere::new(1.0, 0.76, 20.0);
+        let sun = direction(0.5, 0.4);
+        let table = SkyViewTable::build(&atm, Method::Table { view: 16 }, 50.0, sun);
+        let grazing = direction(1.0, (-0.2f64).to_radians());
+        let high = direction(1.0, 20f64.to_radians());
+        assert!(table.serves(50.0, grazing));
+        assert!(!table.serves(0.0, grazing));
+        assert!(table.serves(0.0, high));
+        assert!(table.sums(0.0, grazing).is_none());
+    }
+
+    #[test]
     fn below_the_horizon_and_at_the_poles() {
         let atm = Atmosphere::new(1.0, 0.76, 20.0);
         let sun = direction(0.0, 0.2);
