@@ -225,8 +225,12 @@ impl SkyViewTable {
     /// ray from another altitude within that band (and a margin) is
     /// integrated directly.
     fn serves(&self, altitude: f64, d: DVec3) -> bool {
-        let band = horizon_dip(altitude.max(self.h)) + HORIZON_MARGIN;
-        altitude == self.h || libm::asin(d.y.clamp(-1.0, 1.0)).abs() > band
+        // Rays from the eye (camera rays, most of them) skip the two
+        // inverse trigonometric calls.
+        altitude == self.h || {
+            let band = horizon_dip(altitude.max(self.h)) + HORIZON_MARGIN;
+            libm::asin(d.y.clamp(-1.0, 1.0)).abs() > band
+        }
     }
 
     /// How many of the table's cells are integrated directly.
