@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test build test-bins lint unit scenes-check e2e client-tests venv bench bench-farm bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -62,16 +62,39 @@ build:
 test-bins:
 	$(CARGO) build --profile test --workspace --bins --locked
 
-test: lint unit scenes-check client-tests e2e
+test: tools postgres lint unit scenes-check client-tests e2e
 
-PYTHON_SOURCES := client tests scenes renderer/benches coordinator/benches
+# The real services the tests run against (no mocks): an S3-compatible
+# object store (s3s-fs, built from crates.io into the project-local .tools/;
+# 0.15+ needs a newer rustc than 1.95, hence the pin) and PostgreSQL (Debian's
+# package, only where no initdb is found; the package also creates and starts
+# a system cluster on port 5432, which the tests leave alone: they start
+# their own clusters on free loopback ports through deploy/local/services.py).
+S3S_FS_VERSION := 0.14.1
+TOOLS := $(CURDIR)/.tools
+SERVICES := $(PYTHON) deploy/local/services.py
+tools: $(TOOLS)/bin/s3s-fs
+
+$(TOOLS)/bin/s3s-fs:
+	$(CARGO) install s3s-fs --version $(S3S_FS_VERSION) --locked --features binary --root $(TOOLS)
+
+postgres:
+	@if $(SERVICES) pg-bindir >/dev/null; then :; else \
+		echo "no PostgreSQL server binaries (initdb) found: installing Debian's postgresql"; \
+		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y postgresql; \
+	fi
+
+PYTHON_SOURCES := client tests scenes deploy renderer/benches coordinator/benches
 lint: venv
 	$(CARGO) fmt --all --check
 	$(VENV)/bin/black --check --quiet --config client/pyproject.toml $(PYTHON_SOURCES)
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
-unit:
-	$(CARGO) test --workspace --locked
+# Rust tests find the services in DUSK_TEST_POSTGRES, DUSK_TEST_S3_ENDPOINT,
+# DUSK_TEST_S3_BUCKET and AWS_*; with DUSK_REQUIRE_SERVICES=1 a test that
+# needs one must fail, not skip, when it is missing.
+unit: tools postgres
+	DUSK_REQUIRE_SERVICES=1 $(SERVICES) run --postgres --s3 -- $(CARGO) test --workspace --locked
 
 # Generated scenes and meshes must match their generators.
 scenes-check: venv
@@ -84,9 +107,12 @@ scenes-check: venv
 client-tests: venv
 	$(VENV_PY) -m pytest -q client/tests
 
-# End-to-end tests in tests/ (pytest, real processes).
-e2e: venv test-bins
-	DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests
+# End-to-end tests in tests/ (pytest, real processes). They start their own
+# PostgreSQL and S3 servers (tests/conftest.py, through deploy/local/services.py),
+# since some kill and restart them; DUSK_REQUIRE_SERVICES=1 makes a missing
+# server a failure instead of a skip.
+e2e: venv test-bins tools postgres
+	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests
 
 venv: $(VENV)/.installed
 
