@@ -1,6 +1,9 @@
 //! Command-line arguments, and the defaults that depend on the machine
 //! (the worker's name, the asset cache folder).
 //!
+//! `--coordinator` takes a comma-separated list, so that the same flag (or
+//! `DUSK_COORDINATOR`) names one coordinator or every replica of a farm.
+//!
 //! The token is read from a file rather than taken as a flag so that it
 //! never shows in `ps`; `DUSK_WORKER_TOKEN` holds the token itself for
 //! containers and service managers that pass secrets as environment.
@@ -19,8 +22,11 @@ pub const TOKEN_ENV: &str = "DUSK_WORKER_TOKEN";
     about = "A dusk render farm worker: leases tiles from a coordinator, renders them, uploads PNGs"
 )]
 pub struct Args {
-    /// The coordinator's base URL, e.g. http://farm.local:8470.
-    #[arg(long, env = "DUSK_COORDINATOR", value_name = "URL")]
+    /// The coordinator's base URL, e.g. http://farm.local:8470; or several
+    /// replicas' URLs separated by commas (http://a:8470,http://b:8470),
+    /// tried in order from the one that last answered when one cannot be
+    /// reached or answers 5xx.
+    #[arg(long, env = "DUSK_COORDINATOR", value_name = "URL[,URL...]")]
     pub coordinator: String,
     /// A file holding the worker token (the coordinator's worker.token)
     /// [default: the token itself from $DUSK_WORKER_TOKEN].
@@ -64,6 +70,12 @@ pub enum ArgsError {
     NoToken,
     #[error("--coordinator {0:?}: {1}")]
     BadUrl(String, String),
+    #[error("--coordinator {list:?}: URL {position} of {count} is empty")]
+    EmptyUrl {
+        list: String,
+        position: usize,
+        count: usize,
+    },
 }
 
 impl Args {
@@ -76,10 +88,10 @@ impl Args {
         )
     }
 
-    /// The coordinator URL without a trailing slash, checked to be
-    /// `http` or `https` with a host.
-    pub fn coordinator_url(&self) -> Result<String, ArgsError> {
-        base_url(&self.coordinator)
+    /// The coordinator URLs in the order given, without trailing slashes,
+    /// each checked to be `http` or `https` with a host.
+    pub fn coordinator_urls(&self) -> Result<Vec<String>, ArgsError> {
+        base_urls(&self.coordinator)
     }
 
     /// `--name`, else [`default_name`].
@@ -123,6 +135,28 @@ fn resolve_token(
             .filter(|t| !t.is_empty())
             .ok_or(ArgsError::NoToken),
     }
+}
+
+/// A comma-separated list of base URLs (one URL is a list of one);
+/// whitespace around each is not part of it.
+fn base_urls(list: &str) -> Result<Vec<String>, ArgsError> {
+    let parts: Vec<&str> = list.split(',').map(str::trim).collect();
+    let count = parts.len();
+    parts
+        .iter()
+        .enumerate()
+        .map(|(i, part)| {
+            if part.is_empty() {
+                Err(ArgsError::EmptyUrl {
+                    list: list.to_string(),
+                    position: i + 1,
+                    count,
+                })
+            } else {
+                base_url(part)
+            }
+        })
+        .collect()
 }
 
 fn base_url(text: &str) -> Result<String, ArgsError> {
@@ -207,7 +241,7 @@ mod tests {
             "--once",
         ])
         .unwrap();
-        assert_eq!(args.coordinator_url().unwrap(), "http://farm:8470");
+        assert_eq!(args.coordinator_urls().unwrap(), ["http://farm:8470"]);
         assert_eq!(args.threads, Some(2));
         assert_eq!(args.worker_name(), "box-a");
         assert_eq!(args.cache_dir(), PathBuf::from("/var/cache/dusk"));
@@ -261,6 +295,28 @@ mod tests {
         for bad in ["127.0.0.1:8470", "ftp://farm", "farm", "http://farm/?a=1"] {
             assert!(base_url(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn coordinator_lists_keep_their_order_and_name_a_bad_element() {
+        assert_eq!(
+            base_urls("http://a:8470/, https://b/dusk ,http://c").unwrap(),
+            ["http://a:8470", "https://b/dusk", "http://c"]
+        );
+        assert_eq!(base_urls("http://a").unwrap(), ["http://a"]);
+        let empty = base_urls("http://a,,http://b").unwrap_err();
+        assert_eq!(
+            empty.to_string(),
+            r#"--coordinator "http://a,,http://b": URL 2 of 3 is empty"#
+        );
+        let trailing = base_urls("http://a, ").unwrap_err().to_string();
+        assert!(trailing.ends_with("URL 2 of 2 is empty"), "{trailing}");
+        assert!(base_urls("").is_err());
+        let bad = base_urls("http://a,ftp://b").unwrap_err().to_string();
+        assert_eq!(
+            bad,
+            r#"--coordinator "ftp://b": the scheme must be http or https"#
+        );
     }
 
     #[test]

@@ -5,8 +5,10 @@
 //! a [`ClientError`] that says whether it is worth retrying
 //! ([`ClientError::is_retryable`]) and whether the task is lost
 //! ([`ClientError::lease_lost`]), so the worker loop decides on meaning,
-//! never on raw status codes.
+//! never on raw status codes. Every request may go to any of several
+//! coordinator replicas: [`failover`](crate::failover) picks which.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use dusk_renderer::ErrorSums;
@@ -16,6 +18,8 @@ use reqwest::header::{AUTHORIZATION, CONTENT_TYPE, HeaderValue};
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 use serde_json::json;
+
+use crate::failover::Coordinators;
 
 /// Time to open a connection.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -121,6 +125,13 @@ impl ClientError {
         }
     }
 
+    /// Another coordinator replica may answer: this one gave no answer, or
+    /// had a fault of its own (5xx). A 4xx is the farm's answer, the same
+    /// from every replica.
+    pub fn fails_over(&self) -> bool {
+        self.status().is_none_or(|s| s >= 500)
+    }
+
     /// The token is wrong: no retry will fix it.
     pub fn is_auth(&self) -> bool {
         matches!(self.status(), Some(401 | 403))
@@ -132,23 +143,33 @@ impl ClientError {
 pub enum BuildError {
     #[error("the worker token has characters that cannot go in an HTTP header")]
     Token,
+    #[error("no coordinator URL")]
+    NoCoordinator,
     #[error("cannot set up HTTP: {0}")]
     Http(#[source] reqwest::Error),
 }
 
 /// The worker's side of the coordinator: cheap to clone (the connection
-/// pool is shared), usable from any thread.
+/// pool and the choice of replica are shared), usable from any thread.
 #[derive(Debug, Clone)]
 pub struct Client {
     http: reqwest::blocking::Client,
-    /// Without a trailing slash; paths are appended to it.
-    base: String,
+    /// Base URLs without trailing slashes; paths are appended to them.
+    coordinators: Arc<Coordinators>,
     auth: HeaderValue,
 }
 
 impl Client {
-    /// A client for the coordinator at `base` (no trailing slash).
-    pub fn new(base: &str, token: &str) -> Result<Self, BuildError> {
+    /// A client for the coordinator replicas at `bases`, tried in order.
+    pub fn new<S: AsRef<str>>(
+        bases: impl IntoIterator<Item = S>,
+        token: &str,
+    ) -> Result<Self, BuildError> {
+        let bases = bases
+            .into_iter()
+            .map(|b| b.as_ref().trim_end_matches('/').to_string())
+            .collect();
+        let coordinators = Coordinators::new(bases).ok_or(BuildError::NoCoordinator)?;
         let mut auth =
             HeaderValue::from_str(&format!("Bearer {token}")).map_err(|_| BuildError::Token)?;
         auth.set_sensitive(true);
@@ -160,7 +181,7 @@ impl Client {
             .map_err(BuildError::Http)?;
         Ok(Self {
             http,
-            base: base.trim_end_matches('/').to_string(),
+            coordinators: Arc::new(coordinators),
             auth,
         })
     }
@@ -174,12 +195,14 @@ impl Client {
         wait: Duration,
     ) -> Result<Option<Lease>, ClientError> {
         let call = "POST /v1/lease".to_string();
-        let req = self.http.post(self.url("/v1/lease")).json(&json!({
+        let body = json!({
             "worker": worker,
             "build": build,
             "wait_seconds": wait.as_secs_f64(),
-        }));
-        let (status, body) = self.send(&call, req)?;
+        });
+        let (status, body) = self.send(&call, |base| {
+            self.http.post(url(base, "/v1/lease")).json(&body)
+        })?;
         if status == StatusCode::NO_CONTENT {
             return Ok(None);
         }
@@ -194,12 +217,13 @@ impl Client {
         }
         let path = format!("/v1/tasks/{task}/heartbeat");
         let call = format!("POST {path}");
-        let req = self
-            .http
-            .post(self.url(&path))
-            .timeout(HEARTBEAT_TIMEOUT)
-            .json(&json!({ "epoch": epoch }));
-        let (status, body) = self.send(&call, req)?;
+        let body = json!({ "epoch": epoch });
+        let (status, body) = self.send(&call, |base| {
+            self.http
+                .post(url(base, &path))
+                .timeout(HEARTBEAT_TIMEOUT)
+                .json(&body)
+        })?;
         parse::<Answer>(&call, status, &body).map(|a| a.lease_seconds)
     }
 
@@ -207,8 +231,9 @@ impl Client {
     pub fn scene(&self, job: u64) -> Result<String, ClientError> {
         let path = format!("/v1/jobs/{job}/scene");
         let call = format!("GET {path}");
-        let req = self.http.get(self.url(&path)).timeout(TRANSFER_TIMEOUT);
-        let (status, body) = self.send(&call, req)?;
+        let (status, body) = self.send(&call, |base| {
+            self.http.get(url(base, &path)).timeout(TRANSFER_TIMEOUT)
+        })?;
         String::from_utf8(body).map_err(|e| ClientError::Unexpected {
             call,
             status: status.as_u16(),
@@ -220,28 +245,32 @@ impl Client {
     pub fn asset(&self, sha256: &str) -> Result<Vec<u8>, ClientError> {
         let path = format!("/v1/assets/{sha256}");
         let call = format!("GET {path}");
-        let req = self.http.get(self.url(&path)).timeout(TRANSFER_TIMEOUT);
-        self.send(&call, req).map(|(_, body)| body)
+        self.send(&call, |base| {
+            self.http.get(url(base, &path)).timeout(TRANSFER_TIMEOUT)
+        })
+        .map(|(_, body)| body)
     }
 
-    /// `PUT /v1/tasks/{task}/tile?…`: uploads a rendered tile.
+    /// `PUT /v1/tasks/{task}/tile?…`: uploads a rendered tile. The bytes
+    /// are borrowed, and copied into each request, so that the same tile
+    /// can go to another replica.
     pub fn upload_tile(
         &self,
         task: u64,
         epoch: u64,
         report: &TileReport,
-        png: Vec<u8>,
+        png: &[u8],
     ) -> Result<Accepted, ClientError> {
         let path = format!("/v1/tasks/{task}/tile");
         let call = format!("PUT {path}");
-        let url = format!("{}?{}", self.url(&path), tile_query(epoch, report));
-        let req = self
-            .http
-            .put(url)
-            .timeout(TRANSFER_TIMEOUT)
-            .header(CONTENT_TYPE, "image/png")
-            .body(png);
-        let (status, body) = self.send(&call, req)?;
+        let query = tile_query(epoch, report);
+        let (status, body) = self.send(&call, |base| {
+            self.http
+                .put(format!("{}?{query}", url(base, &path)))
+                .timeout(TRANSFER_TIMEOUT)
+                .header(CONTENT_TYPE, "image/png")
+                .body(png.to_vec())
+        })?;
         parse(&call, status, &body)
     }
 
@@ -266,17 +295,33 @@ impl Client {
 
     fn post_ok(&self, path: &str, body: &serde_json::Value) -> Result<(), ClientError> {
         let call = format!("POST {path}");
-        let req = self.http.post(self.url(path)).json(body);
-        self.send(&call, req).map(|_| ())
+        self.send(&call, |base| self.http.post(url(base, path)).json(body))
+            .map(|_| ())
     }
 
-    fn url(&self, path: &str) -> String {
-        format!("{}{path}", self.base)
+    /// The coordinators' base URLs, in the order they are tried.
+    pub fn bases(&self) -> &[String] {
+        self.coordinators.bases()
+    }
+
+    /// Sends the request `request` builds for a coordinator's base URL to
+    /// each coordinator in turn, as [`Coordinators::call`] says.
+    fn send(
+        &self,
+        call: &str,
+        request: impl Fn(&str) -> RequestBuilder,
+    ) -> Result<(StatusCode, Vec<u8>), ClientError> {
+        self.coordinators
+            .call(call, |base| self.send_one(call, request(base)))
     }
 
     /// Sends with the token and reads the whole answer; a status that is
     /// not a success becomes an error.
-    fn send(&self, call: &str, req: RequestBuilder) -> Result<(StatusCode, Vec<u8>), ClientError> {
+    fn send_one(
+        &self,
+        call: &str,
+        req: RequestBuilder,
+    ) -> Result<(StatusCode, Vec<u8>), ClientError> {
         let transport = |source| ClientError::Transport {
             call: call.to_string(),
             source,
@@ -293,6 +338,11 @@ impl Client {
             Err(api_error(call, status.as_u16(), &body))
         }
     }
+}
+
+/// A path on the coordinator at `base`.
+fn url(base: &str, path: &str) -> String {
+    format!("{base}{path}")
 }
 
 /// The query string of a tile upload. Seconds are written in Rust's
@@ -389,11 +439,19 @@ mod tests {
 
     #[test]
     fn urls_join_base_and_path() {
-        let c = Client::new("http://farm:8470/prefix/", "t").unwrap();
-        assert_eq!(c.url("/v1/lease"), "http://farm:8470/prefix/v1/lease");
+        let c = Client::new(["http://farm:8470/prefix/", "http://b:1"], "t").unwrap();
+        assert_eq!(c.bases(), ["http://farm:8470/prefix", "http://b:1"]);
+        assert_eq!(
+            url(&c.bases()[0], "/v1/lease"),
+            "http://farm:8470/prefix/v1/lease"
+        );
         assert!(matches!(
-            Client::new("http://x", "a\nb"),
+            Client::new(["http://x"], "a\nb"),
             Err(BuildError::Token)
+        ));
+        assert!(matches!(
+            Client::new(Vec::<String>::new(), "t"),
+            Err(BuildError::NoCoordinator)
         ));
     }
 
@@ -403,18 +461,20 @@ mod tests {
             br#"{"error": {"code": "stale_lease", "message": "task 812 epoch 1 is not live"}}"#;
         let e = api_error("POST /v1/tasks/812/heartbeat", 409, body);
         assert_eq!(e.code(), Some("stale_lease"));
-        assert!(e.lease_lost() && !e.is_retryable() && !e.is_auth());
+        assert!(e.lease_lost() && !e.is_retryable() && !e.is_auth() && !e.fails_over());
         assert_eq!(
             e.to_string(),
             "POST /v1/tasks/812/heartbeat: 409 stale_lease: task 812 epoch 1 is not live"
         );
         let e = api_error("GET /v1/jobs/7/scene", 502, b"<html>Bad Gateway</html>");
         assert!(matches!(e, ClientError::Unexpected { status: 502, .. }));
-        assert!(e.is_retryable() && !e.lease_lost());
+        assert!(e.is_retryable() && !e.lease_lost() && e.fails_over());
         assert!(e.to_string().contains("Bad Gateway"), "{e}");
         assert!(api_error("x", 401, b"{}").is_auth());
         assert!(api_error("x", 404, b"").lease_lost());
         assert!(!api_error("x", 400, b"").is_retryable());
+        // Retried on the same coordinator, not another: the farm's answer.
+        assert!(!api_error("x", 429, b"").fails_over());
     }
 
     #[test]

@@ -111,7 +111,7 @@ mod tests {
     #[test]
     fn stopping_is_prompt() {
         // A coordinator that is never asked: the first heartbeat is an hour away.
-        let client = Client::new("http://127.0.0.1:9", "t").unwrap();
+        let client = Client::new(["http://127.0.0.1:9"], "t").unwrap();
         let started = std::time::Instant::now();
         let beat = Heartbeat::start(client, 1, 1, 3.0 * 3600.0);
         assert!(!beat.lost());

@@ -1,7 +1,7 @@
 //! `dusk-worker`: one machine's share of a dusk render farm.
 //!
 //! ```text
-//! dusk-worker --coordinator URL --token-file DIR/worker.token [--threads N]
+//! dusk-worker --coordinator URL[,URL...] --token-file DIR/worker.token [--threads N]
 //!             [--name NAME] [--cache DIR] [--cache-limit-mib MIB] [--once]
 //! ```
 //!
@@ -15,6 +15,7 @@ mod assets;
 mod backoff;
 mod chain;
 mod client;
+mod failover;
 mod heartbeat;
 mod render;
 mod shutdown;
@@ -72,8 +73,8 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), StartError> {
     let token = args.token()?;
-    let base = args.coordinator_url()?;
-    let client = Client::new(&base, &token)?;
+    let bases = args.coordinator_urls()?;
+    let client = Client::new(&bases, &token)?;
     let threads = args.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads as usize)
@@ -88,7 +89,7 @@ fn run(args: &Args) -> Result<(), StartError> {
     let name = args.worker_name();
     tracing::info!(
         name,
-        coordinator = base,
+        coordinator = client.bases().join(","),
         build = dusk_renderer::BUILD,
         threads = pool.current_num_threads(),
         cache = %assets.dir().display(),

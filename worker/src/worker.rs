@@ -313,7 +313,7 @@ impl Worker {
             || false,
             || {
                 self.client
-                    .upload_tile(lease.task, lease.epoch, &report, png.clone())
+                    .upload_tile(lease.task, lease.epoch, &report, &png)
             },
         );
         match result {

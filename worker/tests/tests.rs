@@ -3,5 +3,6 @@
 
 mod util;
 
+mod failover;
 mod protocol;
 mod signals;
