@@ -20,27 +20,29 @@ def data_dir(tmp_path: Path) -> Path:
 
 def test_default_url_without_anything() -> None:
     settings = resolve(env={})
-    assert settings.url == DEFAULT_URL == "http://127.0.0.1:8470"
+    assert settings.urls == (DEFAULT_URL,) and DEFAULT_URL == "http://127.0.0.1:8470"
     assert settings.url_source == "default"
     assert settings.token is None
 
 
 def test_flag_beats_env_beats_data_address(data_dir: Path) -> None:
     env = {"DUSK_COORDINATOR": "env-host:1"}
-    assert resolve("flag-host:2", data=data_dir, env=env).url == "http://flag-host:2"
-    assert resolve(None, data=data_dir, env=env).url == "http://env-host:1"
-    assert resolve(None, data=data_dir, env={}).url == "http://127.0.0.1:43121"
+    assert resolve("flag-host:2", data=data_dir, env=env).urls == (
+        "http://flag-host:2",
+    )
+    assert resolve(None, data=data_dir, env=env).urls == ("http://env-host:1",)
+    assert resolve(None, data=data_dir, env={}).urls == ("http://127.0.0.1:43121",)
 
 
 def test_data_folder_from_env(data_dir: Path) -> None:
     settings = resolve(env={"DUSK_DATA": str(data_dir)})
-    assert settings.url == "http://127.0.0.1:43121"
+    assert settings.urls == ("http://127.0.0.1:43121",)
     assert settings.token == "data-token"
 
 
 def test_data_folder_without_address_falls_back_to_default(tmp_path: Path) -> None:
     (tmp_path / "client.token").write_text("t")
-    assert resolve(data=tmp_path, env={}).url == DEFAULT_URL
+    assert resolve(data=tmp_path, env={}).urls == (DEFAULT_URL,)
 
 
 @pytest.mark.parametrize(
@@ -59,7 +61,7 @@ def test_addresses_with_or_without_scheme(given: str, url: str) -> None:
 def test_address_file_with_scheme(tmp_path: Path) -> None:
     (tmp_path / "address").write_text("http://10.0.0.5:9000")
     (tmp_path / "client.token").write_text("t")
-    assert resolve(data=tmp_path, env={}).url == "http://10.0.0.5:9000"
+    assert resolve(data=tmp_path, env={}).urls == ("http://10.0.0.5:9000",)
 
 
 @pytest.mark.parametrize("bad", ["", "ftp://host:1", "http://"])
@@ -81,7 +83,7 @@ def test_token_env_then_file_then_data(data_dir: Path, tmp_path: Path) -> None:
 def test_empty_env_counts_as_unset(data_dir: Path) -> None:
     settings = resolve(data=data_dir, env={"DUSK_TOKEN": "", "DUSK_COORDINATOR": ""})
     assert settings.token == "data-token"
-    assert settings.url == "http://127.0.0.1:43121"
+    assert settings.urls == ("http://127.0.0.1:43121",)
 
 
 def test_missing_token_file_names_it(tmp_path: Path) -> None:

@@ -50,7 +50,7 @@ class Context:
         return self.resolved
 
     def client(self) -> Client:
-        return Client(self.settings.url, config.require_token(self.settings))
+        return Client(self.settings.urls, config.require_token(self.settings))
 
     def job(self, job_id: int) -> Job:
         return self.client().job(job_id)
@@ -100,7 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Submit scenes to a dusk render farm and follow their jobs.",
         epilog="The coordinator's URL comes from --coordinator, DUSK_COORDINATOR, "
         "DATA/address, or http://127.0.0.1:8470; the token from DUSK_TOKEN, "
-        "--token-file, or DATA/client.token.",
+        "--token-file, or DATA/client.token. --coordinator and DUSK_COORDINATOR "
+        "may list several coordinators of one farm, comma-separated: each request "
+        "goes to the next when one cannot be reached or answers 5xx.",
     )
     parser.add_argument("--version", action="version", version=f"dusk {__version__}")
     _global_options(parser, defaults=True)
@@ -122,7 +124,10 @@ def _global_options(parser: argparse.ArgumentParser, *, defaults: bool) -> None:
     default = None if defaults else argparse.SUPPRESS
     group = parser.add_argument_group("coordinator")
     group.add_argument(
-        "--coordinator", metavar="URL", default=default, help="coordinator address"
+        "--coordinator",
+        metavar="URL[,URL...]",
+        default=default,
+        help="coordinator address, or several, tried in order",
     )
     group.add_argument(
         "--token-file", metavar="FILE", default=default, help="client token file"

@@ -1,4 +1,4 @@
-"""The Python API: a :class:`Client` for one coordinator, a :class:`Job` handle.
+"""The Python API: a :class:`Client` for a coordinator, a :class:`Job` handle.
 
 >>> import dusk
 >>> client = dusk.Client("http://127.0.0.1:8470", token)
@@ -14,7 +14,7 @@ import os
 import secrets
 import sys
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Self
 
@@ -22,7 +22,7 @@ import requests
 from tqdm import tqdm
 
 from .assets import find_assets, upload_missing
-from .config import normalize_url
+from .config import coordinator_urls
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .http import Transport, describe
 from .models import FrameStatus, JobStatus
@@ -37,17 +37,20 @@ Size = str | tuple[int, int]
 
 
 class Client:
-    """A connection to one coordinator, with a client token.
+    """A connection to a coordinator, with a client token.
 
-    ``timeout`` bounds each request (seconds); ``retries`` and ``backoff``
-    set how often and how patiently requests that are safe to repeat are
-    sent again after a connection failure or a 5xx answer. ``token`` may be
-    ``None`` only for :meth:`health`.
+    ``url`` is one coordinator's address, or several replicas' (a list, or
+    one string with commas) tried in order, each request starting from the
+    one that last answered (see :mod:`dusk.http`). ``timeout`` bounds each
+    request (seconds); ``retries`` and ``backoff`` set how often and how
+    patiently requests that are safe to repeat are sent again after a
+    connection failure or a 5xx answer. ``token`` may be ``None`` only for
+    :meth:`health`.
     """
 
     def __init__(
         self,
-        url: str,
+        url: str | Sequence[str],
         token: str | None,
         *,
         timeout: float = 60.0,
@@ -55,9 +58,9 @@ class Client:
         backoff: float = 0.5,
         session: requests.Session | None = None,
     ) -> None:
-        self.url = normalize_url(url)
+        self.urls = coordinator_urls(url)
         self.http = Transport(
-            self.url,
+            self.urls,
             token,
             timeout=timeout,
             retries=retries,
@@ -65,8 +68,14 @@ class Client:
             session=session,
         )
 
+    @property
+    def url(self) -> str:
+        """The coordinator requests go to first: the one that last answered."""
+        return self.http.url
+
     def __repr__(self) -> str:
-        return f"Client({self.url!r})"
+        shown = self.urls[0] if len(self.urls) == 1 else list(self.urls)
+        return f"Client({shown!r})"
 
     def __enter__(self) -> Self:
         return self
@@ -313,26 +322,36 @@ class Job:
         route = frame.url if frame.url and frame.url.startswith("/") else None
         route = route or f"{self._route}/frames/{frame.frame}"
         http = self.client.http
-        response = http.request("GET", route, stream=True, retry=True)
-        tmp = dest.with_name(f".{dest.name}.{secrets.token_hex(4)}.part")
-        try:
-            with response, tmp.open("xb") as f:
-                for chunk in response.iter_content(1 << 16):
-                    f.write(chunk)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, dest)
-        except requests.RequestException as err:
-            tmp.unlink(missing_ok=True)
-            raise CoordinatorUnreachable(http.url, describe(err, http.timeout)) from err
-        except OSError as err:
-            tmp.unlink(missing_ok=True)
-            raise DuskError(
-                None, "io_error", f"cannot write {dest}: {err.strerror or err}"
-            ) from err
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        # A download cut short is asked of the next coordinator, if there is
+        # one it has not been cut short by (a GET is safe to repeat).
+        failures: list[tuple[str, str]] = []
+        while True:
+            response = http.request("GET", route, stream=True, retry=True)
+            url = http.url  # the one that answered
+            tmp = dest.with_name(f".{dest.name}.{secrets.token_hex(4)}.part")
+            try:
+                with response, tmp.open("xb") as f:
+                    for chunk in response.iter_content(1 << 16):
+                        f.write(chunk)
+                    f.flush()
+                    os.fsync(f.fileno())
+                os.replace(tmp, dest)
+                return
+            except requests.RequestException as err:
+                tmp.unlink(missing_ok=True)
+                reason = describe(err, http.timeout)
+                if len(failures) + 1 >= len(http.urls):
+                    raise CoordinatorUnreachable(url, reason, others=failures) from err
+                failures.append((url, reason))
+                http.fail_over(url, f"GET {route}", reason)
+            except OSError as err:
+                tmp.unlink(missing_ok=True)
+                raise DuskError(
+                    None, "io_error", f"cannot write {dest}: {err.strerror or err}"
+                ) from err
+            except BaseException:
+                tmp.unlink(missing_ok=True)
+                raise
 
     def cancel(self) -> JobStatus:
         """Stop handing out the job's tasks; finished frames stay."""

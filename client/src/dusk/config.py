@@ -7,7 +7,10 @@ URL
     ``--coordinator URL``, else ``$DUSK_COORDINATOR``, else the ``address``
     file in the data folder (``--data DIR`` or ``$DUSK_DATA``; the
     coordinator writes the address it bound there, e.g. ``127.0.0.1:43121``),
-    else ``http://127.0.0.1:8470``, the coordinator's default.
+    else ``http://127.0.0.1:8470``, the coordinator's default. The flag and
+    the variable may list several coordinators, comma-separated: replicas
+    of one farm, tried in order (see :mod:`dusk.http`); the address file
+    names the one coordinator that wrote it.
 Token
     ``$DUSK_TOKEN``, else the file ``--token-file FILE``, else
     ``DIR/client.token`` in the data folder.
@@ -18,7 +21,7 @@ Addresses may be given with or without ``http://``.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -30,9 +33,13 @@ DEFAULT_URL = "http://127.0.0.1:8470"
 
 @dataclass(frozen=True)
 class Settings:
-    """The resolved URL and token, and where each came from (for messages)."""
+    """The resolved URLs and token, and where each came from (for messages).
 
-    url: str
+    ``urls`` has one coordinator, or several replicas in the order to try
+    them.
+    """
+
+    urls: tuple[str, ...]
     url_source: str
     token: str | None
     token_source: str | None
@@ -55,6 +62,46 @@ def normalize_url(address: str) -> str:
     return text.rstrip("/")
 
 
+def coordinator_urls(coordinators: str | Sequence[str]) -> tuple[str, ...]:
+    """``"a:1,b:2"`` or ``["a:1", "b:2"]`` as normalized URLs, in order.
+
+    One address is a list of one. An empty element (``"a:1,,b:2"``), an
+    element that is not a string, or one with a comma in a list is an error
+    that names it.
+    """
+    if isinstance(coordinators, str):
+        parts = coordinators.split(",")
+        given = repr(coordinators)
+    else:
+        parts = list(coordinators)
+        given = repr(parts)
+        for part in parts:
+            if not isinstance(part, str):
+                raise DuskError(
+                    None,
+                    "bad_config",
+                    f"coordinator addresses {given}: {part!r} is not a string",
+                )
+            if "," in part:
+                raise DuskError(
+                    None,
+                    "bad_config",
+                    f"coordinator addresses {given}: {part!r}: one address per list item",
+                )
+    if not parts:
+        raise DuskError(None, "bad_config", "the list of coordinators is empty")
+    urls = []
+    for position, part in enumerate(parts, 1):
+        if not part.strip():
+            raise DuskError(
+                None,
+                "bad_config",
+                f"coordinator addresses {given}: address {position} of {len(parts)} is empty",
+            )
+        urls.append(normalize_url(part))
+    return tuple(urls)
+
+
 def resolve(
     coordinator: str | None = None,
     token_file: str | os.PathLike[str] | None = None,
@@ -70,10 +117,10 @@ def resolve(
     """
     env = os.environ if env is None else env
     data_dir = data if data is not None else env.get("DUSK_DATA") or None
-    url, url_source = _resolve_url(coordinator, env, data_dir)
+    urls, url_source = _resolve_urls(coordinator, env, data_dir)
     token, token_source = _resolve_token(token_file, env, data_dir)
     return Settings(
-        url=url, url_source=url_source, token=token, token_source=token_source
+        urls=urls, url_source=url_source, token=token, token_source=token_source
     )
 
 
@@ -89,22 +136,23 @@ def require_token(settings: Settings) -> str:
     return settings.token
 
 
-def _resolve_url(
+def _resolve_urls(
     coordinator: str | None,
     env: Mapping[str, str],
     data_dir: str | os.PathLike[str] | None,
-) -> tuple[str, str]:
+) -> tuple[tuple[str, ...], str]:
     if coordinator:
-        return normalize_url(coordinator), "--coordinator"
+        return coordinator_urls(coordinator), "--coordinator"
     if env.get("DUSK_COORDINATOR"):
-        return normalize_url(env["DUSK_COORDINATOR"]), "DUSK_COORDINATOR"
+        return coordinator_urls(env["DUSK_COORDINATOR"]), "DUSK_COORDINATOR"
     if data_dir is not None:
         address_file = Path(data_dir) / "address"
         # A data folder without an address file is a coordinator that has
         # not started yet (or predates the file): try the default port.
         if address_file.exists():
-            return normalize_url(_read(address_file, "address file")), str(address_file)
-    return DEFAULT_URL, "default"
+            address = normalize_url(_read(address_file, "address file"))
+            return (address,), str(address_file)
+    return (DEFAULT_URL,), "default"
 
 
 def _resolve_token(

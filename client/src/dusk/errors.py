@@ -8,6 +8,7 @@ subclasses only let a caller tell the kinds apart when it cares to.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -40,12 +41,22 @@ class DuskError(Exception):
 
 
 class CoordinatorUnreachable(DuskError):
-    """No answer from the coordinator: refused, reset, timed out, bad DNS."""
+    """No answer from the coordinator: refused, reset, timed out, bad DNS.
 
-    def __init__(self, url: str, detail: str) -> None:
-        super().__init__(
-            None, "unreachable", f"cannot reach the coordinator at {url}: {detail}"
-        )
+    ``url`` is the coordinator that gave no answer. Given several, ``others``
+    are what the ones tried before it did, each ``(url, reason)``, and the
+    message lists them all.
+    """
+
+    def __init__(
+        self, url: str, detail: str, *, others: Sequence[tuple[str, str]] = ()
+    ) -> None:
+        if others:
+            tried = "; ".join(f"{u}: {d}" for u, d in [*others, (url, detail)])
+            message = f"cannot reach any coordinator: {tried}"
+        else:
+            message = f"cannot reach the coordinator at {url}: {detail}"
+        super().__init__(None, "unreachable", message)
         self.url = url
 
 
