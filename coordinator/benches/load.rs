@@ -34,14 +34,8 @@ fn main() {
     let _ = std::fs::remove_dir_all(&dir);
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async move {
-        let config = Config {
-            data: dir.clone(),
-            listen: "127.0.0.1:0".parse().unwrap(),
-            client_token_file: None,
-            worker_token_file: None,
-            settings: Settings::default(),
-        };
-        let state = open(&config).unwrap();
+        let config = Config::local(dir.clone(), "127.0.0.1:0".parse().unwrap(), Settings::default());
+        let state = open(&config).await.unwrap();
         let listener = tokio::net::TcpListener::bind(config.listen).await.unwrap();
         let url = format!("http://{}", listener.local_addr().unwrap());
         tokio::spawn(async move { axum::serve(listener, router(state)).await.unwrap() });

@@ -1,38 +1,38 @@
 //! Accepting a tile: validate, store, record, place, and finish its frame.
 //!
-//! The order is what makes a crash harmless. The tile file is written and
-//! synced, then the database records the task done, in one critical
-//! section with the lease check (so a stale upload can never overwrite an
-//! accepted tile). Only then is the answer sent. When the frame's last tile
-//! is in, the frame is encoded and written, then marked written, then its
-//! tile files go. Encoding and writing the frame happen after the worker
-//! has its answer ([`FinishFrame`]), so a worker never waits for assembly;
-//! a restart finishes any frame stopped in between.
+//! The order is what makes a crash harmless, on any replica. The tile is
+//! stored as an object under its lease epoch, then the store records the
+//! task done, in one transaction with the lease check (so a stale upload
+//! is never recorded, and its object, under another epoch, is never
+//! read). Only then is the answer sent. When the frame's last tile is in,
+//! the replica that accepted it holds the frame's assembly claim: it
+//! encodes and stores the frame, marks it written, then deletes the
+//! frame's tiles. Encoding and storing happen after the worker has its
+//! answer ([`FinishFrame`]), so a worker never waits for assembly. If the
+//! replica dies in between, its claim lapses and any replica's sweep
+//! ([`finish_pending`]) finishes the frame; writing it twice would write
+//! the same bytes under the same key.
 //!
-//! A worker whose answer was lost (the coordinator died after recording
-//! the tile) sends the same upload again under the same lease: that is
-//! acknowledged as [`TileOutcome::AlreadyAccepted`] and changes nothing, so
-//! the worker learns the truth and the tile still counts once.
+//! A worker whose answer was lost (the replica died after recording the
+//! tile) sends the same upload again under the same lease, perhaps to
+//! another replica: that is acknowledged as [`TileOutcome::AlreadyAccepted`]
+//! and changes nothing, so the worker learns the truth and the tile still
+//! counts once.
+
+use bytes::Bytes;
 
 use crate::assembly::{Canvas, decode_tile};
 use crate::error::ApiError;
-use crate::queue::{QueueError, TaskPlace, TileReport};
+use crate::objects::keys;
 use crate::state::{Shared, now};
-use crate::storage::write_atomic;
+use crate::store::{Acceptor, StoreError, TileReport};
 
-/// A frame whose last tile is in, to encode and write.
+/// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
 pub struct FinishFrame {
     pub job: i64,
     pub frame: u32,
     canvas: Canvas,
-}
-
-impl FinishFrame {
-    /// Encodes and writes the frame, marks it, removes its tiles.
-    pub fn run(self, s: &Shared) -> Result<(), ApiError> {
-        write_frame(s, self.job, self.frame, &self.canvas)
-    }
 }
 
 /// What became of an uploaded tile.
@@ -44,15 +44,24 @@ pub enum TileOutcome {
     AlreadyAccepted,
 }
 
+/// Runs CPU work (PNG decoding and encoding) off the async runtime.
+async fn cpu<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| ApiError::internal("decoding or encoding an image", e))?
+}
+
 /// Accepts `png` as task `task`'s tile under lease `epoch`.
-pub fn accept_tile(
+pub async fn accept_tile(
     s: &Shared,
     task: i64,
     epoch: i64,
     report: &TileReport,
-    png: &[u8],
+    png: Bytes,
 ) -> Result<TileOutcome, ApiError> {
-    let place = s.queue().task_place(task)?;
+    let place = s.store.task_place(task).await?;
     let [_, _, w, h] = place.rect;
     let max_pixels = u64::from(w) * u64::from(h);
     if report.error.pixels > max_pixels {
@@ -61,36 +70,43 @@ pub fn accept_tile(
             report.error.pixels
         )));
     }
-    let rgb = decode_tile(png, w, h)?;
-    let finished = {
-        let mut queue = s.queue();
-        match queue.check_live(task, epoch) {
-            Ok(()) => {}
-            Err(QueueError::Stale { .. }) if queue.accepted_under(task, epoch)? => {
-                return Ok(TileOutcome::AlreadyAccepted);
-            }
-            Err(e) => return Err(e.into()),
-        }
-        let size = queue.frame_size(place.job)?;
-        write_atomic(&s.data.tile(place.job, task), png)
-            .map_err(|e| ApiError::internal("storing a tile", e))?;
-        let accepted = queue.accept_tile(task, epoch, report)?;
-        s.metrics.tile(place.job, &accepted.worker, now());
-        let complete = accepted.accepted.frame_complete;
-        // The frame's earlier tiles are read back only when its canvas was
-        // lost to a restart.
-        let queue = &*queue;
-        s.assembler.place(
-            (place.job, place.frame),
-            size,
-            place.rect,
-            &rgb,
-            complete,
-            |canvas| load_tiles(s, canvas, &queue.done_tiles(place.job, place.frame)?),
-        )?
+    let rgb = {
+        let png = png.clone();
+        cpu(move || decode_tile(&png, w, h)).await?
     };
+    match s.store.check_live(task, epoch).await {
+        Ok(()) => {}
+        Err(StoreError::Stale { .. }) if s.store.accepted_under(task, epoch).await? => {
+            return Ok(TileOutcome::AlreadyAccepted);
+        }
+        Err(e) => return Err(e.into()),
+    }
+    s.objects
+        .put(&keys::tile(place.job, place.frame, task, epoch), png)
+        .await?;
+    let by = Acceptor {
+        replica: &s.replica,
+        now: now(),
+    };
+    let accepted = match s.store.accept_tile(task, epoch, report, by).await {
+        Ok(a) => a,
+        // The same upload, sent twice at once, was recorded by the other.
+        Err(StoreError::Stale { .. }) if s.store.accepted_under(task, epoch).await? => {
+            return Ok(TileOutcome::AlreadyAccepted);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    s.metrics.tile(&accepted.worker, by.now);
+    let complete = accepted.accepted.frame_complete;
+    let canvas = s.assembler.place(
+        (place.job, place.frame),
+        place.size,
+        (task, place.rect),
+        &rgb,
+        complete,
+    );
     Ok(TileOutcome::Accepted {
-        finish: finished.map(|canvas| FinishFrame {
+        finish: canvas.map(|canvas| FinishFrame {
             job: place.job,
             frame: place.frame,
             canvas,
@@ -98,49 +114,66 @@ pub fn accept_tile(
     })
 }
 
-/// Fills a canvas from accepted tiles on disk.
-fn load_tiles(s: &Shared, canvas: &mut Canvas, tiles: &[TaskPlace]) -> Result<(), ApiError> {
-    for tile in tiles {
-        let file = s.data.tile(tile.job, tile.task);
-        let png = std::fs::read(&file).map_err(|e| {
-            ApiError::internal(&format!("reading accepted tile {}", file.display()), e)
-        })?;
-        let [_, _, w, h] = tile.rect;
-        let rgb = decode_tile(&png, w, h)?;
-        canvas.place(tile.rect, &rgb);
+impl FinishFrame {
+    /// A frame to finish from its stored tiles (after a restart or on
+    /// another replica), using this replica's canvas if it has one.
+    pub fn pending(s: &Shared, job: i64, frame: u32, (width, height): (u32, u32)) -> Self {
+        let canvas = s
+            .assembler
+            .take(job, frame)
+            .unwrap_or_else(|| Canvas::blank(width, height));
+        Self { job, frame, canvas }
     }
-    Ok(())
+
+    /// Reads the tiles the canvas lacks, encodes and stores the frame,
+    /// marks it written, deletes its tiles.
+    pub async fn run(self, s: &Shared) -> Result<(), ApiError> {
+        let Self {
+            job,
+            frame,
+            mut canvas,
+        } = self;
+        for tile in s.store.done_tiles(job, frame).await? {
+            if canvas.placed.contains(&tile.task) {
+                continue;
+            }
+            let key = keys::tile(job, frame, tile.task, tile.epoch);
+            let png = s.objects.get(&key).await?.ok_or_else(|| {
+                ApiError::Internal(format!("accepted tile {key} is missing from the objects"))
+            })?;
+            let [_, _, w, h] = tile.rect;
+            let rgb = cpu(move || decode_tile(&png, w, h)).await?;
+            canvas.place(tile.task, tile.rect, &rgb);
+        }
+        let png = cpu(move || canvas.encode()).await?;
+        s.objects.put(&keys::frame(job, frame), png.into()).await?;
+        s.store.mark_written(job, frame).await?;
+        if let Err(e) = s
+            .objects
+            .delete_prefix(&keys::frame_tiles(job, frame))
+            .await
+        {
+            tracing::warn!(
+                job,
+                frame,
+                "deleting the frame's tiles: {e} (left in place)"
+            );
+        }
+        tracing::info!(job, frame, "frame written");
+        Ok(())
+    }
 }
 
-/// Writes a finished frame, marks it, and removes its tiles.
-fn write_frame(s: &Shared, job: i64, frame: u32, canvas: &Canvas) -> Result<(), ApiError> {
-    let png = canvas.encode()?;
-    write_atomic(&s.data.frame(job, frame), &png)
-        .map_err(|e| ApiError::internal("writing a frame", e))?;
-    let tiles = {
-        let mut queue = s.queue();
-        queue.mark_written(job, frame)?;
-        queue.done_tiles(job, frame)?
-    };
-    for tile in tiles {
-        let _ = std::fs::remove_file(s.data.tile(job, tile.task));
-    }
-    tracing::info!(job, frame, "frame written");
-    Ok(())
-}
-
-/// Finishes frames whose tiles were all accepted before a restart but
-/// which were not yet written.
-pub fn recover(s: &Shared) -> Result<usize, ApiError> {
-    let pending = s.queue().unwritten_frames()?;
-    for &(job, frame) in &pending {
-        let (record, tiles) = {
-            let queue = s.queue();
-            (queue.job(job)?, queue.done_tiles(job, frame)?)
-        };
-        let mut canvas = Canvas::blank(record.width, record.height);
-        load_tiles(s, &mut canvas, &tiles)?;
-        write_frame(s, job, frame, &canvas)?;
+/// Claims and finishes the frames whose tiles are all in but which no
+/// replica is storing (a restart, a replica killed mid-assembly, a store
+/// or storage blip). Every replica runs it periodically; claims keep two
+/// from doing the same frame.
+pub async fn finish_pending(s: &Shared) -> Result<usize, ApiError> {
+    let pending = s.store.claim_pending_frames(&s.replica, now()).await?;
+    for p in &pending {
+        FinishFrame::pending(s, p.job, p.frame, p.size)
+            .run(s)
+            .await?;
     }
     Ok(pending.len())
 }

@@ -1,25 +1,33 @@
 //! Frames assembled from tiles as they arrive.
 //!
-//! Each accepted tile is written to disk (so a restart loses nothing) and
-//! copied into its frame's canvas in memory; when the frame's last tile
-//! arrives the canvas is encoded with the renderer's own PNG encoder, so
-//! the frame is byte-identical to `dusk-render animate`'s. A canvas lost to
-//! a restart is rebuilt from the frame's tile files on its next tile.
+//! Every accepted tile is stored as an object (so nothing depends on one
+//! replica's memory) and also copied into its frame's canvas in this
+//! replica's memory, a cache that saves reading it back. When the frame's
+//! last tile is in, whichever replica accepted it reads the tiles its
+//! canvas lacks (those other replicas accepted, or all of them after a
+//! restart) and encodes the frame with the renderer's own PNG encoder, so
+//! the frame is byte-identical to `dusk-render animate`'s.
 
-use std::collections::HashMap;
-use std::collections::hash_map::Entry;
+use std::collections::{BTreeSet, HashMap};
 use std::sync::Mutex;
 
 use image::{ColorType, ImageFormat};
 
 use crate::error::ApiError;
 
-/// A frame being assembled: 8-bit sRGB, row-major.
+/// The most frames in progress one replica keeps canvases of; past it the
+/// least recently touched is dropped (its tiles are read back if this
+/// replica finishes it).
+const MAX_CANVASES: usize = 16;
+
+/// A frame being assembled: 8-bit sRGB, row-major, and which tasks' tiles
+/// it holds.
 #[derive(Debug)]
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
     pub rgb: Vec<u8>,
+    pub placed: BTreeSet<i64>,
 }
 
 impl Canvas {
@@ -29,18 +37,20 @@ impl Canvas {
             width,
             height,
             rgb: vec![0; width as usize * height as usize * 3],
+            placed: BTreeSet::new(),
         }
     }
 
-    /// Copies a tile's pixels to its place (the rect lies inside the frame:
-    /// tasks are made from the frame's size).
-    pub fn place(&mut self, rect: [u32; 4], rgb: &[u8]) {
+    /// Copies task `task`'s tile to its place (the rect lies inside the
+    /// frame: tasks are made from the frame's size).
+    pub fn place(&mut self, task: i64, rect: [u32; 4], rgb: &[u8]) {
         let [x, y, w, _] = rect.map(|v| v as usize);
         let row = w * 3;
         for (i, line) in rgb.chunks_exact(row).enumerate() {
             let start = ((y + i) * self.width as usize + x) * 3;
             self.rgb[start..start + row].copy_from_slice(line);
         }
+        self.placed.insert(task);
     }
 
     /// The frame as PNG bytes.
@@ -71,51 +81,65 @@ pub fn decode_tile(bytes: &[u8], width: u32, height: u32) -> Result<Vec<u8>, Api
     Ok(image.into_rgb8().into_raw())
 }
 
-/// The canvases of frames in progress.
+/// The canvases of frames in progress on this replica.
 #[derive(Debug, Default)]
 pub struct Assembler {
-    canvases: Mutex<HashMap<(i64, u32), Canvas>>,
+    canvases: Mutex<HashMap<(i64, u32), (u64, Canvas)>>,
+    clock: std::sync::atomic::AtomicU64,
 }
 
 impl Assembler {
-    /// Places a tile into its frame's canvas, first rebuilding the canvas
-    /// with `earlier` (the frame's accepted tiles on disk) if it is not in
-    /// memory. Returns the canvas when `complete` (the frame's last tile).
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<(i64, u32), (u64, Canvas)>> {
+        self.canvases.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Places task `task`'s tile into its frame's canvas. Returns the
+    /// canvas, taken out of the cache, when `complete` (the frame's last
+    /// tile): the caller fills in what it lacks and writes the frame.
     pub fn place(
         &self,
         (job, frame): (i64, u32),
         (width, height): (u32, u32),
-        rect: [u32; 4],
+        (task, rect): (i64, [u32; 4]),
         rgb: &[u8],
         complete: bool,
-        earlier: impl FnOnce(&mut Canvas) -> Result<(), ApiError>,
-    ) -> Result<Option<Canvas>, ApiError> {
-        let mut canvases = self.canvases.lock().unwrap_or_else(|p| p.into_inner());
-        let canvas = match canvases.entry((job, frame)) {
-            Entry::Occupied(e) => e.into_mut(),
-            Entry::Vacant(e) => {
-                let mut canvas = Canvas::blank(width, height);
-                earlier(&mut canvas)?;
-                e.insert(canvas)
-            }
-        };
-        canvas.place(rect, rgb);
-        Ok(if complete {
-            canvases.remove(&(job, frame))
-        } else {
-            None
-        })
+    ) -> Option<Canvas> {
+        let tick = self
+            .clock
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let mut canvases = self.lock();
+        let entry = canvases
+            .entry((job, frame))
+            .or_insert_with(|| (tick, Canvas::blank(width, height)));
+        entry.0 = tick;
+        entry.1.place(task, rect, rgb);
+        if complete {
+            return canvases.remove(&(job, frame)).map(|(_, c)| c);
+        }
+        if canvases.len() > MAX_CANVASES
+            && let Some(oldest) = canvases
+                .iter()
+                .min_by_key(|(_, (t, _))| *t)
+                .map(|(k, _)| *k)
+        {
+            canvases.remove(&oldest);
+        }
+        None
+    }
+
+    /// Takes a frame's canvas out of the cache, if this replica has one.
+    pub fn take(&self, job: i64, frame: u32) -> Option<Canvas> {
+        self.lock().remove(&(job, frame)).map(|(_, c)| c)
     }
 
     /// Drops a job's canvases (the job was deleted).
     pub fn forget(&self, job: i64) {
-        let mut canvases = self.canvases.lock().unwrap_or_else(|p| p.into_inner());
-        canvases.retain(|(j, _), _| *j != job);
+        self.lock().retain(|(j, _), _| *j != job);
     }
 
     /// Frames in progress.
     pub fn len(&self) -> usize {
-        self.canvases.lock().map(|c| c.len()).unwrap_or(0)
+        self.lock().len()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -157,20 +181,35 @@ mod tests {
     #[test]
     fn tiles_land_where_they_belong() {
         let a = Assembler::default();
-        let done = a
-            .place((1, 0), (3, 2), [1, 0, 2, 2], &[9; 12], false, |_| Ok(()))
-            .unwrap();
-        assert!(done.is_none());
+        assert!(
+            a.place((1, 0), (3, 2), (7, [1, 0, 2, 2]), &[9; 12], false)
+                .is_none()
+        );
         let frame = a
-            .place((1, 0), (3, 2), [0, 0, 1, 2], &[5; 6], true, |_| {
-                panic!("the canvas is in memory")
-            })
-            .unwrap()
+            .place((1, 0), (3, 2), (8, [0, 0, 1, 2]), &[5; 6], true)
             .unwrap();
         assert_eq!(
             frame.rgb,
             [5, 5, 5, 9, 9, 9, 9, 9, 9, 5, 5, 5, 9, 9, 9, 9, 9, 9]
         );
+        assert_eq!(frame.placed.into_iter().collect::<Vec<_>>(), [7, 8]);
         assert!(a.is_empty());
+    }
+
+    #[test]
+    fn the_cache_keeps_the_most_recent_frames() {
+        let a = Assembler::default();
+        for frame in 0..(MAX_CANVASES as u32 + 5) {
+            a.place(
+                (1, frame),
+                (1, 1),
+                (i64::from(frame), [0, 0, 1, 1]),
+                &[1; 3],
+                false,
+            );
+        }
+        assert_eq!(a.len(), MAX_CANVASES);
+        assert!(a.take(1, 0).is_none(), "the oldest went first");
+        assert!(a.take(1, MAX_CANVASES as u32 + 4).is_some());
     }
 }

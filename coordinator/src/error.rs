@@ -5,7 +5,8 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 
-use crate::queue::QueueError;
+use crate::objects::ObjectError;
+use crate::store::StoreError;
 
 /// An error answer of the API.
 #[derive(Debug, thiserror::Error)]
@@ -34,6 +35,13 @@ pub enum ApiError {
     TooLarge(String),
     #[error("{0}")]
     Internal(String),
+    /// A dependency (the database, the object storage) cannot be reached:
+    /// worth retrying, perhaps on another replica.
+    #[error("{0}")]
+    Unavailable(String),
+    /// `/v1/ready`: a dependency is down.
+    #[error("not ready: {0}")]
+    NotReady(String),
 }
 
 impl ApiError {
@@ -50,6 +58,7 @@ impl ApiError {
             Self::StaleLease(_) | Self::Conflict(_) => StatusCode::CONFLICT,
             Self::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            Self::Unavailable(_) | Self::NotReady(_) => StatusCode::SERVICE_UNAVAILABLE,
         }
     }
 
@@ -67,6 +76,8 @@ impl ApiError {
             Self::Conflict(_) => "conflict",
             Self::TooLarge(_) => "too_large",
             Self::Internal(_) => "internal",
+            Self::Unavailable(_) => "unavailable",
+            Self::NotReady(_) => "not_ready",
         }
     }
 
@@ -76,14 +87,24 @@ impl ApiError {
     }
 }
 
-impl From<QueueError> for ApiError {
-    fn from(e: QueueError) -> Self {
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
         match e {
-            QueueError::Stale { .. } => Self::StaleLease(e.to_string()),
-            QueueError::NoSuchJob(_) | QueueError::NoSuchTask(_) => Self::NotFound(e.to_string()),
-            QueueError::EmptyJob(_) => Self::BadFrames(e.to_string()),
-            QueueError::WrongState { .. } => Self::Conflict(e.to_string()),
-            QueueError::Database(_) => Self::Internal(e.to_string()),
+            StoreError::Stale { .. } => Self::StaleLease(e.to_string()),
+            StoreError::NoSuchJob(_) | StoreError::NoSuchTask(_) => Self::NotFound(e.to_string()),
+            StoreError::EmptyJob(_) => Self::BadFrames(e.to_string()),
+            StoreError::WrongState { .. } => Self::Conflict(e.to_string()),
+            StoreError::Unavailable { .. } => Self::Unavailable(e.to_string()),
+            StoreError::Database { .. } | StoreError::Schema(_) => Self::Internal(e.to_string()),
+        }
+    }
+}
+
+impl From<ObjectError> for ApiError {
+    fn from(e: ObjectError) -> Self {
+        match e {
+            ObjectError::Unavailable { .. } => Self::Unavailable(format!("objects: {e}")),
+            ObjectError::Config(_) => Self::Internal(format!("objects: {e}")),
         }
     }
 }

@@ -1,11 +1,14 @@
-//! `dusk-coordinator`: the render farm's coordinator service.
+//! `dusk-coordinator`: the render farm's coordinator service, and
+//! `dusk-coordinator migrate`, which moves an embedded farm onto
+//! PostgreSQL and S3.
 
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{Args, Parser, Subcommand};
+use dusk_coordinator::objects::S3Options;
 use dusk_coordinator::server::{Config, run};
 use dusk_coordinator::state::{BodyLimits, Settings};
 use dusk_coordinator::submit::JobLimits;
@@ -13,15 +16,67 @@ use dusk_coordinator::submit::JobLimits;
 /// The dusk render farm's coordinator: a durable job queue behind an HTTP
 /// API (coordinator/API.md).
 #[derive(Debug, Parser)]
-#[command(version)]
-struct Args {
-    /// Data folder: database, tokens, assets, tiles and frames.
+#[command(version, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: Option<Serve>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Copy an embedded farm (SQLite + data folder) to PostgreSQL and S3,
+    /// and verify the copy. Safe to run again.
+    Migrate(Migrate),
+}
+
+/// Where the S3-compatible object storage is (for `--objects s3://…`).
+#[derive(Debug, Args)]
+struct S3Flags {
+    /// The S3 endpoint URL [default: $AWS_ENDPOINT_URL, else AWS].
+    /// Credentials and region come from AWS_ACCESS_KEY_ID,
+    /// AWS_SECRET_ACCESS_KEY and AWS_REGION.
+    #[arg(long, value_name = "URL")]
+    s3_endpoint: Option<String>,
+    /// Allow plain http to an S3 endpoint that is not on loopback.
+    #[arg(long)]
+    s3_allow_http: bool,
+}
+
+impl S3Flags {
+    fn options(&self) -> S3Options {
+        S3Options {
+            endpoint: self.s3_endpoint.clone(),
+            allow_http: self.s3_allow_http,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct Serve {
+    /// Data folder: tokens (unless given), DATA/address, logs; and the
+    /// database and objects unless --database / --objects say otherwise.
     #[arg(long, env = "DUSK_DATA")]
     data: PathBuf,
     /// Address to listen on; port 0 picks a free one (printed on the
     /// first line of output and written to DATA/address).
     #[arg(long, default_value = "127.0.0.1:8470")]
     listen: SocketAddr,
+    /// The store: sqlite:PATH or postgres://USER[:PASS]@HOST:PORT/DB
+    /// [default: sqlite:DATA/dusk.sqlite].
+    #[arg(long, env = "DUSK_DATABASE", value_name = "URL")]
+    database: Option<String>,
+    /// Where assets, tiles and frames live: s3://BUCKET/PREFIX
+    /// [default: the data folder].
+    #[arg(long, env = "DUSK_OBJECTS", value_name = "URL")]
+    objects: Option<String>,
+    #[command(flatten)]
+    s3: S3Flags,
+    /// This replica's name in acceptance records and logs [default:
+    /// HOST-PID].
+    #[arg(long, env = "DUSK_REPLICA", value_name = "NAME")]
+    replica: Option<String>,
     /// Client token file [default: DATA/client.token, created if missing].
     #[arg(long)]
     client_token_file: Option<PathBuf>,
@@ -51,6 +106,53 @@ struct Args {
     max_tasks: usize,
 }
 
+#[derive(Debug, Args)]
+struct Migrate {
+    /// The embedded farm's data folder (its dusk.sqlite and objects).
+    #[arg(long)]
+    data: PathBuf,
+    /// The PostgreSQL database to copy into.
+    #[arg(long, value_name = "URL")]
+    to_database: String,
+    /// The objects to copy into: s3://BUCKET/PREFIX.
+    #[arg(long, value_name = "URL")]
+    to_objects: String,
+    #[command(flatten)]
+    s3: S3Flags,
+}
+
+impl Serve {
+    fn config(self) -> Result<Config, String> {
+        if !(self.lease_seconds.is_finite() && self.lease_seconds > 0.0) {
+            return Err("--lease-seconds must be a positive number".into());
+        }
+        Ok(Config {
+            s3: self.s3.options(),
+            data: self.data,
+            listen: self.listen,
+            client_token_file: self.client_token_file,
+            worker_token_file: self.worker_token_file,
+            database: self.database,
+            objects: self.objects,
+            replica: self.replica,
+            settings: Settings {
+                lease_seconds: self.lease_seconds,
+                bodies: BodyLimits {
+                    job: self.max_job_bytes,
+                    asset: self.max_asset_bytes,
+                    tile: self.max_tile_bytes,
+                },
+                jobs: JobLimits {
+                    max_frames: self.max_frames,
+                    max_attempts: self.max_attempts.max(1),
+                    max_tasks: self.max_tasks,
+                    ..JobLimits::default()
+                },
+            },
+        })
+    }
+}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -59,31 +161,7 @@ fn main() -> ExitCode {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .init();
-    let args = Args::parse();
-    if !(args.lease_seconds.is_finite() && args.lease_seconds > 0.0) {
-        eprintln!("dusk-coordinator: --lease-seconds must be a positive number");
-        return ExitCode::from(2);
-    }
-    let config = Config {
-        data: args.data,
-        listen: args.listen,
-        client_token_file: args.client_token_file,
-        worker_token_file: args.worker_token_file,
-        settings: Settings {
-            lease_seconds: args.lease_seconds,
-            bodies: BodyLimits {
-                job: args.max_job_bytes,
-                asset: args.max_asset_bytes,
-                tile: args.max_tile_bytes,
-            },
-            jobs: JobLimits {
-                max_frames: args.max_frames,
-                max_attempts: args.max_attempts.max(1),
-                max_tasks: args.max_tasks,
-                ..JobLimits::default()
-            },
-        },
-    };
+    let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -94,7 +172,27 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match runtime.block_on(run(config)) {
+    let result = match (cli.command, cli.serve) {
+        (Some(Command::Migrate(m)), _) => runtime.block_on(async {
+            let options = m.s3.options();
+            dusk_coordinator::migrate::run(&m.data, &m.to_database, &m.to_objects, &options)
+                .await
+                .map(|report| println!("{report}"))
+                .map_err(|e| e.to_string())
+        }),
+        (None, Some(serve)) => match serve.config() {
+            Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
+            Err(e) => {
+                eprintln!("dusk-coordinator: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        (None, None) => {
+            eprintln!("dusk-coordinator: --data DIR is required (see --help)");
+            return ExitCode::from(2);
+        }
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("dusk-coordinator: {e}");

@@ -1,7 +1,9 @@
-//! Counters for `/metrics` (Prometheus text format) and for the rates a
-//! job's status shows (tiles per second, hence an ETA).
+//! This replica's counters for `/metrics` (Prometheus text format; scrape
+//! every replica). What a job's status shows (its tile rate, the workers
+//! that could take it) comes from the store instead, so every replica
+//! shows the same.
 
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write;
 use std::sync::Mutex;
 
@@ -19,19 +21,10 @@ pub struct WorkerCounts {
     pub build: String,
 }
 
-/// Workers that asked for work in the last minute, by whether their
-/// build can take a job's tasks.
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
-pub struct WorkerBuilds {
-    pub compatible: usize,
-    pub other: usize,
-}
-
 #[derive(Debug, Default)]
 struct Inner {
     tiles_total: u64,
     recent: VecDeque<f64>,
-    recent_by_job: HashMap<i64, VecDeque<f64>>,
     workers: BTreeMap<String, WorkerCounts>,
 }
 
@@ -82,28 +75,10 @@ impl Metrics {
         build.clone_into(&mut w.build);
     }
 
-    /// Workers heard from in the last minute that can (`build` is the
-    /// job's, or the job has none yet) and cannot take a job's tasks.
-    pub fn builds(&self, build: Option<&str>, now: f64) -> WorkerBuilds {
-        let m = self.lock();
-        let mut out = WorkerBuilds::default();
-        for w in m.workers.values().filter(|w| w.last_seen >= now - WINDOW) {
-            if w.build.is_empty() {
-                continue;
-            }
-            match build {
-                Some(b) if b != w.build => out.other += 1,
-                _ => out.compatible += 1,
-            }
-        }
-        out
-    }
-
-    pub fn tile(&self, job: i64, worker: &str, now: f64) {
+    pub fn tile(&self, worker: &str, now: f64) {
         let mut m = self.lock();
         m.tiles_total += 1;
         push(&mut m.recent, now);
-        push(m.recent_by_job.entry(job).or_default(), now);
         let w = m.workers.entry(worker.to_string()).or_default();
         w.tiles += 1;
         w.last_seen = now;
@@ -114,15 +89,6 @@ impl Metrics {
         let w = m.workers.entry(worker.to_string()).or_default();
         w.failures += 1;
         w.last_seen = now;
-    }
-
-    /// Tiles a second accepted for `job` over the last minute.
-    pub fn job_rate(&self, job: i64, now: f64) -> f64 {
-        rate(self.lock().recent_by_job.get(&job), now)
-    }
-
-    pub fn forget_job(&self, job: i64) {
-        self.lock().recent_by_job.remove(&job);
     }
 
     /// The Prometheus text exposition, with the queue's gauges given.
@@ -217,29 +183,17 @@ mod tests {
     fn rates_count_the_last_minute() {
         let m = Metrics::default();
         for i in 0..11 {
-            m.tile(1, "w", 100.0 + f64::from(i) * 0.5);
+            m.tile("w", 100.0 + f64::from(i) * 0.5);
         }
-        assert!((m.job_rate(1, 105.0) - 2.0).abs() < 1e-9);
-        assert_eq!(m.job_rate(1, 500.0), 0.0, "nothing recent");
-        assert_eq!(m.job_rate(2, 105.0), 0.0);
-    }
-
-    #[test]
-    fn workers_are_told_apart_by_build() {
-        let m = Metrics::default();
-        m.asked("a", "build-1", 100.0);
-        m.leased("b", "build-2", 100.0);
-        m.asked("old", "build-1", 10.0);
-        let b = m.builds(Some("build-1"), 101.0);
-        assert_eq!((b.compatible, b.other), (1, 1), "old is not recent");
-        assert_eq!(m.builds(None, 101.0).compatible, 2);
+        assert!((rate(Some(&m.lock().recent), 105.0) - 2.0).abs() < 1e-9);
+        assert_eq!(rate(Some(&m.lock().recent), 500.0), 0.0, "nothing recent");
     }
 
     #[test]
     fn the_exposition_has_every_family() {
         let m = Metrics::default();
         m.leased("w\"1", "b", 1.0);
-        m.tile(1, "w\"1", 2.0);
+        m.tile("w\"1", 2.0);
         let text = m.render(3.0, &[("queued", 4)], 4, &[("running".into(), 1)]);
         for needle in [
             "dusk_tasks{state=\"queued\"} 4",

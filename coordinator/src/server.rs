@@ -1,5 +1,6 @@
-//! Starting the service: open the data folder, finish what a crash left,
-//! bind, announce the address, serve until SIGINT/SIGTERM.
+//! Starting the service: open the data folder, the store and the objects,
+//! finish what a crash left, bind, announce the address, serve until
+//! SIGINT/SIGTERM.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -7,12 +8,12 @@ use std::time::Duration;
 
 use tokio::net::TcpListener;
 
-use crate::accept::recover;
+use crate::accept::finish_pending;
 use crate::auth::{Tokens, load_or_create};
-use crate::queue::Queue;
+use crate::objects::{ObjectError, Objects, S3Options, local::write_atomic};
 use crate::routes::router;
-use crate::state::{AppState, Settings, now};
-use crate::storage::{DataDir, remove_temporaries, write_atomic};
+use crate::state::{AppState, Settings, default_replica_name, now};
+use crate::store::{self, StoreError};
 
 /// What the coordinator needs to start.
 #[derive(Debug, Clone)]
@@ -21,7 +22,38 @@ pub struct Config {
     pub listen: SocketAddr,
     pub client_token_file: Option<PathBuf>,
     pub worker_token_file: Option<PathBuf>,
+    /// `sqlite:PATH` or `postgres://…` [default: `sqlite:DATA/dusk.sqlite`].
+    pub database: Option<String>,
+    /// `s3://BUCKET/PREFIX` [default: the data folder].
+    pub objects: Option<String>,
+    pub s3: S3Options,
+    /// This replica's name [default: HOST-PID].
+    pub replica: Option<String>,
     pub settings: Settings,
+}
+
+impl Config {
+    /// A configuration with the defaults: everything in `data`.
+    pub fn local(data: PathBuf, listen: SocketAddr, settings: Settings) -> Self {
+        Self {
+            data,
+            listen,
+            client_token_file: None,
+            worker_token_file: None,
+            database: None,
+            objects: None,
+            s3: S3Options::default(),
+            replica: None,
+            settings,
+        }
+    }
+
+    /// The database URL, the default resolved.
+    pub fn database_url(&self) -> String {
+        self.database
+            .clone()
+            .unwrap_or_else(|| format!("sqlite:{}", self.data.join("dusk.sqlite").display()))
+    }
 }
 
 /// A failure to start.
@@ -38,9 +70,9 @@ pub enum StartError {
         source: std::io::Error,
     },
     #[error("database: {0}")]
-    Queue(#[from] crate::queue::QueueError),
-    #[error("finishing frames left by the last run: {0}")]
-    Recover(crate::error::ApiError),
+    Store(#[from] StoreError),
+    #[error("objects: {0}")]
+    Objects(#[from] ObjectError),
     #[error("cannot listen on {addr}: {source}")]
     Listen {
         addr: SocketAddr,
@@ -60,30 +92,46 @@ fn token(explicit: Option<&Path>, env: &str, default: PathBuf) -> Result<String,
     load_or_create(&file).map_err(|source| StartError::Token { file, source })
 }
 
-/// Opens the state in `config.data` (creating it on first start).
-pub fn open(config: &Config) -> Result<AppState, StartError> {
-    let data_error = |source| StartError::Data {
+/// Opens the state `config` names (creating the data folder and an
+/// embedded database on first start), and finishes frames left unwritten.
+pub async fn open(config: &Config) -> Result<AppState, StartError> {
+    std::fs::create_dir_all(&config.data).map_err(|source| StartError::Data {
         dir: config.data.clone(),
         source,
-    };
-    let data = DataDir::open(&config.data).map_err(data_error)?;
-    remove_temporaries(data.root());
+    })?;
     let tokens = Tokens {
         client: token(
             config.client_token_file.as_deref(),
             "DUSK_CLIENT_TOKEN",
-            data.root().join("client.token"),
+            config.data.join("client.token"),
         )?,
         worker: token(
             config.worker_token_file.as_deref(),
             "DUSK_WORKER_TOKEN",
-            data.root().join("worker.token"),
+            config.data.join("worker.token"),
         )?,
     };
-    let mut queue = Queue::open(&data.database())?;
-    let expired = queue.expire(now())?;
-    let state = AppState::new(queue, data, tokens, config.settings);
-    let recovered = recover(&state).map_err(StartError::Recover)?;
+    let store = store::open(&config.database_url()).await?;
+    let objects = Objects::open(config.objects.as_deref(), &config.data, &config.s3)?;
+    let replica = config.replica.clone().unwrap_or_else(default_replica_name);
+    let expired = store.expire(now()).await?;
+    let state = AppState::new(
+        store,
+        objects,
+        config.data.clone(),
+        tokens,
+        config.settings,
+        replica,
+    );
+    // A frame that cannot be finished now (the storage is down) is left to
+    // the sweep: a replica must start even while a dependency blips.
+    let recovered = match finish_pending(&state).await {
+        Ok(n) => n,
+        Err(e) => {
+            tracing::warn!("finishing frames left by the last run: {e} (the sweep retries)");
+            0
+        }
+    };
     if expired > 0 || recovered > 0 {
         tracing::info!(expired, recovered, "resumed after a restart");
     }
@@ -92,7 +140,7 @@ pub fn open(config: &Config) -> Result<AppState, StartError> {
 
 /// Runs the coordinator until a shutdown signal.
 pub async fn run(config: Config) -> Result<(), StartError> {
-    let state = open(&config)?;
+    let state = open(&config).await?;
     let listener = TcpListener::bind(config.listen)
         .await
         .map_err(|source| StartError::Listen {
@@ -102,16 +150,21 @@ pub async fn run(config: Config) -> Result<(), StartError> {
     let addr = listener.local_addr().map_err(StartError::Serve)?;
     // The first line of output is the address, for scripts.
     println!("{addr}");
-    write_atomic(
-        &state.data.root().join("address"),
-        format!("{addr}\n").as_bytes(),
-    )
-    .map_err(|source| StartError::Data {
-        dir: config.data.clone(),
-        source,
-    })?;
-    tracing::info!(%addr, data = %config.data.display(), "coordinator listening");
-    tokio::spawn(expire_leases(state.clone()));
+    write_atomic(&config.data.join("address"), format!("{addr}\n").as_bytes()).map_err(
+        |source| StartError::Data {
+            dir: config.data.clone(),
+            source,
+        },
+    )?;
+    tracing::info!(
+        %addr,
+        data = %config.data.display(),
+        database = %store::redact(&config.database_url()),
+        objects = %state.objects.describe(),
+        replica = %state.replica,
+        "coordinator listening"
+    );
+    tokio::spawn(sweep(state.clone()));
     axum::serve(listener, router(state))
         .with_graceful_shutdown(shutdown_signal())
         .await
@@ -120,20 +173,29 @@ pub async fn run(config: Config) -> Result<(), StartError> {
     Ok(())
 }
 
-/// Returns expired leases to the queue every second, so status and
-/// metrics are current even when no worker asks for work.
-async fn expire_leases(state: AppState) {
+/// How often the sweep looks for frames whose assembly claim lapsed.
+const FINISH_EVERY: u32 = 5;
+
+/// Every second, returns expired leases to the queue (so status and
+/// metrics are current even when no worker asks for work); every few
+/// seconds, finishes frames no replica is storing. Every replica runs it;
+/// both steps are safe to run at once.
+async fn sweep(state: AppState) {
     let mut tick = tokio::time::interval(Duration::from_secs(1));
-    loop {
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    for round in 0u32.. {
         tick.tick().await;
-        let result = state.blocking(|s| Ok(s.queue().expire(now())?)).await;
-        match result {
+        match state.store.expire(now()).await {
             Ok(0) => {}
-            Ok(n) => {
-                tracing::info!(tasks = n, "leases expired; tasks queued again");
-                state.work.notify_waiters();
-            }
+            Ok(n) => tracing::info!(tasks = n, "leases expired; tasks queued again"),
             Err(e) => tracing::error!("expiring leases: {e}"),
+        }
+        if round % FINISH_EVERY == 0 {
+            match finish_pending(&state).await {
+                Ok(0) => {}
+                Ok(n) => tracing::info!(frames = n, "finished frames left unwritten"),
+                Err(e) => tracing::error!("finishing frames left unwritten: {e}"),
+            }
         }
     }
 }

@@ -1,18 +1,17 @@
-//! The service's shared state and the one way handlers touch the queue:
-//! on the blocking thread pool, since SQLite calls (with their fsyncs)
-//! must not stall the async runtime.
+//! The service's shared state: the store, the objects, the tokens, and
+//! what one replica keeps in memory (only caches and its own counters:
+//! anything replicas must agree on is in the store).
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::{SystemTime, UNIX_EPOCH};
-
-use tokio::sync::Notify;
 
 use crate::assembly::Assembler;
 use crate::auth::Tokens;
-use crate::error::ApiError;
 use crate::metrics::Metrics;
-use crate::queue::Queue;
-use crate::storage::DataDir;
+use crate::objects::Objects;
+use crate::store::{Store, StoreError, WorkerId};
 use crate::submit::JobLimits;
 
 /// Size limits of request bodies, bytes.
@@ -54,15 +53,17 @@ impl Default for Settings {
 /// Everything a request handler needs.
 #[derive(Debug)]
 pub struct Shared {
-    queue: Mutex<Queue>,
-    pub data: DataDir,
+    pub store: Arc<dyn Store>,
+    pub objects: Objects,
+    /// The data folder: tokens (unless given), `address`, logs.
+    pub data: PathBuf,
     pub tokens: Tokens,
     pub settings: Settings,
+    /// This replica's name, in acceptance records and assembly claims.
+    pub replica: String,
     pub assembler: Assembler,
     pub metrics: Metrics,
-    /// Woken whenever tasks become available (a job queued or retried, a
-    /// task released, failed or expired), for workers waiting on a lease.
-    pub work: Notify,
+    seen: SeenThrottle,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -77,36 +78,63 @@ impl std::ops::Deref for AppState {
 }
 
 impl AppState {
-    pub fn new(queue: Queue, data: DataDir, tokens: Tokens, settings: Settings) -> Self {
+    pub fn new(
+        store: Arc<dyn Store>,
+        objects: Objects,
+        data: PathBuf,
+        tokens: Tokens,
+        settings: Settings,
+        replica: String,
+    ) -> Self {
         Self(Arc::new(Shared {
-            queue: Mutex::new(queue),
+            store,
+            objects,
             data,
             tokens,
             settings,
+            replica,
             assembler: Assembler::default(),
             metrics: Metrics::default(),
-            work: Notify::new(),
+            seen: SeenThrottle::default(),
         }))
-    }
-
-    /// Runs `f` on the blocking pool.
-    pub async fn blocking<T, F>(&self, f: F) -> Result<T, ApiError>
-    where
-        T: Send + 'static,
-        F: FnOnce(&Shared) -> Result<T, ApiError> + Send + 'static,
-    {
-        let state = self.clone();
-        tokio::task::spawn_blocking(move || f(&state))
-            .await
-            .map_err(|e| ApiError::internal("a request handler panicked", e))?
     }
 }
 
 impl Shared {
-    /// The queue, locked. A panic while it was held leaves SQLite's state
-    /// consistent (every change is a transaction), so poisoning is ignored.
-    pub fn queue(&self) -> MutexGuard<'_, Queue> {
-        self.queue.lock().unwrap_or_else(|p| p.into_inner())
+    /// Records in the store that a worker asked for work, at most once
+    /// every [`SEEN_EVERY`] seconds a worker from this replica (a store
+    /// write per lease request would double the commits of a lease).
+    pub async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
+        if self.seen.due(worker, now) {
+            self.store.worker_seen(worker, now).await?;
+        }
+        Ok(())
+    }
+}
+
+/// How often a replica records that a worker asked for work, seconds:
+/// well inside the minute "workers seen" is measured over.
+pub const SEEN_EVERY: f64 = 10.0;
+
+/// When each worker was last recorded as seen, and with which build.
+#[derive(Debug, Default)]
+struct SeenThrottle {
+    last: Mutex<HashMap<String, (f64, String)>>,
+}
+
+impl SeenThrottle {
+    fn due(&self, worker: WorkerId<'_>, now: f64) -> bool {
+        let mut last = self.last.lock().unwrap_or_else(|p| p.into_inner());
+        if last.len() > 100_000 {
+            last.clear();
+        }
+        match last.get(worker.name) {
+            Some((at, build)) if now - at < SEEN_EVERY && build == worker.build => false,
+            _ => {
+                last.insert(worker.name.to_string(), (now, worker.build.to_string()));
+                true
+            }
+        }
     }
 }
 
@@ -115,4 +143,12 @@ pub fn now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// A name for this coordinator process: host and process id.
+pub fn default_replica_name() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "coordinator".into());
+    format!("{host}-{}", std::process::id())
 }

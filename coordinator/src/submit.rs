@@ -11,8 +11,8 @@ use serde::Deserialize;
 use serde_json::{Map, Value};
 
 use crate::error::ApiError;
-use crate::queue::{NewJob, TileSplit};
-use crate::storage::{DataDir, is_sha256};
+use crate::objects::{Objects, is_sha256, keys};
+use crate::store::{NewJob, TileSplit};
 
 /// Limits on what one job may ask for.
 #[derive(Debug, Clone, Copy)]
@@ -94,13 +94,43 @@ impl Split {
     }
 }
 
+/// A mesh a job's scene uses: where in the scene, the submitted path, and
+/// the asset it maps to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AssetUse {
+    pub at: String,
+    pub file: String,
+    pub sha256: String,
+}
+
+/// A job ready to queue once its assets are known to be stored.
+#[derive(Debug)]
+pub struct PreparedJob {
+    pub job: NewJob,
+    pub assets: Vec<AssetUse>,
+}
+
+impl PreparedJob {
+    /// Checks that every asset the scene uses has been uploaded.
+    pub async fn check_assets(&self, objects: &Objects) -> Result<(), ApiError> {
+        for a in &self.assets {
+            if !objects.exists(&keys::asset(&a.sha256)).await? {
+                return Err(ApiError::BadAsset(format!(
+                    "scene: {}.mesh: asset {} for {:?} has not been uploaded",
+                    a.at, a.sha256, a.file
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Turns a request into the job to queue.
 pub fn prepare_job(
     request: JobRequest,
-    data: &DataDir,
     limits: &JobLimits,
     now: f64,
-) -> Result<NewJob, ApiError> {
+) -> Result<PreparedJob, ApiError> {
     let name = request.name.unwrap_or_else(|| "job".into());
     if name.chars().count() > 200 {
         return Err(ApiError::BadRequest(
@@ -119,8 +149,9 @@ pub fn prepare_job(
         return Err(ApiError::BadScene("scene: must be a JSON object".into()));
     };
     apply_overrides(scene, &request.overrides);
+    let mut assets = Vec::new();
     if let Some(root) = scene.get_mut("root") {
-        rewrite_meshes(root, "root", &request.assets, data)?;
+        rewrite_meshes(root, "root", &request.assets, &mut assets)?;
     }
     let text = value.to_string();
     let parsed = Scene::from_json(&text).map_err(|e| ApiError::BadScene(e.to_string()))?;
@@ -157,7 +188,7 @@ pub fn prepare_job(
             limits.max_tasks
         )));
     }
-    Ok(NewJob {
+    let job = NewJob {
         name,
         priority: request.priority,
         frames: frames.iter().map(|&f| (f, parsed.frame_time(f))).collect(),
@@ -168,7 +199,8 @@ pub fn prepare_job(
         scene: text,
         client_token: request.client_token,
         created: now,
-    })
+    };
+    Ok(PreparedJob { job, assets })
 }
 
 /// Writes the job's overrides into the scene's `render` and `animation`
@@ -203,12 +235,12 @@ fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) {
 }
 
 /// Replaces every node's `mesh` path with the hash the submission maps it
-/// to, checking that the asset was uploaded.
+/// to, listing each use (the caller checks that the assets were uploaded).
 fn rewrite_meshes(
     node: &mut Value,
     path: &str,
     assets: &BTreeMap<String, String>,
-    data: &DataDir,
+    uses: &mut Vec<AssetUse>,
 ) -> Result<(), ApiError> {
     let Value::Object(map) = node else {
         return Ok(());
@@ -219,16 +251,21 @@ fn rewrite_meshes(
                 "scene: {path}.mesh: {file:?} is not in the submission's `assets` (upload it and map its path to its SHA-256)"
             ))
         })?;
-        if !is_sha256(hash) || !data.asset(hash).is_file() {
+        if !is_sha256(hash) {
             return Err(ApiError::BadAsset(format!(
-                "scene: {path}.mesh: asset {hash} for {file:?} has not been uploaded"
+                "scene: {path}.mesh: asset {hash:?} for {file:?} is not a SHA-256 (64 lowercase hex digits)"
             )));
         }
+        uses.push(AssetUse {
+            at: path.to_string(),
+            file: file.clone(),
+            sha256: hash.clone(),
+        });
         *file = hash.clone();
     }
     if let Some(Value::Array(children)) = map.get_mut("children") {
         for (i, child) in children.iter_mut().enumerate() {
-            rewrite_meshes(child, &format!("{path}.children[{i}]"), assets, data)?;
+            rewrite_meshes(child, &format!("{path}.children[{i}]"), assets, uses)?;
         }
     }
     Ok(())
@@ -238,11 +275,6 @@ fn rewrite_meshes(
 mod tests {
     use super::*;
     use serde_json::json;
-
-    fn data() -> DataDir {
-        let dir = std::env::temp_dir().join(format!("dusk-submit-{}", std::process::id()));
-        DataDir::open(&dir).unwrap()
-    }
 
     fn request(body: Value) -> JobRequest {
         serde_json::from_value(body).unwrap()
@@ -270,11 +302,11 @@ mod tests {
                 "overrides": {"width": 32, "height": 16, "aa": 1, "startTimeOfDay": 17.0},
                 "split": {"tile": 16}
             })),
-            &data(),
             &JobLimits::default(),
             0.0,
         )
-        .unwrap();
+        .unwrap()
+        .job;
         assert_eq!((job.width, job.height), (32, 16));
         assert_eq!(job.frames, vec![(0, 17.0), (3, 18.5), (6, 20.0), (9, 21.5)]);
         assert_eq!(job.split, TileSplit::Tiles(16));
@@ -286,13 +318,8 @@ mod tests {
     fn bad_scenes_are_refused_with_their_path() {
         let mut bad = scene();
         bad["root"]["children"][0]["mat"] = json!("glas");
-        let e = prepare_job(
-            request(json!({"scene": bad})),
-            &data(),
-            &JobLimits::default(),
-            0.0,
-        )
-        .unwrap_err();
+        let e =
+            prepare_job(request(json!({"scene": bad})), &JobLimits::default(), 0.0).unwrap_err();
         assert_eq!(e.code(), "bad_scene");
         assert!(e.to_string().contains("root.children[0].mat"), "{e}");
     }
@@ -301,7 +328,6 @@ mod tests {
     fn frames_past_the_animation_are_refused() {
         let e = prepare_job(
             request(json!({"scene": scene(), "frames": "0-10"})),
-            &data(),
             &JobLimits::default(),
             0.0,
         )
@@ -315,24 +341,22 @@ mod tests {
         s["root"]["children"][0] = json!({"type": "mesh", "mesh": "a.obj", "mat": "m"});
         let e = prepare_job(
             request(json!({"scene": s.clone()})),
-            &data(),
             &JobLimits::default(),
             0.0,
         )
         .unwrap_err();
         assert_eq!(e.code(), "bad_asset");
         assert!(e.to_string().contains("root.children[0].mesh"), "{e}");
-        let d = data();
-        let hash = crate::storage::sha256_hex(b"v 0 0 0\n");
-        std::fs::write(d.asset(&hash), b"v 0 0 0\n").unwrap();
-        let job = prepare_job(
+        let hash = crate::objects::sha256_hex(b"v 0 0 0\n");
+        let prepared = prepare_job(
             request(json!({"scene": s, "assets": {"a.obj": hash}})),
-            &d,
             &JobLimits::default(),
             0.0,
         )
         .unwrap();
+        let job = &prepared.job;
         assert!(job.scene.contains(&hash) && !job.scene.contains("a.obj"));
+        assert_eq!(prepared.assets[0].at, "root.children[0]");
     }
 
     #[test]
@@ -343,7 +367,6 @@ mod tests {
         };
         let e = prepare_job(
             request(json!({"scene": scene(), "split": {"tile": 16}})),
-            &data(),
             &limits,
             0.0,
         )
@@ -351,7 +374,6 @@ mod tests {
         assert_eq!(e.code(), "too_large");
         let e = prepare_job(
             request(json!({"scene": scene(), "split": {"tile": 4}})),
-            &data(),
             &JobLimits::default(),
             0.0,
         )
@@ -365,11 +387,11 @@ mod tests {
         s.as_object_mut().unwrap().remove("animation");
         let job = prepare_job(
             request(json!({"scene": s, "split": "frame"})),
-            &data(),
             &JobLimits::default(),
             0.0,
         )
-        .unwrap();
+        .unwrap()
+        .job;
         assert_eq!(job.frames, vec![(0, 12.0)]);
         assert_eq!(job.split, TileSplit::Frame);
     }

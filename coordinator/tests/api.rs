@@ -25,19 +25,17 @@ struct Server {
 
 impl Server {
     fn start(dir: &Path, settings: Settings) -> Self {
-        let config = Config {
-            data: dir.to_path_buf(),
-            listen: "127.0.0.1:0".parse().unwrap(),
-            client_token_file: None,
-            worker_token_file: None,
-            settings,
-        };
+        let config = Config::local(dir.to_path_buf(), "127.0.0.1:0".parse().unwrap(), settings);
+        Self::start_with(dir, config)
+    }
+
+    fn start_with(dir: &Path, config: Config) -> Self {
         let (addr_tx, addr_rx) = mpsc::channel();
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let thread = std::thread::spawn(move || {
             let rt = tokio::runtime::Runtime::new().unwrap();
             rt.block_on(async move {
-                let state = open(&config).unwrap();
+                let state = open(&config).await.unwrap();
                 let listener = tokio::net::TcpListener::bind(config.listen).await.unwrap();
                 addr_tx.send(listener.local_addr().unwrap()).unwrap();
                 axum::serve(listener, router(state))

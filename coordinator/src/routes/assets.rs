@@ -1,6 +1,6 @@
 //! Assets: meshes uploaded once, named and verified by their SHA-256.
 
-use axum::body::{Body, Bytes};
+use axum::body::Body;
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::IntoResponse;
@@ -9,8 +9,8 @@ use serde_json::json;
 use super::body;
 use crate::auth::{ClientAuth, WorkerAuth};
 use crate::error::ApiError;
+use crate::objects::{is_sha256, keys, sha256_hex};
 use crate::state::AppState;
-use crate::storage::{is_sha256, sha256_hex, write_atomic};
 
 fn checked(name: &str) -> Result<&str, ApiError> {
     if is_sha256(name) {
@@ -31,29 +31,25 @@ pub async fn upload(
 ) -> Result<impl IntoResponse, ApiError> {
     checked(&name)?;
     let bytes = body::read(&headers, raw, state.settings.bodies.asset).await?;
-    state
-        .blocking(move |s| {
-            let actual = sha256_hex(&bytes);
-            if actual != name {
-                return Err(ApiError::BadAsset(format!(
-                    "the upload hashes to {actual}, not to its name {name}"
-                )));
-            }
-            let file = s.data.asset(&name);
-            let status = if file.is_file() {
-                StatusCode::OK
-            } else {
-                write_atomic(&file, &bytes)
-                    .map_err(|e| ApiError::internal("storing an asset", e))?;
-                tracing::info!(sha256 = %name, bytes = bytes.len(), "asset stored");
-                StatusCode::CREATED
-            };
-            Ok((
-                status,
-                axum::Json(json!({"sha256": name, "bytes": bytes.len()})),
-            ))
-        })
+    let hashed = bytes.clone();
+    let actual = tokio::task::spawn_blocking(move || sha256_hex(&hashed))
         .await
+        .map_err(|e| ApiError::internal("hashing an asset", e))?;
+    if actual != name {
+        return Err(ApiError::BadAsset(format!(
+            "the upload hashes to {actual}, not to its name {name}"
+        )));
+    }
+    let key = keys::asset(&name);
+    let size = bytes.len();
+    let status = if state.objects.exists(&key).await? {
+        StatusCode::OK
+    } else {
+        state.objects.put(&key, bytes).await?;
+        tracing::info!(sha256 = %name, bytes = size, "asset stored");
+        StatusCode::CREATED
+    };
+    Ok((status, axum::Json(json!({"sha256": name, "bytes": size}))))
 }
 
 pub async fn check(
@@ -62,7 +58,7 @@ pub async fn check(
     Path(name): Path<String>,
 ) -> Result<StatusCode, ApiError> {
     checked(&name)?;
-    Ok(if state.data.asset(&name).is_file() {
+    Ok(if state.objects.exists(&keys::asset(&name)).await? {
         StatusCode::OK
     } else {
         StatusCode::NOT_FOUND
@@ -76,13 +72,9 @@ pub async fn download(
 ) -> Result<impl IntoResponse, ApiError> {
     checked(&name)?;
     let bytes = state
-        .blocking(move |s| {
-            std::fs::read(s.data.asset(&name))
-                .map_err(|_| ApiError::NotFound(format!("no asset {name}")))
-        })
-        .await?;
-    Ok((
-        [(header::CONTENT_TYPE, "application/octet-stream")],
-        Bytes::from(bytes),
-    ))
+        .objects
+        .get(&keys::asset(&name))
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("no asset {name}")))?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes))
 }

@@ -1,7 +1,7 @@
 //! Jobs: submit, list, inspect, edit, cancel, retry, delete; frames.
 
 use axum::Json;
-use axum::body::{Body, Bytes};
+use axum::body::Body;
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::IntoResponse;
@@ -11,26 +11,27 @@ use serde_json::{Value, json};
 use super::{body, view};
 use crate::auth::ClientAuth;
 use crate::error::ApiError;
-use crate::queue::JobRecord;
+use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
+use crate::store::JobRecord;
 use crate::submit::{JobRequest, prepare_job};
 
 /// The job's full view.
-fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
-    let (record, frames) = {
-        let queue = s.queue();
-        (queue.job(id)?, queue.frames(id)?)
-    };
-    Ok(view::job(&record, Some(&frames), live(s, &record)))
+async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
+    let record = s.store.job(id).await?;
+    let frames = s.store.frames(id).await?;
+    let live = live(s, &record).await?;
+    Ok(view::job(&record, Some(&frames), live))
 }
 
-/// A job's rate and the workers that could take its tasks, now.
-fn live(s: &Shared, record: &JobRecord) -> view::Live {
+/// A job's rate and the workers that could take its tasks, now (from the
+/// store, so every replica says the same).
+async fn live(s: &Shared, record: &JobRecord) -> Result<view::Live, ApiError> {
     let t = now();
-    view::Live {
-        tiles_per_second: s.metrics.job_rate(record.id, t),
-        workers: s.metrics.builds(record.build.as_deref(), t),
-    }
+    Ok(view::Live {
+        tiles_per_second: s.store.tiles_per_second(record.id, t).await?,
+        workers: s.store.worker_builds(record.build.as_deref(), t).await?,
+    })
 }
 
 pub async fn submit(
@@ -40,43 +41,38 @@ pub async fn submit(
     raw: Body,
 ) -> Result<impl IntoResponse, ApiError> {
     let request: JobRequest = body::json(&headers, raw, state.settings.bodies.job).await?;
-    state
-        .blocking(move |s| {
-            let job = prepare_job(request, &s.data, &s.settings.jobs, now())?;
-            let (id, new) = s.queue().create_job(&job)?;
-            s.work.notify_waiters();
-            if new {
-                tracing::info!(
-                    job = id,
-                    name = %job.name,
-                    frames = job.frames.len(),
-                    "job queued ({}×{})",
-                    job.width,
-                    job.height
-                );
-            }
-            let status = if new {
-                StatusCode::CREATED
-            } else {
-                StatusCode::OK
-            };
-            Ok((status, Json(job_view(s, id)?)))
-        })
+    let limits = state.settings.jobs;
+    let prepared = tokio::task::spawn_blocking(move || prepare_job(request, &limits, now()))
         .await
+        .map_err(|e| ApiError::internal("checking the scene", e))??;
+    prepared.check_assets(&state.objects).await?;
+    let job = &prepared.job;
+    let (id, new) = state.store.create_job(job).await?;
+    if new {
+        tracing::info!(
+            job = id,
+            name = %job.name,
+            frames = job.frames.len(),
+            "job queued ({}×{})",
+            job.width,
+            job.height
+        );
+    }
+    let status = if new {
+        StatusCode::CREATED
+    } else {
+        StatusCode::OK
+    };
+    Ok((status, Json(job_view(&state, id).await?)))
 }
 
 pub async fn list(_: ClientAuth, State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    state
-        .blocking(|s| {
-            let records = s.queue().jobs()?;
-
-            let jobs: Vec<Value> = records
-                .iter()
-                .map(|r| view::job(r, None, live(s, r)))
-                .collect();
-            Ok(Json(json!({ "jobs": jobs })))
-        })
-        .await
+    let records = state.store.jobs().await?;
+    let mut jobs: Vec<Value> = Vec::with_capacity(records.len());
+    for r in &records {
+        jobs.push(view::job(r, None, live(&state, r).await?));
+    }
+    Ok(Json(json!({ "jobs": jobs })))
 }
 
 pub async fn show(
@@ -85,7 +81,7 @@ pub async fn show(
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
     let id = body::id("job", &raw)?;
-    state.blocking(move |s| Ok(Json(job_view(s, id)?))).await
+    Ok(Json(job_view(&state, id).await?))
 }
 
 #[derive(Debug, Deserialize)]
@@ -110,12 +106,10 @@ pub async fn edit(
         ));
     }
     state
-        .blocking(move |s| {
-            s.queue().update(id, edit.priority, edit.name.as_deref())?;
-            s.work.notify_waiters();
-            Ok(Json(job_view(s, id)?))
-        })
-        .await
+        .store
+        .update(id, edit.priority, edit.name.as_deref())
+        .await?;
+    Ok(Json(job_view(&state, id).await?))
 }
 
 pub async fn cancel(
@@ -124,13 +118,9 @@ pub async fn cancel(
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
     let id = body::id("job", &raw)?;
-    state
-        .blocking(move |s| {
-            s.queue().cancel(id)?;
-            tracing::info!(job = id, "job cancelled");
-            Ok(Json(job_view(s, id)?))
-        })
-        .await
+    state.store.cancel(id).await?;
+    tracing::info!(job = id, "job cancelled");
+    Ok(Json(job_view(&state, id).await?))
 }
 
 pub async fn retry(
@@ -139,14 +129,9 @@ pub async fn retry(
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
     let id = body::id("job", &raw)?;
-    state
-        .blocking(move |s| {
-            s.queue().retry(id)?;
-            s.work.notify_waiters();
-            tracing::info!(job = id, "job queued again");
-            Ok(Json(job_view(s, id)?))
-        })
-        .await
+    state.store.retry(id).await?;
+    tracing::info!(job = id, "job queued again");
+    Ok(Json(job_view(&state, id).await?))
 }
 
 pub async fn delete(
@@ -155,20 +140,11 @@ pub async fn delete(
     Path(raw): Path<String>,
 ) -> Result<StatusCode, ApiError> {
     let id = body::id("job", &raw)?;
-    state
-        .blocking(move |s| {
-            s.queue().delete(id)?;
-            s.assembler.forget(id);
-            s.metrics.forget_job(id);
-            let dir = s.data.job(id);
-            if dir.exists() {
-                std::fs::remove_dir_all(&dir)
-                    .map_err(|e| ApiError::internal("deleting the job's files", e))?;
-            }
-            tracing::info!(job = id, "job deleted");
-            Ok(StatusCode::NO_CONTENT)
-        })
-        .await
+    state.store.delete(id).await?;
+    state.assembler.forget(id);
+    state.objects.delete_prefix(&keys::job(id)).await?;
+    tracing::info!(job = id, "job deleted");
+    Ok(StatusCode::NO_CONTENT)
 }
 
 pub async fn frame(
@@ -178,24 +154,26 @@ pub async fn frame(
 ) -> Result<impl IntoResponse, ApiError> {
     let id: i64 = body::id("job", &raw_job)?;
     let number: u32 = body::id("frame", raw_frame.trim_end_matches(".png"))?;
-    state
-        .blocking(move |s| {
-            let record = {
-                let queue = s.queue();
-                queue.job(id)?;
-                queue.frame(id, number)?
-            };
-            let record = record
-                .ok_or_else(|| ApiError::NotFound(format!("job {id} has no frame {number}")))?;
-            if !record.written {
-                return Err(ApiError::Conflict(format!(
-                    "frame {number} of job {id} is not finished ({} of {} tiles)",
-                    record.tiles_done, record.tiles_total
-                )));
-            }
-            let bytes = std::fs::read(s.data.frame(id, number))
-                .map_err(|e| ApiError::internal("reading a frame", e))?;
-            Ok(([(header::CONTENT_TYPE, "image/png")], Bytes::from(bytes)))
-        })
-        .await
+    state.store.job(id).await?;
+    let record = state
+        .store
+        .frame(id, number)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("job {id} has no frame {number}")))?;
+    if !record.written {
+        return Err(ApiError::Conflict(format!(
+            "frame {number} of job {id} is not finished ({} of {} tiles)",
+            record.tiles_done, record.tiles_total
+        )));
+    }
+    let bytes = state
+        .objects
+        .get(&keys::frame(id, number))
+        .await?
+        .ok_or_else(|| {
+            ApiError::Internal(format!(
+                "frame {number} of job {id} is missing from the objects"
+            ))
+        })?;
+    Ok(([(header::CONTENT_TYPE, "image/png")], bytes))
 }

@@ -16,6 +16,7 @@ use crate::state::AppState;
 pub fn router(state: AppState) -> Router {
     Router::new()
         .route("/v1/health", get(health))
+        .route("/v1/ready", get(ready))
         .route(
             "/v1/assets/{sha256}",
             put(assets::upload)
@@ -46,4 +47,43 @@ async fn health() -> axum::Json<serde_json::Value> {
         "status": "ok",
         "version": env!("CARGO_PKG_VERSION"),
     }))
+}
+
+/// How long `/v1/ready` waits on each dependency.
+const READY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// 200 when the store and the objects answer, else 503 naming the one
+/// that does not (a load balancer takes the replica out of rotation
+/// without restarting it).
+async fn ready(
+    axum::extract::State(state): axum::extract::State<AppState>,
+) -> Result<axum::Json<serde_json::Value>, ApiError> {
+    let timed_out = |what: &str| format!("{what} did not answer within {READY_TIMEOUT:?}");
+    let store = state.store.kind();
+    match tokio::time::timeout(READY_TIMEOUT, state.store.ping()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(ApiError::NotReady(format!("store ({store}): {e}"))),
+        Err(_) => {
+            return Err(ApiError::NotReady(format!(
+                "store ({store}): {}",
+                timed_out("the database")
+            )));
+        }
+    }
+    match tokio::time::timeout(READY_TIMEOUT, state.objects.ping()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(ApiError::NotReady(format!("objects: {e}"))),
+        Err(_) => {
+            return Err(ApiError::NotReady(format!(
+                "objects: {}",
+                timed_out("the object storage")
+            )));
+        }
+    }
+    Ok(axum::Json(serde_json::json!({
+        "status": "ready",
+        "replica": state.replica,
+        "store": store,
+        "objects": state.objects.describe(),
+    })))
 }

@@ -2,8 +2,7 @@
 
 use serde_json::{Value, json};
 
-use crate::metrics::WorkerBuilds;
-use crate::queue::{FrameRecord, JobRecord, TileSplit};
+use crate::store::{FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
 /// and the workers that could take its tasks.

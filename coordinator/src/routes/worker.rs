@@ -1,7 +1,6 @@
 //! The worker protocol: lease, heartbeat, upload, fail, release; a job's
 //! scene; and the metrics endpoint.
 
-use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Json;
@@ -18,8 +17,8 @@ use super::body;
 use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
-use crate::queue::{TaskState, TileReport, WorkerId};
 use crate::state::{AppState, now};
+use crate::store::{TaskState, TileReport, Waiters, WorkerId};
 
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
@@ -30,7 +29,7 @@ pub async fn scene(
     Path(raw): Path<String>,
 ) -> Result<impl IntoResponse, ApiError> {
     let id = body::id("job", &raw)?;
-    let scene = state.blocking(move |s| Ok(s.queue().scene(id)?)).await?;
+    let scene = state.store.scene(id).await?;
     Ok(([(header::CONTENT_TYPE, "application/json")], scene))
 }
 
@@ -65,63 +64,51 @@ pub async fn lease(
         )));
     }
     let deadline = Instant::now() + Duration::from_secs_f64(request.wait_seconds);
-    let request = Arc::new(request);
+    let worker = WorkerId {
+        name: &request.worker,
+        build: &request.build,
+    };
+    state.worker_seen(worker, now()).await?;
     loop {
-        // Listen before looking, so work queued in between is not missed.
-        let work = state.work.notified();
+        // Listen before looking, so work freed in between is not missed.
+        let work = state.store.waiters().wait();
         tokio::pin!(work);
         work.as_mut().enable();
-        if let Some(lease) = try_lease(&state, request.clone()).await? {
+        if let Some(lease) = try_lease(&state, worker).await? {
             return Ok(lease);
         }
         let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() || tokio::time::timeout(left, work).await.is_err() {
+        if left.is_zero() {
             state.metrics.asked(&request.worker, &request.build, now());
             return Ok(StatusCode::NO_CONTENT.into_response());
         }
+        // A wake-up, or a look of our own after a bounded pause (a wake-up
+        // can be lost while a replica's LISTEN connection reconnects).
+        let _ = tokio::time::timeout(left.min(Waiters::repoll()), work).await;
     }
 }
 
 /// One attempt at leasing a task: its JSON answer, or `None`.
-async fn try_lease(
-    state: &AppState,
-    request: Arc<LeaseRequest>,
-) -> Result<Option<Response>, ApiError> {
-    state
-        .blocking(move |s| {
-            let t = now();
-            let seconds = s.settings.lease_seconds;
-            let worker = WorkerId {
-                name: &request.worker,
-                build: &request.build,
-            };
-            let lease = {
-                let mut queue = s.queue();
-                let expired = queue.expire(t)?;
-                if expired > 0 {
-                    tracing::info!(tasks = expired, "leases expired; tasks queued again");
-                }
-                queue.lease(worker, t, seconds)?
-            };
-            let Some(l) = lease else {
-                return Ok(None);
-            };
-            s.metrics.leased(&request.worker, &request.build, t);
-            tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %request.worker, "leased");
-            Ok(Some(
-                Json(json!({
-                    "task": l.task,
-                    "job": l.job,
-                    "frame": l.frame,
-                    "time": l.time,
-                    "rect": l.rect,
-                    "epoch": l.epoch,
-                    "lease_seconds": seconds,
-                }))
-                .into_response(),
-            ))
-        })
-        .await
+async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Response>, ApiError> {
+    let t = now();
+    let seconds = state.settings.lease_seconds;
+    let Some(l) = state.store.lease(worker, t, seconds).await? else {
+        return Ok(None);
+    };
+    state.metrics.leased(worker.name, worker.build, t);
+    tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, "leased");
+    Ok(Some(
+        Json(json!({
+            "task": l.task,
+            "job": l.job,
+            "frame": l.frame,
+            "time": l.time,
+            "rect": l.rect,
+            "epoch": l.epoch,
+            "lease_seconds": seconds,
+        }))
+        .into_response(),
+    ))
 }
 
 #[derive(Debug, Deserialize)]
@@ -139,13 +126,12 @@ pub async fn heartbeat(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
+    let seconds = state.settings.lease_seconds;
     state
-        .blocking(move |s| {
-            let seconds = s.settings.lease_seconds;
-            s.queue().heartbeat(task, request.epoch, now(), seconds)?;
-            Ok(Json(json!({ "lease_seconds": seconds })))
-        })
-        .await
+        .store
+        .heartbeat(task, request.epoch, now(), seconds)
+        .await?;
+    Ok(Json(json!({ "lease_seconds": seconds })))
 }
 
 pub async fn release(
@@ -157,14 +143,9 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
-    state
-        .blocking(move |s| {
-            s.queue().release(task, request.epoch)?;
-            s.work.notify_waiters();
-            tracing::info!(task, "task given back");
-            Ok(Json(json!({})))
-        })
-        .await
+    state.store.release(task, request.epoch).await?;
+    tracing::info!(task, "task given back");
+    Ok(Json(json!({})))
 }
 
 #[derive(Debug, Deserialize)]
@@ -186,15 +167,12 @@ pub async fn fail(
     let request: FailRequest = body::json(&headers, raw_body, SMALL).await?;
     let message: String = request.message.chars().take(4000).collect();
     state
-        .blocking(move |s| {
-            s.queue()
-                .fail(task, request.epoch, &request.worker, &message)?;
-            s.metrics.failed(&request.worker, now());
-            s.work.notify_waiters();
-            tracing::warn!(task, worker = %request.worker, "task failed: {message}");
-            Ok(Json(json!({})))
-        })
-        .await
+        .store
+        .fail(task, request.epoch, &request.worker, &message)
+        .await?;
+    state.metrics.failed(&request.worker, now());
+    tracing::warn!(task, worker = %request.worker, "task failed: {message}");
+    Ok(Json(json!({})))
 }
 
 /// The query of a tile upload.
@@ -248,10 +226,7 @@ pub async fn upload_tile(
         .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
     let report = query.report()?;
     let png = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
-    let finish = match state
-        .blocking(move |s| accept_tile(s, task, query.epoch, &report, &png))
-        .await?
-    {
+    let finish = match accept_tile(&state, task, query.epoch, &report, png).await? {
         TileOutcome::Accepted { finish } => finish,
         TileOutcome::AlreadyAccepted => {
             tracing::info!(
@@ -267,13 +242,13 @@ pub async fn upload_tile(
     if let Some(finish) = finish {
         // The tile is durable and recorded: answer now, assemble after.
         let background = state.clone();
-        tokio::task::spawn_blocking(move || {
+        tokio::spawn(async move {
             let (job, frame) = (finish.job, finish.frame);
-            if let Err(e) = finish.run(&background) {
+            if let Err(e) = finish.run(&background).await {
                 tracing::error!(
                     job,
                     frame,
-                    "writing the frame: {e} (retried at the next start)"
+                    "writing the frame: {e} (a sweep finishes it once its claim lapses)"
                 );
             }
         });
@@ -284,19 +259,12 @@ pub async fn upload_tile(
 }
 
 pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Response, ApiError> {
-    state
-        .blocking(|s| {
-            let (counts, depth, jobs) = {
-                let queue = s.queue();
-                let (counts, depth) = queue.task_totals()?;
-                (counts, depth, queue.job_totals()?)
-            };
-            let tasks: Vec<(&str, i64)> = TaskState::ALL
-                .iter()
-                .map(|&st| (st.as_str(), counts.get(st)))
-                .collect();
-            let text = s.metrics.render(now(), &tasks, depth, &jobs);
-            Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
-        })
-        .await
+    let (counts, depth) = state.store.task_totals().await?;
+    let jobs = state.store.job_totals().await?;
+    let tasks: Vec<(&str, i64)> = TaskState::ALL
+        .iter()
+        .map(|&st| (st.as_str(), counts.get(st)))
+        .collect();
+    let text = state.metrics.render(now(), &tasks, depth, &jobs);
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }

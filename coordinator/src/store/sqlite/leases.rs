@@ -3,28 +3,10 @@
 
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
-use super::{Queue, QueueError, TaskState, WORKER_FAILURE_LIMIT};
+use super::SqliteQueue;
+use crate::store::{Lease, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
 
-/// Who is asking for work: a worker's name and its renderer build.
-#[derive(Debug, Clone, Copy)]
-pub struct WorkerId<'a> {
-    pub name: &'a str,
-    pub build: &'a str,
-}
-
-/// A task leased to a worker.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lease {
-    pub task: i64,
-    pub job: i64,
-    pub frame: u32,
-    pub time: f64,
-    /// The tile: x, y, width, height.
-    pub rect: [u32; 4],
-    pub epoch: i64,
-}
-
-impl Queue {
+impl SqliteQueue {
     /// Leases the next task for `worker` for `seconds`: the highest-priority
     /// job first (oldest among equals), then the task's preview rank; tasks
     /// this worker has failed go last, jobs it has failed too often and
@@ -34,7 +16,7 @@ impl Queue {
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, QueueError> {
+    ) -> Result<Option<Lease>, StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -84,19 +66,22 @@ impl Queue {
         Ok(next)
     }
 
-    /// Checks that `epoch` is the task's live lease; returns its job.
+    /// Checks that `epoch` is the task's live lease (and its job still
+    /// runnable); returns its job.
     pub(super) fn live(
         tx: &rusqlite::Transaction<'_>,
         task: i64,
         epoch: i64,
-    ) -> Result<i64, QueueError> {
+    ) -> Result<i64, StoreError> {
         tx.query_row(
-            "SELECT job_id FROM tasks WHERE id = ?1 AND epoch = ?2 AND state = 'leased'",
+            "SELECT t.job_id FROM tasks t JOIN jobs j ON j.id = t.job_id
+             WHERE t.id = ?1 AND t.epoch = ?2 AND t.state = 'leased'
+               AND j.state IN ('queued', 'running')",
             params![task, epoch],
             |r| r.get(0),
         )
         .optional()?
-        .ok_or(QueueError::Stale { task, epoch })
+        .ok_or(StoreError::Stale { task, epoch })
     }
 
     /// Extends a live lease to `now + seconds`.
@@ -106,7 +91,7 @@ impl Queue {
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), QueueError> {
+    ) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -120,7 +105,7 @@ impl Queue {
     }
 
     /// Gives a live lease back without counting a failure.
-    pub fn release(&mut self, task: i64, epoch: i64) -> Result<(), QueueError> {
+    pub fn release(&mut self, task: i64, epoch: i64) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -141,7 +126,7 @@ impl Queue {
         epoch: i64,
         worker: &str,
         message: &str,
-    ) -> Result<(), QueueError> {
+    ) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;

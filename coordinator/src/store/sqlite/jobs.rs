@@ -4,171 +4,55 @@
 use dusk_renderer::ErrorSums;
 use rusqlite::{Connection, OptionalExtension, Params, TransactionBehavior, params};
 
-use super::{Queue, QueueError, TaskState};
+use super::SqliteQueue;
 use crate::order::preview_order;
+use crate::store::{
+    FrameRecord, JobRecord, NewJob, PendingFrame, StoreError, TaskCounts, TileSplit,
+};
 
-/// How a job's frames are split into tasks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TileSplit {
-    /// One task per frame.
-    Frame,
-    /// Square tiles of this many pixels a side (smaller at the edges).
-    Tiles(u32),
-}
-
-impl TileSplit {
-    /// The database's form: 0 for whole frames, else the tile side.
-    fn to_column(self) -> u32 {
-        match self {
-            Self::Frame => 0,
-            Self::Tiles(s) => s,
-        }
+/// Task counts by state from a query of `state, COUNT(*)` rows.
+pub(super) fn task_counts(
+    db: &Connection,
+    sql: &str,
+    p: impl Params,
+) -> Result<TaskCounts, StoreError> {
+    let mut counts = TaskCounts::default();
+    let mut q = db.prepare(sql)?;
+    let mut rows = q.query(p)?;
+    while let Some(row) = rows.next()? {
+        let state: String = row.get(0)?;
+        counts.add(&state, row.get(1)?);
     }
-
-    fn from_column(tile: u32) -> Self {
-        if tile == 0 {
-            Self::Frame
-        } else {
-            Self::Tiles(tile)
-        }
-    }
-
-    /// The tiles of a `width`×`height` frame, row by row: [x, y, w, h].
-    pub fn tiles(self, width: u32, height: u32) -> Vec<[u32; 4]> {
-        let size = match self {
-            Self::Frame => return vec![[0, 0, width, height]],
-            Self::Tiles(s) => s.max(1),
-        };
-        let mut out = Vec::new();
-        for y in (0..height).step_by(size as usize) {
-            for x in (0..width).step_by(size as usize) {
-                out.push([x, y, size.min(width - x), size.min(height - y)]);
-            }
-        }
-        out
-    }
+    Ok(counts)
 }
 
-/// A job to queue.
-#[derive(Debug, Clone)]
-pub struct NewJob {
-    pub name: String,
-    pub priority: i64,
-    /// Frame numbers with their times of day.
-    pub frames: Vec<(u32, f64)>,
-    pub width: u32,
-    pub height: u32,
-    pub split: TileSplit,
-    pub max_attempts: i64,
-    /// The effective scene JSON workers render.
-    pub scene: String,
-    /// The submitter's idempotency token.
-    pub client_token: Option<String>,
-    pub created: f64,
+const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes";
+
+fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
+    let variance: String = r.get(7)?;
+    Ok(FrameRecord {
+        frame: r.get(0)?,
+        time: r.get(1)?,
+        tiles_total: r.get(2)?,
+        tiles_done: r.get(3)?,
+        written: r.get(4)?,
+        wall_seconds: r.get(5)?,
+        cpu_seconds: r.get(6)?,
+        error: ErrorSums {
+            variance: variance.parse().unwrap_or(0),
+            pixels: r.get(8)?,
+            passes: r.get(9)?,
+        },
+    })
 }
 
-/// Task counts by state.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct TaskCounts {
-    pub queued: i64,
-    pub leased: i64,
-    pub done: i64,
-    pub failed: i64,
-}
-
-impl TaskCounts {
-    pub(super) fn query(db: &Connection, sql: &str, p: impl Params) -> Result<Self, QueueError> {
-        let mut counts = Self::default();
-        let mut q = db.prepare(sql)?;
-        let mut rows = q.query(p)?;
-        while let Some(row) = rows.next()? {
-            let state: String = row.get(0)?;
-            let n: i64 = row.get(1)?;
-            match state.as_str() {
-                "queued" => counts.queued = n,
-                "leased" => counts.leased = n,
-                "done" => counts.done = n,
-                _ => counts.failed = n,
-            }
-        }
-        Ok(counts)
-    }
-
-    pub fn get(&self, state: TaskState) -> i64 {
-        match state {
-            TaskState::Queued => self.queued,
-            TaskState::Leased => self.leased,
-            TaskState::Done => self.done,
-            TaskState::Failed => self.failed,
-        }
-    }
-
-    pub fn total(&self) -> i64 {
-        self.queued + self.leased + self.done + self.failed
-    }
-}
-
-/// A job as stored.
-#[derive(Debug, Clone, PartialEq)]
-pub struct JobRecord {
-    pub id: i64,
-    pub name: String,
-    pub priority: i64,
-    pub state: String,
-    pub error: Option<String>,
-    pub created: f64,
-    pub width: u32,
-    pub height: u32,
-    pub split: TileSplit,
-    pub build: Option<String>,
-    pub tasks: TaskCounts,
-    pub frames_total: i64,
-    pub frames_done: i64,
-}
-
-/// One frame of a job.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameRecord {
-    pub frame: u32,
-    pub time: f64,
-    pub tiles_total: u32,
-    pub tiles_done: u32,
-    /// Whether the assembled frame is on disk.
-    pub written: bool,
-    pub wall_seconds: f64,
-    pub cpu_seconds: f64,
-    pub error: ErrorSums,
-}
-
-impl FrameRecord {
-    pub(super) const COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes";
-
-    pub(super) fn from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<Self> {
-        let variance: String = r.get(7)?;
-        Ok(Self {
-            frame: r.get(0)?,
-            time: r.get(1)?,
-            tiles_total: r.get(2)?,
-            tiles_done: r.get(3)?,
-            written: r.get(4)?,
-            wall_seconds: r.get(5)?,
-            cpu_seconds: r.get(6)?,
-            error: ErrorSums {
-                variance: variance.parse().unwrap_or(0),
-                pixels: r.get(8)?,
-                passes: r.get(9)?,
-            },
-        })
-    }
-}
-
-impl Queue {
+impl SqliteQueue {
     /// Queues a job's frames and tasks, preview-first. Returns the job id
     /// and whether it is new: a job with the same client token is returned
     /// instead of creating a second.
-    pub fn create_job(&mut self, job: &NewJob) -> Result<(i64, bool), QueueError> {
+    pub fn create_job(&mut self, job: &NewJob) -> Result<(i64, bool), StoreError> {
         if job.frames.is_empty() {
-            return Err(QueueError::EmptyJob(job.name.clone()));
+            return Err(StoreError::EmptyJob(job.name.clone()));
         }
         let tiles = job.split.tiles(job.width, job.height);
         let tx = self
@@ -226,7 +110,7 @@ impl Queue {
     }
 
     /// A job's record.
-    pub fn job(&self, job: i64) -> Result<JobRecord, QueueError> {
+    pub fn job(&self, job: i64) -> Result<JobRecord, StoreError> {
         let mut record = self
             .db
             .query_row(
@@ -254,8 +138,8 @@ impl Queue {
                 },
             )
             .optional()?
-            .ok_or(QueueError::NoSuchJob(job))?;
-        record.tasks = TaskCounts::query(
+            .ok_or(StoreError::NoSuchJob(job))?;
+        record.tasks = task_counts(
             &self.db,
             "SELECT state, COUNT(*) FROM tasks WHERE job_id = ?1 GROUP BY state",
             params![job],
@@ -264,7 +148,7 @@ impl Queue {
     }
 
     /// Every job, newest first.
-    pub fn jobs(&self) -> Result<Vec<JobRecord>, QueueError> {
+    pub fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
         let ids: Vec<i64> = {
             let mut q = self.db.prepare("SELECT id FROM jobs ORDER BY id DESC")?;
             q.query_map([], |r| r.get(0))?.collect::<Result<_, _>>()?
@@ -273,38 +157,38 @@ impl Queue {
     }
 
     /// A job's frames in frame order.
-    pub fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, QueueError> {
+    pub fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
         let mut q = self.db.prepare(&format!(
             "SELECT {} FROM frames WHERE job_id = ?1 ORDER BY frame",
-            FrameRecord::COLUMNS
+            FRAME_COLUMNS
         ))?;
-        let rows = q.query_map(params![job], FrameRecord::from_row)?;
+        let rows = q.query_map(params![job], frame_from_row)?;
         Ok(rows.collect::<Result<_, _>>()?)
     }
 
     /// One frame of a job, if the job has it.
-    pub fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, QueueError> {
+    pub fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError> {
         Ok(self
             .db
             .query_row(
                 &format!(
                     "SELECT {} FROM frames WHERE job_id = ?1 AND frame = ?2",
-                    FrameRecord::COLUMNS
+                    FRAME_COLUMNS
                 ),
                 params![job, frame],
-                FrameRecord::from_row,
+                frame_from_row,
             )
             .optional()?)
     }
 
     /// The effective scene JSON of a job.
-    pub fn scene(&self, job: i64) -> Result<String, QueueError> {
+    pub fn scene(&self, job: i64) -> Result<String, StoreError> {
         self.db
             .query_row("SELECT scene FROM jobs WHERE id = ?1", params![job], |r| {
                 r.get(0)
             })
             .optional()?
-            .ok_or(QueueError::NoSuchJob(job))
+            .ok_or(StoreError::NoSuchJob(job))
     }
 
     /// Changes a job's priority and/or name (also while it runs).
@@ -313,25 +197,20 @@ impl Queue {
         job: i64,
         priority: Option<i64>,
         name: Option<&str>,
-    ) -> Result<(), QueueError> {
+    ) -> Result<(), StoreError> {
         let changed = self.db.execute(
             "UPDATE jobs SET priority = COALESCE(?2, priority), name = COALESCE(?3, name) WHERE id = ?1",
             params![job, priority, name],
         )?;
         match changed {
-            0 => Err(QueueError::NoSuchJob(job)),
+            0 => Err(StoreError::NoSuchJob(job)),
             _ => Ok(()),
         }
     }
 
-    /// Changes a job's priority (also while it runs).
-    pub fn set_priority(&mut self, job: i64, priority: i64) -> Result<(), QueueError> {
-        self.update(job, Some(priority), None)
-    }
-
     /// Cancels a job: its queued and leased tasks are never handed out or
     /// accepted again (leases are fenced by bumping their epoch).
-    pub fn cancel(&mut self, job: i64) -> Result<(), QueueError> {
+    pub fn cancel(&mut self, job: i64) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -342,7 +221,7 @@ impl Queue {
         if changed == 0 {
             drop(tx);
             let state = self.job_state(job)?;
-            return Err(QueueError::WrongState {
+            return Err(StoreError::WrongState {
                 job,
                 state,
                 why: "only a queued or running job can be cancelled",
@@ -359,10 +238,11 @@ impl Queue {
 
     /// Queues a failed or cancelled job's unfinished tasks again, with
     /// fresh attempt counts and no worker exclusions. Finished tiles stay.
-    pub fn retry(&mut self, job: i64) -> Result<(), QueueError> {
+    /// Returns how many tasks it queued.
+    pub fn retry(&mut self, job: i64) -> Result<usize, StoreError> {
         let state = self.job_state(job)?;
         if state != "failed" && state != "cancelled" {
-            return Err(QueueError::WrongState {
+            return Err(StoreError::WrongState {
                 job,
                 state,
                 why: "only a failed or cancelled job can be retried",
@@ -371,7 +251,7 @@ impl Queue {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        tx.execute(
+        let queued = tx.execute(
             "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL, worker = NULL,
                 lease_expires = NULL, epoch = epoch + 1
              WHERE job_id = ?1 AND state != 'done'",
@@ -383,11 +263,11 @@ impl Queue {
             params![job],
         )?;
         tx.commit()?;
-        Ok(())
+        Ok(queued)
     }
 
     /// Deletes a job with its frames and tasks.
-    pub fn delete(&mut self, job: i64) -> Result<(), QueueError> {
+    pub fn delete(&mut self, job: i64) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -395,29 +275,61 @@ impl Queue {
         let n = tx.execute("DELETE FROM jobs WHERE id = ?1", params![job])?;
         tx.commit()?;
         match n {
-            0 => Err(QueueError::NoSuchJob(job)),
+            0 => Err(StoreError::NoSuchJob(job)),
             _ => Ok(()),
         }
     }
 
-    /// Frames whose every tile is accepted but whose assembled image is not
-    /// yet on disk (the coordinator stopped in between): (job, frame).
-    pub fn unwritten_frames(&self) -> Result<Vec<(i64, u32)>, QueueError> {
-        let mut q = self.db.prepare(
-            "SELECT job_id, frame FROM frames WHERE written = 0 AND tiles_done = tiles_total",
-        )?;
-        let rows = q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?;
-        Ok(rows.collect::<Result<_, _>>()?)
+    /// Claims for `replica` the frames whose tiles are all in, whose image
+    /// is not stored, and whose assembly claim has lapsed.
+    pub fn claim_pending_frames(
+        &mut self,
+        replica: &str,
+        now: f64,
+    ) -> Result<Vec<PendingFrame>, StoreError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let pending: Vec<PendingFrame> = {
+            let mut q = tx.prepare(
+                "SELECT f.job_id, f.frame, j.width, j.height FROM frames f JOIN jobs j ON j.id = f.job_id
+                 WHERE f.written = 0 AND f.tiles_done = f.tiles_total
+                   AND (f.assembly_expires IS NULL OR f.assembly_expires < ?1)
+                 ORDER BY f.job_id, f.frame",
+            )?;
+            let rows = q.query_map(params![now], |r| {
+                Ok(PendingFrame {
+                    job: r.get(0)?,
+                    frame: r.get(1)?,
+                    size: (r.get(2)?, r.get(3)?),
+                })
+            })?;
+            rows.collect::<Result<_, _>>()?
+        };
+        for p in &pending {
+            tx.execute(
+                "UPDATE frames SET assembly_replica = ?3, assembly_expires = ?4
+                 WHERE job_id = ?1 AND frame = ?2",
+                params![
+                    p.job,
+                    p.frame,
+                    replica,
+                    now + crate::store::ASSEMBLY_CLAIM_SECONDS
+                ],
+            )?;
+        }
+        tx.commit()?;
+        Ok(pending)
     }
 
-    /// Records that a frame's image is on disk; the job is done when its
+    /// Records that a frame's image is stored; the job is done when its
     /// last frame is.
-    pub fn mark_written(&mut self, job: i64, frame: u32) -> Result<(), QueueError> {
+    pub fn mark_written(&mut self, job: i64, frame: u32) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         tx.execute(
-            "UPDATE frames SET written = 1 WHERE job_id = ?1 AND frame = ?2",
+            "UPDATE frames SET written = 1, assembly_expires = NULL WHERE job_id = ?1 AND frame = ?2",
             params![job, frame],
         )?;
         tx.execute(

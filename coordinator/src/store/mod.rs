@@ -1,0 +1,276 @@
+//! The farm's durable state: jobs, their frames and tasks (a frame, or a
+//! tile of one), the leases workers hold, the acceptance record of every
+//! tile, and the workers seen. Everything coordinator replicas must agree
+//! on lives here, never in one replica's memory.
+//!
+//! One trait, [`Store`], with two implementations side by side:
+//! - [`SqliteStore`] (`sqlite:PATH`, the default): embedded, zero set-up,
+//!   one coordinator. `rusqlite` over one connection with
+//!   `synchronous = FULL` in WAL mode; its calls run on the blocking pool.
+//! - [`PostgresStore`] (`postgres://…`): several replicas over one server.
+//!   `tokio-postgres` with a `deadpool` pool; tasks are claimed with
+//!   `FOR UPDATE SKIP LOCKED`, transactions are a few statements long and
+//!   none is held while a worker renders, and wake-ups cross replicas by
+//!   LISTEN/NOTIFY.
+//!
+//! Why these libraries rather than sqlx for both: the two stores differ in
+//! exactly the places that matter (SQLite serialises every writer; on
+//! PostgreSQL claiming needs row locks and `SKIP LOCKED`, and cross-replica
+//! wake-ups need a dedicated LISTEN connection), so each store is written
+//! in its own dialect against its own driver, with no compile-time
+//! database and no `.sqlx/` data to keep fresh. The embedded store keeps
+//! the SQLite code that has run the farm so far. What keeps the two from
+//! drifting apart is one test suite ([`tests`]) that runs every case on
+//! both.
+//!
+//! Fencing: every lease carries an epoch that grows each time the task is
+//! leased; a heartbeat, tile, failure or release with any other epoch, or
+//! for a job that is no longer runnable, is refused
+//! ([`StoreError::Stale`]), so no tile is accepted twice. Expired leases
+//! return their task to the queue. A task that fails `max_attempts` times
+//! fails its job; a worker that has failed [`WORKER_FAILURE_LIMIT`] of a
+//! job's tasks is given none of that job's tasks again, and a failed task
+//! goes first to workers that have not failed it. A job runs on one
+//! renderer build: the first worker to lease one of its tasks sets it.
+//!
+//! Times are seconds on a clock the caller supplies (so tests control it);
+//! replicas on several machines need clocks in step to well within a lease
+//! (NTP).
+//!
+//! Schemas are versioned ([`schema`]) and migrated on start.
+
+mod model;
+pub(crate) mod postgres;
+pub mod schema;
+mod sqlite;
+mod waiters;
+
+use async_trait::async_trait;
+
+pub use model::{
+    Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
+    PendingFrame, TaskCounts, TaskPlace, TaskState, TileReport, TileSplit, WorkerBuilds, WorkerId,
+};
+pub use postgres::PostgresStore;
+pub use sqlite::SqliteStore;
+pub use waiters::Waiters;
+
+/// Failures of one job's tasks after which a worker is kept off the job.
+pub const WORKER_FAILURE_LIMIT: i64 = 3;
+
+/// How long the replica that accepts a frame's last tile has to store the
+/// frame before any replica's sweep may take it over, seconds.
+pub const ASSEMBLY_CLAIM_SECONDS: f64 = 30.0;
+
+/// The window a job's tile rate and "workers seen" are measured over.
+pub const RECENT_SECONDS: f64 = 60.0;
+
+/// What can go wrong with a store operation.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{store}: {message}")]
+    Database {
+        store: &'static str,
+        message: String,
+        /// Whether the transaction lost a race and may be run again.
+        retry: bool,
+    },
+    /// The database cannot be reached (a connection or pool failure).
+    #[error("{store} is unreachable: {message}")]
+    Unavailable {
+        store: &'static str,
+        message: String,
+    },
+    /// The database's schema is one this binary cannot work with.
+    #[error("{0}")]
+    Schema(String),
+    #[error(
+        "task {task}: lease epoch {epoch} is not the current lease (expired, reassigned or finished, or its job was cancelled)"
+    )]
+    Stale { task: i64, epoch: i64 },
+    #[error("no job {0}")]
+    NoSuchJob(i64),
+    #[error("no task {0}")]
+    NoSuchTask(i64),
+    #[error("job {0} has no frames")]
+    EmptyJob(String),
+    #[error("job {job} is {state}: {why}")]
+    WrongState {
+        job: i64,
+        state: String,
+        why: &'static str,
+    },
+}
+
+/// The store the farm runs on. Every method is one short transaction (or a
+/// read); no method waits on anything but the database.
+#[async_trait]
+pub trait Store: Send + Sync + std::fmt::Debug {
+    /// `"sqlite"` or `"postgres"`.
+    fn kind(&self) -> &'static str;
+
+    /// This process's waiting lease requests, woken as tasks are freed
+    /// (also on other replicas).
+    fn waiters(&self) -> &Waiters;
+
+    /// Whether the database answers (for `/v1/ready`).
+    async fn ping(&self) -> Result<(), StoreError>;
+
+    /// Queues a job's frames and tasks, preview-first. Returns the job id
+    /// and whether it is new: a job with the same client token is returned
+    /// instead of creating a second.
+    async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError>;
+    /// A job's record.
+    async fn job(&self, job: i64) -> Result<JobRecord, StoreError>;
+    /// Every job, newest first.
+    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError>;
+    /// A job's frames in frame order.
+    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError>;
+    /// One frame of a job, if the job has it.
+    async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError>;
+    /// The effective scene JSON of a job.
+    async fn scene(&self, job: i64) -> Result<String, StoreError>;
+    /// Changes a job's priority and/or name (also while it runs).
+    async fn update(
+        &self,
+        job: i64,
+        priority: Option<i64>,
+        name: Option<&str>,
+    ) -> Result<(), StoreError>;
+    /// Cancels a job: its queued and leased tasks are never handed out or
+    /// accepted again (leases are fenced by bumping their epoch).
+    async fn cancel(&self, job: i64) -> Result<(), StoreError>;
+    /// Queues a failed or cancelled job's unfinished tasks again, with
+    /// fresh attempt counts and no worker exclusions. Finished tiles stay.
+    async fn retry(&self, job: i64) -> Result<(), StoreError>;
+    /// Deletes a job with its frames, tasks and records.
+    async fn delete(&self, job: i64) -> Result<(), StoreError>;
+
+    /// Returns expired leases to the queue; how many. Idempotent, and safe
+    /// when every replica runs it at once.
+    async fn expire(&self, now: f64) -> Result<usize, StoreError>;
+    /// Leases the next task for `worker` for `seconds`: the highest-priority
+    /// job first (oldest among equals), then the task's preview rank; tasks
+    /// this worker has failed go last, jobs it has failed too often and
+    /// jobs started by another renderer build are skipped.
+    async fn lease(
+        &self,
+        worker: WorkerId<'_>,
+        now: f64,
+        seconds: f64,
+    ) -> Result<Option<Lease>, StoreError>;
+    /// Extends a live lease to `now + seconds`.
+    async fn heartbeat(
+        &self,
+        task: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<(), StoreError>;
+    /// Gives a live lease back without counting a failure.
+    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
+    /// Records a failed attempt; the task is queued again, or after
+    /// `max_attempts` it fails and so does its job, with `message`.
+    async fn fail(
+        &self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        message: &str,
+    ) -> Result<(), StoreError>;
+
+    /// Where a task belongs, whatever its state.
+    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError>;
+    /// Checks that `epoch` is the task's live lease, without changing it.
+    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
+    /// Whether the task was accepted under lease `epoch` (so an upload
+    /// under it again is a retry whose answer was lost).
+    async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError>;
+    /// Marks a leased task done, adds its report to its frame exactly
+    /// (integer error sums) and leaves its acceptance record. When it is
+    /// the frame's last tile, `by.replica` claims the frame's assembly.
+    /// The caller has already stored the tile where assembly will find it.
+    async fn accept_tile(
+        &self,
+        task: i64,
+        epoch: i64,
+        report: &TileReport,
+        by: Acceptor<'_>,
+    ) -> Result<AcceptedBy, StoreError>;
+    /// The accepted tiles of a frame.
+    async fn done_tiles(&self, job: i64, frame: u32) -> Result<Vec<DoneTile>, StoreError>;
+    /// The acceptance records of a job's tiles, by task.
+    async fn acceptances(&self, job: i64) -> Result<Vec<Acceptance>, StoreError>;
+    /// Claims, for `replica`, the frames whose tiles are all in but whose
+    /// image is not stored and whose assembly claim has lapsed (its
+    /// replica died mid-assembly, or a store blip lost the write).
+    async fn claim_pending_frames(
+        &self,
+        replica: &str,
+        now: f64,
+    ) -> Result<Vec<PendingFrame>, StoreError>;
+    /// Records that a frame's image is stored; the job is done when its
+    /// last frame is.
+    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError>;
+
+    /// Task counts by state over all jobs, and tasks queued in runnable
+    /// jobs (the queue depth).
+    async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError>;
+    /// Jobs by state over all jobs.
+    async fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError>;
+    /// Tiles a second accepted for `job` over the last [`RECENT_SECONDS`],
+    /// whichever replica accepted them.
+    async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError>;
+    /// Records that a worker asked for work.
+    async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError>;
+    /// Workers seen in the last [`RECENT_SECONDS`] that can (their build
+    /// is `build`, or the job has none yet) and cannot take a job's tasks.
+    async fn worker_builds(
+        &self,
+        build: Option<&str>,
+        now: f64,
+    ) -> Result<WorkerBuilds, StoreError>;
+}
+
+/// The tile rate from `n` acceptances, the first at `first`.
+pub(crate) fn rate(n: i64, first: Option<f64>, now: f64) -> f64 {
+    match first {
+        Some(first) if n >= 2 => (n - 1) as f64 / (now - first).max(1e-3),
+        _ => 0.0,
+    }
+}
+
+/// Opens the store a `--database` URL names: `sqlite:PATH` or
+/// `postgres://USER[:PASS]@HOST:PORT/DB`.
+pub async fn open(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    if let Some(path) = url.strip_prefix("sqlite:") {
+        let path = path.strip_prefix("//").unwrap_or(path);
+        Ok(std::sync::Arc::new(
+            SqliteStore::open(std::path::Path::new(path)).await?,
+        ))
+    } else if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+        Ok(std::sync::Arc::new(PostgresStore::connect(url).await?))
+    } else {
+        Err(StoreError::Schema(format!(
+            "--database {:?}: expected sqlite:PATH or postgres://USER[:PASS]@HOST:PORT/DB",
+            redact(url)
+        )))
+    }
+}
+
+/// A database URL with its password replaced, for messages and logs.
+pub fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    let Some((userinfo, host)) = rest.rsplit_once('@') else {
+        return url.to_string();
+    };
+    match userinfo.split_once(':') {
+        Some((user, _)) => format!("{scheme}://{user}:***@{host}"),
+        None => url.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,249 @@
+//! The records the store keeps and answers with, the same for every store.
+
+use dusk_renderer::ErrorSums;
+
+/// Where a task stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskState {
+    Queued,
+    Leased,
+    Done,
+    Failed,
+}
+
+impl TaskState {
+    pub const ALL: [Self; 4] = [Self::Queued, Self::Leased, Self::Done, Self::Failed];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Leased => "leased",
+            Self::Done => "done",
+            Self::Failed => "failed",
+        }
+    }
+}
+
+/// How a job's frames are split into tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TileSplit {
+    /// One task per frame.
+    Frame,
+    /// Square tiles of this many pixels a side (smaller at the edges).
+    Tiles(u32),
+}
+
+impl TileSplit {
+    /// The database's form: 0 for whole frames, else the tile side.
+    pub fn to_column(self) -> u32 {
+        match self {
+            Self::Frame => 0,
+            Self::Tiles(s) => s,
+        }
+    }
+
+    pub fn from_column(tile: u32) -> Self {
+        if tile == 0 {
+            Self::Frame
+        } else {
+            Self::Tiles(tile)
+        }
+    }
+
+    /// The tiles of a `width`×`height` frame, row by row: [x, y, w, h].
+    pub fn tiles(self, width: u32, height: u32) -> Vec<[u32; 4]> {
+        let size = match self {
+            Self::Frame => return vec![[0, 0, width, height]],
+            Self::Tiles(s) => s.max(1),
+        };
+        let mut out = Vec::new();
+        for y in (0..height).step_by(size as usize) {
+            for x in (0..width).step_by(size as usize) {
+                out.push([x, y, size.min(width - x), size.min(height - y)]);
+            }
+        }
+        out
+    }
+}
+
+/// A job to queue.
+#[derive(Debug, Clone)]
+pub struct NewJob {
+    pub name: String,
+    pub priority: i64,
+    /// Frame numbers with their times of day.
+    pub frames: Vec<(u32, f64)>,
+    pub width: u32,
+    pub height: u32,
+    pub split: TileSplit,
+    pub max_attempts: i64,
+    /// The effective scene JSON workers render.
+    pub scene: String,
+    /// The submitter's idempotency token.
+    pub client_token: Option<String>,
+    pub created: f64,
+}
+
+/// Task counts by state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TaskCounts {
+    pub queued: i64,
+    pub leased: i64,
+    pub done: i64,
+    pub failed: i64,
+}
+
+impl TaskCounts {
+    /// Adds `n` tasks in the state named `state`.
+    pub fn add(&mut self, state: &str, n: i64) {
+        match state {
+            "queued" => self.queued += n,
+            "leased" => self.leased += n,
+            "done" => self.done += n,
+            _ => self.failed += n,
+        }
+    }
+
+    pub fn get(&self, state: TaskState) -> i64 {
+        match state {
+            TaskState::Queued => self.queued,
+            TaskState::Leased => self.leased,
+            TaskState::Done => self.done,
+            TaskState::Failed => self.failed,
+        }
+    }
+
+    pub fn total(&self) -> i64 {
+        self.queued + self.leased + self.done + self.failed
+    }
+}
+
+/// A job as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobRecord {
+    pub id: i64,
+    pub name: String,
+    pub priority: i64,
+    pub state: String,
+    pub error: Option<String>,
+    pub created: f64,
+    pub width: u32,
+    pub height: u32,
+    pub split: TileSplit,
+    pub build: Option<String>,
+    pub tasks: TaskCounts,
+    pub frames_total: i64,
+    pub frames_done: i64,
+}
+
+/// One frame of a job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameRecord {
+    pub frame: u32,
+    pub time: f64,
+    pub tiles_total: u32,
+    pub tiles_done: u32,
+    /// Whether the assembled frame is stored.
+    pub written: bool,
+    pub wall_seconds: f64,
+    pub cpu_seconds: f64,
+    pub error: ErrorSums,
+}
+
+/// Who is asking for work: a worker's name and its renderer build.
+#[derive(Debug, Clone, Copy)]
+pub struct WorkerId<'a> {
+    pub name: &'a str,
+    pub build: &'a str,
+}
+
+/// A task leased to a worker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lease {
+    pub task: i64,
+    pub job: i64,
+    pub frame: u32,
+    pub time: f64,
+    /// The tile: x, y, width, height.
+    pub rect: [u32; 4],
+    pub epoch: i64,
+}
+
+/// What a worker reports with a tile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TileReport {
+    pub wall_seconds: f64,
+    pub cpu_seconds: f64,
+    pub error: ErrorSums,
+}
+
+/// Which coordinator accepts a tile, and when.
+#[derive(Debug, Clone, Copy)]
+pub struct Acceptor<'a> {
+    /// The replica's name (it also claims the frame's assembly when the
+    /// tile is the frame's last).
+    pub replica: &'a str,
+    pub now: f64,
+}
+
+/// An accepted tile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Accepted {
+    pub job: i64,
+    pub frame: u32,
+    /// Whether it was the frame's last tile (the acceptor then holds the
+    /// frame's assembly claim).
+    pub frame_complete: bool,
+}
+
+/// Who rendered an accepted tile.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AcceptedBy {
+    pub accepted: Accepted,
+    pub worker: String,
+}
+
+/// The record every accepted tile leaves: unique per (task, epoch).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Acceptance {
+    pub task: i64,
+    pub epoch: i64,
+    pub worker: String,
+    pub replica: String,
+    pub accepted_at: f64,
+}
+
+/// A task's place: job, frame, tile rectangle, and the frame's size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TaskPlace {
+    pub task: i64,
+    pub job: i64,
+    pub frame: u32,
+    pub rect: [u32; 4],
+    /// The frame's width and height.
+    pub size: (u32, u32),
+}
+
+/// An accepted tile of a frame, with the lease epoch it was stored under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DoneTile {
+    pub task: i64,
+    pub epoch: i64,
+    pub rect: [u32; 4],
+}
+
+/// A frame whose every tile is in but whose image is not yet stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PendingFrame {
+    pub job: i64,
+    pub frame: u32,
+    pub size: (u32, u32),
+}
+
+/// Workers heard from recently, by whether their build can take a job's
+/// tasks.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct WorkerBuilds {
+    pub compatible: usize,
+    pub other: usize,
+}

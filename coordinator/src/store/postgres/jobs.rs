@@ -1,0 +1,364 @@
+//! Jobs on PostgreSQL: creating one with its frames and tasks (array
+//! inserts, so a million-task job is a few statements), reading, and the
+//! user's changes.
+
+use dusk_renderer::ErrorSums;
+use tokio_postgres::Row;
+
+use super::{PostgresStore, announce, transaction, u32_of};
+use crate::order::preview_order;
+use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileSplit};
+
+/// Rows a single insert statement carries.
+const CHUNK: usize = 20_000;
+
+const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written)";
+
+fn job_from_row(r: &Row) -> JobRecord {
+    JobRecord {
+        id: r.get(0),
+        name: r.get(1),
+        priority: r.get(2),
+        state: r.get(3),
+        error: r.get(4),
+        created: r.get(5),
+        width: u32_of(r.get(6)),
+        height: u32_of(r.get(7)),
+        split: TileSplit::from_column(u32_of(r.get(8))),
+        build: r.get(9),
+        tasks: TaskCounts::default(),
+        frames_total: r.get(10),
+        frames_done: r.get(11),
+    }
+}
+
+const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes";
+
+fn frame_from_row(r: &Row) -> FrameRecord {
+    let variance: String = r.get(7);
+    FrameRecord {
+        frame: u32_of(r.get(0)),
+        time: r.get(1),
+        tiles_total: u32_of(r.get(2)),
+        tiles_done: u32_of(r.get(3)),
+        written: r.get(4),
+        wall_seconds: r.get(5),
+        cpu_seconds: r.get(6),
+        error: ErrorSums {
+            variance: variance.parse().unwrap_or(0),
+            pixels: u64::try_from(r.get::<_, i64>(8)).unwrap_or(0),
+            passes: u32_of(r.get(9)),
+        },
+    }
+}
+
+impl PostgresStore {
+    pub(super) async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError> {
+        if job.frames.is_empty() {
+            return Err(StoreError::EmptyJob(job.name.clone()));
+        }
+        let tiles = job.split.tiles(job.width, job.height);
+        let numbers: Vec<u32> = job.frames.iter().map(|(f, _)| *f).collect();
+        let order = preview_order(&numbers);
+        transaction!(self, |tx| {
+            if let Some(token) = &job.client_token
+                && let Some(row) = tx
+                    .query_opt("SELECT id FROM jobs WHERE client_token = $1", &[token])
+                    .await?
+            {
+                return Ok((row.get(0), false));
+            }
+            let id: i64 = tx
+                .query_one(
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9) RETURNING id",
+                    &[
+                        &job.name,
+                        &job.priority,
+                        &job.max_attempts.max(1),
+                        &job.created,
+                        &job.scene,
+                        &i64::from(job.width),
+                        &i64::from(job.height),
+                        &i64::from(job.split.to_column()),
+                        &job.client_token,
+                    ],
+                )
+                .await?
+                .get(0);
+            for chunk in job.frames.chunks(CHUNK) {
+                let frames: Vec<i64> = chunk.iter().map(|(f, _)| i64::from(*f)).collect();
+                let times: Vec<f64> = chunk.iter().map(|(_, t)| *t).collect();
+                tx.execute(
+                    "INSERT INTO frames (job_id, frame, time, tiles_total)
+                     SELECT $1, f, t, $4 FROM UNNEST($2::BIGINT[], $3::FLOAT8[]) AS u(f, t)",
+                    &[&id, &frames, &times, &(tiles.len() as i64)],
+                )
+                .await?;
+            }
+            let mut rows: Vec<[i64; 6]> = Vec::with_capacity(order.len() * tiles.len());
+            for number in &order {
+                for [x, y, w, h] in &tiles {
+                    let rank = rows.len() as i64;
+                    rows.push([
+                        i64::from(*number),
+                        (*x).into(),
+                        (*y).into(),
+                        (*w).into(),
+                        (*h).into(),
+                        rank,
+                    ]);
+                }
+            }
+            for chunk in rows.chunks(CHUNK) {
+                let column = |i: usize| chunk.iter().map(|r| r[i]).collect::<Vec<i64>>();
+                tx.execute(
+                    "INSERT INTO tasks (job_id, frame, x, y, w, h, rank, state)
+                     SELECT $1, f, x, y, w, h, r, 'queued'
+                     FROM UNNEST($2::BIGINT[], $3::BIGINT[], $4::BIGINT[], $5::BIGINT[], $6::BIGINT[], $7::BIGINT[])
+                       AS u(f, x, y, w, h, r)",
+                    &[&id, &column(0), &column(1), &column(2), &column(3), &column(4), &column(5)],
+                )
+                .await?;
+            }
+            announce(&tx, rows.len()).await?;
+            (id, true)
+        })
+    }
+
+    pub(super) async fn job(&self, job: i64) -> Result<JobRecord, StoreError> {
+        let client = self.pool.get().await?;
+        let row = client
+            .query_opt(
+                &format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1"),
+                &[&job],
+            )
+            .await?
+            .ok_or(StoreError::NoSuchJob(job))?;
+        let mut record = job_from_row(&row);
+        for r in client
+            .query(
+                "SELECT state, COUNT(*) FROM tasks WHERE job_id = $1 GROUP BY state",
+                &[&job],
+            )
+            .await?
+        {
+            record.tasks.add(r.get(0), r.get(1));
+        }
+        Ok(record)
+    }
+
+    pub(super) async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+        let client = self.pool.get().await?;
+        let mut records: Vec<JobRecord> = client
+            .query(
+                &format!("SELECT {JOB_COLUMNS} FROM jobs ORDER BY id DESC"),
+                &[],
+            )
+            .await?
+            .iter()
+            .map(job_from_row)
+            .collect();
+        let index: std::collections::HashMap<i64, usize> =
+            records.iter().enumerate().map(|(i, r)| (r.id, i)).collect();
+        for r in client
+            .query(
+                "SELECT job_id, state, COUNT(*) FROM tasks GROUP BY job_id, state",
+                &[],
+            )
+            .await?
+        {
+            if let Some(&i) = index.get(&r.get::<_, i64>(0)) {
+                records[i].tasks.add(r.get(1), r.get(2));
+            }
+        }
+        Ok(records)
+    }
+
+    pub(super) async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
+        let client = self.pool.get().await?;
+        let rows = client
+            .query(
+                &format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = $1 ORDER BY frame"),
+                &[&job],
+            )
+            .await?;
+        Ok(rows.iter().map(frame_from_row).collect())
+    }
+
+    pub(super) async fn frame(
+        &self,
+        job: i64,
+        frame: u32,
+    ) -> Result<Option<FrameRecord>, StoreError> {
+        let client = self.pool.get().await?;
+        let row = client
+            .query_opt(
+                &format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = $1 AND frame = $2"),
+                &[&job, &i64::from(frame)],
+            )
+            .await?;
+        Ok(row.as_ref().map(frame_from_row))
+    }
+
+    pub(super) async fn scene(&self, job: i64) -> Result<String, StoreError> {
+        let client = self.pool.get().await?;
+        Ok(client
+            .query_opt("SELECT scene FROM jobs WHERE id = $1", &[&job])
+            .await?
+            .ok_or(StoreError::NoSuchJob(job))?
+            .get(0))
+    }
+
+    pub(super) async fn update(
+        &self,
+        job: i64,
+        priority: Option<i64>,
+        name: Option<&str>,
+    ) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            let changed = tx
+                .execute(
+                    "UPDATE jobs SET priority = COALESCE($2, priority), name = COALESCE($3, name) WHERE id = $1",
+                    &[&job, &priority, &name],
+                )
+                .await?;
+            if changed == 0 {
+                return Err(StoreError::NoSuchJob(job));
+            }
+            // A changed priority can make work available to a waiting
+            // worker: let one look.
+            announce(&tx, 1).await?;
+        })
+    }
+
+    /// The state of a job, locking its row for the transaction.
+    async fn locked_state(
+        tx: &deadpool_postgres::Transaction<'_>,
+        job: i64,
+    ) -> Result<String, StoreError> {
+        Ok(tx
+            .query_opt("SELECT state FROM jobs WHERE id = $1 FOR UPDATE", &[&job])
+            .await?
+            .ok_or(StoreError::NoSuchJob(job))?
+            .get(0))
+    }
+
+    pub(super) async fn cancel(&self, job: i64) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            let state = Self::locked_state(&tx, job).await?;
+            if state != "queued" && state != "running" {
+                return Err(StoreError::WrongState {
+                    job,
+                    state,
+                    why: "only a queued or running job can be cancelled",
+                });
+            }
+            tx.execute("UPDATE jobs SET state = 'cancelled' WHERE id = $1", &[&job])
+                .await?;
+            tx.execute(
+                "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL, epoch = epoch + 1
+                 WHERE job_id = $1 AND state = 'leased'",
+                &[&job],
+            )
+            .await?;
+        })
+    }
+
+    pub(super) async fn retry(&self, job: i64) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            let state = Self::locked_state(&tx, job).await?;
+            if state != "failed" && state != "cancelled" {
+                return Err(StoreError::WrongState {
+                    job,
+                    state,
+                    why: "only a failed or cancelled job can be retried",
+                });
+            }
+            let queued = tx
+                .execute(
+                    "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL, worker = NULL,
+                        lease_expires = NULL, epoch = epoch + 1
+                     WHERE job_id = $1 AND state != 'done'",
+                    &[&job],
+                )
+                .await?;
+            tx.execute("DELETE FROM failures WHERE job_id = $1", &[&job])
+                .await?;
+            tx.execute(
+                "UPDATE jobs SET state = 'running', error = NULL WHERE id = $1",
+                &[&job],
+            )
+            .await?;
+            announce(&tx, queued as usize).await?;
+        })
+    }
+
+    pub(super) async fn delete(&self, job: i64) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            tx.execute("DELETE FROM failures WHERE job_id = $1", &[&job])
+                .await?;
+            if tx
+                .execute("DELETE FROM jobs WHERE id = $1", &[&job])
+                .await?
+                == 0
+            {
+                return Err(StoreError::NoSuchJob(job));
+            }
+        })
+    }
+
+    pub(super) async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            // The job's row is locked first, so that two replicas writing
+            // its last two frames at once cannot both miss the other's.
+            Self::locked_state(&tx, job).await?;
+            tx.execute(
+                "UPDATE frames SET written = true, assembly_expires = NULL WHERE job_id = $1 AND frame = $2",
+                &[&job, &i64::from(frame)],
+            )
+            .await?;
+            tx.execute(
+                "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running')
+                   AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written)",
+                &[&job],
+            )
+            .await?;
+        })
+    }
+
+    pub(super) async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
+        let client = self.pool.get().await?;
+        let mut counts = TaskCounts::default();
+        for r in client
+            .query("SELECT state, COUNT(*) FROM tasks GROUP BY state", &[])
+            .await?
+        {
+            counts.add(r.get(0), r.get(1));
+        }
+        let depth = client
+            .query_one(
+                "SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
+                 WHERE t.state = 'queued' AND j.state IN ('queued', 'running')",
+                &[],
+            )
+            .await?
+            .get(0);
+        Ok((counts, depth))
+    }
+
+    pub(super) async fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError> {
+        let client = self.pool.get().await?;
+        Ok(client
+            .query(
+                "SELECT state, COUNT(*) FROM jobs GROUP BY state ORDER BY state",
+                &[],
+            )
+            .await?
+            .iter()
+            .map(|r| (r.get(0), r.get(1)))
+            .collect())
+    }
+}

@@ -1,0 +1,21 @@
+-- Replicas: who assembles a finished frame, the acceptance record of every
+-- tile, and the workers seen. Additive only, so binaries of schema 1 still
+-- run on it.
+ALTER TABLE frames ADD COLUMN assembly_replica TEXT;
+ALTER TABLE frames ADD COLUMN assembly_expires DOUBLE PRECISION;
+CREATE INDEX frames_pending ON frames(job_id) WHERE NOT written;
+CREATE TABLE acceptances (
+    task_id BIGINT NOT NULL REFERENCES tasks(id) ON DELETE CASCADE,
+    epoch BIGINT NOT NULL,
+    job_id BIGINT NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+    worker TEXT NOT NULL,
+    replica TEXT NOT NULL,
+    accepted_at DOUBLE PRECISION NOT NULL,
+    PRIMARY KEY (task_id, epoch)
+);
+CREATE INDEX acceptances_by_job ON acceptances(job_id, accepted_at);
+CREATE TABLE workers (
+    name TEXT PRIMARY KEY,
+    build TEXT NOT NULL,
+    last_seen DOUBLE PRECISION NOT NULL
+);

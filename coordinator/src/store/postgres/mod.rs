@@ -1,0 +1,406 @@
+//! The shared store: PostgreSQL, any number of coordinator replicas.
+//!
+//! Rules every method keeps:
+//! - A transaction is a few statements and holds no lock while anything
+//!   but the database works: no tile is decoded, stored or rendered inside
+//!   one. The default isolation (READ COMMITTED) is enough because every
+//!   check-and-change either locks the rows it checks (`FOR UPDATE`,
+//!   `SKIP LOCKED` when claiming tasks or frames) or is one statement whose
+//!   `WHERE` is re-checked on the row it changes.
+//! - Fencing is the SQLite store's: a lease is live while its task is
+//!   `leased` under its epoch and its job runnable, checked in the same
+//!   statement that changes the task.
+//! - Sweeps (`expire`, `claim_pending_frames`) change only rows that still
+//!   match once locked, so every replica may run them at once.
+//! - A transaction that loses a race PostgreSQL detects (serialization
+//!   failure, deadlock, a unique key taken meanwhile) is run again, up to
+//!   [`ATTEMPTS`] times.
+//! - Tasks freed (queued, retried, released, failed back, expired) are
+//!   announced with `pg_notify('dusk_work', N)` inside the transaction,
+//!   so the announcement goes out exactly when they become visible; every
+//!   replica's LISTEN connection ([`listen`]) wakes N of its waiters.
+//!
+//! Pool: `--database-pool` connections per replica (16 by default) plus
+//! one LISTEN connection, so N replicas need N × 17 of the server's
+//! `max_connections` (100 by default) besides other clients.
+
+mod jobs;
+mod leases;
+mod listen;
+mod tiles;
+
+use std::time::Duration;
+
+use async_trait::async_trait;
+use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
+use tokio_postgres::NoTls;
+use tokio_postgres::error::SqlState;
+
+use super::schema::{self, VERSION_TABLE};
+use super::{
+    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
+    PendingFrame, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters, WorkerBuilds,
+    WorkerId,
+};
+
+const STORE: &str = "postgres";
+
+/// How often a transaction that lost a race is tried in all.
+pub(crate) const ATTEMPTS: u32 = 6;
+
+/// Connections per replica unless `--database-pool` says otherwise.
+pub const DEFAULT_POOL: usize = 16;
+
+/// The channel freed tasks are announced on.
+const CHANNEL: &str = "dusk_work";
+
+/// The advisory lock migrations run under ("dusk" in ASCII).
+const MIGRATION_LOCK: i64 = 0x6475_736b;
+
+impl From<tokio_postgres::Error> for StoreError {
+    fn from(e: tokio_postgres::Error) -> Self {
+        match e.code() {
+            Some(code) => Self::Database {
+                store: STORE,
+                message: e
+                    .as_db_error()
+                    .map_or_else(|| e.to_string(), |d| d.to_string()),
+                retry: [
+                    SqlState::T_R_SERIALIZATION_FAILURE,
+                    SqlState::T_R_DEADLOCK_DETECTED,
+                    SqlState::UNIQUE_VIOLATION,
+                ]
+                .contains(code),
+            },
+            // No SQLSTATE: the connection broke or could not be made.
+            None => Self::Unavailable {
+                store: STORE,
+                message: e.to_string(),
+            },
+        }
+    }
+}
+
+impl From<deadpool_postgres::PoolError> for StoreError {
+    fn from(e: deadpool_postgres::PoolError) -> Self {
+        match e {
+            deadpool_postgres::PoolError::Backend(e) => e.into(),
+            other => Self::Unavailable {
+                store: STORE,
+                message: other.to_string(),
+            },
+        }
+    }
+}
+
+/// Runs `$body` in a transaction `$tx` of `$store`, committing it, and
+/// runs it again (on a new transaction) when it lost a race. `$body` may
+/// use `?` and `return`: both leave the transaction, which rolls back.
+macro_rules! transaction {
+    ($store:expr, |$tx:ident| $body:block) => {{
+        let mut attempt = 1;
+        loop {
+            let result: Result<_, StoreError> = async {
+                let mut client = $store.pool.get().await?;
+                let $tx = client.transaction().await?;
+                let out = $body;
+                $tx.commit().await?;
+                Ok(out)
+            }
+            .await;
+            match result {
+                Err(e) if e.may_retry() && attempt < $crate::store::postgres::ATTEMPTS => {
+                    attempt += 1;
+                    tokio::time::sleep(std::time::Duration::from_millis(u64::from(attempt) * 2))
+                        .await;
+                }
+                other => break other,
+            }
+        }
+    }};
+}
+pub(super) use transaction;
+
+/// The shared store.
+#[derive(Debug)]
+pub struct PostgresStore {
+    pool: Pool,
+    waiters: std::sync::Arc<Waiters>,
+    listener: tokio::task::JoinHandle<()>,
+}
+
+impl Drop for PostgresStore {
+    fn drop(&mut self) {
+        self.listener.abort();
+    }
+}
+
+impl PostgresStore {
+    /// Connects to `url` with the default pool size, migrating its schema.
+    pub async fn connect(url: &str) -> Result<Self, StoreError> {
+        Self::connect_with(url, DEFAULT_POOL).await
+    }
+
+    /// Connects with `pool` connections (plus one for LISTEN).
+    pub async fn connect_with(url: &str, pool: usize) -> Result<Self, StoreError> {
+        let config: tokio_postgres::Config = url
+            .parse()
+            .map_err(|e| StoreError::Schema(format!("--database {}: {e}", super::redact(url))))?;
+        let manager = Manager::from_config(
+            config.clone(),
+            NoTls,
+            ManagerConfig {
+                recycling_method: RecyclingMethod::Fast,
+            },
+        );
+        let pool = Pool::builder(manager)
+            .max_size(pool.max(1))
+            .runtime(Runtime::Tokio1)
+            .wait_timeout(Some(Duration::from_secs(10)))
+            .create_timeout(Some(Duration::from_secs(5)))
+            .recycle_timeout(Some(Duration::from_secs(5)))
+            .build()
+            .map_err(|e| StoreError::Schema(format!("database pool: {e}")))?;
+        let unreachable = |e: StoreError| match e {
+            StoreError::Unavailable { message, .. } => StoreError::Unavailable {
+                store: STORE,
+                message: format!("cannot connect to {}: {message}", super::redact(url)),
+            },
+            other => other,
+        };
+        migrate(&pool).await.map_err(unreachable)?;
+        let waiters = std::sync::Arc::new(Waiters::default());
+        let listener = tokio::spawn(listen::run(config, waiters.clone()));
+        Ok(Self {
+            pool,
+            waiters,
+            listener,
+        })
+    }
+}
+
+impl StoreError {
+    /// Whether the transaction lost a race and may be run again.
+    fn may_retry(&self) -> bool {
+        matches!(self, Self::Database { retry: true, .. })
+    }
+}
+
+/// Brings the schema to this binary's version, once even when replicas
+/// start together (or refuses it).
+async fn migrate(pool: &Pool) -> Result<(), StoreError> {
+    let mut client = pool.get().await?;
+    let tx = client.transaction().await?;
+    tx.execute("SELECT pg_advisory_xact_lock($1)", &[&MIGRATION_LOCK])
+        .await?;
+    tx.batch_execute(VERSION_TABLE).await?;
+    let row = tx
+        .query_opt(
+            "SELECT version, compatible_from FROM dusk_schema ORDER BY version DESC LIMIT 1",
+            &[],
+        )
+        .await?;
+    let (version, compatible_from): (i64, i64) = row.map_or((0, 0), |r| (r.get(0), r.get(1)));
+    let plan = schema::plan(STORE, version, compatible_from)?;
+    for migration in &plan {
+        tx.batch_execute(migration.postgres).await?;
+        tx.execute(
+            "INSERT INTO dusk_schema VALUES ($1, $2, $3)",
+            &[
+                &migration.version,
+                &migration.compatible_from,
+                &crate::state::now(),
+            ],
+        )
+        .await?;
+    }
+    tx.commit().await?;
+    if !plan.is_empty() {
+        tracing::info!(
+            from = version,
+            to = schema::SCHEMA_VERSION,
+            "postgres schema migrated"
+        );
+    }
+    Ok(())
+}
+
+/// A BIGINT column as a u32 (frame numbers, pixel sizes: in range by
+/// construction).
+fn u32_of(v: i64) -> u32 {
+    u32::try_from(v).unwrap_or(u32::MAX)
+}
+
+/// Announces `tasks` freed tasks to every replica when `tx` commits.
+async fn announce(tx: &deadpool_postgres::Transaction<'_>, tasks: usize) -> Result<(), StoreError> {
+    if tasks > 0 {
+        tx.execute("SELECT pg_notify($1, $2)", &[&CHANNEL, &tasks.to_string()])
+            .await?;
+    }
+    Ok(())
+}
+
+#[async_trait]
+impl Store for PostgresStore {
+    fn kind(&self) -> &'static str {
+        STORE
+    }
+
+    fn waiters(&self) -> &Waiters {
+        &self.waiters
+    }
+
+    async fn ping(&self) -> Result<(), StoreError> {
+        let client = self.pool.get().await?;
+        client.query_one("SELECT 1", &[]).await?;
+        Ok(())
+    }
+
+    async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError> {
+        self.create_job(job).await
+    }
+
+    async fn job(&self, job: i64) -> Result<JobRecord, StoreError> {
+        self.job(job).await
+    }
+
+    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+        self.jobs().await
+    }
+
+    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
+        self.frames(job).await
+    }
+
+    async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError> {
+        self.frame(job, frame).await
+    }
+
+    async fn scene(&self, job: i64) -> Result<String, StoreError> {
+        self.scene(job).await
+    }
+
+    async fn update(
+        &self,
+        job: i64,
+        priority: Option<i64>,
+        name: Option<&str>,
+    ) -> Result<(), StoreError> {
+        self.update(job, priority, name).await
+    }
+
+    async fn cancel(&self, job: i64) -> Result<(), StoreError> {
+        self.cancel(job).await
+    }
+
+    async fn retry(&self, job: i64) -> Result<(), StoreError> {
+        self.retry(job).await
+    }
+
+    async fn delete(&self, job: i64) -> Result<(), StoreError> {
+        self.delete(job).await
+    }
+
+    async fn expire(&self, now: f64) -> Result<usize, StoreError> {
+        self.expire(now).await
+    }
+
+    async fn lease(
+        &self,
+        worker: WorkerId<'_>,
+        now: f64,
+        seconds: f64,
+    ) -> Result<Option<Lease>, StoreError> {
+        self.lease(worker, now, seconds).await
+    }
+
+    async fn heartbeat(
+        &self,
+        task: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<(), StoreError> {
+        self.heartbeat(task, epoch, now, seconds).await
+    }
+
+    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
+        self.release(task, epoch).await
+    }
+
+    async fn fail(
+        &self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        message: &str,
+    ) -> Result<(), StoreError> {
+        self.fail(task, epoch, worker, message).await
+    }
+
+    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
+        self.task_place(task).await
+    }
+
+    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
+        self.check_live(task, epoch).await
+    }
+
+    async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError> {
+        self.accepted_under(task, epoch).await
+    }
+
+    async fn accept_tile(
+        &self,
+        task: i64,
+        epoch: i64,
+        report: &TileReport,
+        by: Acceptor<'_>,
+    ) -> Result<AcceptedBy, StoreError> {
+        self.accept_tile(task, epoch, report, by).await
+    }
+
+    async fn done_tiles(&self, job: i64, frame: u32) -> Result<Vec<DoneTile>, StoreError> {
+        self.done_tiles(job, frame).await
+    }
+
+    async fn acceptances(&self, job: i64) -> Result<Vec<Acceptance>, StoreError> {
+        self.acceptances(job).await
+    }
+
+    async fn claim_pending_frames(
+        &self,
+        replica: &str,
+        now: f64,
+    ) -> Result<Vec<PendingFrame>, StoreError> {
+        self.claim_pending_frames(replica, now).await
+    }
+
+    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
+        self.mark_written(job, frame).await
+    }
+
+    async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
+        self.task_totals().await
+    }
+
+    async fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError> {
+        self.job_totals().await
+    }
+
+    async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError> {
+        self.tiles_per_second(job, now).await
+    }
+
+    async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
+        self.worker_seen(worker, now).await
+    }
+
+    async fn worker_builds(
+        &self,
+        build: Option<&str>,
+        now: f64,
+    ) -> Result<WorkerBuilds, StoreError> {
+        self.worker_builds(build, now).await
+    }
+}

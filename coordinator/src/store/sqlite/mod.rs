@@ -1,0 +1,460 @@
+//! The embedded store: SQLite, one coordinator.
+//!
+//! Every change is one `IMMEDIATE` transaction with `synchronous = FULL`
+//! in WAL mode, so a killed coordinator loses nothing it acknowledged.
+//! SQLite serialises writers, so the queue's checks and changes need no
+//! row locks. The connection sits behind a mutex and every call runs on
+//! tokio's blocking pool, since SQLite's calls (with their fsyncs) must not
+//! stall the async runtime. One coordinator owns the file: at open it drops
+//! the assembly claims its last run left, and finishes those frames itself.
+
+mod jobs;
+mod leases;
+mod tiles;
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use async_trait::async_trait;
+use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
+
+use super::schema::{self, VERSION_TABLE};
+use super::{
+    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
+    PendingFrame, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters, WorkerBuilds,
+    WorkerId,
+};
+
+const STORE: &str = "sqlite";
+
+impl From<rusqlite::Error> for StoreError {
+    fn from(e: rusqlite::Error) -> Self {
+        Self::Database {
+            store: STORE,
+            message: e.to_string(),
+            retry: false,
+        }
+    }
+}
+
+/// The queue over one SQLite connection (synchronous; [`SqliteStore`] is
+/// its async face).
+#[derive(Debug)]
+pub struct SqliteQueue {
+    db: Connection,
+}
+
+impl SqliteQueue {
+    /// Opens (creating and migrating if needed) the database at `path`.
+    pub fn open(path: &Path) -> Result<Self, StoreError> {
+        Self::init(Connection::open(path)?)
+    }
+
+    /// A queue that lives in memory (tests).
+    pub fn in_memory() -> Result<Self, StoreError> {
+        Self::init(Connection::open_in_memory()?)
+    }
+
+    fn init(db: Connection) -> Result<Self, StoreError> {
+        db.pragma_update(None, "journal_mode", "WAL")?;
+        db.pragma_update(None, "synchronous", "FULL")?;
+        db.pragma_update(None, "foreign_keys", "ON")?;
+        db.busy_timeout(std::time::Duration::from_secs(10))?;
+        let mut queue = Self { db };
+        queue.migrate()?;
+        queue.db.execute(
+            "UPDATE frames SET assembly_replica = NULL, assembly_expires = NULL
+             WHERE written = 0 AND assembly_expires IS NOT NULL",
+            [],
+        )?;
+        Ok(queue)
+    }
+
+    /// Brings the schema to this binary's version (or refuses it).
+    fn migrate(&mut self) -> Result<(), StoreError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        tx.execute(VERSION_TABLE, [])?;
+        let (mut version, compatible_from): (i64, i64) = tx
+            .query_row(
+                "SELECT version, compatible_from FROM dusk_schema ORDER BY version DESC LIMIT 1",
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?
+            .unwrap_or((0, 0));
+        if version == 0 {
+            // A database from before schemas were versioned is version 1.
+            let legacy: bool = tx.query_row(
+                "SELECT EXISTS (SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'jobs')",
+                [],
+                |r| r.get(0),
+            )?;
+            if legacy {
+                tx.execute(
+                    "INSERT INTO dusk_schema VALUES (1, 1, ?1)",
+                    params![crate::state::now()],
+                )?;
+                version = 1;
+            }
+        }
+        for migration in schema::plan(STORE, version, compatible_from)? {
+            tx.execute_batch(migration.sqlite)?;
+            tx.execute(
+                "INSERT INTO dusk_schema VALUES (?1, ?2, ?3)",
+                params![
+                    migration.version,
+                    migration.compatible_from,
+                    crate::state::now()
+                ],
+            )?;
+        }
+        tx.commit()?;
+        Ok(())
+    }
+
+    /// Returns expired leases to the queue; how many.
+    pub fn expire(&mut self, now: f64) -> Result<usize, StoreError> {
+        Ok(self.db.execute(
+            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+             WHERE state = 'leased' AND lease_expires < ?1",
+            params![now],
+        )?)
+    }
+
+    /// Task counts by state over all jobs, and the queue depth.
+    pub fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
+        let counts = jobs::task_counts(
+            &self.db,
+            "SELECT state, COUNT(*) FROM tasks GROUP BY state",
+            [],
+        )?;
+        let depth = self.db.query_row(
+            "SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
+             WHERE t.state = 'queued' AND j.state IN ('queued', 'running')",
+            [],
+            |r| r.get(0),
+        )?;
+        Ok((counts, depth))
+    }
+
+    /// Jobs by state over all jobs.
+    pub fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError> {
+        let mut q = self
+            .db
+            .prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state ORDER BY state")?;
+        let rows = q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// Records that a worker asked for work.
+    pub fn worker_seen(&mut self, name: &str, build: &str, now: f64) -> Result<(), StoreError> {
+        self.db.execute(
+            "INSERT INTO workers (name, build, last_seen) VALUES (?1, ?2, ?3)
+             ON CONFLICT (name) DO UPDATE SET build = excluded.build,
+                last_seen = MAX(last_seen, excluded.last_seen)",
+            params![name, build, now],
+        )?;
+        Ok(())
+    }
+
+    /// Recent workers by whether their build can take a job's tasks.
+    pub fn worker_builds(&self, build: Option<&str>, now: f64) -> Result<WorkerBuilds, StoreError> {
+        let (compatible, other): (i64, i64) = self.db.query_row(
+            "SELECT COALESCE(SUM(?1 IS NULL OR build = ?1), 0), COALESCE(SUM(?1 IS NOT NULL AND build != ?1), 0)
+             FROM workers WHERE last_seen >= ?2",
+            params![build, now - super::RECENT_SECONDS],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )?;
+        Ok(WorkerBuilds {
+            compatible: compatible as usize,
+            other: other as usize,
+        })
+    }
+
+    fn job_state(&self, job: i64) -> Result<String, StoreError> {
+        self.db
+            .query_row("SELECT state FROM jobs WHERE id = ?1", params![job], |r| {
+                r.get(0)
+            })
+            .optional()?
+            .ok_or(StoreError::NoSuchJob(job))
+    }
+}
+
+/// The embedded store: a [`SqliteQueue`] run on the blocking pool.
+#[derive(Debug, Clone)]
+pub struct SqliteStore {
+    queue: Arc<Mutex<SqliteQueue>>,
+    waiters: Arc<Waiters>,
+}
+
+impl SqliteStore {
+    /// Opens (creating and migrating if needed) the database at `path`.
+    pub async fn open(path: &Path) -> Result<Self, StoreError> {
+        let path = path.to_path_buf();
+        let queue = tokio::task::spawn_blocking(move || SqliteQueue::open(&path))
+            .await
+            .map_err(|e| StoreError::Database {
+                store: STORE,
+                message: e.to_string(),
+                retry: false,
+            })??;
+        Ok(Self::new(queue))
+    }
+
+    /// A store that lives in memory (tests).
+    pub fn in_memory() -> Result<Self, StoreError> {
+        Ok(Self::new(SqliteQueue::in_memory()?))
+    }
+
+    fn new(queue: SqliteQueue) -> Self {
+        Self {
+            queue: Arc::new(Mutex::new(queue)),
+            waiters: Arc::default(),
+        }
+    }
+
+    /// Runs `f` on the queue on the blocking pool. A panic while the lock
+    /// was held leaves SQLite's state consistent (every change is a
+    /// transaction), so poisoning is ignored.
+    async fn run<T, F>(&self, f: F) -> Result<T, StoreError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&mut SqliteQueue) -> Result<T, StoreError> + Send + 'static,
+    {
+        let queue = self.queue.clone();
+        tokio::task::spawn_blocking(move || {
+            let mut q = queue.lock().unwrap_or_else(|p| p.into_inner());
+            f(&mut q)
+        })
+        .await
+        .map_err(|e| StoreError::Database {
+            store: STORE,
+            message: format!("a store call panicked: {e}"),
+            retry: false,
+        })?
+    }
+
+    /// Like [`Self::run`], then wakes one waiter per task the call freed.
+    async fn freeing<T, F>(&self, f: F, freed: impl Fn(&T) -> usize) -> Result<T, StoreError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&mut SqliteQueue) -> Result<T, StoreError> + Send + 'static,
+    {
+        let out = self.run(f).await?;
+        self.waiters.wake(freed(&out));
+        Ok(out)
+    }
+}
+
+#[async_trait]
+impl Store for SqliteStore {
+    fn kind(&self) -> &'static str {
+        STORE
+    }
+
+    fn waiters(&self) -> &Waiters {
+        &self.waiters
+    }
+
+    async fn ping(&self) -> Result<(), StoreError> {
+        self.run(|q| Ok(q.db.query_row("SELECT 1", [], |_| Ok(()))?))
+            .await
+    }
+
+    async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError> {
+        let job = job.clone();
+        let tasks = job.frames.len() * job.split.tiles(job.width, job.height).len();
+        self.freeing(
+            move |q| q.create_job(&job),
+            |(_, new)| if *new { tasks } else { 0 },
+        )
+        .await
+    }
+
+    async fn job(&self, job: i64) -> Result<JobRecord, StoreError> {
+        self.run(move |q| q.job(job)).await
+    }
+
+    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+        self.run(|q| q.jobs()).await
+    }
+
+    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
+        self.run(move |q| q.frames(job)).await
+    }
+
+    async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError> {
+        self.run(move |q| q.frame(job, frame)).await
+    }
+
+    async fn scene(&self, job: i64) -> Result<String, StoreError> {
+        self.run(move |q| q.scene(job)).await
+    }
+
+    async fn update(
+        &self,
+        job: i64,
+        priority: Option<i64>,
+        name: Option<&str>,
+    ) -> Result<(), StoreError> {
+        let name = name.map(str::to_owned);
+        // A changed priority can make work available to a waiting worker
+        // that another job's build kept out: let one look.
+        self.freeing(move |q| q.update(job, priority, name.as_deref()), |_| 1)
+            .await
+    }
+
+    async fn cancel(&self, job: i64) -> Result<(), StoreError> {
+        self.run(move |q| q.cancel(job)).await
+    }
+
+    async fn retry(&self, job: i64) -> Result<(), StoreError> {
+        self.freeing(move |q| q.retry(job), |n| *n)
+            .await
+            .map(|_| ())
+    }
+
+    async fn delete(&self, job: i64) -> Result<(), StoreError> {
+        self.run(move |q| q.delete(job)).await
+    }
+
+    async fn expire(&self, now: f64) -> Result<usize, StoreError> {
+        self.freeing(move |q| q.expire(now), |n| *n).await
+    }
+
+    async fn lease(
+        &self,
+        worker: WorkerId<'_>,
+        now: f64,
+        seconds: f64,
+    ) -> Result<Option<Lease>, StoreError> {
+        let (name, build) = (worker.name.to_owned(), worker.build.to_owned());
+        self.freeing(
+            move |q| {
+                q.lease(
+                    WorkerId {
+                        name: &name,
+                        build: &build,
+                    },
+                    now,
+                    seconds,
+                )
+            },
+            |_| 0,
+        )
+        .await
+    }
+
+    async fn heartbeat(
+        &self,
+        task: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<(), StoreError> {
+        self.run(move |q| q.heartbeat(task, epoch, now, seconds))
+            .await
+    }
+
+    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
+        self.freeing(move |q| q.release(task, epoch), |_| 1).await
+    }
+
+    async fn fail(
+        &self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        message: &str,
+    ) -> Result<(), StoreError> {
+        let (worker, message) = (worker.to_owned(), message.to_owned());
+        self.freeing(move |q| q.fail(task, epoch, &worker, &message), |_| 1)
+            .await
+    }
+
+    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
+        self.run(move |q| q.task_place(task)).await
+    }
+
+    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
+        self.run(move |q| q.check_live(task, epoch)).await
+    }
+
+    async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError> {
+        self.run(move |q| q.accepted_under(task, epoch)).await
+    }
+
+    async fn accept_tile(
+        &self,
+        task: i64,
+        epoch: i64,
+        report: &TileReport,
+        by: Acceptor<'_>,
+    ) -> Result<AcceptedBy, StoreError> {
+        let (report, replica, now) = (*report, by.replica.to_owned(), by.now);
+        self.run(move |q| {
+            q.accept_tile(
+                task,
+                epoch,
+                &report,
+                Acceptor {
+                    replica: &replica,
+                    now,
+                },
+            )
+        })
+        .await
+    }
+
+    async fn done_tiles(&self, job: i64, frame: u32) -> Result<Vec<DoneTile>, StoreError> {
+        self.run(move |q| q.done_tiles(job, frame)).await
+    }
+
+    async fn acceptances(&self, job: i64) -> Result<Vec<Acceptance>, StoreError> {
+        self.run(move |q| q.acceptances(job)).await
+    }
+
+    async fn claim_pending_frames(
+        &self,
+        replica: &str,
+        now: f64,
+    ) -> Result<Vec<PendingFrame>, StoreError> {
+        let replica = replica.to_owned();
+        self.run(move |q| q.claim_pending_frames(&replica, now))
+            .await
+    }
+
+    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
+        self.run(move |q| q.mark_written(job, frame)).await
+    }
+
+    async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
+        self.run(|q| q.task_totals()).await
+    }
+
+    async fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError> {
+        self.run(|q| q.job_totals()).await
+    }
+
+    async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError> {
+        self.run(move |q| q.tiles_per_second(job, now)).await
+    }
+
+    async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
+        let (name, build) = (worker.name.to_owned(), worker.build.to_owned());
+        self.run(move |q| q.worker_seen(&name, &build, now)).await
+    }
+
+    async fn worker_builds(
+        &self,
+        build: Option<&str>,
+        now: f64,
+    ) -> Result<WorkerBuilds, StoreError> {
+        let build = build.map(str::to_owned);
+        self.run(move |q| q.worker_builds(build.as_deref(), now))
+            .await
+    }
+}

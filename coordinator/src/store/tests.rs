@@ -1,0 +1,639 @@
+//! One queue suite, run on both stores so they cannot drift apart: every
+//! case below runs once on SQLite (a temporary file) and once on
+//! PostgreSQL (a fresh database on the server `DUSK_TEST_POSTGRES` names;
+//! `make unit` starts one). Without that variable the PostgreSQL cases
+//! are skipped with a message, unless `DUSK_REQUIRE_SERVICES=1` (as in
+//! `make test`), which makes them fail instead.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+use super::*;
+
+/// A database the cases open stores on (again, to model a restart).
+struct Db {
+    url: String,
+}
+
+impl Db {
+    async fn open(&self) -> Arc<dyn Store> {
+        open(&self.url).await.unwrap()
+    }
+}
+
+static NEXT: AtomicU32 = AtomicU32::new(0);
+
+fn sqlite_db() -> Db {
+    let dir = std::env::temp_dir().join(format!("dusk-store-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join(format!("{}.sqlite", NEXT.fetch_add(1, Ordering::Relaxed)));
+    for suffix in ["", "-wal", "-shm"] {
+        let _ = std::fs::remove_file(format!("{}{suffix}", file.display()));
+    }
+    Db {
+        url: format!("sqlite:{}", file.display()),
+    }
+}
+
+/// A fresh database on the test server, or `None` (skipped) without one.
+async fn postgres_db() -> Option<Db> {
+    let Ok(base) = std::env::var("DUSK_TEST_POSTGRES") else {
+        assert!(
+            std::env::var("DUSK_REQUIRE_SERVICES").as_deref() != Ok("1"),
+            "DUSK_TEST_POSTGRES is not set but DUSK_REQUIRE_SERVICES=1: run the tests through \
+             `python3 deploy/local/services.py run --postgres -- cargo test` (make unit does)"
+        );
+        eprintln!("skipped: DUSK_TEST_POSTGRES is not set (make unit sets it)");
+        return None;
+    };
+    let name = format!(
+        "dusk_test_{}_{}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    );
+    let (client, connection) = tokio_postgres::connect(&base, tokio_postgres::NoTls)
+        .await
+        .unwrap();
+    tokio::spawn(connection);
+    client
+        .batch_execute(&format!("CREATE DATABASE {name}"))
+        .await
+        .unwrap();
+    let (prefix, _) = base.rsplit_once('/').unwrap();
+    Some(Db {
+        url: format!("{prefix}/{name}"),
+    })
+}
+
+/// Runs each case on both stores.
+macro_rules! on_both_stores {
+    ($($case:ident),* $(,)?) => {
+        mod sqlite {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+                async fn $case() {
+                    super::$case(super::sqlite_db()).await;
+                }
+            )*
+        }
+        mod postgres {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+                async fn $case() {
+                    if let Some(db) = super::postgres_db().await {
+                        super::$case(db).await;
+                    }
+                }
+            )*
+        }
+    };
+}
+
+on_both_stores!(
+    frames_are_handed_out_preview_first_then_by_priority,
+    stale_epochs_are_refused_and_nothing_is_accepted_twice,
+    heartbeats_keep_a_lease_alive,
+    failures_retry_elsewhere_then_fail_the_job_with_the_message,
+    a_worker_that_keeps_failing_is_kept_off_the_job,
+    cancelling_fences_running_leases,
+    state_survives_reopening_the_database,
+    a_retried_submission_returns_the_first_job,
+    a_job_runs_on_the_build_that_started_it,
+    tile_reports_add_up_exactly_in_their_frame,
+    a_released_task_goes_back_without_a_failure,
+    retry_requeues_only_unfinished_tasks,
+    deleting_a_job_fences_its_leases,
+    every_accepted_tile_leaves_one_acceptance_record,
+    the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over,
+    recent_tiles_and_workers_are_counted_from_the_store,
+    concurrent_leases_never_hand_out_a_task_twice,
+    freed_tasks_wake_a_waiter_of_any_store_on_the_database,
+    a_database_newer_than_the_binary_is_refused,
+    a_big_job_is_queued_whole,
+);
+
+fn job(frames: u32, split: TileSplit) -> NewJob {
+    NewJob {
+        name: "shot".into(),
+        priority: 0,
+        frames: (0..frames)
+            .map(|f| (f, 16.0 + f64::from(f) / 10.0))
+            .collect(),
+        width: 100,
+        height: 60,
+        split,
+        max_attempts: 3,
+        scene: "{}".into(),
+        client_token: None,
+        created: 0.0,
+    }
+}
+
+async fn create(q: &dyn Store, job: &NewJob) -> i64 {
+    q.create_job(job).await.unwrap().0
+}
+
+const BUILD: &str = "dusk-renderer 0.1.0+test";
+
+fn w(name: &str) -> WorkerId<'_> {
+    WorkerId { name, build: BUILD }
+}
+
+fn report() -> TileReport {
+    TileReport {
+        wall_seconds: 1.0,
+        cpu_seconds: 2.0,
+        error: dusk_renderer::ErrorSums {
+            variance: 10,
+            pixels: 4,
+            passes: 2,
+        },
+    }
+}
+
+const REPLICA: Acceptor<'static> = Acceptor {
+    replica: "r1",
+    now: 0.0,
+};
+
+async fn complete(q: &dyn Store, task: i64, epoch: i64) -> Result<Accepted, StoreError> {
+    q.accept_tile(task, epoch, &report(), REPLICA)
+        .await
+        .map(|a| a.accepted)
+}
+
+async fn lease(q: &dyn Store, worker: &str, now: f64, seconds: f64) -> Option<Lease> {
+    q.lease(w(worker), now, seconds).await.unwrap()
+}
+
+#[test]
+fn tiles_cover_the_frame_unevenly_at_the_edges() {
+    let t = TileSplit::Tiles(32).tiles(100, 60);
+    assert_eq!(t.len(), 4 * 2);
+    assert_eq!(t[3], [96, 0, 4, 32]);
+    assert_eq!(t[7], [96, 32, 4, 28]);
+    let area: u32 = t.iter().map(|[_, _, w, h]| w * h).sum();
+    assert_eq!(area, 6000);
+    assert_eq!(TileSplit::Frame.tiles(100, 60), vec![[0, 0, 100, 60]]);
+}
+
+async fn frames_are_handed_out_preview_first_then_by_priority(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let a = create(q, &job(9, TileSplit::Frame)).await;
+    let mut frames = Vec::new();
+    for _ in 0..4 {
+        frames.push(lease(q, "w", 0.0, 10.0).await.unwrap().frame);
+    }
+    assert_eq!(frames, [0, 8, 4, 2]);
+    // A higher-priority job jumps the queue; raising the first puts it back in front.
+    let b = create(
+        q,
+        &NewJob {
+            priority: 5,
+            ..job(3, TileSplit::Frame)
+        },
+    )
+    .await;
+    assert_eq!(lease(q, "w", 0.0, 10.0).await.unwrap().job, b);
+    q.update(a, Some(9), None).await.unwrap();
+    assert_eq!(lease(q, "w", 0.0, 10.0).await.unwrap().job, a);
+}
+
+async fn stale_epochs_are_refused_and_nothing_is_accepted_twice(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(1, TileSplit::Frame)).await;
+    let first = lease(q, "slow", 0.0, 5.0).await.unwrap();
+    // The lease expires; the task goes to another worker with a new epoch.
+    let second = lease(q, "fast", 6.0, 5.0).await.unwrap();
+    assert_eq!((second.task, second.epoch), (first.task, first.epoch + 1));
+    assert!(matches!(
+        q.heartbeat(first.task, first.epoch, 6.5, 5.0).await,
+        Err(StoreError::Stale { .. })
+    ));
+    assert!(matches!(
+        complete(q, first.task, first.epoch).await,
+        Err(StoreError::Stale { .. })
+    ));
+    let accepted = complete(q, second.task, second.epoch).await.unwrap();
+    assert!(accepted.frame_complete);
+    assert!(
+        matches!(
+            complete(q, second.task, second.epoch).await,
+            Err(StoreError::Stale { .. })
+        ),
+        "done once"
+    );
+    assert!(q.accepted_under(second.task, second.epoch).await.unwrap());
+    assert!(
+        !q.accepted_under(first.task, first.epoch).await.unwrap(),
+        "the expired lease did not deliver it"
+    );
+    assert_eq!(q.job(j).await.unwrap().state, "running", "until written");
+    q.mark_written(j, 0).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().state, "done");
+    assert!(lease(q, "w", 7.0, 5.0).await.is_none());
+}
+
+async fn heartbeats_keep_a_lease_alive(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    create(q, &job(1, TileSplit::Frame)).await;
+    let l = lease(q, "w", 0.0, 5.0).await.unwrap();
+    q.heartbeat(l.task, l.epoch, 4.0, 5.0).await.unwrap();
+    assert!(
+        lease(q, "other", 8.0, 5.0).await.is_none(),
+        "still leased until 9"
+    );
+    assert_eq!(q.expire(9.5).await.unwrap(), 1);
+    assert_eq!(q.expire(9.5).await.unwrap(), 0, "expiry is idempotent");
+    assert!(lease(q, "other", 9.5, 5.0).await.is_some());
+}
+
+async fn failures_retry_elsewhere_then_fail_the_job_with_the_message(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Frame)).await;
+    let why = "mesh: vertex 3 is not finite";
+    let l = lease(q, "a", 0.0, 10.0).await.unwrap();
+    q.fail(l.task, l.epoch, "a", why).await.unwrap();
+    // Worker a gets the other frame first; b gets the failed one.
+    assert_ne!(lease(q, "a", 0.0, 10.0).await.unwrap().task, l.task);
+    let again = lease(q, "b", 0.0, 10.0).await.unwrap();
+    assert_eq!(again.task, l.task);
+    q.fail(again.task, again.epoch, "b", why).await.unwrap();
+    let last = lease(q, "c", 0.0, 10.0).await.unwrap();
+    q.fail(last.task, last.epoch, "c", why).await.unwrap();
+    let s = q.job(j).await.unwrap();
+    assert_eq!(s.state, "failed");
+    assert!(s.error.unwrap().contains("failed 3 times: mesh: vertex 3"));
+    assert!(
+        lease(q, "d", 0.0, 10.0).await.is_none(),
+        "a failed job hands out nothing"
+    );
+}
+
+async fn a_worker_that_keeps_failing_is_kept_off_the_job(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    create(
+        q,
+        &NewJob {
+            max_attempts: 10,
+            ..job(5, TileSplit::Frame)
+        },
+    )
+    .await;
+    for _ in 0..WORKER_FAILURE_LIMIT {
+        let l = lease(q, "bad", 0.0, 10.0).await.unwrap();
+        q.fail(l.task, l.epoch, "bad", "GPU on fire").await.unwrap();
+    }
+    assert!(lease(q, "bad", 0.0, 10.0).await.is_none());
+    assert!(lease(q, "good", 0.0, 10.0).await.is_some());
+}
+
+async fn cancelling_fences_running_leases(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(3, TileSplit::Tiles(50))).await;
+    let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+    q.cancel(j).await.unwrap();
+    assert!(matches!(
+        complete(q, l.task, l.epoch).await,
+        Err(StoreError::Stale { .. })
+    ));
+    assert!(matches!(
+        q.check_live(l.task, l.epoch).await,
+        Err(StoreError::Stale { .. })
+    ));
+    assert!(lease(q, "w", 0.0, 10.0).await.is_none());
+    assert_eq!(q.job(j).await.unwrap().state, "cancelled");
+    assert!(matches!(
+        q.cancel(999).await,
+        Err(StoreError::NoSuchJob(999))
+    ));
+}
+
+async fn state_survives_reopening_the_database(db: Db) {
+    let (job_id, leased) = {
+        let q = db.open().await;
+        let q = &*q;
+        let j = create(q, &job(4, TileSplit::Tiles(64))).await;
+        let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+        complete(q, l.task, l.epoch).await.unwrap();
+        (j, lease(q, "w", 0.0, 10.0).await.unwrap())
+        // Dropped here without any shutdown: as if killed.
+    };
+    let q = db.open().await;
+    let q = &*q;
+    let s = q.job(job_id).await.unwrap();
+    assert_eq!(
+        (s.tasks.done, s.tasks.leased, s.tasks.queued),
+        (1, 1, 4 * 2 - 2)
+    );
+    // The open lease is still valid after the restart.
+    q.heartbeat(leased.task, leased.epoch, 1.0, 10.0)
+        .await
+        .unwrap();
+    complete(q, leased.task, leased.epoch).await.unwrap();
+}
+
+async fn a_retried_submission_returns_the_first_job(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let tokened = NewJob {
+        client_token: Some("abc".into()),
+        ..job(2, TileSplit::Frame)
+    };
+    let (first, new) = q.create_job(&tokened).await.unwrap();
+    assert!(new);
+    assert_eq!(q.create_job(&tokened).await.unwrap(), (first, false));
+    assert_eq!(q.jobs().await.unwrap().len(), 1);
+    let (other, new) = q.create_job(&job(2, TileSplit::Frame)).await.unwrap();
+    assert!(new && other != first);
+}
+
+async fn a_job_runs_on_the_build_that_started_it(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(3, TileSplit::Frame)).await;
+    lease(q, "a", 0.0, 10.0).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().build.as_deref(), Some(BUILD));
+    let other = WorkerId {
+        name: "b",
+        build: "dusk-renderer 0.1.0+other",
+    };
+    assert!(q.lease(other, 0.0, 10.0).await.unwrap().is_none());
+    assert!(lease(q, "b", 0.0, 10.0).await.is_some());
+}
+
+async fn tile_reports_add_up_exactly_in_their_frame(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(1, TileSplit::Tiles(50))).await;
+    let mut complete_flags = Vec::new();
+    while let Some(l) = lease(q, "w", 0.0, 10.0).await {
+        complete_flags.push(complete(q, l.task, l.epoch).await.unwrap().frame_complete);
+    }
+    assert_eq!(complete_flags, [false, false, false, true]);
+    let f = q.frame(j, 0).await.unwrap().unwrap();
+    assert_eq!((f.tiles_done, f.tiles_total), (4, 4));
+    assert_eq!((f.wall_seconds, f.cpu_seconds), (4.0, 8.0));
+    assert_eq!(f.error.variance, 40);
+    assert_eq!((f.error.pixels, f.error.passes), (16, 2));
+    assert_eq!(f.time, 16.0);
+    assert_eq!(q.done_tiles(j, 0).await.unwrap().len(), 4);
+    assert_eq!(q.frames(j).await.unwrap(), vec![f]);
+}
+
+async fn a_released_task_goes_back_without_a_failure(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(1, TileSplit::Frame)).await;
+    let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+    q.release(l.task, l.epoch).await.unwrap();
+    assert!(matches!(
+        q.release(l.task, l.epoch).await,
+        Err(StoreError::Stale { .. })
+    ));
+    let again = lease(q, "w", 0.0, 10.0).await.unwrap();
+    assert_eq!((again.task, again.epoch), (l.task, l.epoch + 1));
+    assert_eq!(q.job(j).await.unwrap().tasks.leased, 1);
+}
+
+async fn retry_requeues_only_unfinished_tasks(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(3, TileSplit::Frame)).await;
+    let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+    complete(q, l.task, l.epoch).await.unwrap();
+    assert!(matches!(
+        q.retry(j).await,
+        Err(StoreError::WrongState { .. })
+    ));
+    q.cancel(j).await.unwrap();
+    assert!(matches!(
+        q.cancel(j).await,
+        Err(StoreError::WrongState { .. })
+    ));
+    q.retry(j).await.unwrap();
+    let r = q.job(j).await.unwrap();
+    assert_eq!(
+        (r.state.as_str(), r.tasks.done, r.tasks.queued),
+        ("running", 1, 2)
+    );
+    let mut frames = Vec::new();
+    while let Some(next) = lease(q, "w", 0.0, 10.0).await {
+        frames.push(next.frame);
+        complete(q, next.task, next.epoch).await.unwrap();
+    }
+    assert_eq!(frames.len(), 2, "the finished frame is not rendered again");
+    assert!(!frames.contains(&l.frame));
+}
+
+async fn deleting_a_job_fences_its_leases(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Frame)).await;
+    let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+    q.delete(j).await.unwrap();
+    assert!(matches!(q.job(j).await, Err(StoreError::NoSuchJob(_))));
+    assert!(matches!(
+        complete(q, l.task, l.epoch).await,
+        Err(StoreError::Stale { .. })
+    ));
+    assert!(matches!(q.delete(j).await, Err(StoreError::NoSuchJob(_))));
+    let next = create(q, &job(1, TileSplit::Frame)).await;
+    assert!(next > j, "a deleted job's id is not reused");
+}
+
+async fn every_accepted_tile_leaves_one_acceptance_record(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Tiles(50))).await;
+    let mut tasks = Vec::new();
+    while let Some(l) = lease(q, "w", 0.0, 10.0).await {
+        let by = Acceptor {
+            replica: if l.task % 2 == 0 { "r1" } else { "r2" },
+            now: 5.0,
+        };
+        q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+        assert!(q.accept_tile(l.task, l.epoch, &report(), by).await.is_err());
+        tasks.push((l.task, l.epoch));
+    }
+    let records = q.acceptances(j).await.unwrap();
+    let got: Vec<(i64, i64)> = records.iter().map(|a| (a.task, a.epoch)).collect();
+    tasks.sort_unstable();
+    assert_eq!(got, tasks, "one record per tile, none twice");
+    assert!(
+        records
+            .iter()
+            .all(|a| a.worker == "w" && a.accepted_at == 5.0)
+    );
+    assert!(records.iter().any(|a| a.replica == "r2"));
+}
+
+async fn the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Frame)).await;
+    let first = lease(q, "w", 0.0, 10.0).await.unwrap();
+    let by = Acceptor {
+        replica: "r1",
+        now: 100.0,
+    };
+    assert!(
+        q.accept_tile(first.task, first.epoch, &report(), by)
+            .await
+            .unwrap()
+            .accepted
+            .frame_complete
+    );
+    // r1 holds the claim: no sweep takes the frame while it is live.
+    assert!(
+        q.claim_pending_frames("r2", 110.0)
+            .await
+            .unwrap()
+            .is_empty()
+    );
+    // r1 died: once its claim lapses, exactly one sweep takes it over.
+    let late = 100.0 + ASSEMBLY_CLAIM_SECONDS + 1.0;
+    let taken = q.claim_pending_frames("r2", late).await.unwrap();
+    assert_eq!(
+        taken,
+        vec![PendingFrame {
+            job: j,
+            frame: first.frame,
+            size: (100, 60)
+        }]
+    );
+    assert!(q.claim_pending_frames("r3", late).await.unwrap().is_empty());
+    q.mark_written(j, first.frame).await.unwrap();
+    let much_later = late + 10.0 * ASSEMBLY_CLAIM_SECONDS;
+    assert!(
+        q.claim_pending_frames("r3", much_later)
+            .await
+            .unwrap()
+            .is_empty(),
+        "a written frame is never pending"
+    );
+    assert_eq!(q.job(j).await.unwrap().frames_done, 1);
+}
+
+async fn recent_tiles_and_workers_are_counted_from_the_store(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(5, TileSplit::Frame)).await;
+    for i in 0..5 {
+        let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+        let by = Acceptor {
+            replica: "r",
+            now: 100.0 + f64::from(i) * 0.5,
+        };
+        q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+    }
+    let rate = q.tiles_per_second(j, 102.0).await.unwrap();
+    assert!((rate - 2.0).abs() < 1e-9, "{rate}");
+    assert_eq!(q.tiles_per_second(j, 500.0).await.unwrap(), 0.0);
+    q.worker_seen(w("a"), 100.0).await.unwrap();
+    q.worker_seen(
+        WorkerId {
+            name: "b",
+            build: "other",
+        },
+        100.0,
+    )
+    .await
+    .unwrap();
+    q.worker_seen(w("old"), 10.0).await.unwrap();
+    let b = q.worker_builds(Some(BUILD), 101.0).await.unwrap();
+    assert_eq!((b.compatible, b.other), (1, 1), "old is not recent");
+    assert_eq!(q.worker_builds(None, 101.0).await.unwrap().compatible, 2);
+}
+
+async fn concurrent_leases_never_hand_out_a_task_twice(db: Db) {
+    let q = db.open().await;
+    let j = create(&*q, &job(40, TileSplit::Frame)).await;
+    let mut workers = Vec::new();
+    for i in 0..8 {
+        let q = q.clone();
+        workers.push(tokio::spawn(async move {
+            let name = format!("w{i}");
+            let mut got = Vec::new();
+            while let Some(l) = q.lease(w(&name), 0.0, 60.0).await.unwrap() {
+                got.push(l.task);
+                q.accept_tile(l.task, l.epoch, &report(), REPLICA)
+                    .await
+                    .unwrap();
+            }
+            got
+        }));
+    }
+    let mut all = Vec::new();
+    for h in workers {
+        all.extend(h.await.unwrap());
+    }
+    all.sort_unstable();
+    let len = all.len();
+    all.dedup();
+    assert_eq!((len, all.len()), (40, 40), "every task once");
+    assert_eq!(q.job(j).await.unwrap().tasks.done, 40);
+}
+
+async fn freed_tasks_wake_a_waiter_of_any_store_on_the_database(db: Db) {
+    let a = db.open().await;
+    // Another replica on the same database (SQLite has one coordinator).
+    let b = if a.kind() == "postgres" {
+        db.open().await
+    } else {
+        a.clone()
+    };
+    // Let b's LISTEN connection start, and take the wake-up it gives on
+    // connecting, so that only the job's announcement can wake the wait.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let _ = tokio::time::timeout(Duration::from_millis(20), b.waiters().wait()).await;
+    let wait = b.waiters().wait();
+    tokio::pin!(wait);
+    wait.as_mut().enable();
+    create(&*a, &job(1, TileSplit::Frame)).await;
+    tokio::time::timeout(Duration::from_secs(5), wait)
+        .await
+        .expect("a job queued on one replica wakes a waiter on the other");
+}
+
+async fn a_database_newer_than_the_binary_is_refused(db: Db) {
+    let q = db.open().await;
+    drop(q);
+    let future = schema::SCHEMA_VERSION + 5;
+    let mark = format!("INSERT INTO dusk_schema VALUES ({future}, {future}, 0)");
+    if let Some(path) = db.url.strip_prefix("sqlite:") {
+        rusqlite::Connection::open(path)
+            .unwrap()
+            .execute_batch(&mark)
+            .unwrap();
+    } else {
+        let (client, connection) = tokio_postgres::connect(&db.url, tokio_postgres::NoTls)
+            .await
+            .unwrap();
+        tokio::spawn(connection);
+        client.batch_execute(&mark).await.unwrap();
+    }
+    let e = open(&db.url).await.unwrap_err();
+    assert!(e.to_string().contains("upgrade dusk-coordinator"), "{e}");
+}
+
+async fn a_big_job_is_queued_whole(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let big = NewJob {
+        width: 1024,
+        height: 1024,
+        ..job(300, TileSplit::Tiles(32))
+    };
+    let j = create(q, &big).await;
+    let r = q.job(j).await.unwrap();
+    assert_eq!((r.frames_total, r.tasks.queued), (300, 300 * 32 * 32));
+    assert_eq!(lease(q, "w", 0.0, 10.0).await.unwrap().frame, 0);
+}
