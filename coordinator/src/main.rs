@@ -21,7 +21,7 @@ struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
     #[command(flatten)]
-    serve: Option<Serve>,
+    serve: Serve,
 }
 
 #[derive(Debug, Subcommand)]
@@ -57,8 +57,8 @@ impl S3Flags {
 struct Serve {
     /// Data folder: tokens (unless given), DATA/address, logs; and the
     /// database and objects unless --database / --objects say otherwise.
-    #[arg(long, env = "DUSK_DATA")]
-    data: PathBuf,
+    #[arg(long, env = "DUSK_DATA", value_name = "DIR")]
+    data: Option<PathBuf>,
     /// Address to listen on; port 0 picks a free one (printed on the
     /// first line of output and written to DATA/address).
     #[arg(long, default_value = "127.0.0.1:8470")]
@@ -123,12 +123,15 @@ struct Migrate {
 
 impl Serve {
     fn config(self) -> Result<Config, String> {
+        let Some(data) = self.data else {
+            return Err("--data DIR is required (see --help)".into());
+        };
         if !(self.lease_seconds.is_finite() && self.lease_seconds > 0.0) {
             return Err("--lease-seconds must be a positive number".into());
         }
         Ok(Config {
             s3: self.s3.options(),
-            data: self.data,
+            data,
             listen: self.listen,
             client_token_file: self.client_token_file,
             worker_token_file: self.worker_token_file,
@@ -180,17 +183,13 @@ fn main() -> ExitCode {
                 .map(|report| println!("{report}"))
                 .map_err(|e| e.to_string())
         }),
-        (None, Some(serve)) => match serve.config() {
+        (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {
                 eprintln!("dusk-coordinator: {e}");
                 return ExitCode::from(2);
             }
         },
-        (None, None) => {
-            eprintln!("dusk-coordinator: --data DIR is required (see --help)");
-            return ExitCode::from(2);
-        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
