@@ -133,14 +133,27 @@ impl FinishFrame {
             frame,
             mut canvas,
         } = self;
+        let mut legacy = Vec::new();
         for tile in s.store.done_tiles(job, frame).await? {
             if canvas.placed.contains(&tile.task) {
                 continue;
             }
             let key = keys::tile(job, frame, tile.task, tile.epoch);
-            let png = s.objects.get(&key).await?.ok_or_else(|| {
-                ApiError::Internal(format!("accepted tile {key} is missing from the objects"))
-            })?;
+            let png = match s.objects.get(&key).await? {
+                Some(png) => png,
+                // Accepted by a coordinator from before tiles were keyed
+                // by frame and epoch (a data folder upgraded mid-job).
+                None => {
+                    let old = keys::legacy_tile(job, tile.task);
+                    let png = s.objects.get(&old).await?.ok_or_else(|| {
+                        ApiError::Internal(format!(
+                            "accepted tile {key} is missing from the objects"
+                        ))
+                    })?;
+                    legacy.push(old);
+                    png
+                }
+            };
             let [_, _, w, h] = tile.rect;
             let rgb = cpu(move || decode_tile(&png, w, h)).await?;
             canvas.place(tile.task, tile.rect, &rgb);

@@ -77,6 +77,16 @@ impl LocalObjects {
         Ok(self.path(key)?.is_file())
     }
 
+    pub async fn delete(&self, key: &str) -> Result<(), ObjectError> {
+        let file = self.path(key)?;
+        Self::blocking(move || match fs::remove_file(&file) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(io(format!("{}: {e}", file.display()))),
+        })
+        .await
+    }
+
     pub async fn delete_prefix(&self, prefix: &str) -> Result<(), ObjectError> {
         let dir = self.path(prefix)?;
         Self::blocking(move || match fs::remove_dir_all(&dir) {

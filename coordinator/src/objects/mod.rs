@@ -63,6 +63,12 @@ pub mod keys {
         format!("{}{task}-{epoch}.png", frame_tiles(job, frame))
     }
 
+    /// A tile as a coordinator from before per-frame tile folders stored
+    /// it (read when finishing a frame such a coordinator left).
+    pub fn legacy_tile(job: i64, task: i64) -> String {
+        format!("jobs/{job}/tiles/{task}.png")
+    }
+
     /// An assembled frame.
     pub fn frame(job: i64, frame: u32) -> String {
         format!("jobs/{job}/frames/{frame:04}.png")
@@ -117,6 +123,14 @@ impl Objects {
         match self {
             Self::Local(o) => o.exists(key).await,
             Self::S3(o) => o.exists(key).await,
+        }
+    }
+
+    /// Deletes the object under `key`, if any.
+    pub async fn delete(&self, key: &str) -> Result<(), ObjectError> {
+        match self {
+            Self::Local(o) => o.delete(key).await,
+            Self::S3(o) => o.delete(key).await,
         }
     }
 

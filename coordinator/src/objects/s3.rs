@@ -167,6 +167,13 @@ impl S3Objects {
         }
     }
 
+    pub async fn delete(&self, key: &str) -> Result<(), ObjectError> {
+        match self.store.delete(&self.path(key)).await {
+            Ok(()) | Err(object_store::Error::NotFound { .. }) => Ok(()),
+            Err(e) => Err(unavailable(e)),
+        }
+    }
+
     pub async fn delete_prefix(&self, prefix: &str) -> Result<(), ObjectError> {
         let paths: Vec<ObjectPath> = self
             .store

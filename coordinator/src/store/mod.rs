@@ -42,6 +42,7 @@
 mod model;
 pub(crate) mod postgres;
 pub mod schema;
+pub mod snapshot;
 mod sqlite;
 mod waiters;
 
@@ -230,6 +231,15 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         build: Option<&str>,
         now: f64,
     ) -> Result<WorkerBuilds, StoreError>;
+
+    /// Every row of every job (for `migrate`).
+    async fn export(&self) -> Result<snapshot::Snapshot, StoreError>;
+    /// Copies a snapshot's jobs that this store lacks, with all their
+    /// rows, in one transaction; jobs it has are left as they are.
+    async fn import(
+        &self,
+        snapshot: &snapshot::Snapshot,
+    ) -> Result<snapshot::ImportCounts, StoreError>;
 }
 
 /// The tile rate from `n` acceptances, the first at `first`.

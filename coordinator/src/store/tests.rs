@@ -111,6 +111,7 @@ on_both_stores!(
     freed_tasks_wake_a_waiter_of_any_store_on_the_database,
     a_database_newer_than_the_binary_is_refused,
     a_big_job_is_queued_whole,
+    a_snapshot_copies_into_another_store_exactly,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -636,4 +637,49 @@ async fn a_big_job_is_queued_whole(db: Db) {
     let r = q.job(j).await.unwrap();
     assert_eq!((r.frames_total, r.tasks.queued), (300, 300 * 32 * 32));
     assert_eq!(lease(q, "w", 0.0, 10.0).await.unwrap().frame, 0);
+}
+
+async fn a_snapshot_copies_into_another_store_exactly(db: Db) {
+    // An embedded farm with some history: tiles accepted, a failure, an
+    // open lease, a deleted job (whose id must never be given again).
+    let source = sqlite_db().open().await;
+    let src = &*source;
+    let a = create(src, &job(2, TileSplit::Tiles(50))).await;
+    let first = lease(src, "w", 0.0, 10.0).await.unwrap();
+    complete(src, first.task, first.epoch).await.unwrap();
+    let failed = lease(src, "w", 0.0, 10.0).await.unwrap();
+    src.fail(failed.task, failed.epoch, "w", "out of memory")
+        .await
+        .unwrap();
+    let open_lease = lease(src, "v", 0.0, 1e9).await.unwrap();
+    let gone = create(src, &job(1, TileSplit::Frame)).await;
+    src.delete(gone).await.unwrap();
+    let b = create(src, &job(3, TileSplit::Frame)).await;
+    let snapshot = src.export().await.unwrap();
+    assert_eq!(snapshot.jobs.len(), 2);
+
+    let target = db.open().await;
+    let counts = target.import(&snapshot).await.unwrap();
+    assert_eq!((counts.copied, counts.present), (2, 0));
+    let again = target.import(&snapshot).await.unwrap();
+    assert_eq!(
+        (again.copied, again.present),
+        (0, 2),
+        "a run again copies nothing"
+    );
+    let ids = [a, b].into();
+    let copied = target.export().await.unwrap().only(&ids);
+    assert_eq!(snapshot.first_difference(&copied), None);
+    assert_eq!(copied.tasks, snapshot.tasks);
+    assert_eq!(copied.failures.len(), 1, "not copied twice");
+
+    // The copy carries on: the open lease is still good, ids go on past
+    // the deleted job's.
+    complete(&*target, open_lease.task, open_lease.epoch)
+        .await
+        .unwrap();
+    let next = create(&*target, &job(1, TileSplit::Frame)).await;
+    assert!(next > gone, "{next} > {gone}");
+    let r = target.job(a).await.unwrap();
+    assert_eq!((r.tasks.done, r.frames_total), (2, 2));
 }

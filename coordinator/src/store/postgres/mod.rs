@@ -27,6 +27,7 @@
 mod jobs;
 mod leases;
 mod listen;
+mod snapshot;
 mod tiles;
 
 use std::time::Duration;
@@ -402,5 +403,16 @@ impl Store for PostgresStore {
         now: f64,
     ) -> Result<WorkerBuilds, StoreError> {
         self.worker_builds(build, now).await
+    }
+
+    async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {
+        self.export().await
+    }
+
+    async fn import(
+        &self,
+        snapshot: &crate::store::snapshot::Snapshot,
+    ) -> Result<crate::store::snapshot::ImportCounts, StoreError> {
+        self.import(snapshot).await
     }
 }

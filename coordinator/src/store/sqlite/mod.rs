@@ -10,6 +10,7 @@
 
 mod jobs;
 mod leases;
+mod snapshot;
 mod tiles;
 
 use std::path::Path;
@@ -456,5 +457,17 @@ impl Store for SqliteStore {
         let build = build.map(str::to_owned);
         self.run(move |q| q.worker_builds(build.as_deref(), now))
             .await
+    }
+
+    async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {
+        self.run(|q| q.export()).await
+    }
+
+    async fn import(
+        &self,
+        snapshot: &crate::store::snapshot::Snapshot,
+    ) -> Result<crate::store::snapshot::ImportCounts, StoreError> {
+        let snapshot = snapshot.clone();
+        self.run(move |q| q.import(&snapshot)).await
     }
 }
