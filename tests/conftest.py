@@ -6,6 +6,10 @@ kill them).
 Without the servers' programs the tests that use them are skipped, or fail
 when DUSK_REQUIRE_SERVICES=1 (as `make test` sets it): `make postgres`
 installs PostgreSQL, `make tools` builds the S3 server.
+
+Tests marked `infra` take those servers down under a running farm (a
+PostgreSQL restart, an S3 outage): `make e2e` leaves them out, `make
+test-infra` runs them.
 """
 
 from __future__ import annotations
@@ -19,6 +23,13 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "deploy" / "local"))
 import services  # noqa: E402
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "infra: takes PostgreSQL or S3 down under a running farm (make test-infra)",
+    )
 
 
 def require(find: Callable[[], Path]) -> None:

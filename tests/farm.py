@@ -1,6 +1,6 @@
-"""Real farm processes for the end-to-end tests: a coordinator, workers and
-the `dusk` client, on loopback ports, each stopped by the test that started
-it.
+"""Real farm processes for the end-to-end tests: a coordinator (or several
+replicas of one over PostgreSQL and S3), workers and the `dusk` client, on
+loopback ports, each stopped by the test that started it.
 
 The binaries come from `DUSK_BIN` (the Makefile points it at the test
 profile's build, which `make unit` has already compiled); the client is the
@@ -15,6 +15,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,15 +49,37 @@ def wait_until(
 
 @dataclass
 class Coordinator:
+    """A `dusk-coordinator` with its own data folder. `args` and `env` are
+    added to its command line and environment; token files, when given,
+    are passed as --client-token-file / --worker-token-file (replicas of
+    one farm share them), else the tokens are DATA/client.token and
+    DATA/worker.token. `start()` may be called again after `kill()`: same
+    data folder, same port."""
+
     data: Path
     port: int = 0
     args: list[str] = field(default_factory=list)
+    env: dict[str, str] = field(default_factory=dict)
+    client_token_file: Path | None = None
+    worker_token_file: Path | None = None
     proc: subprocess.Popen[str] | None = None
     url: str = ""
 
+    @property
+    def log(self) -> Path:
+        return self.data / "coordinator.log"
+
     def start(self) -> Coordinator:
         self.data.mkdir(parents=True, exist_ok=True)
-        with open(self.data / "coordinator.log", "a") as log:
+        tokens: list[str] = []
+        if self.client_token_file is not None:
+            tokens += ["--client-token-file", str(self.client_token_file)]
+        if self.worker_token_file is not None:
+            tokens += ["--worker-token-file", str(self.worker_token_file)]
+        env = dict(os.environ, **self.env)
+        for name in ("DUSK_CLIENT_TOKEN", "DUSK_WORKER_TOKEN", "DUSK_DATA"):
+            env.pop(name, None)
+        with open(self.log, "a") as log:
             self.proc = subprocess.Popen(
                 [
                     str(BIN / "dusk-coordinator"),
@@ -64,24 +87,34 @@ class Coordinator:
                     str(self.data),
                     "--listen",
                     f"127.0.0.1:{self.port}",
+                    *tokens,
                     *self.args,
                 ],
                 stdout=subprocess.PIPE,
                 stderr=log,
+                env=env,
                 text=True,
             )
         assert self.proc.stdout is not None
         address = self.proc.stdout.readline().strip()
         if not address:
-            raise RuntimeError(
-                f"coordinator did not start; see {self.data / 'coordinator.log'}"
-            )
+            raise RuntimeError(f"coordinator did not start; see {self.log}")
         self.port = int(address.rsplit(":", 1)[1])
         self.url = f"http://{address}"
         return self
 
+    def token_file(self, role: str) -> Path:
+        explicit = (
+            self.client_token_file if role == "client" else self.worker_token_file
+        )
+        return explicit if explicit is not None else self.data / f"{role}.token"
+
     def token(self, role: str) -> str:
-        return (self.data / f"{role}.token").read_text().strip()
+        return self.token_file(role).read_text().strip()
+
+    @property
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
 
     def kill(self, sig: int = signal.SIGKILL) -> None:
         if self.proc and self.proc.poll() is None:
@@ -100,33 +133,76 @@ class Coordinator:
         return r.json()
 
 
+def replica(
+    root: Path,
+    name: str,
+    database: str,
+    objects: str,
+    s3_endpoint: str,
+    s3_env: dict[str, str],
+    args: Sequence[str] = (),
+) -> Coordinator:
+    """A replica of the farm in `root`: data folder `root/NAME`, the token
+    files `root/client.token` and `root/worker.token` (the first replica to
+    start creates them), the shared database and objects."""
+    return Coordinator(
+        root / name,
+        args=[
+            "--database",
+            database,
+            "--objects",
+            objects,
+            "--s3-endpoint",
+            s3_endpoint,
+            "--replica",
+            name,
+            *args,
+        ],
+        env=dict(s3_env),
+        client_token_file=root / "client.token",
+        worker_token_file=root / "worker.token",
+    )
+
+
 @dataclass
 class Worker:
+    """A single-threaded `dusk-worker` of `coordinator`, trying the
+    `fallbacks` after it (`--coordinator URL1,URL2,...`); log and asset
+    cache in `folder` (default: the coordinator's data folder)."""
+
     coordinator: Coordinator
     name: str
     threads: int = 1
+    fallbacks: list[Coordinator] = field(default_factory=list)
+    folder: Path | None = None
     proc: subprocess.Popen[bytes] | None = None
 
     @property
+    def home(self) -> Path:
+        return self.folder if self.folder is not None else self.coordinator.data
+
+    @property
     def log(self) -> Path:
-        return self.coordinator.data / f"{self.name}.log"
+        return self.home / f"{self.name}.log"
 
     def start(self) -> Worker:
         env = dict(os.environ, RUST_LOG="info")
+        urls = ",".join(c.url for c in [self.coordinator, *self.fallbacks])
+        self.home.mkdir(parents=True, exist_ok=True)
         with open(self.log, "a") as log:
             self.proc = subprocess.Popen(
                 [
                     str(BIN / "dusk-worker"),
                     "--coordinator",
-                    self.coordinator.url,
+                    urls,
                     "--token-file",
-                    str(self.coordinator.data / "worker.token"),
+                    str(self.coordinator.token_file("worker")),
                     "--threads",
                     str(self.threads),
                     "--name",
                     self.name,
                     "--cache",
-                    str(self.coordinator.data / f"cache-{self.name}"),
+                    str(self.home / f"cache-{self.name}"),
                 ],
                 stdout=subprocess.DEVNULL,
                 stderr=log,
@@ -140,15 +216,31 @@ class Worker:
             self.proc.wait(timeout=60)
 
 
-def dusk(
-    coordinator: Coordinator, *args: str, check: bool = True
-) -> subprocess.CompletedProcess[str]:
-    """Runs the `dusk` client against `coordinator`."""
+def client_command(
+    coordinator: Coordinator, *args: str, fallbacks: Sequence[Coordinator] = ()
+) -> tuple[list[str], dict[str, str]]:
+    """The `dusk` command line and environment for `coordinator`, then the
+    `fallbacks` (`--coordinator URL1,URL2,...`), with its client token."""
     env = dict(os.environ, DUSK_DATA=str(coordinator.data))
     env.pop("DUSK_COORDINATOR", None)
     env.pop("DUSK_TOKEN", None)
+    urls = ",".join(c.url for c in [coordinator, *fallbacks])
+    command = [str(DUSK), "--coordinator", urls]
+    if coordinator.client_token_file is not None:
+        command += ["--token-file", str(coordinator.client_token_file)]
+    return [*command, *args], env
+
+
+def dusk(
+    coordinator: Coordinator,
+    *args: str,
+    check: bool = True,
+    fallbacks: Sequence[Coordinator] = (),
+) -> subprocess.CompletedProcess[str]:
+    """Runs the `dusk` client against `coordinator` (then `fallbacks`)."""
+    command, env = client_command(coordinator, *args, fallbacks=fallbacks)
     result = subprocess.run(
-        [str(DUSK), "--coordinator", coordinator.url, *args],
+        command,
         env=env,
         check=False,
         capture_output=True,
@@ -162,9 +254,12 @@ def dusk(
     return result
 
 
-def submit(coordinator: Coordinator, *args: str) -> int:
+def submit(
+    coordinator: Coordinator, *args: str, fallbacks: Sequence[Coordinator] = ()
+) -> int:
     """Submits through the client; the job id is the last line of output."""
-    return int(dusk(coordinator, "submit", *args).stdout.strip().splitlines()[-1])
+    out = dusk(coordinator, "submit", *args, fallbacks=fallbacks).stdout
+    return int(out.strip().splitlines()[-1])
 
 
 def animate_locally(scene: Path, out: Path, frames: str, size: str, *args: str) -> None:
