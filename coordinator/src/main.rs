@@ -67,6 +67,12 @@ struct Serve {
     /// [default: sqlite:DATA/dusk.sqlite].
     #[arg(long, env = "DUSK_DATABASE", value_name = "URL")]
     database: Option<String>,
+    /// Connections to a PostgreSQL store, per replica (one more is kept
+    /// for LISTEN): N replicas need N × (this + 1) of the server's
+    /// max_connections.
+    #[arg(long, env = "DUSK_DATABASE_POOL", value_name = "N", default_value_t = 16,
+          value_parser = clap::value_parser!(u64).range(1..=1000))]
+    database_pool: u64,
     /// Where assets, tiles and frames live: s3://BUCKET/PREFIX
     /// [default: the data folder].
     #[arg(long, env = "DUSK_OBJECTS", value_name = "URL")]
@@ -151,6 +157,7 @@ impl Serve {
                     max_tasks: self.max_tasks,
                     ..JobLimits::default()
                 },
+                database_pool: self.database_pool as usize,
             },
         })
     }

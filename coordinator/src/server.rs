@@ -111,7 +111,7 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
             config.data.join("worker.token"),
         )?,
     };
-    let store = store::open(&config.database_url()).await?;
+    let store = store::open_with(&config.database_url(), config.settings.database_pool).await?;
     let objects = Objects::open(config.objects.as_deref(), &config.data, &config.s3)?;
     let replica = config.replica.clone().unwrap_or_else(default_replica_name);
     let expired = store.expire(now()).await?;

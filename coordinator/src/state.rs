@@ -38,6 +38,8 @@ pub struct Settings {
     pub lease_seconds: f64,
     pub bodies: BodyLimits,
     pub jobs: JobLimits,
+    /// Connections to a PostgreSQL store, per replica (plus one LISTEN).
+    pub database_pool: usize,
 }
 
 impl Default for Settings {
@@ -46,6 +48,7 @@ impl Default for Settings {
             lease_seconds: 30.0,
             bodies: BodyLimits::default(),
             jobs: JobLimits::default(),
+            database_pool: crate::store::DEFAULT_POOL,
         }
     }
 }

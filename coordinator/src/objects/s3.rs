@@ -14,7 +14,7 @@ use bytes::Bytes;
 use futures_util::{StreamExt, TryStreamExt};
 use object_store::aws::{AmazonS3, AmazonS3Builder};
 use object_store::path::Path as ObjectPath;
-use object_store::{ObjectStore, PutPayload, RetryConfig};
+use object_store::{BackoffConfig, ObjectStore, PutPayload, RetryConfig};
 
 use super::ObjectError;
 
@@ -22,6 +22,22 @@ const STORAGE: &str = "S3";
 
 /// How long one object request is retried before it fails.
 const RETRY_SECONDS: u64 = 10;
+
+/// How requests are retried: for [`RETRY_SECONDS`], pausing 0.1 s to 1 s
+/// (jittered) between tries. The time limit is the one that binds: the
+/// count is only a backstop (with object_store's default backoff, 8 tries
+/// ran out after 1.5 to 3 s, so a short outage failed uploads and frames).
+fn retry_config() -> RetryConfig {
+    RetryConfig {
+        backoff: BackoffConfig {
+            init_backoff: Duration::from_millis(100),
+            max_backoff: Duration::from_secs(1),
+            base: 2.0,
+        },
+        max_retries: 1000,
+        retry_timeout: Duration::from_secs(RETRY_SECONDS),
+    }
+}
 
 /// How S3 is reached (flags and environment).
 #[derive(Debug, Clone, Default)]
@@ -80,11 +96,7 @@ impl S3Objects {
             .with_bucket_name(bucket)
             .with_virtual_hosted_style_request(false)
             .with_region(std::env::var("AWS_REGION").unwrap_or_else(|_| "us-east-1".into()))
-            .with_retry(RetryConfig {
-                max_retries: 8,
-                retry_timeout: Duration::from_secs(RETRY_SECONDS),
-                ..RetryConfig::default()
-            });
+            .with_retry(retry_config());
         for (var, set) in [
             (
                 "AWS_ACCESS_KEY_ID",
@@ -221,6 +233,17 @@ impl S3Objects {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn requests_are_retried_for_the_whole_retry_time() {
+        let c = retry_config();
+        assert_eq!(c.retry_timeout, Duration::from_secs(RETRY_SECONDS));
+        // Even were every pause the shortest, the tries would outlast the
+        // time limit, so the time limit is what ends them.
+        let shortest = c.backoff.init_backoff.as_secs_f64() * c.max_retries as f64;
+        assert!(shortest > 2.0 * RETRY_SECONDS as f64, "{shortest}");
+        assert!(c.backoff.max_backoff <= Duration::from_secs(1));
+    }
 
     #[test]
     fn loopback_endpoints_are_told_apart() {

@@ -52,7 +52,7 @@ pub use model::{
     Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
     PendingFrame, TaskCounts, TaskPlace, TaskState, TileReport, TileSplit, WorkerBuilds, WorkerId,
 };
-pub use postgres::PostgresStore;
+pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
 pub use waiters::Waiters;
 
@@ -251,15 +251,22 @@ pub(crate) fn rate(n: i64, first: Option<f64>, now: f64) -> f64 {
 }
 
 /// Opens the store a `--database` URL names: `sqlite:PATH` or
-/// `postgres://USER[:PASS]@HOST:PORT/DB`.
+/// `postgres://USER[:PASS]@HOST:PORT/DB` (with the default pool).
 pub async fn open(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    open_with(url, DEFAULT_POOL).await
+}
+
+/// Like [`open`], with `pool` connections to a PostgreSQL store.
+pub async fn open_with(url: &str, pool: usize) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     if let Some(path) = url.strip_prefix("sqlite:") {
         let path = path.strip_prefix("//").unwrap_or(path);
         Ok(std::sync::Arc::new(
             SqliteStore::open(std::path::Path::new(path)).await?,
         ))
     } else if url.starts_with("postgres://") || url.starts_with("postgresql://") {
-        Ok(std::sync::Arc::new(PostgresStore::connect(url).await?))
+        Ok(std::sync::Arc::new(
+            PostgresStore::connect_with(url, pool).await?,
+        ))
     } else {
         Err(StoreError::Schema(format!(
             "--database {:?}: expected sqlite:PATH or postgres://USER[:PASS]@HOST:PORT/DB",
