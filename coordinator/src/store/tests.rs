@@ -108,6 +108,7 @@ on_both_stores!(
     the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over,
     recent_tiles_and_workers_are_counted_from_the_store,
     concurrent_leases_never_hand_out_a_task_twice,
+    tiles_accepted_at_once_complete_their_frame_once,
     freed_tasks_wake_a_waiter_of_any_store_on_the_database,
     a_database_newer_than_the_binary_is_refused,
     a_big_job_is_queued_whole,
@@ -682,4 +683,45 @@ async fn a_snapshot_copies_into_another_store_exactly(db: Db) {
     assert!(next > gone, "{next} > {gone}");
     let r = target.job(a).await.unwrap();
     assert_eq!((r.tasks.done, r.frames_total), (2, 2));
+}
+
+async fn tiles_accepted_at_once_complete_their_frame_once(db: Db) {
+    // Two stores on the database (two replicas; SQLite: one, shared).
+    let a = db.open().await;
+    let b = if a.kind() == "postgres" {
+        db.open().await
+    } else {
+        a.clone()
+    };
+    let j = create(&*a, &job(4, TileSplit::Tiles(20))).await;
+    let mut leases = Vec::new();
+    while let Some(l) = lease(&*a, "w", 0.0, 60.0).await {
+        leases.push(l);
+    }
+    assert_eq!(leases.len(), 4 * 15);
+    let mut uploads = Vec::new();
+    for (i, l) in leases.into_iter().enumerate() {
+        let q = if i % 2 == 0 { a.clone() } else { b.clone() };
+        uploads.push(tokio::spawn(async move {
+            q.accept_tile(l.task, l.epoch, &report(), REPLICA)
+                .await
+                .unwrap()
+                .accepted
+        }));
+    }
+    let mut completed = Vec::new();
+    for u in uploads {
+        let accepted = u.await.unwrap();
+        if accepted.frame_complete {
+            completed.push(accepted.frame);
+        }
+    }
+    completed.sort_unstable();
+    assert_eq!(completed, [0, 1, 2, 3], "each frame completed exactly once");
+    for f in a.frames(j).await.unwrap() {
+        assert_eq!(
+            (f.tiles_done, f.error.variance, f.error.pixels),
+            (15, 150, 60)
+        );
+    }
 }
