@@ -58,9 +58,30 @@ const CHANNEL: &str = "dusk_work";
 /// The advisory lock migrations run under ("dusk" in ASCII).
 const MIGRATION_LOCK: i64 = 0x6475_736b;
 
+/// SQLSTATEs that say the server cannot serve us right now, not that the
+/// statement was wrong: it is shutting down, restarting or starting up
+/// (57P01-57P03), out of connections (53300), or the connection failed
+/// (class 08). Worth retrying, perhaps on another replica: 503, not 500.
+fn server_unavailable(code: &SqlState) -> bool {
+    code.code().starts_with("08")
+        || [
+            SqlState::ADMIN_SHUTDOWN,
+            SqlState::CRASH_SHUTDOWN,
+            SqlState::CANNOT_CONNECT_NOW,
+            SqlState::TOO_MANY_CONNECTIONS,
+        ]
+        .contains(code)
+}
+
 impl From<tokio_postgres::Error> for StoreError {
     fn from(e: tokio_postgres::Error) -> Self {
         match e.code() {
+            Some(code) if server_unavailable(code) => Self::Unavailable {
+                store: STORE,
+                message: e
+                    .as_db_error()
+                    .map_or_else(|| e.to_string(), |d| d.to_string()),
+            },
             Some(code) => Self::Database {
                 store: STORE,
                 message: e
@@ -414,5 +435,32 @@ impl Store for PostgresStore {
         snapshot: &crate::store::snapshot::Snapshot,
     ) -> Result<crate::store::snapshot::ImportCounts, StoreError> {
         self.import(snapshot).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_server_going_down_or_starting_up_is_unavailable_not_a_fault() {
+        for code in [
+            SqlState::ADMIN_SHUTDOWN,
+            SqlState::CRASH_SHUTDOWN,
+            SqlState::CANNOT_CONNECT_NOW,
+            SqlState::TOO_MANY_CONNECTIONS,
+            SqlState::CONNECTION_FAILURE,
+            SqlState::CONNECTION_EXCEPTION,
+        ] {
+            assert!(server_unavailable(&code), "{}", code.code());
+        }
+        for code in [
+            SqlState::UNIQUE_VIOLATION,
+            SqlState::T_R_SERIALIZATION_FAILURE,
+            SqlState::SYNTAX_ERROR,
+            SqlState::UNDEFINED_TABLE,
+        ] {
+            assert!(!server_unavailable(&code), "{}", code.code());
+        }
     }
 }
