@@ -30,6 +30,10 @@ impl Server {
     }
 
     fn start_with(dir: &Path, config: Config) -> Self {
+        let (client_token, worker_token) = (
+            config.client_token_file.clone(),
+            config.worker_token_file.clone(),
+        );
         let (addr_tx, addr_rx) = mpsc::channel();
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let thread = std::thread::spawn(move || {
@@ -46,17 +50,14 @@ impl Server {
                     .unwrap();
             });
         });
-        let addr = addr_rx.recv().unwrap();
-        let read = |f: &str| {
-            std::fs::read_to_string(dir.join(f))
-                .unwrap()
-                .trim()
-                .to_string()
-        };
+        let addr = addr_rx
+            .recv()
+            .expect("the coordinator started (see the thread's panic)");
+        let read = |f: PathBuf| std::fs::read_to_string(f).unwrap().trim().to_string();
         Self {
             url: format!("http://{addr}"),
-            client: read("client.token"),
-            worker: read("worker.token"),
+            client: read(client_token.unwrap_or_else(|| dir.join("client.token"))),
+            worker: read(worker_token.unwrap_or_else(|| dir.join("worker.token"))),
             stop: Some(stop),
             thread: Some(thread),
         }
@@ -178,6 +179,129 @@ fn render(scene: &PreparedScene, time: f64, rect: &Value) -> (Vec<u8>, (u128, u6
 fn tiled_frames_are_byte_identical_to_whole_local_renders() {
     let dir = temp_dir("tiles");
     let server = Server::start(&dir, Settings::default());
+    tiled_frames_match(&server, &server);
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Two replicas on a fresh PostgreSQL database and S3 prefix (the servers
+/// `make unit` starts), or `None` (skipped) without them.
+fn replicas(name: &str) -> Option<(Server, Server, PathBuf)> {
+    let Ok(base) = std::env::var("DUSK_TEST_POSTGRES") else {
+        assert!(
+            std::env::var("DUSK_REQUIRE_SERVICES").as_deref() != Ok("1"),
+            "DUSK_TEST_POSTGRES is not set but DUSK_REQUIRE_SERVICES=1"
+        );
+        eprintln!("skipped: DUSK_TEST_POSTGRES is not set (make unit sets it)");
+        return None;
+    };
+    let endpoint = std::env::var("DUSK_TEST_S3_ENDPOINT").expect("DUSK_TEST_S3_ENDPOINT");
+    let bucket = std::env::var("DUSK_TEST_S3_BUCKET").expect("DUSK_TEST_S3_BUCKET");
+    let database = format!("dusk_api_{name}_{}", std::process::id());
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let (client, connection) = tokio_postgres::connect(&base, tokio_postgres::NoTls)
+            .await
+            .unwrap();
+        tokio::spawn(connection);
+        client
+            .batch_execute(&format!("CREATE DATABASE {database}"))
+            .await
+            .unwrap();
+    });
+    let (prefix, _) = base.rsplit_once('/').unwrap();
+    let root = temp_dir(&format!("replicas-{name}"));
+    let replica = |i: usize| {
+        let mut config = Config::local(
+            root.join(format!("r{i}")),
+            "127.0.0.1:0".parse().unwrap(),
+            Settings::default(),
+        );
+        config.database = Some(format!("{prefix}/{database}"));
+        config.objects = Some(format!("s3://{bucket}/api-{name}-{}", std::process::id()));
+        config.s3.endpoint = Some(endpoint.clone());
+        config.replica = Some(format!("r{i}"));
+        config.client_token_file = Some(root.join("client.token"));
+        config.worker_token_file = Some(root.join("worker.token"));
+        Server::start_with(&root.join(format!("r{i}")), config)
+    };
+    let first = replica(1);
+    Some((first, replica(2), root))
+}
+
+#[test]
+fn tiled_frames_through_two_replicas_on_postgres_and_s3_are_byte_identical() {
+    let Some((a, b, root)) = replicas("tiles") else {
+        return;
+    };
+    tiled_frames_match(&a, &b);
+    let ready: Value = a
+        .http()
+        .get(format!("{}/v1/ready", b.url))
+        .send()
+        .unwrap()
+        .json()
+        .unwrap();
+    assert_eq!(
+        (ready["store"].as_str(), ready["replica"].as_str()),
+        (Some("postgres"), Some("r2"))
+    );
+    drop((a, b));
+    std::fs::remove_dir_all(root).unwrap();
+}
+
+#[test]
+fn ready_names_the_dependency_that_is_down() {
+    let dir = temp_dir("ready");
+    let server = Server::start(&dir, Settings::default());
+    let ready = server
+        .http()
+        .get(format!("{}/v1/ready", server.url))
+        .send()
+        .unwrap();
+    assert_eq!(ready.status(), StatusCode::OK, "no token needed");
+    drop(server);
+    // Objects on an S3 endpoint nobody listens on.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = closed.local_addr().unwrap().port();
+    drop(closed);
+    let mut config = Config::local(
+        dir.clone(),
+        "127.0.0.1:0".parse().unwrap(),
+        Settings::default(),
+    );
+    config.objects = Some("s3://nowhere/farm".into());
+    config.s3.endpoint = Some(format!("http://127.0.0.1:{port}"));
+    let server = Server::start_with(&dir, config);
+    let r = server
+        .http()
+        .get(format!("{}/v1/ready", server.url))
+        .send()
+        .unwrap();
+    assert_eq!(r.status(), StatusCode::SERVICE_UNAVAILABLE);
+    let body: Value = r.json().unwrap();
+    assert_eq!(body["error"]["code"], "not_ready");
+    let message = body["error"]["message"].as_str().unwrap();
+    assert!(message.starts_with("not ready: objects:"), "{message}");
+    let health = server
+        .http()
+        .get(format!("{}/v1/health", server.url))
+        .send()
+        .unwrap();
+    assert_eq!(
+        health.status(),
+        StatusCode::OK,
+        "liveness does not look at dependencies"
+    );
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Submits through `a`, leases from `a` and `b` in turn, uploads each tile
+/// to the other, and checks the frames (fetched from `b`) against whole
+/// local renders, byte for byte, with exact error estimates.
+fn tiled_frames_match(a: &Server, b: &Server) {
+    let server = a;
     let submitted = server.post(
         "/v1/jobs",
         &server.client,
@@ -202,7 +326,10 @@ fn tiled_frames_are_byte_identical_to_whole_local_renders() {
     let scene = Scene::from_json(&scene_text).unwrap();
     let prepared = PreparedScene::new(&scene).unwrap();
     let mut order = Vec::new();
-    while let Some(lease) = server.lease("w1") {
+    let mut turn = 0;
+    while let Some(lease) = [a, b][turn % 2].lease("w1") {
+        turn += 1;
+        let server = [a, b][turn % 2];
         let frame = lease["frame"].as_u64().unwrap() as u32;
         order.push(frame);
         let (png, sums) = render(&prepared, scene.frame_time(frame), &lease["rect"]);
@@ -221,7 +348,8 @@ fn tiled_frames_are_byte_identical_to_whole_local_renders() {
     assert_eq!(order[0], 0, "preview-first");
     assert_eq!(order[6], 6, "then the last frame");
 
-    let status = wait_done(&server, id);
+    let server = b;
+    let status = wait_done(server, id);
     assert_eq!(status["build"], dusk_renderer::BUILD);
     for (i, frame) in [0u32, 3, 6].iter().enumerate() {
         let bytes = server
@@ -246,8 +374,6 @@ fn tiled_frames_are_byte_identical_to_whole_local_renders() {
             "the estimate is exact"
         );
     }
-    drop(server);
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
