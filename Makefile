@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -110,9 +110,13 @@ client-tests: venv
 # End-to-end tests in tests/ (pytest, real processes). They start their own
 # PostgreSQL and S3 servers (tests/conftest.py, through deploy/local/services.py),
 # since some kill and restart them; DUSK_REQUIRE_SERVICES=1 makes a missing
-# server a failure instead of a skip.
+# server a failure instead of a skip. The tests marked infra (PostgreSQL
+# restarted, S3 down, under a running farm of replicas) run in test-infra.
 e2e: venv test-bins tools postgres
-	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests
+	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m "not infra" tests
+
+test-infra: venv test-bins tools postgres
+	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m infra tests
 
 venv: $(VENV)/.installed
 
