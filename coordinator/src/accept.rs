@@ -126,67 +126,195 @@ impl FinishFrame {
     }
 
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
-    /// marks it written, deletes its tiles.
+    /// deletes its tiles, marks it written. Each step can be done again:
+    /// a run that stopped after storing the frame (its tiles perhaps
+    /// already gone) finds the frame stored and goes on from there, so a
+    /// written frame never leaves tiles behind.
     pub async fn run(self, s: &Shared) -> Result<(), ApiError> {
-        let Self {
-            job,
-            frame,
-            mut canvas,
-        } = self;
+        let Self { job, frame, canvas } = self;
+        let key = keys::frame(job, frame);
         let mut legacy = Vec::new();
-        for tile in s.store.done_tiles(job, frame).await? {
-            if canvas.placed.contains(&tile.task) {
-                continue;
-            }
-            let key = keys::tile(job, frame, tile.task, tile.epoch);
-            let png = match s.objects.get(&key).await? {
-                Some(png) => png,
-                // Accepted by a coordinator from before tiles were keyed
-                // by frame and epoch (a data folder upgraded mid-job).
-                None => {
-                    let old = keys::legacy_tile(job, tile.task);
-                    let png = s.objects.get(&old).await?.ok_or_else(|| {
-                        ApiError::Internal(format!(
-                            "accepted tile {key} is missing from the objects"
-                        ))
-                    })?;
-                    legacy.push(old);
-                    png
-                }
-            };
-            let [_, _, w, h] = tile.rect;
-            let rgb = cpu(move || decode_tile(&png, w, h)).await?;
-            canvas.place(tile.task, tile.rect, &rgb);
+        if !s.objects.exists(&key).await? {
+            let png = assemble(s, job, frame, canvas, &mut legacy).await?;
+            s.objects.put(&key, png.into()).await?;
         }
-        let png = cpu(move || canvas.encode()).await?;
-        s.objects.put(&keys::frame(job, frame), png.into()).await?;
-        s.store.mark_written(job, frame).await?;
-        if let Err(e) = s
-            .objects
+        s.objects
             .delete_prefix(&keys::frame_tiles(job, frame))
-            .await
-        {
-            tracing::warn!(
-                job,
-                frame,
-                "deleting the frame's tiles: {e} (left in place)"
-            );
+            .await?;
+        for old in legacy {
+            s.objects.delete(&old).await?;
         }
+        s.store.mark_written(job, frame).await?;
         tracing::info!(job, frame, "frame written");
         Ok(())
     }
 }
 
+/// Fills `canvas` with the frame's accepted tiles it lacks (read from the
+/// objects) and encodes it; `legacy` gets the old-style keys it read.
+async fn assemble(
+    s: &Shared,
+    job: i64,
+    frame: u32,
+    mut canvas: Canvas,
+    legacy: &mut Vec<String>,
+) -> Result<Vec<u8>, ApiError> {
+    for tile in s.store.done_tiles(job, frame).await? {
+        if canvas.placed.contains(&tile.task) {
+            continue;
+        }
+        let key = keys::tile(job, frame, tile.task, tile.epoch);
+        let png = match s.objects.get(&key).await? {
+            Some(png) => png,
+            // Accepted by a coordinator from before tiles were keyed by
+            // frame and epoch (a data folder upgraded mid-job).
+            None => {
+                let old = keys::legacy_tile(job, tile.task);
+                let png = s.objects.get(&old).await?.ok_or_else(|| {
+                    ApiError::Internal(format!("accepted tile {key} is missing from the objects"))
+                })?;
+                legacy.push(old);
+                png
+            }
+        };
+        let [_, _, w, h] = tile.rect;
+        let rgb = cpu(move || decode_tile(&png, w, h)).await?;
+        canvas.place(tile.task, tile.rect, &rgb);
+    }
+    cpu(move || canvas.encode()).await
+}
+
 /// Claims and finishes the frames whose tiles are all in but which no
 /// replica is storing (a restart, a replica killed mid-assembly, a store
 /// or storage blip). Every replica runs it periodically; claims keep two
-/// from doing the same frame.
-pub async fn finish_pending(s: &Shared) -> Result<usize, ApiError> {
-    let pending = s.store.claim_pending_frames(&s.replica, now()).await?;
+/// from doing the same frame. At start (`starting`), a replica also takes
+/// back the claims its previous run under the same name held.
+pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiError> {
+    let pending = s
+        .store
+        .claim_pending_frames(&s.replica, now(), starting)
+        .await?;
     for p in &pending {
         FinishFrame::pending(s, p.job, p.frame, p.size)
             .run(s)
             .await?;
     }
     Ok(pending.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::auth::Tokens;
+    use crate::objects::{LocalObjects, Objects};
+    use crate::state::{AppState, Settings};
+    use crate::store::{NewJob, SqliteStore, Store, TileSplit, WorkerId};
+
+    /// A coordinator over an in-memory store and a temporary folder, with
+    /// a one-frame job of two tiles whose tiles are both accepted (but the
+    /// frame not written: the replica that accepted them died).
+    async fn farm(name: &str) -> (AppState, i64) {
+        let dir = std::env::temp_dir().join(format!("dusk-accept-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let store: Arc<dyn Store> = Arc::new(SqliteStore::in_memory().unwrap());
+        let objects = Objects::Local(LocalObjects::open(&dir).unwrap());
+        let tokens = Tokens {
+            client: "c".into(),
+            worker: "w".into(),
+        };
+        let s = AppState::new(store, objects, dir, tokens, Settings::default(), "r".into());
+        let job = NewJob {
+            name: "j".into(),
+            priority: 0,
+            frames: vec![(0, 12.0)],
+            width: 32,
+            height: 16,
+            split: TileSplit::Tiles(16),
+            max_attempts: 3,
+            scene: "{}".into(),
+            client_token: None,
+            created: 0.0,
+            requires: Vec::new(),
+        };
+        let (id, _) = s.store.create_job(&job).await.unwrap();
+        let worker = WorkerId {
+            name: "w",
+            build: "b",
+            tags: &[],
+        };
+        while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap() {
+            let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
+            s.objects
+                .put(&keys::tile(id, 0, l.task, l.epoch), png.into())
+                .await
+                .unwrap();
+            let report = TileReport {
+                wall_seconds: 0.0,
+                cpu_seconds: 0.0,
+                error: dusk_renderer::ErrorSums::default(),
+            };
+            let by = Acceptor {
+                replica: "dead",
+                now: 0.0,
+            };
+            s.store
+                .accept_tile(l.task, l.epoch, &report, by)
+                .await
+                .unwrap();
+        }
+        (s, id)
+    }
+
+    #[tokio::test]
+    async fn a_frame_left_unwritten_is_finished_and_its_tiles_deleted() {
+        let (s, job) = farm("unwritten").await;
+        assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
+        let png = s.objects.get(&keys::frame(job, 0)).await.unwrap().unwrap();
+        let expected = dusk_renderer::film::encode_png(32, 16, &[7; 32 * 16 * 3]).unwrap();
+        assert!(png[..] == expected[..]);
+        assert!(
+            s.objects
+                .list(&keys::frame_tiles(job, 0))
+                .await
+                .unwrap()
+                .is_empty()
+        );
+        assert!(s.store.frame(job, 0).await.unwrap().unwrap().written);
+    }
+
+    #[tokio::test]
+    async fn a_finish_stopped_after_storing_the_frame_goes_on_without_its_tiles() {
+        let (s, job) = farm("stored").await;
+        // The run before stored the frame and deleted the tiles, then died.
+        let frame = Bytes::from_static(b"the frame as stored");
+        s.objects
+            .put(&keys::frame(job, 0), frame.clone())
+            .await
+            .unwrap();
+        s.objects
+            .delete_prefix(&keys::frame_tiles(job, 0))
+            .await
+            .unwrap();
+        assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
+        assert_eq!(
+            s.objects.get(&keys::frame(job, 0)).await.unwrap(),
+            Some(frame)
+        );
+        assert!(s.store.frame(job, 0).await.unwrap().unwrap().written);
+        assert_eq!(s.store.job(job).await.unwrap().state, "done");
+    }
+
+    #[tokio::test]
+    async fn lost_tiles_of_an_unstored_frame_are_an_error_not_a_black_frame() {
+        let (s, job) = farm("lost").await;
+        s.objects
+            .delete_prefix(&keys::frame_tiles(job, 0))
+            .await
+            .unwrap();
+        let e = finish_pending(&s, false).await.unwrap_err();
+        assert!(e.to_string().contains("missing from the objects"), "{e}");
+        assert!(!s.store.frame(job, 0).await.unwrap().unwrap().written);
+    }
 }

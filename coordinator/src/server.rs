@@ -125,7 +125,7 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
     );
     // A frame that cannot be finished now (the storage is down) is left to
     // the sweep: a replica must start even while a dependency blips.
-    let recovered = match finish_pending(&state).await {
+    let recovered = match finish_pending(&state, true).await {
         Ok(n) => n,
         Err(e) => {
             tracing::warn!("finishing frames left by the last run: {e} (the sweep retries)");
@@ -191,7 +191,7 @@ async fn sweep(state: AppState) {
             Err(e) => tracing::error!("expiring leases: {e}"),
         }
         if round % FINISH_EVERY == 0 {
-            match finish_pending(&state).await {
+            match finish_pending(&state, false).await {
                 Ok(0) => {}
                 Ok(n) => tracing::info!(frames = n, "finished frames left unwritten"),
                 Err(e) => tracing::error!("finishing frames left unwritten: {e}"),

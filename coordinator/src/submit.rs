@@ -12,7 +12,7 @@ use serde_json::{Map, Value};
 
 use crate::error::ApiError;
 use crate::objects::{Objects, is_sha256, keys};
-use crate::store::{NewJob, TileSplit};
+use crate::store::{MAX_TAGS, NewJob, TileSplit, bad_tag};
 
 /// Limits on what one job may ask for.
 #[derive(Debug, Clone, Copy)]
@@ -50,6 +50,9 @@ pub struct JobRequest {
     #[serde(default)]
     pub priority: i64,
     pub client_token: Option<String>,
+    /// Tags a worker must all have to take the job's tasks.
+    #[serde(default)]
+    pub requires: Vec<String>,
 }
 
 /// The scene values a job may override (job over scene over defaults).
@@ -188,7 +191,9 @@ pub fn prepare_job(
             limits.max_tasks
         )));
     }
+    let requires = required_tags(&request.requires)?;
     let job = NewJob {
+        requires,
         name,
         priority: request.priority,
         frames: frames.iter().map(|&f| (f, parsed.frame_time(f))).collect(),
@@ -201,6 +206,23 @@ pub fn prepare_job(
         created: now,
     };
     Ok(PreparedJob { job, assets })
+}
+
+/// The tags a job requires, checked, sorted, without repeats.
+fn required_tags(tags: &[String]) -> Result<Vec<String>, ApiError> {
+    if tags.len() > MAX_TAGS {
+        return Err(ApiError::BadRequest(format!(
+            "requires: {} tags, the limit is {MAX_TAGS}",
+            tags.len()
+        )));
+    }
+    if let Some(why) = tags.iter().find_map(|t| bad_tag(t)) {
+        return Err(ApiError::BadRequest(format!("requires: {why}")));
+    }
+    let mut sorted = tags.to_vec();
+    sorted.sort();
+    sorted.dedup();
+    Ok(sorted)
 }
 
 /// Writes the job's overrides into the scene's `render` and `animation`

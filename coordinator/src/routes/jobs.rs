@@ -13,7 +13,7 @@ use crate::auth::ClientAuth;
 use crate::error::ApiError;
 use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
-use crate::store::JobRecord;
+use crate::store::{JobRecord, WorkerBuilds};
 use crate::submit::{JobRequest, prepare_job};
 
 /// The job's full view.
@@ -30,7 +30,11 @@ async fn live(s: &Shared, record: &JobRecord) -> Result<view::Live, ApiError> {
     let t = now();
     Ok(view::Live {
         tiles_per_second: s.store.tiles_per_second(record.id, t).await?,
-        workers: s.store.worker_builds(record.build.as_deref(), t).await?,
+        workers: WorkerBuilds::of(
+            &s.store.recent_workers(t).await?,
+            record.build.as_deref(),
+            &record.requires,
+        ),
     })
 }
 

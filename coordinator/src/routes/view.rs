@@ -6,17 +6,27 @@ use crate::store::{FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
 /// and the workers that could take its tasks.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Live {
     pub tiles_per_second: f64,
     pub workers: WorkerBuilds,
 }
 
 /// Why a job with work left is not moving, if the workers say so.
-fn warning(record: &JobRecord, workers: WorkerBuilds, remaining: i64) -> Option<String> {
+fn warning(record: &JobRecord, workers: &WorkerBuilds, remaining: i64) -> Option<String> {
     let runnable = record.state == "queued" || record.state == "running";
     if !runnable || remaining == 0 || workers.compatible > 0 {
         return None;
+    }
+    if workers.untagged > 0 {
+        return Some(format!(
+            "no worker that has asked for work in the last minute has every tag this job \
+             requires ({}): {} worker(s) lack {}; start workers with --tags {}",
+            record.requires.join(", "),
+            workers.untagged,
+            workers.missing.join(", "),
+            record.requires.join(",")
+        ));
     }
     Some(match (&record.build, workers.other) {
         (Some(build), n) if n > 0 => format!(
@@ -62,8 +72,10 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "workers": {
             "compatible": live.workers.compatible,
             "other_build": live.workers.other,
+            "missing_tags": live.workers.untagged,
         },
-        "warning": warning(record, live.workers, remaining),
+        "requires": record.requires,
+        "warning": warning(record, &live.workers, remaining),
     });
     if let Some(frames) = frames {
         view["frames"] = frames.iter().map(|f| frame(record.id, f)).collect();

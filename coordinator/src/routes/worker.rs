@@ -18,7 +18,7 @@ use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
 use crate::state::{AppState, now};
-use crate::store::{TaskState, TileReport, Waiters, WorkerId};
+use crate::store::{MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
 
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
@@ -38,6 +38,11 @@ pub async fn scene(
 struct LeaseRequest {
     worker: String,
     build: String,
+    /// The worker's pools: it is given only jobs whose required tags it
+    /// all has (optional: a worker without tags, or of a protocol from
+    /// before tags, sends none).
+    #[serde(default)]
+    tags: Vec<String>,
     /// Long poll: how long to hold the request open for work to appear.
     #[serde(default)]
     wait_seconds: f64,
@@ -64,9 +69,19 @@ pub async fn lease(
         )));
     }
     let deadline = Instant::now() + Duration::from_secs_f64(request.wait_seconds);
+    if request.tags.len() > MAX_TAGS {
+        return Err(ApiError::BadRequest(format!(
+            "tags: {} tags, the limit is {MAX_TAGS}",
+            request.tags.len()
+        )));
+    }
+    if let Some(why) = request.tags.iter().find_map(|t| bad_tag(t)) {
+        return Err(ApiError::BadRequest(format!("tags: {why}")));
+    }
     let worker = WorkerId {
         name: &request.worker,
         build: &request.build,
+        tags: &request.tags,
     };
     state.worker_seen(worker, now()).await?;
     loop {

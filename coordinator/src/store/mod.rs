@@ -49,8 +49,9 @@ mod waiters;
 use async_trait::async_trait;
 
 pub use model::{
-    Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
-    PendingFrame, TaskCounts, TaskPlace, TaskState, TileReport, TileSplit, WorkerBuilds, WorkerId,
+    Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, MAX_TAGS,
+    NewJob, PendingFrame, SeenWorker, TaskCounts, TaskPlace, TaskState, TileReport, TileSplit,
+    WorkerBuilds, WorkerId, bad_tag,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
@@ -152,8 +153,9 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn expire(&self, now: f64) -> Result<usize, StoreError>;
     /// Leases the next task for `worker` for `seconds`: the highest-priority
     /// job first (oldest among equals), then the task's preview rank; tasks
-    /// this worker has failed go last, jobs it has failed too often and
-    /// jobs started by another renderer build are skipped.
+    /// this worker has failed go last; jobs it has failed too often, jobs
+    /// started by another renderer build and jobs requiring a tag the
+    /// worker lacks are skipped.
     async fn lease(
         &self,
         worker: WorkerId<'_>,
@@ -204,11 +206,13 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn acceptances(&self, job: i64) -> Result<Vec<Acceptance>, StoreError>;
     /// Claims, for `replica`, the frames whose tiles are all in but whose
     /// image is not stored and whose assembly claim has lapsed (its
-    /// replica died mid-assembly, or a store blip lost the write).
+    /// replica died mid-assembly, or a store blip lost the write); with
+    /// `own`, also those `replica` itself holds (it was restarted).
     async fn claim_pending_frames(
         &self,
         replica: &str,
         now: f64,
+        own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError>;
     /// Records that a frame's image is stored; the job is done when its
     /// last frame is.
@@ -224,13 +228,8 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError>;
     /// Records that a worker asked for work.
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError>;
-    /// Workers seen in the last [`RECENT_SECONDS`] that can (their build
-    /// is `build`, or the job has none yet) and cannot take a job's tasks.
-    async fn worker_builds(
-        &self,
-        build: Option<&str>,
-        now: f64,
-    ) -> Result<WorkerBuilds, StoreError>;
+    /// The workers seen in the last [`RECENT_SECONDS`], by name.
+    async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError>;
 
     /// Every row of every job (for `migrate`).
     async fn export(&self) -> Result<snapshot::Snapshot, StoreError>;

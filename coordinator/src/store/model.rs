@@ -82,6 +82,9 @@ pub struct NewJob {
     /// The submitter's idempotency token.
     pub client_token: Option<String>,
     pub created: f64,
+    /// Tags a worker must all have to be given the job's tasks (sorted,
+    /// no repeats); empty: any worker.
+    pub requires: Vec<String>,
 }
 
 /// Task counts by state.
@@ -134,6 +137,8 @@ pub struct JobRecord {
     pub tasks: TaskCounts,
     pub frames_total: i64,
     pub frames_done: i64,
+    /// The tags a worker needs to be given the job's tasks.
+    pub requires: Vec<String>,
 }
 
 /// One frame of a job.
@@ -150,11 +155,22 @@ pub struct FrameRecord {
     pub error: ErrorSums,
 }
 
-/// Who is asking for work: a worker's name and its renderer build.
+/// Who is asking for work: a worker's name, its renderer build and its
+/// tags (its pools).
 #[derive(Debug, Clone, Copy)]
 pub struct WorkerId<'a> {
     pub name: &'a str,
     pub build: &'a str,
+    pub tags: &'a [String],
+}
+
+/// A worker as last seen asking for work.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeenWorker {
+    pub name: String,
+    pub build: String,
+    pub tags: Vec<String>,
+    pub last_seen: f64,
 }
 
 /// A task leased to a worker.
@@ -240,10 +256,59 @@ pub struct PendingFrame {
     pub size: (u32, u32),
 }
 
-/// Workers heard from recently, by whether their build can take a job's
-/// tasks.
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+/// Workers heard from recently, by whether they can take a job's tasks.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct WorkerBuilds {
+    /// Of the job's build (or any, while it has none) and with every tag
+    /// it requires.
     pub compatible: usize,
+    /// Of another build.
     pub other: usize,
+    /// Of the job's build but lacking a tag it requires.
+    pub untagged: usize,
+    /// The required tags that some worker of the right build lacks.
+    pub missing: Vec<String>,
 }
+
+impl WorkerBuilds {
+    /// Sorts `workers` by whether they can serve a job of `build` that
+    /// requires `requires`.
+    pub fn of(workers: &[SeenWorker], build: Option<&str>, requires: &[String]) -> Self {
+        let mut out = Self::default();
+        let mut missing = std::collections::BTreeSet::new();
+        for w in workers.iter().filter(|w| !w.build.is_empty()) {
+            if build.is_some_and(|b| b != w.build) {
+                out.other += 1;
+                continue;
+            }
+            let lacking: Vec<&String> = requires.iter().filter(|t| !w.tags.contains(t)).collect();
+            if lacking.is_empty() {
+                out.compatible += 1;
+            } else {
+                out.untagged += 1;
+                missing.extend(lacking.into_iter().cloned());
+            }
+        }
+        out.missing = missing.into_iter().collect();
+        out
+    }
+}
+
+/// Why a tag is not one, or `None` for a good tag: 1 to 63 of lowercase
+/// letters, digits, `.`, `_`, `-`, starting with a letter or digit.
+pub fn bad_tag(tag: &str) -> Option<String> {
+    let ok = (1..=63).contains(&tag.len())
+        && tag.bytes().enumerate().all(|(i, b)| {
+            b.is_ascii_lowercase()
+                || b.is_ascii_digit()
+                || (i > 0 && matches!(b, b'.' | b'_' | b'-'))
+        });
+    (!ok).then(|| {
+        format!(
+            "tag {tag:?}: tags are 1 to 63 lowercase letters, digits, '.', '_' or '-', starting with a letter or digit"
+        )
+    })
+}
+
+/// The most tags a worker may have or a job may require.
+pub const MAX_TAGS: usize = 32;

@@ -40,6 +40,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0002_replicas.sql"),
         postgres: include_str!("postgres/migrations/0002_replicas.sql"),
     },
+    Migration {
+        version: 3,
+        compatible_from: 2,
+        sqlite: include_str!("sqlite/migrations/0003_worker_pools.sql"),
+        postgres: include_str!("postgres/migrations/0003_worker_pools.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

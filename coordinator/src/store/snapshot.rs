@@ -18,6 +18,7 @@ pub struct JobRow {
     pub tile: i64,
     pub build: Option<String>,
     pub client_token: Option<String>,
+    pub requires: Vec<String>,
 }
 
 /// A `frames` row.

@@ -113,6 +113,8 @@ on_both_stores!(
     a_database_newer_than_the_binary_is_refused,
     a_big_job_is_queued_whole,
     a_snapshot_copies_into_another_store_exactly,
+    a_job_goes_only_to_workers_with_every_tag_it_requires,
+    a_restarted_replica_takes_back_its_own_claims_at_once,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -129,6 +131,7 @@ fn job(frames: u32, split: TileSplit) -> NewJob {
         scene: "{}".into(),
         client_token: None,
         created: 0.0,
+        requires: Vec::new(),
     }
 }
 
@@ -139,7 +142,11 @@ async fn create(q: &dyn Store, job: &NewJob) -> i64 {
 const BUILD: &str = "dusk-renderer 0.1.0+test";
 
 fn w(name: &str) -> WorkerId<'_> {
-    WorkerId { name, build: BUILD }
+    WorkerId {
+        name,
+        build: BUILD,
+        tags: &[],
+    }
 }
 
 fn report() -> TileReport {
@@ -366,6 +373,7 @@ async fn a_job_runs_on_the_build_that_started_it(db: Db) {
     let other = WorkerId {
         name: "b",
         build: "dusk-renderer 0.1.0+other",
+        tags: &[],
     };
     assert!(q.lease(other, 0.0, 10.0).await.unwrap().is_none());
     assert!(lease(q, "b", 0.0, 10.0).await.is_some());
@@ -495,14 +503,14 @@ async fn the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over(db: Db)
     );
     // r1 holds the claim: no sweep takes the frame while it is live.
     assert!(
-        q.claim_pending_frames("r2", 110.0)
+        q.claim_pending_frames("r2", 110.0, false)
             .await
             .unwrap()
             .is_empty()
     );
     // r1 died: once its claim lapses, exactly one sweep takes it over.
     let late = 100.0 + ASSEMBLY_CLAIM_SECONDS + 1.0;
-    let taken = q.claim_pending_frames("r2", late).await.unwrap();
+    let taken = q.claim_pending_frames("r2", late, false).await.unwrap();
     assert_eq!(
         taken,
         vec![PendingFrame {
@@ -511,11 +519,16 @@ async fn the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over(db: Db)
             size: (100, 60)
         }]
     );
-    assert!(q.claim_pending_frames("r3", late).await.unwrap().is_empty());
+    assert!(
+        q.claim_pending_frames("r3", late, false)
+            .await
+            .unwrap()
+            .is_empty()
+    );
     q.mark_written(j, first.frame).await.unwrap();
     let much_later = late + 10.0 * ASSEMBLY_CLAIM_SECONDS;
     assert!(
-        q.claim_pending_frames("r3", much_later)
+        q.claim_pending_frames("r3", much_later, false)
             .await
             .unwrap()
             .is_empty(),
@@ -544,15 +557,19 @@ async fn recent_tiles_and_workers_are_counted_from_the_store(db: Db) {
         WorkerId {
             name: "b",
             build: "other",
+            tags: &[],
         },
         100.0,
     )
     .await
     .unwrap();
     q.worker_seen(w("old"), 10.0).await.unwrap();
-    let b = q.worker_builds(Some(BUILD), 101.0).await.unwrap();
-    assert_eq!((b.compatible, b.other), (1, 1), "old is not recent");
-    assert_eq!(q.worker_builds(None, 101.0).await.unwrap().compatible, 2);
+    let recent = q.recent_workers(101.0).await.unwrap();
+    let names: Vec<&str> = recent.iter().map(|w| w.name.as_str()).collect();
+    assert_eq!(names, ["a", "b"], "old is not recent");
+    let b = WorkerBuilds::of(&recent, Some(BUILD), &[]);
+    assert_eq!((b.compatible, b.other), (1, 1));
+    assert_eq!(WorkerBuilds::of(&recent, None, &[]).compatible, 2);
 }
 
 async fn concurrent_leases_never_hand_out_a_task_twice(db: Db) {
@@ -724,4 +741,90 @@ async fn tiles_accepted_at_once_complete_their_frame_once(db: Db) {
             (15, 150, 60)
         );
     }
+}
+
+async fn a_job_goes_only_to_workers_with_every_tag_it_requires(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let big = vec!["big-memory".to_string(), "fast".to_string()];
+    let j = create(
+        q,
+        &NewJob {
+            requires: big.clone(),
+            ..job(2, TileSplit::Frame)
+        },
+    )
+    .await;
+    assert_eq!(q.job(j).await.unwrap().requires, big);
+    let some = ["fast".to_string()];
+    let all = [
+        "big-memory".to_string(),
+        "fast".to_string(),
+        "gpu".to_string(),
+    ];
+    let tagged = |name, tags| WorkerId {
+        name,
+        build: BUILD,
+        tags,
+    };
+    assert!(q.lease(w("plain"), 0.0, 10.0).await.unwrap().is_none());
+    assert!(
+        q.lease(tagged("fast", &some), 0.0, 10.0)
+            .await
+            .unwrap()
+            .is_none()
+    );
+    let l = q
+        .lease(tagged("big", &all), 0.0, 10.0)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(l.job, j);
+    // A job with no requirements goes to any worker, tagged or not.
+    let any = create(q, &job(1, TileSplit::Frame)).await;
+    assert_eq!(
+        q.lease(tagged("fast", &some), 0.0, 10.0)
+            .await
+            .unwrap()
+            .unwrap()
+            .job,
+        any
+    );
+    // Tags are kept with the workers.
+    q.worker_seen(tagged("fast", &some), 5.0).await.unwrap();
+    let seen = q.recent_workers(6.0).await.unwrap();
+    assert_eq!(seen[0].tags, some);
+    let builds = WorkerBuilds::of(&seen, Some(BUILD), &big);
+    assert_eq!((builds.compatible, builds.untagged), (0, 1));
+    assert_eq!(builds.missing, ["big-memory"]);
+}
+
+async fn a_restarted_replica_takes_back_its_own_claims_at_once(db: Db) {
+    let j = {
+        let q = db.open().await;
+        let j = create(&*q, &job(1, TileSplit::Frame)).await;
+        let l = lease(&*q, "w", 0.0, 10.0).await.unwrap();
+        let by = Acceptor {
+            replica: "r1",
+            now: 100.0,
+        };
+        q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+        j
+        // r1 dies here, holding the frame's claim until 130.
+    };
+    let q = db.open().await;
+    if q.kind() == "postgres" {
+        // (An embedded store has one coordinator: its claims end at open.)
+        let others = q.claim_pending_frames("r2", 110.0, true).await.unwrap();
+        assert!(
+            others.is_empty(),
+            "another replica waits for the claim to lapse"
+        );
+    }
+    let back = q.claim_pending_frames("r1", 110.0, true).await.unwrap();
+    assert_eq!(
+        back.iter().map(|p| p.job).collect::<Vec<_>>(),
+        [j],
+        "r1 restarted"
+    );
 }

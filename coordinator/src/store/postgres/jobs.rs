@@ -14,7 +14,7 @@ const CHUNK: usize = 20_000;
 
 const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written)";
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires";
 
 fn job_from_row(r: &Row) -> JobRecord {
     JobRecord {
@@ -31,6 +31,7 @@ fn job_from_row(r: &Row) -> JobRecord {
         tasks: TaskCounts::default(),
         frames_total: r.get(10),
         frames_done: r.get(11),
+        requires: r.get(12),
     }
 }
 
@@ -72,8 +73,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -84,6 +85,7 @@ impl PostgresStore {
                         &i64::from(job.height),
                         &i64::from(job.split.to_column()),
                         &job.client_token,
+                        &job.requires,
                     ],
                 )
                 .await?

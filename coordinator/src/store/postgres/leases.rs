@@ -53,6 +53,7 @@ impl PostgresStore {
                        JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
                      WHERE t.state = 'queued' AND j.state IN ('queued', 'running')
                        AND (j.build IS NULL OR j.build = $3)
+                       AND j.requires <@ $4::TEXT[]
                        AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = t.job_id AND x.worker = $1) < $2
                      ORDER BY j.priority DESC, j.id ASC,
                        EXISTS (SELECT 1 FROM failures x WHERE x.task_id = t.id AND x.worker = $1) ASC,
@@ -62,7 +63,15 @@ impl PostgresStore {
                 )
                 .await?;
             let Some(row) = tx
-                .query_opt(&pick, &[&worker.name, &WORKER_FAILURE_LIMIT, &worker.build])
+                .query_opt(
+                    &pick,
+                    &[
+                        &worker.name,
+                        &WORKER_FAILURE_LIMIT,
+                        &worker.build,
+                        &worker.tags,
+                    ],
+                )
                 .await?
             else {
                 return Ok(Attempt::Nothing);

@@ -40,7 +40,7 @@ use tokio_postgres::error::SqlState;
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
-    PendingFrame, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters, WorkerBuilds,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters,
     WorkerId,
 };
 
@@ -394,8 +394,9 @@ impl Store for PostgresStore {
         &self,
         replica: &str,
         now: f64,
+        own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError> {
-        self.claim_pending_frames(replica, now).await
+        self.claim_pending_frames(replica, now, own).await
     }
 
     async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
@@ -418,12 +419,8 @@ impl Store for PostgresStore {
         self.worker_seen(worker, now).await
     }
 
-    async fn worker_builds(
-        &self,
-        build: Option<&str>,
-        now: f64,
-    ) -> Result<WorkerBuilds, StoreError> {
-        self.worker_builds(build, now).await
+    async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
+        self.recent_workers(now).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

@@ -14,7 +14,7 @@ impl PostgresStore {
         let client = self.pool.get().await?;
         let jobs = client
             .query(
-                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token
+                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires
                  FROM jobs ORDER BY id",
                 &[],
             )
@@ -34,6 +34,7 @@ impl PostgresStore {
                 tile: r.get(10),
                 build: r.get(11),
                 client_token: r.get(12),
+                requires: r.get(13),
             })
             .collect();
         let frames = client
@@ -149,9 +150,9 @@ impl PostgresStore {
         let is_new: BTreeSet<i64> = new.iter().map(|j| j.id).collect();
         for j in &new {
             tx.execute(
-                "INSERT INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token)
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
-                &[&j.id, &j.name, &j.priority, &j.state, &j.error, &j.max_attempts, &j.created, &j.scene, &j.width, &j.height, &j.tile, &j.build, &j.client_token],
+                "INSERT INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires)
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)",
+                &[&j.id, &j.name, &j.priority, &j.state, &j.error, &j.max_attempts, &j.created, &j.scene, &j.width, &j.height, &j.tile, &j.build, &j.client_token, &j.requires],
             )
             .await?;
         }

@@ -9,7 +9,7 @@ use super::leases::LIVE;
 use super::{PostgresStore, transaction, u32_of};
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, PendingFrame,
-    RECENT_SECONDS, StoreError, TaskPlace, TileReport, WorkerBuilds, WorkerId,
+    RECENT_SECONDS, SeenWorker, StoreError, TaskPlace, TileReport, WorkerId,
 };
 
 impl PostgresStore {
@@ -188,6 +188,7 @@ impl PostgresStore {
         &self,
         replica: &str,
         now: f64,
+        own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError> {
         transaction!(self, |tx| {
             let rows = tx
@@ -195,13 +196,14 @@ impl PostgresStore {
                     "WITH pending AS (
                         SELECT job_id, frame FROM frames
                         WHERE NOT written AND tiles_done = tiles_total
-                          AND (assembly_expires IS NULL OR assembly_expires < $2)
+                          AND (assembly_expires IS NULL OR assembly_expires < $2
+                               OR ($4 AND assembly_replica = $1))
                         FOR UPDATE SKIP LOCKED)
                      UPDATE frames f SET assembly_replica = $1, assembly_expires = $3
                      FROM pending p, jobs j
                      WHERE f.job_id = p.job_id AND f.frame = p.frame AND j.id = f.job_id
                      RETURNING f.job_id, f.frame, j.width, j.height",
-                    &[&replica, &now, &(now + ASSEMBLY_CLAIM_SECONDS)],
+                    &[&replica, &now, &(now + ASSEMBLY_CLAIM_SECONDS), &own],
                 )
                 .await?;
             let mut pending: Vec<PendingFrame> = rows
@@ -236,34 +238,36 @@ impl PostgresStore {
         let client = self.pool.get().await?;
         let statement = client
             .prepare_cached(
-                "INSERT INTO workers (name, build, last_seen) VALUES ($1, $2, $3)
-                 ON CONFLICT (name) DO UPDATE SET build = EXCLUDED.build,
+                "INSERT INTO workers (name, build, last_seen, tags) VALUES ($1, $2, $3, $4)
+                 ON CONFLICT (name) DO UPDATE SET build = EXCLUDED.build, tags = EXCLUDED.tags,
                     last_seen = GREATEST(workers.last_seen, EXCLUDED.last_seen)",
             )
             .await?;
         client
-            .execute(&statement, &[&worker.name, &worker.build, &now])
+            .execute(
+                &statement,
+                &[&worker.name, &worker.build, &now, &worker.tags],
+            )
             .await?;
         Ok(())
     }
 
-    pub(super) async fn worker_builds(
-        &self,
-        build: Option<&str>,
-        now: f64,
-    ) -> Result<WorkerBuilds, StoreError> {
+    pub(super) async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
         let client = self.pool.get().await?;
-        let row = client
-            .query_one(
-                "SELECT COUNT(*) FILTER (WHERE $1::TEXT IS NULL OR build = $1),
-                        COUNT(*) FILTER (WHERE $1::TEXT IS NOT NULL AND build <> $1)
-                 FROM workers WHERE last_seen >= $2",
-                &[&build, &(now - RECENT_SECONDS)],
+        let rows = client
+            .query(
+                "SELECT name, build, tags, last_seen FROM workers WHERE last_seen >= $1 ORDER BY name",
+                &[&(now - RECENT_SECONDS)],
             )
             .await?;
-        Ok(WorkerBuilds {
-            compatible: usize::try_from(row.get::<_, i64>(0)).unwrap_or(0),
-            other: usize::try_from(row.get::<_, i64>(1)).unwrap_or(0),
-        })
+        Ok(rows
+            .iter()
+            .map(|r| SeenWorker {
+                name: r.get(0),
+                build: r.get(1),
+                tags: r.get(2),
+                last_seen: r.get(3),
+            })
+            .collect())
     }
 }

@@ -71,8 +71,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
             params![
                 job.name,
                 job.priority,
@@ -82,7 +82,8 @@ impl SqliteQueue {
                 job.width,
                 job.height,
                 job.split.to_column(),
-                job.client_token
+                job.client_token,
+                super::tags_json(&job.requires)
             ],
         )?;
         let id = tx.last_insert_rowid();
@@ -116,7 +117,8 @@ impl SqliteQueue {
             .query_row(
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-                    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1)
+                    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
+                    requires
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -134,6 +136,7 @@ impl SqliteQueue {
                         tasks: TaskCounts::default(),
                         frames_total: r.get(10)?,
                         frames_done: r.get(11)?,
+                        requires: super::tags_of(&r.get::<_, String>(12)?),
                     })
                 },
             )

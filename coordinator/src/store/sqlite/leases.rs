@@ -32,12 +32,19 @@ impl SqliteQueue {
                    JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
                  WHERE t.state = 'queued' AND j.state IN ('queued', 'running')
                    AND (j.build IS NULL OR j.build = ?3)
+                   AND NOT EXISTS (SELECT 1 FROM json_each(j.requires) r
+                                   WHERE r.value NOT IN (SELECT value FROM json_each(?4)))
                    AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = t.job_id AND x.worker = ?1) < ?2
                  ORDER BY j.priority DESC, j.id ASC,
                    EXISTS (SELECT 1 FROM failures x WHERE x.task_id = t.id AND x.worker = ?1) ASC,
                    t.rank ASC
                  LIMIT 1",
-                params![worker.name, WORKER_FAILURE_LIMIT, worker.build],
+                params![
+                    worker.name,
+                    WORKER_FAILURE_LIMIT,
+                    worker.build,
+                    super::tags_json(worker.tags)
+                ],
                 |r| {
                     Ok(Lease {
                         task: r.get(0)?,

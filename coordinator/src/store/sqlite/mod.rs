@@ -22,7 +22,7 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
-    PendingFrame, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters, WorkerBuilds,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters,
     WorkerId,
 };
 
@@ -150,28 +150,30 @@ impl SqliteQueue {
     }
 
     /// Records that a worker asked for work.
-    pub fn worker_seen(&mut self, name: &str, build: &str, now: f64) -> Result<(), StoreError> {
+    pub fn worker_seen(&mut self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
         self.db.execute(
-            "INSERT INTO workers (name, build, last_seen) VALUES (?1, ?2, ?3)
-             ON CONFLICT (name) DO UPDATE SET build = excluded.build,
+            "INSERT INTO workers (name, build, last_seen, tags) VALUES (?1, ?2, ?3, ?4)
+             ON CONFLICT (name) DO UPDATE SET build = excluded.build, tags = excluded.tags,
                 last_seen = MAX(last_seen, excluded.last_seen)",
-            params![name, build, now],
+            params![worker.name, worker.build, now, tags_json(worker.tags)],
         )?;
         Ok(())
     }
 
-    /// Recent workers by whether their build can take a job's tasks.
-    pub fn worker_builds(&self, build: Option<&str>, now: f64) -> Result<WorkerBuilds, StoreError> {
-        let (compatible, other): (i64, i64) = self.db.query_row(
-            "SELECT COALESCE(SUM(?1 IS NULL OR build = ?1), 0), COALESCE(SUM(?1 IS NOT NULL AND build != ?1), 0)
-             FROM workers WHERE last_seen >= ?2",
-            params![build, now - super::RECENT_SECONDS],
-            |r| Ok((r.get(0)?, r.get(1)?)),
+    /// The workers seen recently, by name.
+    pub fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
+        let mut q = self.db.prepare(
+            "SELECT name, build, tags, last_seen FROM workers WHERE last_seen >= ?1 ORDER BY name",
         )?;
-        Ok(WorkerBuilds {
-            compatible: compatible as usize,
-            other: other as usize,
-        })
+        let rows = q.query_map(params![now - super::RECENT_SECONDS], |r| {
+            Ok(SeenWorker {
+                name: r.get(0)?,
+                build: r.get(1)?,
+                tags: tags_of(&r.get::<_, String>(2)?),
+                last_seen: r.get(3)?,
+            })
+        })?;
+        Ok(rows.collect::<Result<_, _>>()?)
     }
 
     fn job_state(&self, job: i64) -> Result<String, StoreError> {
@@ -182,6 +184,16 @@ impl SqliteQueue {
             .optional()?
             .ok_or(StoreError::NoSuchJob(job))
     }
+}
+
+/// Tags as the database keeps them: a JSON array.
+pub(super) fn tags_json(tags: &[String]) -> String {
+    serde_json::to_string(tags).unwrap_or_else(|_| "[]".into())
+}
+
+/// Tags from their JSON array.
+pub(super) fn tags_of(json: &str) -> Vec<String> {
+    serde_json::from_str(json).unwrap_or_default()
 }
 
 /// The embedded store: a [`SqliteQueue`] run on the blocking pool.
@@ -332,20 +344,19 @@ impl Store for SqliteStore {
         now: f64,
         seconds: f64,
     ) -> Result<Option<Lease>, StoreError> {
-        let (name, build) = (worker.name.to_owned(), worker.build.to_owned());
-        self.freeing(
-            move |q| {
-                q.lease(
-                    WorkerId {
-                        name: &name,
-                        build: &build,
-                    },
-                    now,
-                    seconds,
-                )
-            },
-            |_| 0,
-        )
+        let (name, build, tags) = (
+            worker.name.to_owned(),
+            worker.build.to_owned(),
+            worker.tags.to_vec(),
+        );
+        self.run(move |q| {
+            let worker = WorkerId {
+                name: &name,
+                build: &build,
+                tags: &tags,
+            };
+            q.lease(worker, now, seconds)
+        })
         .await
     }
 
@@ -422,6 +433,8 @@ impl Store for SqliteStore {
         &self,
         replica: &str,
         now: f64,
+        // One coordinator owns the file: its claims are dropped at open.
+        _own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError> {
         let replica = replica.to_owned();
         self.run(move |q| q.claim_pending_frames(&replica, now))
@@ -445,18 +458,24 @@ impl Store for SqliteStore {
     }
 
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
-        let (name, build) = (worker.name.to_owned(), worker.build.to_owned());
-        self.run(move |q| q.worker_seen(&name, &build, now)).await
+        let (name, build, tags) = (
+            worker.name.to_owned(),
+            worker.build.to_owned(),
+            worker.tags.to_vec(),
+        );
+        self.run(move |q| {
+            let worker = WorkerId {
+                name: &name,
+                build: &build,
+                tags: &tags,
+            };
+            q.worker_seen(worker, now)
+        })
+        .await
     }
 
-    async fn worker_builds(
-        &self,
-        build: Option<&str>,
-        now: f64,
-    ) -> Result<WorkerBuilds, StoreError> {
-        let build = build.map(str::to_owned);
-        self.run(move |q| q.worker_builds(build.as_deref(), now))
-            .await
+    async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
+        self.run(move |q| q.recent_workers(now)).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

@@ -13,7 +13,7 @@ impl SqliteQueue {
         let db = &self.db;
         let jobs = db
             .prepare(
-                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token
+                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires
                  FROM jobs ORDER BY id",
             )?
             .query_map([], |r| {
@@ -31,6 +31,7 @@ impl SqliteQueue {
                     tile: r.get(10)?,
                     build: r.get(11)?,
                     client_token: r.get(12)?,
+                    requires: super::tags_of(&r.get::<_, String>(13)?),
                 })
             })?
             .collect::<Result<_, _>>()?;
@@ -132,9 +133,9 @@ impl SqliteQueue {
         let mut new = std::collections::BTreeSet::new();
         for j in &s.jobs {
             let inserted = tx.execute(
-                "INSERT OR IGNORE INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
-                params![j.id, j.name, j.priority, j.state, j.error, j.max_attempts, j.created, j.scene, j.width, j.height, j.tile, j.build, j.client_token],
+                "INSERT OR IGNORE INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)",
+                params![j.id, j.name, j.priority, j.state, j.error, j.max_attempts, j.created, j.scene, j.width, j.height, j.tile, j.build, j.client_token, super::tags_json(&j.requires)],
             )?;
             if inserted == 1 {
                 new.insert(j.id);
