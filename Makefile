@@ -62,7 +62,7 @@ build:
 test-bins:
 	$(CARGO) build --profile test --workspace --bins --locked
 
-test: tools postgres lint unit scenes-check client-tests e2e
+test: tools postgres lint manifests unit scenes-check client-tests e2e
 
 # The real services the tests run against (no mocks): an S3-compatible
 # object store (s3s-fs, built from crates.io into the project-local .tools/;
@@ -117,6 +117,31 @@ e2e: venv test-bins tools postgres
 
 test-infra: venv test-bins tools postgres
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m infra tests
+
+# The Kubernetes deployment (deploy/kubernetes/, its README.md). `manifests`
+# (in make test, seconds): the committed renders of the Helm chart against
+# the Kubernetes schemas (kubernetes-validate) and KEDA's CRDs, fresh with the
+# chart's sources, and the Dockerfile linted (hadolint); no Helm needed.
+# `deploy-check`: builds Helm from the Go module proxy into .tools/ (once,
+# minutes), re-renders the chart with its defaults and each example into
+# deploy/kubernetes/rendered/, re-copies the KEDA CRDs (Go module
+# github.com/kedacore/keda/v2) into deploy/kubernetes/schemas/, fails if any
+# committed file was stale (they are rewritten: review and commit), then runs
+# the same checks.
+HELM_VERSION := v4.3.2
+HELM := $(TOOLS)/helm-$(HELM_VERSION)/helm
+GO ?= go
+.PHONY: manifests deploy-check
+
+manifests: venv
+	$(VENV_PY) -m pytest -q tests/test_manifests.py
+
+deploy-check: $(HELM) venv
+	$(PYTHON) deploy/kubernetes/render.py --helm $(HELM) --go $(GO)
+	$(VENV_PY) -m pytest -q tests/test_manifests.py
+
+$(HELM):
+	GOBIN=$(dir $(HELM)) $(GO) install helm.sh/helm/v4/cmd/helm@$(HELM_VERSION)
 
 venv: $(VENV)/.installed
 
