@@ -133,8 +133,9 @@ HELM := $(TOOLS)/helm-$(HELM_VERSION)/helm
 GO ?= go
 .PHONY: manifests deploy-check
 
+# (e2e runs the file again, with its test of KEDA's SQL on a real PostgreSQL.)
 manifests: venv
-	$(VENV_PY) -m pytest -q tests/test_manifests.py
+	$(VENV_PY) -m pytest -q tests/test_manifests.py -k "not real_schema"
 
 deploy-check: $(HELM) venv
 	$(PYTHON) deploy/kubernetes/render.py --helm $(HELM) --go $(GO)
