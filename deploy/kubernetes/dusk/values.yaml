@@ -18,6 +18,7 @@ image:
   tag: ""
   # Pull by digest instead of by tag (sha256:...) when set.
   digest: ""
+  # When the kubelet pulls: IfNotPresent suits fixed tags.
   pullPolicy: IfNotPresent
 
 # Secrets for pulling the image: a list of {name: SECRET}.
@@ -75,7 +76,9 @@ objects:
   # --s3-allow-http: plain http to a non-loopback endpoint (an in-cluster
   # object store on a trusted network). Leave false for https endpoints.
   allowHttp: false
-  # A Secret you made with the access key under the two keys below.
+  # A Secret you made with an access key under the two keys below (the
+  # coordinator reads static keys, AWS_ACCESS_KEY_ID and
+  # AWS_SECRET_ACCESS_KEY, not web-identity tokens such as IRSA's).
   # "" makes the chart create RELEASE-dusk-s3 from the two values after.
   existingSecret: dusk-s3
   accessKeyIdKey: access-key-id
@@ -119,6 +122,8 @@ coordinator:
   extraArgs: []
   # Further environment variables (a list of EnvVar).
   extraEnv: []
+  # CPU and memory of a replica: it does no rendering, only bookkeeping,
+  # PNG assembly and transfers.
   resources:
     requests:
       cpu: 250m
@@ -158,19 +163,24 @@ coordinator:
     # ClusterIP for workers in the cluster; clients outside reach it
     # through the ingress below, or make this LoadBalancer.
     type: ClusterIP
+    # Annotations of the Service (e.g. for a cloud load balancer).
     annotations: {}
   serviceAccount:
     # A ServiceAccount of its own, with no API token mounted (the
     # coordinator never talks to Kubernetes).
     create: true
-    # The name to use; "" means RELEASE-dusk-coordinator.
+    # The name to use; "" means RELEASE-dusk-coordinator. With create:
+    # false, an existing one ("" means the namespace's default).
     name: ""
+    # Annotations of the ServiceAccount.
     annotations: {}
+  # Extra annotations and labels of the coordinator pods.
   podAnnotations: {}
   podLabels: {}
+  # Scheduling, as in a pod spec. affinity {} means: prefer replicas on
+  # different nodes.
   nodeSelector: {}
   tolerations: []
-  # Scheduling; {} means: prefer replicas on different nodes.
   affinity: {}
   topologySpreadConstraints: []
 
@@ -179,10 +189,12 @@ coordinator:
 # TLS here.
 ingress:
   enabled: false
+  # The IngressClass; "" means the cluster's default.
   className: ""
   # e.g. nginx.ingress.kubernetes.io/proxy-body-size: 256m for large
   # assets (the coordinator takes up to 256 MiB).
   annotations: {}
+  # The host name clients use; "" matches any.
   host: ""
   # The TLS Secret for host; "" serves plain http.
   tlsSecretName: ""
@@ -219,6 +231,7 @@ worker:
   replicas: 2
   # RUST_LOG for workers; "" keeps the default (one line per task).
   logLevel: ""
+  # Further dusk-worker flags (e.g. a pool's tags) and environment variables.
   extraArgs: []
   extraEnv: []
   podDisruptionBudget:
@@ -227,12 +240,14 @@ worker:
     enabled: true
     maxUnavailable: 50%
   serviceAccount:
+    # Like coordinator.serviceAccount; "" means RELEASE-dusk-worker.
     create: true
-    # "" means RELEASE-dusk-worker.
     name: ""
     annotations: {}
+  # Extra annotations and labels of the worker pods.
   podAnnotations: {}
   podLabels: {}
+  # Scheduling, as in a pod spec (e.g. render nodes only).
   nodeSelector: {}
   tolerations: []
   affinity: {}
@@ -253,6 +268,7 @@ autoscaling:
   trigger: postgresql
   # Workers when there is nothing to do: 0 lets the farm scale to zero.
   minReplicas: 0
+  # The most workers KEDA starts (mind the cluster's CPUs: threads each).
   maxReplicas: 10
   # Outstanding tasks per worker: a worker renders one task at a time, so
   # 1 asks for a worker per task (up to maxReplicas).
