@@ -744,29 +744,29 @@ def test_hadolint_fails_a_careless_dockerfile(tmp_path: Path) -> None:
     assert "DL3007" in done.stdout  # latest
 
 
-def iter_values_keys(values: Doc, prefix: str = "") -> Iterator[str]:
-    for k, v in values.items():
-        yield f"{prefix}{k}"
-        if isinstance(v, dict) and v:
-            yield from iter_values_keys(v, f"{prefix}{k}.")
+def values_schema() -> jsonschema.Draft7Validator:
+    schema = json.loads((CHART / "values.schema.json").read_text())
+    jsonschema.Draft7Validator.check_schema(schema)
+    return jsonschema.Draft7Validator(schema)
 
 
-def test_every_example_sets_only_known_values() -> None:
-    known = set(iter_values_keys(yaml.safe_load((CHART / "values.yaml").read_text())))
-    # Free-form maps whose keys are the user's.
-    free: tuple[str, ...] = (
-        "annotations",
-        "nodeSelector",
-        "podLabels",
-        "podAnnotations",
-        "commonLabels",
-    )
-    free += ("resources", "fallback", "affinity", "requests", "limits")
+def test_the_values_and_every_example_meet_the_values_schema() -> None:
+    """Helm checks values against values.schema.json at install; here, as
+    make test has no Helm, the chart's own values and examples are checked
+    and a misspelt value is shown to be refused."""
+    validator = values_schema()
+    values = yaml.safe_load((CHART / "values.yaml").read_text())
+    assert not list(validator.iter_errors(values))
     for example in sorted((CHART / "examples").glob("*.yaml")):
-        for key in iter_values_keys(yaml.safe_load(example.read_text())):
-            if any(f".{f}." in f".{key}" for f in free):
-                continue
-            assert key in known, f"{example.name}: {key} is not in values.yaml"
+        merged = deep_merge(values, yaml.safe_load(example.read_text()))
+        errors = [e.message for e in validator.iter_errors(merged)]
+        assert not errors, f"{example.name}: {errors}"
+    misspelt = deep_merge(values, {"worker": {"thread": 4}})
+    assert not validator.is_valid(misspelt)
+    assert not validator.is_valid(deep_merge(values, {"worker": {"threads": 0}}))
+    assert not validator.is_valid(
+        deep_merge(values, {"autoscaling": {"trigger": "cpu"}})
+    )
 
 
 # --- What KEDA reads exists ---------------------------------------------------
