@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use dusk_coordinator::objects::S3Options;
-use dusk_coordinator::server::{Config, run};
+use dusk_coordinator::server::{Config, TlsFiles, run};
 use dusk_coordinator::state::{BodyLimits, Settings};
 use dusk_coordinator::submit::JobLimits;
 
@@ -63,6 +63,14 @@ struct Serve {
     /// first line of output and written to DATA/address).
     #[arg(long, default_value = "127.0.0.1:8470")]
     listen: SocketAddr,
+    /// Serve HTTPS with this certificate (PEM: the server's certificate,
+    /// then any intermediates); needs --tls-key. Without both, plain HTTP
+    /// (e.g. behind a proxy that terminates TLS).
+    #[arg(long, env = "DUSK_TLS_CERT", value_name = "FILE", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// The private key of --tls-cert (PEM: PKCS#8, PKCS#1 or SEC1).
+    #[arg(long, env = "DUSK_TLS_KEY", value_name = "FILE", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
     /// The store: sqlite:PATH or postgres://USER[:PASS]@HOST:PORT/DB
     /// [default: sqlite:DATA/dusk.sqlite].
     #[arg(long, env = "DUSK_DATABASE", value_name = "URL")]
@@ -144,6 +152,11 @@ impl Serve {
             database: self.database,
             objects: self.objects,
             replica: self.replica,
+            tls: match (self.tls_cert, self.tls_key) {
+                (Some(cert), Some(key)) => Some(TlsFiles { cert, key }),
+                (None, None) => None,
+                _ => return Err("--tls-cert and --tls-key go together".into()),
+            },
             settings: Settings {
                 lease_seconds: self.lease_seconds,
                 bodies: BodyLimits {

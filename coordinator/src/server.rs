@@ -1,6 +1,8 @@
 //! Starting the service: open the data folder, the store and the objects,
-//! finish what a crash left, bind, announce the address, serve until
-//! SIGINT/SIGTERM.
+//! finish what a crash left, bind, announce the address, serve (plain HTTP,
+//! or HTTPS with `--tls-cert`/`--tls-key`: [`tls`]) until SIGINT/SIGTERM.
+
+pub mod tls;
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -14,6 +16,7 @@ use crate::objects::{ObjectError, Objects, S3Options, local::write_atomic};
 use crate::routes::router;
 use crate::state::{AppState, Settings, default_replica_name, now};
 use crate::store::{self, StoreError};
+pub use tls::{TlsError, TlsFiles};
 
 /// What the coordinator needs to start.
 #[derive(Debug, Clone)]
@@ -29,6 +32,9 @@ pub struct Config {
     pub s3: S3Options,
     /// This replica's name [default: HOST-PID].
     pub replica: Option<String>,
+    /// Serve HTTPS with this certificate and key [default: plain HTTP,
+    /// e.g. behind a proxy that terminates TLS].
+    pub tls: Option<TlsFiles>,
     pub settings: Settings,
 }
 
@@ -44,6 +50,7 @@ impl Config {
             objects: None,
             s3: S3Options::default(),
             replica: None,
+            tls: None,
             settings,
         }
     }
@@ -73,6 +80,8 @@ pub enum StartError {
     Store(#[from] StoreError),
     #[error("objects: {0}")]
     Objects(#[from] ObjectError),
+    #[error(transparent)]
+    Tls(#[from] TlsError),
     #[error("cannot listen on {addr}: {source}")]
     Listen {
         addr: SocketAddr,
@@ -140,6 +149,9 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
 
 /// Runs the coordinator until a shutdown signal.
 pub async fn run(config: Config) -> Result<(), StartError> {
+    // Before anything is opened: a bad certificate should stop a start
+    // at once, not after migrations.
+    let tls = config.tls.as_ref().map(TlsFiles::load).transpose()?;
     let state = open(&config).await?;
     let listener = TcpListener::bind(config.listen)
         .await
@@ -148,16 +160,26 @@ pub async fn run(config: Config) -> Result<(), StartError> {
             source,
         })?;
     let addr = listener.local_addr().map_err(StartError::Serve)?;
-    // The first line of output is the address, for scripts.
-    println!("{addr}");
-    write_atomic(&config.data.join("address"), format!("{addr}\n").as_bytes()).map_err(
-        |source| StartError::Data {
+    // The address file is what the client reads: with TLS it carries the
+    // scheme, so that `dusk --data DIR` speaks HTTPS. The first line of
+    // output is the bare address, for scripts, printed once the file is
+    // there.
+    let scheme = if tls.is_some() { "https" } else { "http" };
+    let address = if tls.is_some() {
+        format!("https://{addr}\n")
+    } else {
+        format!("{addr}\n")
+    };
+    write_atomic(&config.data.join("address"), address.as_bytes()).map_err(|source| {
+        StartError::Data {
             dir: config.data.clone(),
             source,
-        },
-    )?;
+        }
+    })?;
+    println!("{addr}");
     tracing::info!(
         %addr,
+        scheme,
         data = %config.data.display(),
         database = %store::redact(&config.database_url()),
         objects = %state.objects.describe(),
@@ -165,10 +187,20 @@ pub async fn run(config: Config) -> Result<(), StartError> {
         "coordinator listening"
     );
     tokio::spawn(sweep(state.clone()));
-    axum::serve(listener, router(state))
-        .with_graceful_shutdown(shutdown_signal())
-        .await
-        .map_err(StartError::Serve)?;
+    let app = router(state);
+    match tls {
+        None => axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown_signal())
+            .await
+            .map_err(StartError::Serve)?,
+        Some(tls) => {
+            let listener = tls::TlsListener::new(listener, tls).map_err(StartError::Serve)?;
+            axum::serve(listener, app)
+                .with_graceful_shutdown(shutdown_signal())
+                .await
+                .map_err(StartError::Serve)?;
+        }
+    }
     tracing::info!("coordinator stopped");
     Ok(())
 }
