@@ -32,6 +32,11 @@ pub struct Args {
     /// [default: the token itself from $DUSK_WORKER_TOKEN].
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// A PEM CA certificate (or a bundle of them) to trust for https://
+    /// coordinators, added to the built-in web roots: the CA that signed
+    /// the coordinator's --tls-cert.
+    #[arg(long, env = "DUSK_CA_FILE", value_name = "FILE")]
+    pub ca_file: Option<PathBuf>,
     /// Render threads [default: all cores]. Several workers sharing a
     /// machine should split its cores between them.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]

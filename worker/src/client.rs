@@ -20,6 +20,7 @@ use serde::de::DeserializeOwned;
 use serde_json::json;
 
 use crate::failover::Coordinators;
+use crate::tls::certificate_error;
 
 /// Time to open a connection.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -75,6 +76,18 @@ pub enum ClientError {
         #[source]
         source: reqwest::Error,
     },
+    /// The coordinator's TLS certificate cannot be verified (an unknown
+    /// CA, a name it is not for, expired): nothing was sent. Retried like
+    /// no answer, since another replica's, or a renewed one, may do.
+    #[error(
+        "{call}: {base}: the coordinator's TLS certificate cannot be verified ({tls}){}",
+        certificate_hint(tls)
+    )]
+    Certificate {
+        call: String,
+        base: String,
+        tls: rustls::Error,
+    },
     /// An answer in the API's error shape.
     #[error("{call}: {status} {code}: {message}")]
     Api {
@@ -97,7 +110,7 @@ impl ClientError {
     /// The HTTP status, when there was an answer.
     pub fn status(&self) -> Option<u16> {
         match self {
-            Self::Transport { .. } => None,
+            Self::Transport { .. } | Self::Certificate { .. } => None,
             Self::Api { status, .. } | Self::Unexpected { status, .. } => Some(*status),
         }
     }
@@ -160,10 +173,24 @@ pub struct Client {
 }
 
 impl Client {
-    /// A client for the coordinator replicas at `bases`, tried in order.
+    /// A client for the coordinator replicas at `bases`, tried in order,
+    /// trusting the built-in roots only.
+    #[cfg(test)]
     pub fn new<S: AsRef<str>>(
         bases: impl IntoIterator<Item = S>,
         token: &str,
+    ) -> Result<Self, BuildError> {
+        Self::with_ca(bases, token, Vec::new())
+    }
+
+    /// A client for the coordinator replicas at `bases`, tried in order,
+    /// trusting the `ca` certificates (`--ca-file`) besides the built-in
+    /// roots: reqwest adds them to its webpki roots, it does not replace
+    /// them.
+    pub fn with_ca<S: AsRef<str>>(
+        bases: impl IntoIterator<Item = S>,
+        token: &str,
+        ca: Vec<reqwest::Certificate>,
     ) -> Result<Self, BuildError> {
         let bases = bases
             .into_iter()
@@ -173,7 +200,11 @@ impl Client {
         let mut auth =
             HeaderValue::from_str(&format!("Bearer {token}")).map_err(|_| BuildError::Token)?;
         auth.set_sensitive(true);
-        let http = reqwest::blocking::Client::builder()
+        let http = ca
+            .into_iter()
+            .fold(reqwest::blocking::Client::builder(), |b, cert| {
+                b.add_root_certificate(cert)
+            })
             .connect_timeout(CONNECT_TIMEOUT)
             .timeout(CALL_TIMEOUT)
             .user_agent(concat!("dusk-worker/", env!("CARGO_PKG_VERSION")))
@@ -322,9 +353,16 @@ impl Client {
         call: &str,
         req: RequestBuilder,
     ) -> Result<(StatusCode, Vec<u8>), ClientError> {
-        let transport = |source| ClientError::Transport {
-            call: call.to_string(),
-            source,
+        let transport = |source: reqwest::Error| {
+            let call = call.to_string();
+            match certificate_error(&source) {
+                Some(tls) => ClientError::Certificate {
+                    call,
+                    base: source.url().map_or_else(String::new, origin),
+                    tls,
+                },
+                None => ClientError::Transport { call, source },
+            }
         };
         let resp = req
             .header(AUTHORIZATION, self.auth.clone())
@@ -337,6 +375,23 @@ impl Client {
         } else {
             Err(api_error(call, status.as_u16(), &body))
         }
+    }
+}
+
+/// `https://host:port` of a request's URL, to name the coordinator.
+fn origin(url: &reqwest::Url) -> String {
+    url.origin().ascii_serialization()
+}
+
+/// What to check when a certificate is refused: the CA for one signed by
+/// an unknown CA, nothing more for the rest (the reason says it).
+fn certificate_hint(tls: &rustls::Error) -> &'static str {
+    use rustls::CertificateError as E;
+    match tls {
+        rustls::Error::InvalidCertificate(E::UnknownIssuer | E::BadSignature) => {
+            "; check that --ca-file (DUSK_CA_FILE) is the CA that signed it"
+        }
+        _ => "",
     }
 }
 
@@ -489,6 +544,93 @@ mod tests {
         );
         let bad = parse::<Lease>("POST /v1/lease", StatusCode::OK, b"{\"task\": 1}").unwrap_err();
         assert!(bad.to_string().contains("missing field"), "{bad}");
+    }
+
+    /// A coordinator on loopback serving HTTPS with `pki`'s certificate,
+    /// answering every request it can read `204 No Content` (no task).
+    fn https_coordinator(pki: &crate::tls::tests::Pki) -> String {
+        use rustls::pki_types::pem::PemObject;
+        use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+        use std::io::{BufRead, BufReader, Read, Write};
+        let certs = CertificateDer::pem_slice_iter(pki.cert.as_bytes())
+            .collect::<Result<Vec<_>, _>>()
+            .unwrap();
+        let key = PrivateKeyDer::from_pem_slice(pki.key.as_bytes()).unwrap();
+        // The provider reqwest uses (deprecated for want of post-quantum
+        // key exchange, which this test has no use for).
+        #[allow(deprecated)]
+        let provider = Arc::new(rustls::crypto::ring::default_provider());
+        let config = Arc::new(
+            rustls::ServerConfig::builder_with_provider(provider)
+                .with_safe_default_protocol_versions()
+                .unwrap()
+                .with_no_client_auth()
+                .with_single_cert(certs, key)
+                .unwrap(),
+        );
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        std::thread::spawn(move || {
+            for tcp in listener.incoming().flatten() {
+                let conn = rustls::ServerConnection::new(config.clone()).unwrap();
+                let mut tls = BufReader::new(rustls::StreamOwned::new(conn, tcp));
+                // A client that refuses the certificate fails here.
+                let mut length = 0;
+                let mut line = String::new();
+                let read = loop {
+                    line.clear();
+                    match tls.read_line(&mut line) {
+                        Ok(0) | Err(_) => break false,
+                        Ok(_) if line == "\r\n" => break true,
+                        Ok(_) => {
+                            let lower = line.to_ascii_lowercase();
+                            if let Some(v) = lower.strip_prefix("content-length:") {
+                                length = v.trim().parse().unwrap();
+                            }
+                        }
+                    }
+                };
+                let mut body = vec![0; length];
+                if read && tls.read_exact(&mut body).is_ok() {
+                    let tls = tls.get_mut();
+                    let _ = tls.write_all(b"HTTP/1.1 204 No Content\r\nConnection: close\r\n\r\n");
+                    tls.conn.send_close_notify();
+                    let _ = tls.flush();
+                }
+            }
+        });
+        format!("https://127.0.0.1:{port}")
+    }
+
+    #[test]
+    fn https_trusts_the_ca_file_and_refuses_other_certificates() {
+        use crate::tls::tests::pki;
+        let farm = pki("farm");
+        let url = https_coordinator(&farm);
+        let ca = |pem: &str| reqwest::Certificate::from_pem_bundle(pem.as_bytes()).unwrap();
+        let wait = Duration::ZERO;
+
+        let trusting = Client::with_ca([&url], "t", ca(&farm.ca)).unwrap();
+        assert_eq!(trusting.lease("w", "b", wait).unwrap(), None);
+
+        // The built-in roots only, or another farm's CA: refused, and said so.
+        let other = pki("other");
+        for client in [
+            Client::new([&url], "t").unwrap(),
+            Client::with_ca([&url], "t", ca(&other.ca)).unwrap(),
+        ] {
+            let e = client.lease("w", "b", wait).unwrap_err();
+            assert!(matches!(e, ClientError::Certificate { .. }), "{e:?}");
+            assert!(e.is_retryable() && e.fails_over() && !e.is_auth());
+            assert_eq!(
+                crate::chain::full_message(&e),
+                format!(
+                    "POST /v1/lease: {url}: the coordinator's TLS certificate cannot be \
+                     verified (invalid peer certificate: UnknownIssuer); check that \
+                     --ca-file (DUSK_CA_FILE) is the CA that signed it"
+                )
+            );
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! dusk-worker --coordinator URL[,URL...] --token-file DIR/worker.token [--threads N]
-//!             [--name NAME] [--cache DIR] [--cache-limit-mib MIB] [--once]
+//!             [--ca-file FILE] [--name NAME] [--cache DIR] [--cache-limit-mib MIB] [--once]
 //! ```
 //!
 //! The worker leases tiles from the coordinator (`coordinator/API.md`),
@@ -19,6 +19,7 @@ mod failover;
 mod heartbeat;
 mod render;
 mod shutdown;
+mod tls;
 mod worker;
 
 use std::io::IsTerminal;
@@ -33,6 +34,7 @@ use chain::full_message;
 use client::{BuildError, Client};
 use render::{CACHED_JOBS, SceneCache};
 use shutdown::Shutdown;
+use tls::{CaError, load_ca_file};
 use worker::{FatalError, Worker};
 
 /// Why the worker could not start, or stopped on its own.
@@ -42,6 +44,8 @@ enum StartError {
     Args(#[from] ArgsError),
     #[error(transparent)]
     Client(#[from] BuildError),
+    #[error(transparent)]
+    Ca(#[from] CaError),
     #[error(transparent)]
     Cache(#[from] AssetError),
     #[error("cannot start {0} render threads: {1}")]
@@ -74,7 +78,15 @@ fn main() -> ExitCode {
 fn run(args: &Args) -> Result<(), StartError> {
     let token = args.token()?;
     let bases = args.coordinator_urls()?;
-    let client = Client::new(&bases, &token)?;
+    let ca = match &args.ca_file {
+        Some(file) => load_ca_file(file)?,
+        None => Vec::new(),
+    };
+    let roots = match &args.ca_file {
+        Some(file) => format!("built-in + {} from {}", ca.len(), file.display()),
+        None => "built-in".to_string(),
+    };
+    let client = Client::with_ca(&bases, &token, ca)?;
     let threads = args.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads as usize)
@@ -93,6 +105,7 @@ fn run(args: &Args) -> Result<(), StartError> {
         build = dusk_renderer::BUILD,
         threads = pool.current_num_threads(),
         cache = %assets.dir().display(),
+        tls_roots = roots,
         "worker started"
     );
     let mut worker = Worker {
