@@ -40,9 +40,9 @@ CHART = KUBE / "dusk"
 RENDERED = KUBE / "rendered"
 SCHEMAS = KUBE / "schemas"
 DOCKERFILE = ROOT / "Dockerfile"
-# The oldest Kubernetes the chart is checked for, and the newest
-# kubernetes-validate knows.
-KUBE_VERSIONS = ("1.30.0", "1.37.0")
+# The oldest Kubernetes the chart supports (Chart.yaml's kubeVersion), the
+# one it is rendered for, and the newest kubernetes-validate knows.
+KUBE_VERSIONS = ("1.25.0", "1.30.0", "1.37.0")
 STALE = "the chart changed since deploy/kubernetes/rendered/ was made: run make deploy-check"
 
 Doc = dict[str, Any]
