@@ -41,16 +41,22 @@ class Context:
     coordinator: str | None = None
     token_file: str | None = None
     data: str | None = None
+    ca_file: str | None = None
     resolved: config.Settings | None = None
 
     @property
     def settings(self) -> config.Settings:
         if self.resolved is None:
-            self.resolved = config.resolve(self.coordinator, self.token_file, self.data)
+            self.resolved = config.resolve(
+                self.coordinator, self.token_file, self.data, ca_file=self.ca_file
+            )
         return self.resolved
 
     def client(self) -> Client:
-        return Client(self.settings.urls, config.require_token(self.settings))
+        settings = self.settings
+        return Client(
+            settings.urls, config.require_token(settings), ca_file=settings.ca_file
+        )
 
     def job(self, job_id: int) -> Job:
         return self.client().job(job_id)
@@ -64,7 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         print("dusk: error: a command is required", file=sys.stderr)
         return 2
-    ctx = Context(args.coordinator, args.token_file, args.data)
+    ctx = Context(args.coordinator, args.token_file, args.data, args.ca_file)
     try:
         handler: Handler = args.handler
         return handler(args, ctx)
@@ -83,6 +89,8 @@ def _explain(err: DuskError, settings: config.Settings | None) -> str:
         return message
     if err.status in (401, 403) and settings.token_source:
         message += f" (token from {settings.token_source})"
+    elif "TLS certificate cannot be verified" in message and settings.ca_source:
+        message += f" (CA file {settings.ca_file} from {settings.ca_source})"
     elif err.code == "unreachable" and settings.url_source == "default":
         message += (
             " (the default address; give --coordinator, DUSK_COORDINATOR or --data)"
@@ -102,7 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
         "DATA/address, or http://127.0.0.1:8470; the token from DUSK_TOKEN, "
         "--token-file, or DATA/client.token. --coordinator and DUSK_COORDINATOR "
         "may list several coordinators of one farm, comma-separated: each request "
-        "goes to the next when one cannot be reached or answers 5xx.",
+        "goes to the next when one cannot be reached or answers 5xx. For an "
+        "https:// coordinator with a certificate from the farm's own CA, give "
+        "that CA with --ca-file or DUSK_CA_FILE.",
     )
     parser.add_argument("--version", action="version", version=f"dusk {__version__}")
     _global_options(parser, defaults=True)
@@ -134,6 +144,13 @@ def _global_options(parser: argparse.ArgumentParser, *, defaults: bool) -> None:
     )
     group.add_argument(
         "--data", metavar="DIR", default=default, help="the coordinator's data folder"
+    )
+    group.add_argument(
+        "--ca-file",
+        metavar="FILE",
+        default=default,
+        help="PEM CA certificate(s) to trust for https:// besides the built-in "
+        "roots (default: $DUSK_CA_FILE)",
     )
 
 

@@ -45,7 +45,9 @@ class Client:
     request (seconds); ``retries`` and ``backoff`` set how often and how
     patiently requests that are safe to repeat are sent again after a
     connection failure or a 5xx answer. ``token`` may be ``None`` only for
-    :meth:`health`.
+    :meth:`health`. ``ca_file`` is a PEM CA certificate (or a bundle) to
+    trust for ``https://`` coordinators besides the built-in roots
+    (certifi's): the CA that signed the coordinator's ``--tls-cert``.
     """
 
     def __init__(
@@ -57,6 +59,7 @@ class Client:
         retries: int = 3,
         backoff: float = 0.5,
         session: requests.Session | None = None,
+        ca_file: str | os.PathLike[str] | None = None,
     ) -> None:
         self.urls = coordinator_urls(url)
         self.http = Transport(
@@ -66,6 +69,7 @@ class Client:
             retries=retries,
             backoff=backoff,
             session=session,
+            ca_file=ca_file,
         )
 
     @property
@@ -84,8 +88,8 @@ class Client:
         self.close()
 
     def close(self) -> None:
-        """Close the pooled connections."""
-        self.http.session.close()
+        """Close the pooled connections (and remove the CA bundle, if any)."""
+        self.http.close()
 
     def health(self) -> dict[str, Any]:
         """``GET /v1/health``: ``{"status": "ok", "version": ...}``; needs no token."""

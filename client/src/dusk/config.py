@@ -14,8 +14,14 @@ URL
 Token
     ``$DUSK_TOKEN``, else the file ``--token-file FILE``, else
     ``DIR/client.token`` in the data folder.
+CA file
+    ``--ca-file FILE``, else ``$DUSK_CA_FILE``: a PEM CA certificate (or a
+    bundle) trusted for ``https://`` coordinators besides the built-in roots
+    (certifi's), e.g. the CA that signed the coordinator's ``--tls-cert``;
+    none by default.
 
-Addresses may be given with or without ``http://``.
+Addresses may be given with or without ``http://``; a coordinator that
+serves HTTPS itself writes ``https://HOST:PORT`` to its address file.
 """
 
 from __future__ import annotations
@@ -43,6 +49,8 @@ class Settings:
     url_source: str
     token: str | None
     token_source: str | None
+    ca_file: str | None = None
+    ca_source: str | None = None
 
 
 def normalize_url(address: str) -> str:
@@ -107,20 +115,28 @@ def resolve(
     token_file: str | os.PathLike[str] | None = None,
     data: str | os.PathLike[str] | None = None,
     env: Mapping[str, str] | None = None,
+    ca_file: str | os.PathLike[str] | None = None,
 ) -> Settings:
-    """Resolve the URL and token from the flags' values and ``env``.
+    """Resolve the URL, token and CA file from the flags' values and ``env``.
 
     ``env`` defaults to ``os.environ``; empty variables count as unset. A
     token that is named (by flag or the data folder) but cannot be read is
     an error; no token at all gives ``token=None``, for the caller to
-    refuse with :func:`require_token` when it needs one.
+    refuse with :func:`require_token` when it needs one. The CA file is
+    only named here; it is read when a client is made.
     """
     env = os.environ if env is None else env
     data_dir = data if data is not None else env.get("DUSK_DATA") or None
     urls, url_source = _resolve_urls(coordinator, env, data_dir)
     token, token_source = _resolve_token(token_file, env, data_dir)
+    ca, ca_source = _resolve_ca_file(ca_file, env)
     return Settings(
-        urls=urls, url_source=url_source, token=token, token_source=token_source
+        urls=urls,
+        url_source=url_source,
+        token=token,
+        token_source=token_source,
+        ca_file=ca,
+        ca_source=ca_source,
     )
 
 
@@ -167,6 +183,16 @@ def _resolve_token(
     if data_dir is not None:
         path = Path(data_dir) / "client.token"
         return _read_token(path), str(path)
+    return None, None
+
+
+def _resolve_ca_file(
+    ca_file: str | os.PathLike[str] | None, env: Mapping[str, str]
+) -> tuple[str | None, str | None]:
+    if ca_file is not None and str(ca_file):
+        return os.fspath(ca_file), "--ca-file"
+    if env.get("DUSK_CA_FILE"):
+        return env["DUSK_CA_FILE"], "DUSK_CA_FILE"
     return None, None
 
 

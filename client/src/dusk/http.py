@@ -17,16 +17,28 @@ is not safe to send twice moves on only when it never reached the replica
 (no connection could be made): after a read timeout, a reset or a 5xx it may
 have been carried out, so it fails as it did before. When every replica
 failed, the attempt failed, and the retries above apply to it.
+
+A coordinator serving HTTPS with a certificate from the farm's own CA is
+trusted when that CA is given (``ca_file``): :func:`ca_bundle` adds it to
+certifi's roots, which ``requests`` would otherwise use alone. A certificate
+that cannot be verified is reported as such; the request was never sent, so
+the next replica is asked, but it is not retried: time does not fix it.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import re
+import ssl
+import tempfile
 import time
+import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import IO, Any
 
+import certifi
 import requests
 import urllib3.exceptions
 
@@ -49,7 +61,8 @@ class Transport:
     """A ``requests.Session`` bound to one token and one coordinator or several.
 
     ``url`` is the coordinator's URL, or a sequence of replicas' URLs, tried
-    in order as the module says.
+    in order as the module says. ``ca_file`` names PEM CA certificates to
+    trust besides certifi's roots (see :func:`ca_bundle`).
     """
 
     def __init__(
@@ -61,6 +74,7 @@ class Transport:
         retries: int = 3,
         backoff: float = 0.5,
         session: requests.Session | None = None,
+        ca_file: str | os.PathLike[str] | None = None,
     ) -> None:
         urls = (url,) if isinstance(url, str) else tuple(url)
         if not urls:
@@ -74,6 +88,20 @@ class Transport:
         self.session.headers["User-Agent"] = f"dusk-client/{__version__}"
         if token is not None:
             self.session.headers["Authorization"] = f"Bearer {token}"
+        #: The CA bundle requests verify against, given per request (a
+        #: session's ``verify`` loses to $REQUESTS_CA_BUNDLE); ``None`` for
+        #: requests' own.
+        self.verify: str | None = None
+        self._remove_bundle: weakref.finalize[[str], None] | None = None
+        if ca_file is not None:
+            self.verify = ca_bundle(ca_file)
+            self._remove_bundle = weakref.finalize(self, _remove, self.verify)
+
+    def close(self) -> None:
+        """Close the pooled connections and remove the CA bundle, if any."""
+        self.session.close()
+        if self._remove_bundle is not None:
+            self._remove_bundle()
 
     @property
     def url(self) -> str:
@@ -116,6 +144,7 @@ class Transport:
         for attempt in range(attempts):
             # This try's failures, (url, reason), for the log and the message.
             failed: list[tuple[str, str]] = []
+            untrusted = 0  # of them, certificates refused
             error: DuskError | None = None
             for index in self._order():
                 url = self.urls[index]
@@ -132,11 +161,15 @@ class Transport:
                         headers=dict(headers) if headers else None,
                         timeout=self.timeout,
                         stream=stream,
+                        verify=self.verify,
                     )
                 except (requests.ConnectionError, requests.Timeout) as err:
-                    reason = describe(err, self.timeout)
+                    refused = certificate_refused(err)
+                    reason = describe(err, self.timeout) if refused is None else refused
                     error = CoordinatorUnreachable(url, reason, others=failed)
-                    if not retry and not never_sent(err):
+                    untrusted += refused is not None
+                    # A refused certificate: the request was never sent.
+                    if not retry and not never_sent(err) and refused is None:
                         raise error from err
                     error.__cause__ = err
                     failed.append((url, reason))
@@ -162,7 +195,7 @@ class Transport:
                 response.close()
                 failed.append((url, _reason(error)))
             assert error is not None, "every coordinator failed"
-            if attempt == attempts - 1:
+            if attempt == attempts - 1 or untrusted == len(failed):
                 raise error
             self._pause(attempt)
         raise AssertionError("unreachable: the loop returns or raises")
@@ -226,6 +259,103 @@ def never_sent(err: requests.RequestException) -> bool:
     cause = err.args[0] if err.args else None
     reason = getattr(cause, "reason", None)
     return isinstance(reason, urllib3.exceptions.ConnectTimeoutError)
+
+
+def ca_bundle(ca_file: str | os.PathLike[str]) -> str:
+    """A private file with certifi's roots and then ``ca_file``'s certificates.
+
+    ``requests`` takes one CA bundle (``verify=PATH``) *in place of* its own,
+    not in addition to it, so trusting a farm's own CA while keeping the
+    web's roots (for a coordinator behind a proxy with a public certificate)
+    takes a file with both. ``ca_file`` must hold at least one PEM
+    certificate; any that does not parse is an error naming the file. The
+    file is made in the temporary folder, readable and writable by this user
+    only; the caller removes it.
+    """
+    path = Path(ca_file)
+    try:
+        pem = path.read_bytes()
+    except FileNotFoundError:
+        raise DuskError(None, "bad_config", f"CA file {path} does not exist") from None
+    except OSError as err:
+        raise DuskError(
+            None, "bad_config", f"cannot read CA file {path}: {err.strerror or err}"
+        ) from err
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    try:
+        context.load_verify_locations(cadata=pem.decode("ascii"))
+        found = context.cert_store_stats()["x509"]
+    except (ssl.SSLError, ValueError) as err:
+        detail = getattr(err, "reason", None) or str(err)
+        raise DuskError(
+            None, "bad_config", f"CA file {path} is not usable: {detail}"
+        ) from err
+    if not found:
+        raise DuskError(
+            None,
+            "bad_config",
+            f"CA file {path} is not usable: no PEM certificate in it",
+        )
+    roots = Path(certifi.where()).read_bytes()
+    fd, bundle = tempfile.mkstemp(prefix="dusk-ca-", suffix=".pem")
+    with os.fdopen(fd, "wb") as out:
+        out.write(roots.rstrip(b"\n") + b"\n\n# dusk --ca-file " + bytes(path) + b"\n")
+        out.write(pem)
+    return bundle
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+#: OpenSSL's verify codes that mean the certificate's CA is not trusted:
+#: unable to get the issuer (2, 20), self-signed (18, 19), cannot verify
+#: the leaf's signature (21).
+_UNKNOWN_CA = frozenset({2, 18, 19, 20, 21})
+
+
+def certificate_refused(err: BaseException) -> str | None:
+    """Why the coordinator's TLS certificate was refused, or ``None`` when
+    ``err`` is not that (a connection refused, a timeout, a reset).
+    """
+    if not isinstance(err, requests.exceptions.SSLError):
+        return None
+    found = _verification_error(err)
+    if found is None:
+        if "CERTIFICATE_VERIFY_FAILED" not in str(err):
+            return None
+        detail, code = "certificate verify failed", None
+    else:
+        detail = (found.verify_message or "certificate verify failed").rstrip(".")
+        code = found.verify_code
+    reason = f"its TLS certificate cannot be verified ({detail})"
+    if code is None or code in _UNKNOWN_CA:
+        reason += (
+            "; give the CA that signed it with --ca-file, DUSK_CA_FILE "
+            "or Client(ca_file=...)"
+        )
+    return reason
+
+
+def _verification_error(err: BaseException) -> ssl.SSLCertVerificationError | None:
+    """The ssl module's error under requests' and urllib3's wrappers."""
+    seen: set[int] = set()
+    pending: list[object] = [err]
+    while pending:
+        item = pending.pop()
+        if not isinstance(item, BaseException) or id(item) in seen:
+            continue
+        seen.add(id(item))
+        if isinstance(item, ssl.SSLCertVerificationError):
+            return item
+        pending.extend(item.args)
+        pending.extend(
+            [getattr(item, "reason", None), item.__cause__, item.__context__]
+        )
+    return None
 
 
 def _reason(error: DuskError) -> str:
