@@ -185,8 +185,8 @@ coordinator:
   topologySpreadConstraints: []
 
 # An Ingress to the coordinator for clients outside the cluster (dusk
-# --coordinator https://HOST). The coordinator speaks plain HTTP: terminate
-# TLS here.
+# --coordinator https://HOST). The chart runs the coordinator on plain HTTP
+# inside the cluster (no --tls-cert): terminate TLS here.
 ingress:
   enabled: false
   # The IngressClass; "" means the cluster's default.
