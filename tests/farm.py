@@ -175,6 +175,7 @@ class Worker:
     threads: int = 1
     fallbacks: list[Coordinator] = field(default_factory=list)
     folder: Path | None = None
+    args: list[str] = field(default_factory=list)
     proc: subprocess.Popen[bytes] | None = None
 
     @property
@@ -203,6 +204,7 @@ class Worker:
                     self.name,
                     "--cache",
                     str(self.home / f"cache-{self.name}"),
+                    *self.args,
                 ],
                 stdout=subprocess.DEVNULL,
                 stderr=log,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 import responses
@@ -54,6 +55,35 @@ def test_submit_prints_the_job_id_last(
         -1,
         "ball",
     )
+
+
+def test_submit_requires_worker_pools_and_status_names_them(
+    mock: responses.RequestsMock, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scene = tmp_path / "ball.json"
+    scene.write_text(json.dumps({"root": {"children": [{"type": "sphere"}]}}))
+    warning = "no worker ... lack big-memory; start workers with --tags big-memory"
+    job = job_json(9, requires=["big-memory", "fast"], warning=warning)
+    mock.post(f"{URL}/v1/jobs", status=201, json=job)
+    mock.get(f"{URL}/v1/jobs/9", json=job)
+    argv = [str(scene), "--requires", "fast, big-memory"]
+    assert cli.main(["submit", *argv]) == 0
+    assert posted(mock.calls[0])["requires"] == ["fast", "big-memory"]
+    assert "requires" not in posted_without_requires(tmp_path, mock)
+    assert cli.main(["status", "9"]) == 0
+    out = capsys.readouterr().out
+    assert "requires big-memory, fast" in out
+    assert f"warning  {warning}" in out
+
+
+def posted_without_requires(
+    tmp_path: Path, mock: responses.RequestsMock
+) -> dict[str, Any]:
+    """The body of a submission without --requires (no field at all)."""
+    scene = tmp_path / "plain.json"
+    scene.write_text(json.dumps({"root": {"children": [{"type": "sphere"}]}}))
+    assert cli.main(["submit", str(scene)]) == 0
+    return posted(mock.calls[-1])
 
 
 def test_submit_wait_and_fetch(

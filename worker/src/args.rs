@@ -58,6 +58,43 @@ pub struct Args {
     /// Exit after one task, or as soon as the coordinator has none.
     #[arg(long)]
     pub once: bool,
+    /// The pools this worker is in, comma-separated (e.g.
+    /// big-memory,fast): it is given only jobs whose required tags
+    /// (`dusk submit --requires`) it all has; jobs with none go to any
+    /// worker.
+    #[arg(long, env = "DUSK_WORKER_TAGS", value_name = "TAG,...", value_parser = parse_tags, default_value = "")]
+    pub tags: Tags,
+}
+
+/// A worker's tags, sorted, without repeats.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Tags(pub Vec<String>);
+
+/// `a,b,c`: 1 to 32 tags of 1 to 63 lowercase letters, digits, `.`, `_`
+/// or `-`, each starting with a letter or digit (as the coordinator
+/// checks them); empty for none.
+fn parse_tags(text: &str) -> Result<Tags, String> {
+    let mut tags = Vec::new();
+    for tag in text.split(',').map(str::trim).filter(|t| !t.is_empty()) {
+        let ok = tag.len() <= 63
+            && tag.bytes().enumerate().all(|(i, b)| {
+                b.is_ascii_lowercase()
+                    || b.is_ascii_digit()
+                    || (i > 0 && matches!(b, b'.' | b'_' | b'-'))
+            });
+        if !ok {
+            return Err(format!(
+                "{tag:?}: a tag is 1 to 63 lowercase letters, digits, '.', '_' or '-', starting with a letter or digit"
+            ));
+        }
+        tags.push(tag.to_string());
+    }
+    tags.sort();
+    tags.dedup();
+    if tags.len() > 32 {
+        return Err(format!("{} tags; at most 32", tags.len()));
+    }
+    Ok(Tags(tags))
 }
 
 /// A configuration the worker cannot start with.
@@ -227,6 +264,20 @@ fn default_cache_dir(xdg_cache_home: Option<PathBuf>, home: Option<PathBuf>) -> 
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn tags_are_checked_sorted_and_deduplicated() {
+        assert_eq!(parse_tags("").unwrap(), Tags::default());
+        assert_eq!(
+            parse_tags("fast, big-memory,fast").unwrap().0,
+            ["big-memory", "fast"]
+        );
+        for bad in ["Big", "-x", "a b", "ü"] {
+            assert!(parse_tags(bad).is_err(), "{bad}");
+        }
+        let many: Vec<String> = (0..33).map(|i| format!("t{i}")).collect();
+        assert!(parse_tags(&many.join(",")).is_err());
+    }
+
     use super::*;
 
     #[test]

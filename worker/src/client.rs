@@ -219,18 +219,25 @@ impl Client {
 
     /// `POST /v1/lease`: a task, or `None` when there is nothing for us
     /// within `wait` (the coordinator holds the request open that long).
+    ///
+    /// `tags` go with the request only when there are some, so a worker
+    /// without tags speaks the protocol of coordinators older than tags.
     pub fn lease(
         &self,
         worker: &str,
         build: &str,
+        tags: &[String],
         wait: Duration,
     ) -> Result<Option<Lease>, ClientError> {
         let call = "POST /v1/lease".to_string();
-        let body = json!({
+        let mut body = json!({
             "worker": worker,
             "build": build,
             "wait_seconds": wait.as_secs_f64(),
         });
+        if !tags.is_empty() {
+            body["tags"] = json!(tags);
+        }
         let (status, body) = self.send(&call, |base| {
             self.http.post(url(base, "/v1/lease")).json(&body)
         })?;
@@ -611,7 +618,7 @@ mod tests {
         let wait = Duration::ZERO;
 
         let trusting = Client::with_ca([&url], "t", ca(&farm.ca)).unwrap();
-        assert_eq!(trusting.lease("w", "b", wait).unwrap(), None);
+        assert_eq!(trusting.lease("w", "b", &[], wait).unwrap(), None);
 
         // The built-in roots only, or another farm's CA: refused, and said so.
         let other = pki("other");
@@ -619,7 +626,7 @@ mod tests {
             Client::new([&url], "t").unwrap(),
             Client::with_ca([&url], "t", ca(&other.ca)).unwrap(),
         ] {
-            let e = client.lease("w", "b", wait).unwrap_err();
+            let e = client.lease("w", "b", &[], wait).unwrap_err();
             assert!(matches!(e, ClientError::Certificate { .. }), "{e:?}");
             assert!(e.is_retryable() && e.fails_over() && !e.is_auth());
             assert_eq!(

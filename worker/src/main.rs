@@ -112,6 +112,7 @@ fn run(args: &Args) -> Result<(), StartError> {
         client,
         name,
         build: dusk_renderer::BUILD.to_string(),
+        tags: args.tags.0.clone(),
         once: args.once,
         pool,
         assets,

@@ -70,6 +70,8 @@ pub struct Worker {
     pub client: Client,
     pub name: String,
     pub build: String,
+    /// The pools this worker is in (sent with every lease request).
+    pub tags: Vec<String>,
     pub once: bool,
     pub pool: rayon::ThreadPool,
     pub assets: AssetCache,
@@ -88,7 +90,10 @@ impl Worker {
                 return Ok(());
             }
             let asked = Instant::now();
-            match self.client.lease(&self.name, &self.build, LONG_POLL) {
+            match self
+                .client
+                .lease(&self.name, &self.build, &self.tags, LONG_POLL)
+            {
                 Ok(Some(lease)) => {
                     idle.reset();
                     if self.shutdown.requested() {

@@ -24,6 +24,10 @@ fn a_tile_is_rendered_and_uploaded_byte_identical_to_a_local_render() {
     let body = lease.json();
     assert_eq!(body["worker"], "test-worker");
     assert_eq!(body["build"], dusk_renderer::BUILD);
+    assert!(
+        body.get("tags").is_none(),
+        "no tags, no field: older coordinators refuse unknown fields"
+    );
 
     let uploads = fake.calls("PUT", "/v1/tasks/1/tile");
     assert_eq!(uploads.len(), 1, "{log}");
@@ -46,6 +50,19 @@ fn a_tile_is_rendered_and_uploaded_byte_identical_to_a_local_render() {
     assert_eq!(tile.body, expected);
     assert!(log.contains("tile uploaded"), "{log}");
     assert!(log.contains("rect=16,0,16,16"), "{log}");
+}
+
+#[test]
+fn a_worker_asks_for_work_with_its_tags() {
+    let fake = Fake::start(|_| Reply::no_content());
+    let dir = temp_dir("tags");
+    let (status, log) =
+        worker(&fake.url(), &dir, &["--once", "--tags", "fast,big-memory"]).wait(EXIT);
+    assert!(status.success(), "{log}");
+    let body = fake.calls("POST", "/v1/lease")[0].json();
+    assert_eq!(body["tags"], json!(["big-memory", "fast"]));
+    let (status, log) = worker(&fake.url(), &dir, &["--once", "--tags", "Big Memory"]).wait(EXIT);
+    assert!(!status.success() && log.contains("Big Memory"), "{log}");
 }
 
 #[test]

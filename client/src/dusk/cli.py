@@ -191,6 +191,12 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "--priority", type=int, default=0, metavar="P", help="higher runs first"
     )
     parser.add_argument(
+        "--requires",
+        metavar="TAG,...",
+        help="worker pools: the job's tasks go only to workers with every one "
+        "of these tags (dusk-worker --tags)",
+    )
+    parser.add_argument(
         "--client-token",
         metavar="TOKEN",
         help="idempotency key: submitting again with the same token returns "
@@ -296,6 +302,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         name=args.name,
         priority=args.priority,
         client_token=args.client_token,
+        requires=_tags(args.requires),
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.
@@ -476,6 +483,9 @@ def format_status(status: JobStatus) -> str:
         lines.append(f"image    {status.width}x{status.height}, {split}")
     if status.build:
         lines.append(f"build    {status.build}")
+    requires = status.raw.get("requires")
+    if isinstance(requires, list) and requires:
+        lines.append(f"requires {', '.join(str(t) for t in requires)}")
     rate = []
     if status.tiles_per_second is not None:
         rate.append(f"{status.tiles_per_second:.1f} tiles/s")
@@ -519,3 +529,10 @@ def _num(value: float | None, spec: str) -> str:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _tags(text: str | None) -> list[str] | None:
+    """``a,b`` as a list of tags (the coordinator checks each)."""
+    if text is None:
+        return None
+    return [t.strip() for t in text.split(",") if t.strip()]

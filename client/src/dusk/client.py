@@ -113,6 +113,7 @@ class Client:
         overrides: Mapping[str, Any] | None = None,
         base_dir: str | os.PathLike[str] | None = None,
         client_token: str | None = None,
+        requires: Sequence[str] | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -134,6 +135,9 @@ class Client:
         lost answer, so a retry never makes a second job. Given explicitly,
         it makes submitting again return the first job: a long render
         interrupted on the client's side is resumed, not restarted.
+
+        ``requires`` names worker pools: the job's tasks go only to workers
+        that have every one of these tags (``dusk-worker --tags``).
         """
         if isinstance(scene, Scene):
             scene_json: dict[str, Any] = _scene_json(scene)
@@ -173,6 +177,7 @@ class Client:
             priority=priority,
             overrides=overrides,
             client_token=client_token or secrets.token_hex(16),
+            requires=requires,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         data = self.http.json(
@@ -405,6 +410,7 @@ def job_body(
     priority: int = 0,
     overrides: Mapping[str, Any] | None = None,
     client_token: str | None = None,
+    requires: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The ``POST /v1/jobs`` body; optional fields are left out when unset.
 
@@ -432,6 +438,10 @@ def job_body(
     body["priority"] = _integer("priority", priority)
     if client_token is not None:
         body["client_token"] = client_token
+    if requires:
+        if isinstance(requires, str) or not all(isinstance(t, str) for t in requires):
+            raise TypeError("requires must be a sequence of tag strings")
+        body["requires"] = list(requires)
     return body
 
 
