@@ -118,6 +118,14 @@ e2e: venv test-bins tools postgres
 test-infra: venv test-bins tools postgres
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m infra tests
 
+# The farm on three hosts with a network in between (tests/test_multihost.py,
+# also in test-infra): network namespaces joined by a bridge, a host's link
+# down past its leases, latency and dropped connections through a user-space
+# proxy (no netem here). Needs root and iproute2's ip; skips without them.
+.PHONY: test-multihost
+test-multihost: venv test-bins tools postgres
+	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests/test_multihost.py
+
 # The Kubernetes deployment (deploy/kubernetes/, its README.md). `manifests`
 # (in make test, seconds): the committed renders of the Helm chart against
 # the Kubernetes schemas (kubernetes-validate) and KEDA's CRDs, fresh with the
