@@ -21,7 +21,47 @@ pub async fn read(headers: &HeaderMap, body: Body, limit: usize) -> Result<Bytes
     }
     axum::body::to_bytes(body, limit)
         .await
-        .map_err(|_| too_large())
+        .map_err(|e| body_error(&e, too_large))
+}
+
+/// 413 when the body ran past the limit; 400 when it could not be read
+/// whole (the client hung up or sent less than it declared): that is not
+/// the client's tile or job being too large, and a worker must not take it
+/// for the farm's final word on its upload.
+fn body_error(e: &axum::Error, too_large: impl FnOnce() -> ApiError) -> ApiError {
+    let over_limit =
+        std::error::Error::source(e).is_some_and(|s| s.is::<http_body_util::LengthLimitError>());
+    if over_limit {
+        too_large()
+    } else {
+        ApiError::BadRequest(format!("the request body could not be read whole: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_body_over_the_limit_is_too_large_and_a_cut_one_is_bad() {
+        let headers = HeaderMap::new();
+        let e = read(&headers, Body::from(vec![0u8; 10]), 4)
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), "too_large");
+        let cut = futures_util::stream::iter([
+            Ok::<_, std::io::Error>(Bytes::from_static(b"abc")),
+            Err(std::io::Error::new(
+                std::io::ErrorKind::UnexpectedEof,
+                "peer hung up",
+            )),
+        ]);
+        let e = read(&headers, Body::from_stream(cut), 100)
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), "bad_request", "{e}");
+        assert!(e.to_string().contains("could not be read whole"), "{e}");
+    }
 }
 
 /// The body as JSON of type `T`, errors naming the field at fault.
