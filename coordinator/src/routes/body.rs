@@ -38,32 +38,6 @@ fn body_error(e: &axum::Error, too_large: impl FnOnce() -> ApiError) -> ApiError
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[tokio::test]
-    async fn a_body_over_the_limit_is_too_large_and_a_cut_one_is_bad() {
-        let headers = HeaderMap::new();
-        let e = read(&headers, Body::from(vec![0u8; 10]), 4)
-            .await
-            .unwrap_err();
-        assert_eq!(e.code(), "too_large");
-        let cut = futures_util::stream::iter([
-            Ok::<_, std::io::Error>(Bytes::from_static(b"abc")),
-            Err(std::io::Error::new(
-                std::io::ErrorKind::UnexpectedEof,
-                "peer hung up",
-            )),
-        ]);
-        let e = read(&headers, Body::from_stream(cut), 100)
-            .await
-            .unwrap_err();
-        assert_eq!(e.code(), "bad_request", "{e}");
-        assert!(e.to_string().contains("could not be read whole"), "{e}");
-    }
-}
-
 /// The body as JSON of type `T`, errors naming the field at fault.
 pub async fn json<T: DeserializeOwned>(
     headers: &HeaderMap,
@@ -91,4 +65,30 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
 pub fn id<T: std::str::FromStr>(what: &str, raw: &str) -> Result<T, ApiError> {
     raw.parse()
         .map_err(|_| ApiError::NotFound(format!("no {what} {raw:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_body_over_the_limit_is_too_large_and_a_cut_one_is_bad() {
+        let headers = HeaderMap::new();
+        let e = read(&headers, Body::from(vec![0u8; 10]), 4)
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), "too_large");
+        let cut = futures_util::stream::iter([
+            Ok::<_, std::io::Error>(Bytes::from_static(b"abc")),
+            Err(std::io::Error::new(
+                std::io::ErrorKind::UnexpectedEof,
+                "peer hung up",
+            )),
+        ]);
+        let e = read(&headers, Body::from_stream(cut), 100)
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), "bad_request", "{e}");
+        assert!(e.to_string().contains("could not be read whole"), "{e}");
+    }
 }
