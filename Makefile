@@ -126,6 +126,18 @@ test-infra: venv test-bins tools postgres
 test-multihost: venv test-bins tools postgres
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests/test_multihost.py
 
+# A worker of the previous release against the current coordinator and
+# client (tests/test_compat.py): tests/compat/build_old_worker.sh builds
+# dusk-worker of COMPAT_COMMIT once, in a git worktree under .tools/compat/
+# (about 7 minutes here; later runs reuse the binary and the target folder),
+# then the test runs it beside a current worker with --tags. Not in make
+# test: there (no DUSK_OLD_WORKER) the test skips.
+COMPAT_COMMIT := aee46dd
+.PHONY: test-compat
+test-compat: venv test-bins
+	old=$$(tests/compat/build_old_worker.sh $(COMPAT_COMMIT)) && \
+		DUSK_OLD_WORKER=$$old DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests/test_compat.py
+
 # The Kubernetes deployment (deploy/kubernetes/, its README.md). `manifests`
 # (in make test, seconds): the committed renders of the Helm chart against
 # the Kubernetes schemas (kubernetes-validate) and KEDA's CRDs, fresh with the
