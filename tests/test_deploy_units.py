@@ -8,7 +8,10 @@ is not installed here; a deliberately broken copy shows that this fails),
 score as well-sandboxed in `systemd-analyze security --offline`, explain
 every directive in a comment, carry the hardening and stop behaviour they
 claim, pass only flags and variables the binaries know, and the worker's
-stop helper finishes a tile and then gives it back as the unit says.
+stop helper finishes a tile and then gives it back as the unit says. The
+units' command lines, with systemd's substitutions done by the test (the
+tokens and certificate in credential directories made as systemd makes
+them), run a small farm over HTTPS that renders a job.
 
 deploy/monitoring/: alerts.yml is a Prometheus rule file whose expressions
 use only metrics and labels the coordinator exports (parsed from
@@ -17,9 +20,9 @@ to fail), with the job names prometheus.yml scrapes; with promtool (Debian's
 `prometheus` package; or DUSK_PROMTOOL=PATH) also `promtool check rules`,
 `promtool check config` and the cases in alerts.test.yml.
 
-Runs in a few seconds; needs systemd-analyze for the unit checks (they skip
-without it) and the built binaries for the flag checks (DUSK_BIN, as the
-other tests).
+Runs in about ten seconds; needs systemd-analyze for the unit checks (they
+skip without it) and the built binaries for the flag checks and the farm
+(DUSK_BIN, as the other tests).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import re
 import shlex
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -40,7 +44,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import requests
 import yaml
+from farm import DUSK, free_port, wait_until
+from test_tls import make_pki
 
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEMD = ROOT / "deploy" / "systemd"
@@ -467,6 +474,193 @@ def test_units_pass_only_flags_and_variables_the_binaries_know(
         "DUSK_WORKER_TOKEN",
     ):
         assert not re.search(rf"^{name}=", text, re.MULTILINE), name
+
+
+def expand(
+    unit: Sequence[Directive],
+    env: dict[str, str],
+    specifiers: dict[str, str],
+    paths: dict[str, str],
+) -> list[str]:
+    """ExecStart as systemd would run it: specifiers (%H, %i, %d) and
+    variables (${X}: one argument; $X: split at spaces) substituted, with
+    the installed paths (`paths`) moved to where this test keeps them."""
+    line = re.sub(
+        r"%([a-zA-Z])", lambda m: specifiers[m.group(1)], one(unit, "ExecStart")
+    )
+    argv: list[str] = []
+    for word in shlex.split(line):
+        if re.fullmatch(r"\$[A-Z_]+", word):
+            argv += env.get(word[1:], "").split()
+            continue
+        word = re.sub(r"\$\{([A-Z_]+)\}", lambda m: env[m.group(1)], word)
+        for installed, here in paths.items():
+            word = word.replace(installed, here)
+        argv.append(word)
+    return argv
+
+
+def unit_environment(
+    paths: Sequence[Path], specifiers: dict[str, str]
+) -> dict[str, str]:
+    """The variables the units' Environment= lines set, drop-ins last."""
+    env: dict[str, str] = {}
+    for path in paths:
+        for value in values(parse_unit(path), "Environment"):
+            for item in shlex.split(value):
+                name, _, setting = item.partition("=")
+                env[name] = re.sub(
+                    r"%([a-zA-Z])", lambda m: specifiers[m.group(1)], setting
+                )
+    return env
+
+
+def credentials(
+    folder: Path, unit_files: Sequence[Path], sources: dict[str, Path]
+) -> Path:
+    """A credentials directory as systemd makes one: the LoadCredential=
+    files copied read-only (`sources` maps their /etc paths to stand-ins)."""
+    folder.mkdir()
+    for path in unit_files:
+        for value in values(parse_unit(path), "LoadCredential"):
+            name, source = value.split(":", 1)
+            copy = folder / name
+            shutil.copyfile(sources[source], copy)
+            copy.chmod(0o400)
+    folder.chmod(0o500)
+    return folder
+
+
+def test_the_units_command_lines_run_a_farm_over_https(tmp_path: Path) -> None:
+    """The coordinator's ExecStart with the TLS drop-in and a worker
+    template's, run with systemd's substitutions done here (the tokens and
+    the certificate in credential directories, the state and cache in
+    tmp_path), render a job for the client; the worker is named HOST-1 in
+    the metrics, which the worker token (Prometheus's) may read; the stop
+    helper stops the idle worker at once and SIGTERM the coordinator."""
+
+    for binary in ("dusk-coordinator", "dusk-worker"):
+        if not (BIN / binary).exists():
+            pytest.skip(f"{BIN / binary} is not built (cargo build --workspace --bins)")
+
+    host = socket.gethostname()
+    pki = make_pki(tmp_path / "pki", "test farm")
+    etc = tmp_path / "etc"
+    etc.mkdir()
+    tokens = {"client": etc / "client.token", "worker": etc / "worker.token"}
+    for role, path in tokens.items():
+        path.write_text(f"{role}-{os.urandom(8).hex()}\n")
+    sources = {
+        "/etc/dusk/client.token": tokens["client"],
+        "/etc/dusk/worker.token": tokens["worker"],
+        "/etc/dusk/tls/farm.pem": pki.cert,
+        "/etc/dusk/tls/farm.key": pki.key,
+    }
+    base = {"PATH": os.environ["PATH"], "HOME": str(tmp_path), "RUST_LOG": "info"}
+    processes: list[subprocess.Popen[bytes]] = []
+    try:
+        # The coordinator, as the unit and tls.conf start it.
+        files = [COORDINATOR, TLS_DROP_IN]
+        creds = credentials(tmp_path / "coordinator-creds", files, sources)
+        specifiers = {"H": host, "d": str(creds)}
+        port = free_port()
+        env = {
+            **base,
+            **unit_environment(files, specifiers),
+            "CREDENTIALS_DIRECTORY": str(creds),
+            # What /etc/dusk/coordinator.env would say on a one-machine test.
+            "DUSK_LISTEN": f"127.0.0.1:{port}",
+        }
+        paths = {
+            "/usr/local/bin/": f"{BIN}/",
+            "/var/lib/dusk-coordinator": str(tmp_path / "state"),
+        }
+        argv = expand(parse_unit(COORDINATOR), env, specifiers, paths)
+        with open(tmp_path / "coordinator.log", "wb") as log:
+            coordinator = subprocess.Popen(argv, env=env, stdout=log, stderr=log)
+        processes.append(coordinator)
+        url = f"https://127.0.0.1:{port}"
+        wait_until(
+            "the coordinator",
+            lambda: (tmp_path / "state" / "address").exists(),
+            timeout=60,
+        )
+        assert (tmp_path / "state" / "address").read_text() == f"{url}\n"
+
+        # A worker of the template, instance 1, as worker.env would set it up.
+        creds = credentials(tmp_path / "worker-creds", [TEMPLATE], sources)
+        specifiers = {"H": host, "i": "1", "d": str(creds)}
+        env = {
+            **base,
+            **unit_environment([TEMPLATE], specifiers),
+            "CREDENTIALS_DIRECTORY": str(creds),
+            "DUSK_COORDINATOR": url,
+            "DUSK_CA_FILE": str(pki.ca),
+            "DUSK_WORKER_OPTS": "--threads 1",
+        }
+        paths = {
+            "/usr/local/bin/": f"{BIN}/",
+            "/var/cache/dusk-worker": str(tmp_path / "cache"),
+        }
+        argv = expand(parse_unit(TEMPLATE), env, specifiers, paths)
+        with open(tmp_path / "worker.log", "wb") as log:
+            worker = subprocess.Popen(argv, env=env, stdout=log, stderr=log)
+        processes.append(worker)
+
+        client = [
+            str(DUSK),
+            "--coordinator",
+            url,
+            "--token-file",
+            str(tokens["client"]),
+        ]
+        submitted = subprocess.run(
+            [
+                *client,
+                "--ca-file",
+                str(pki.ca),
+                "submit",
+                str(ROOT / "scenes" / "keyframes.json"),
+                "--frames",
+                "0",
+                "--size",
+                "32x32",
+                "--tile",
+                "16",
+                "--wait",
+                "-q",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=base,
+        )
+        assert submitted.returncode == 0, (
+            submitted.stderr + (tmp_path / "worker.log").read_text()
+        )
+        metrics = requests.get(
+            f"{url}/metrics",
+            headers={"Authorization": f"Bearer {tokens['worker'].read_text().strip()}"},
+            verify=str(pki.ca),
+            timeout=30,
+        )
+        assert metrics.status_code == 200
+        assert f'dusk_worker_tiles_total{{worker="{host}-1"}} 4' in metrics.text
+
+        # systemctl stop: the ExecStop helper; the idle worker exits 0 at once
+        # (reaped at once, as systemd would).
+        threading.Thread(target=worker.wait, daemon=True).start()
+        took = run_helper(stop_helper(parse_unit(TEMPLATE))[0], worker.pid)
+        assert worker.wait(timeout=10) == 0 and took < 3
+        coordinator.send_signal(
+            getattr(signal, one(parse_unit(COORDINATOR), "KillSignal"))
+        )
+        assert coordinator.wait(timeout=30) == 0
+    finally:
+        for proc in processes:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
 
 
 # --- Alert rules ---------------------------------------------------------
