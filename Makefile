@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -178,10 +178,18 @@ bench:
 	$(CARGO) bench -p dusk-renderer --bench render
 
 # The farm: its overhead against a plain local animation (1×2 and 2×1
-# workers), and the coordinator alone under many simulated workers.
-bench-farm: build venv
-	$(VENV_PY) coordinator/benches/farm_overhead.py --rounds 3
-	$(CARGO) bench -p dusk-coordinator --bench load -- --workers 32 --tasks 2000
+# workers, on the embedded stack and on PostgreSQL + S3 with 1 and 2
+# replicas), and the coordinator alone under many simulated workers.
+bench-farm: build venv tools postgres
+	$(VENV_PY) coordinator/benches/farm_overhead.py --rounds 3 --postgres-s3
+	$(CARGO) bench -p dusk-coordinator --bench load --locked -- --workers 32 --tasks 2000
+
+# The coordinator alone on each stack, side by side: SQLite + data folder,
+# PostgreSQL (1 replica) + data folder, PostgreSQL + S3 with 1 and 2
+# replicas; 4 and 32 simulated workers; 3 alternating rounds, medians.
+# PostgreSQL and S3 are started for it (deploy/local/services.py).
+bench-store: venv tools postgres
+	$(VENV_PY) coordinator/benches/load_matrix.py --rounds 3
 
 # Every seed figure rendered by dusk, lit as the seed lit them (the sun at
 # 17:00 with fog: scenes/gallery_*.json), for docs/gallery.md.

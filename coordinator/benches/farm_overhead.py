@@ -5,12 +5,22 @@ machine. Each farm run is timed from `dusk submit` to the last frame
 fetched (the user's view), with the workers already idle and waiting.
 Every farm frame is checked byte for byte against the local render.
 
-    .venv/bin/python coordinator/benches/farm_overhead.py [--rounds 3] [--frames 0-19] [--size 640x640]
+With --postgres-s3 the same rounds also run the farm on PostgreSQL and S3
+(started through deploy/local/services.py for the bench; a fresh database
+and object prefix every run): one coordinator with one worker of two
+threads ("pg+s3 1×2"), and two coordinator replicas with one worker of one
+thread each, each worker preferring a different replica and the client
+given both ("pg+s3 2×1").
+
+    .venv/bin/python coordinator/benches/farm_overhead.py [--rounds 3] [--frames 0-19]
+        [--size 640x640] [--postgres-s3]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import itertools
 import os
 import shutil
 import signal
@@ -25,7 +35,10 @@ ROOT = Path(__file__).resolve().parents[2]
 os.environ.setdefault("DUSK_BIN", str(ROOT / "target" / "release"))
 sys.path.insert(0, str(ROOT / "tests"))
 
+sys.path.insert(0, str(ROOT / "deploy" / "local"))
+
 from farm import BIN, Coordinator, Worker, dusk, files  # noqa: E402
+from services import Postgres, S3Server  # noqa: E402
 
 SCENE = ROOT / "scenes" / "keyframes.json"
 
@@ -82,33 +95,129 @@ def farm(
         coordinator.kill(signal.SIGTERM)
 
 
+_runs = itertools.count()
+
+
+def farm_shared(
+    work: Path,
+    out: Path,
+    frames: str,
+    size: str,
+    workers: int,
+    threads: int,
+    pg: Postgres,
+    s3: S3Server,
+) -> float:
+    """A farm on PostgreSQL and S3: one coordinator replica a worker."""
+    name = f"farm_{os.getpid()}_{next(_runs)}"
+    pg.psql(f"CREATE DATABASE {name}", "postgres")
+    shared = [
+        "--database",
+        pg.url.rsplit("/", 1)[0] + "/" + name,
+        "--objects",
+        f"s3://{s3.bucket}/{name}",
+    ]
+    replicas: list[Coordinator] = []
+    procs: list[Worker] = []
+    try:
+        for i in range(workers):
+            tokens = []
+            if replicas:
+                first = replicas[0].data
+                tokens = [
+                    "--client-token-file",
+                    str(first / "client.token"),
+                    "--worker-token-file",
+                    str(first / "worker.token"),
+                ]
+            replicas.append(
+                Coordinator(
+                    work / f"replica{i}", args=[*shared, "--replica", f"r{i}", *tokens]
+                ).start()
+            )
+        urls = [r.url for r in replicas]
+        data = replicas[0].data
+        for i in range(workers):
+            # Worker i prefers replica i and fails over to the others.
+            preferred = ",".join(urls[i:] + urls[:i])
+            view = Coordinator(data, url=preferred)
+            procs.append(Worker(view, f"w{i}", threads=threads).start())
+        time.sleep(1.0)  # the workers are up and long-polling
+        started = time.perf_counter()
+        dusk(
+            Coordinator(data, url=",".join(urls)),
+            "submit",
+            str(SCENE),
+            "--frames",
+            frames,
+            "--size",
+            size,
+            "--wait",
+            "-q",
+            "--out",
+            str(out),
+        )
+        return time.perf_counter() - started
+    finally:
+        for w in procs:
+            w.kill(signal.SIGTERM)
+        for r in replicas:
+            r.kill(signal.SIGTERM)
+        pg.psql(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)", "postgres")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--frames", default="0-19")
     parser.add_argument("--size", default="640x640")
+    parser.add_argument(
+        "--postgres-s3",
+        action="store_true",
+        help="also run the farm on PostgreSQL and S3 (1 and 2 replicas)",
+    )
     args = parser.parse_args()
     runs: dict[str, list[float]] = {"local": [], "farm 1×2": [], "farm 2×1": []}
-    with tempfile.TemporaryDirectory(prefix="dusk-farm-bench-") as tmp:
-        base = Path(tmp)
+    if args.postgres_s3:
+        runs |= {"pg+s3 1×2": [], "pg+s3 2×1": []}
+    print(f"load average {os.getloadavg()}", flush=True)
+    with contextlib.ExitStack() as stack:
+        base = Path(
+            stack.enter_context(tempfile.TemporaryDirectory(prefix="dusk-farm-bench-"))
+        )
+        pg = s3 = None
+        if args.postgres_s3:
+            pg = stack.enter_context(Postgres(base / "pg"))
+            s3 = stack.enter_context(S3Server(base / "s3"))
+            os.environ.update(s3.env())
         for r in range(args.rounds):
             order = list(runs) if r % 2 == 0 else list(reversed(runs))
             for name in order:
                 work = base / f"{name.replace(' ', '_')}_{r}"
                 out = work / "frames"
+                workers, threads = (1, 2) if name.endswith("1×2") else (2, 1)
                 if name == "local":
                     seconds = local(out, args.frames, args.size)
+                elif name.startswith("pg+s3"):
+                    assert pg is not None and s3 is not None
+                    seconds = farm_shared(
+                        work, out, args.frames, args.size, workers, threads, pg, s3
+                    )
                 else:
-                    workers, threads = (1, 2) if name == "farm 1×2" else (2, 1)
                     seconds = farm(work, out, args.frames, args.size, workers, threads)
                 runs[name].append(seconds)
-                print(f"round {r + 1}: {name:9} {seconds:7.2f} s", flush=True)
+                print(
+                    f"round {r + 1}: {name:9} {seconds:7.2f} s "
+                    f"(load {os.getloadavg()[0]:.2f})",
+                    flush=True,
+                )
             reference = files(base / f"local_{r}" / "frames")
-            for name in ("farm_1×2", "farm_2×1"):
-                assert (
-                    files(base / f"{name}_{r}" / "frames") == reference
-                ), f"{name} differs"
-                shutil.rmtree(base / f"{name}_{r}")
+            for name in runs:
+                if name == "local":
+                    continue
+                folder = base / f"{name.replace(' ', '_')}_{r}"
+                assert files(folder / "frames") == reference, f"{name} differs"
+                shutil.rmtree(folder)
             shutil.rmtree(base / f"local_{r}")
     base_median = statistics.median(runs["local"])
     print(
