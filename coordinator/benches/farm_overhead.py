@@ -22,6 +22,7 @@ import argparse
 import contextlib
 import itertools
 import os
+import resource
 import shutil
 import signal
 import statistics
@@ -42,8 +43,52 @@ from services import Postgres, S3Server  # noqa: E402
 
 SCENE = ROOT / "scenes" / "keyframes.json"
 
+TICKS = os.sysconf("SC_CLK_TCK")
+
+# CPU seconds of each run by part (render, client, workers, coordinator,
+# postgres, s3s-fs), for the breakdown printed at the end.
+CPU: dict[str, list[dict[str, float]]] = {}
+
+
+def tree_cpu(pid: int) -> float:
+    """CPU seconds of `pid` (all threads), its reaped children and its
+    live children (a PostgreSQL postmaster counts its backends)."""
+
+    def fields(p: int | str) -> list[str]:
+        return Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+
+    ticks = sum(int(x) for x in fields(pid)[11:15])
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            f = fields(entry)
+        except OSError:
+            continue
+        if int(f[1]) == pid:
+            ticks += int(f[11]) + int(f[12])
+    return ticks / TICKS
+
+
+def children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def snapshot(parts: dict[str, list[int]]) -> dict[str, float]:
+    """CPU seconds so far of each part's processes, and of the children
+    this script has waited for (the client, or a local render)."""
+    out = {name: sum(tree_cpu(p) for p in pids) for name, pids in parts.items()}
+    out["client or render"] = children_cpu()
+    return out
+
+
+def record(name: str, before: dict[str, float], after: dict[str, float]) -> None:
+    CPU.setdefault(name, []).append({k: after[k] - before[k] for k in after})
+
 
 def local(out: Path, frames: str, size: str) -> float:
+    before = snapshot({})
     started = time.perf_counter()
     subprocess.run(
         [
@@ -62,7 +107,13 @@ def local(out: Path, frames: str, size: str) -> float:
         ],
         check=True,
     )
-    return time.perf_counter() - started
+    seconds = time.perf_counter() - started
+    record("local", before, snapshot({}))
+    return seconds
+
+
+def pids(procs: list[Coordinator] | list[Worker]) -> list[int]:
+    return [p.proc.pid for p in procs if p.proc is not None]
 
 
 def farm(
@@ -72,8 +123,10 @@ def farm(
     procs = [
         Worker(coordinator, f"w{i}", threads=threads).start() for i in range(workers)
     ]
+    parts = {"workers": pids(procs), "coordinator": pids([coordinator])}
     try:
         time.sleep(1.0)  # the workers are up and long-polling
+        before = snapshot(parts)
         started = time.perf_counter()
         dusk(
             coordinator,
@@ -88,7 +141,9 @@ def farm(
             "--out",
             str(out),
         )
-        return time.perf_counter() - started
+        seconds = time.perf_counter() - started
+        record(f"farm {workers}×{threads}", before, snapshot(parts))
+        return seconds
     finally:
         for w in procs:
             w.kill(signal.SIGTERM)
@@ -142,7 +197,15 @@ def farm_shared(
             preferred = ",".join(urls[i:] + urls[:i])
             view = Coordinator(data, url=preferred)
             procs.append(Worker(view, f"w{i}", threads=threads).start())
+        assert pg.pid is not None and s3.proc is not None
+        parts = {
+            "workers": pids(procs),
+            "coordinator": pids(replicas),
+            "postgres": [pg.pid],
+            "s3s-fs": [s3.proc.pid],
+        }
         time.sleep(1.0)  # the workers are up and long-polling
+        before = snapshot(parts)
         started = time.perf_counter()
         dusk(
             Coordinator(data, url=",".join(urls)),
@@ -157,7 +220,9 @@ def farm_shared(
             "--out",
             str(out),
         )
-        return time.perf_counter() - started
+        seconds = time.perf_counter() - started
+        record(f"pg+s3 {workers}×{threads}", before, snapshot(parts))
+        return seconds
     finally:
         for w in procs:
             w.kill(signal.SIGTERM)
@@ -228,6 +293,16 @@ def main() -> None:
         print(
             f"{name:9} median {m:7.2f} s  ratio to local {m / base_median:.3f}  runs "
             + ", ".join(f"{s:.2f}" for s in seconds)
+        )
+    print("\nCPU seconds a run, medians (timed span only)")
+    for name, rows in CPU.items():
+        keys = sorted({k for r in rows for k in r})
+        print(
+            f"{name:9} "
+            + ", ".join(
+                f"{k} {statistics.median(r.get(k, 0.0) for r in rows):.2f}"
+                for k in keys
+            )
         )
 
 
