@@ -651,14 +651,13 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     assert_eq!(uploads.len(), o.tasks, "every task uploaded once");
     let bytes = uploaded.load(Ordering::Relaxed) as f64 / o.tasks as f64;
 
-    // The objects left (the frames) go: S3 keeps them otherwise.
-    if objects.as_deref().is_some_and(|u| u.starts_with("s3://")) {
-        replicas[0]
-            .state
-            .objects
-            .delete_prefix("jobs/")
-            .await
-            .unwrap();
+    // The objects left (the frames) go: S3 keeps them otherwise. Best
+    // effort: s3s-fs answers a LIST 500 when an object under the prefix is
+    // deleted while it walks (the last frames' tiles may still be going).
+    if objects.as_deref().is_some_and(|u| u.starts_with("s3://"))
+        && let Err(e) = replicas[0].state.objects.delete_prefix("jobs/").await
+    {
+        eprintln!("load: deleting the run's objects: {e} (left in place)");
     }
     stop(replicas).await;
     let pg = match &fresh {

@@ -104,6 +104,16 @@ def remove_bucket(s3: S3Server, name: str) -> None:
         f.unlink(missing_ok=True)
 
 
+def s3_errors(s3: S3Server) -> int:
+    """The 500 answers s3s-fs has logged: its LIST fails when an object
+    under the prefix is deleted while it walks the bucket (the client
+    retries)."""
+    try:
+        return s3.log.read_text(errors="replace").count("status: 500")
+    except OSError:
+        return 0
+
+
 def run_once(
     binary: Path, args: list[str], env: dict[str, str], pg_set: list[str]
 ) -> dict[str, Any]:
@@ -192,10 +202,12 @@ def main() -> None:
                         f"s3s-fs={s3.proc.pid}",
                     ]
                     started = time.monotonic()
+                    errors = s3_errors(s3)
                     try:
                         data = run_once(binary, bench_args, env, args.pg_set)
                     finally:
                         remove_bucket(s3, bucket)
+                    data["s3_500s"] = s3_errors(s3) - errors
                     data["round"] = r + 1
                     data["load"] = os.getloadavg()
                     runs[(c, w)].append(data)
@@ -203,7 +215,8 @@ def main() -> None:
                         f"round {r + 1}: {c:7} {w:3} workers {data['tasks_per_second']:6.0f} "
                         f"tasks/s  lease p50 {data['lease_p50_ms']:6.2f} ms "
                         f"p99 {data['lease_p99_ms']:7.2f} ms  "
-                        f"({time.monotonic() - started:.0f} s, load {data['load'][0]:.2f})",
+                        f"({time.monotonic() - started:.0f} s, load {data['load'][0]:.2f}"
+                        f"{', S3 500s: ' + str(data['s3_500s']) if data['s3_500s'] else ''})",
                         flush=True,
                     )
                 loads.append(os.getloadavg())
