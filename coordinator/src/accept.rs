@@ -25,7 +25,7 @@ use crate::assembly::{Canvas, decode_tile};
 use crate::error::ApiError;
 use crate::objects::keys;
 use crate::state::{Shared, now};
-use crate::store::{Acceptor, StoreError, TileReport};
+use crate::store::{Acceptor, Standing, StoreError, TileReport, UploadTarget};
 
 /// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
@@ -61,7 +61,7 @@ pub async fn accept_tile(
     report: &TileReport,
     png: Bytes,
 ) -> Result<TileOutcome, ApiError> {
-    let place = s.store.task_place(task).await?;
+    let UploadTarget { place, standing } = s.store.upload_target(task, epoch).await?;
     let [_, _, w, h] = place.rect;
     let max_pixels = u64::from(w) * u64::from(h);
     if report.error.pixels > max_pixels {
@@ -74,12 +74,10 @@ pub async fn accept_tile(
         let png = png.clone();
         cpu(move || decode_tile(&png, w, h)).await?
     };
-    match s.store.check_live(task, epoch).await {
-        Ok(()) => {}
-        Err(StoreError::Stale { .. }) if s.store.accepted_under(task, epoch).await? => {
-            return Ok(TileOutcome::AlreadyAccepted);
-        }
-        Err(e) => return Err(e.into()),
+    match standing {
+        Standing::Live => {}
+        Standing::Accepted => return Ok(TileOutcome::AlreadyAccepted),
+        Standing::Stale => return Err(StoreError::Stale { task, epoch }.into()),
     }
     s.objects
         .put(&keys::tile(place.job, place.frame, task, epoch), png)

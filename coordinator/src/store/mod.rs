@@ -50,8 +50,8 @@ use async_trait::async_trait;
 
 pub use model::{
     Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, MAX_TAGS,
-    NewJob, PendingFrame, SeenWorker, TaskCounts, TaskPlace, TaskState, TileReport, TileSplit,
-    WorkerBuilds, WorkerId, bad_tag,
+    NewJob, PendingFrame, SeenWorker, Standing, TaskCounts, TaskPlace, TaskState, TileReport,
+    TileSplit, UploadTarget, WorkerBuilds, WorkerId, bad_tag,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
@@ -182,10 +182,10 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         message: &str,
     ) -> Result<(), StoreError>;
 
-    /// Where a task belongs, whatever its state.
-    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError>;
-    /// Checks that `epoch` is the task's live lease, without changing it.
-    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
+    /// Where a task belongs, whatever its state, and how lease `epoch`
+    /// stands on it, without changing it: what an upload reads before it
+    /// decodes and stores its tile.
+    async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError>;
     /// Whether the task was accepted under lease `epoch` (so an upload
     /// under it again is a retry whose answer was lost).
     async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError>;

@@ -240,6 +240,27 @@ pub struct TaskPlace {
     pub size: (u32, u32),
 }
 
+/// How a lease stands on its task when a tile is uploaded under it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Standing {
+    /// The task is leased under this epoch and its job is runnable.
+    Live,
+    /// The task was accepted under this epoch: the upload is a retry
+    /// whose answer was lost.
+    Accepted,
+    /// Another epoch holds the task, or it is queued, failed or its job
+    /// is not runnable.
+    Stale,
+}
+
+/// What an upload finds in one read: where its task belongs and how its
+/// lease stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UploadTarget {
+    pub place: TaskPlace,
+    pub standing: Standing,
+}
+
 /// An accepted tile of a frame, with the lease epoch it was stored under.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DoneTile {

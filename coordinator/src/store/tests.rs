@@ -96,6 +96,7 @@ on_both_stores!(
     heartbeats_keep_a_lease_alive,
     failures_retry_elsewhere_then_fail_the_job_with_the_message,
     a_worker_that_keeps_failing_is_kept_off_the_job,
+    a_task_a_worker_failed_goes_back_to_it_when_nothing_else_is_left,
     cancelling_fences_running_leases,
     state_survives_reopening_the_database,
     a_retried_submission_returns_the_first_job,
@@ -218,6 +219,19 @@ async fn stale_epochs_are_refused_and_nothing_is_accepted_twice(db: Db) {
     // The lease expires; the task goes to another worker with a new epoch.
     let second = lease(q, "fast", 6.0, 5.0).await.unwrap();
     assert_eq!((second.task, second.epoch), (first.task, first.epoch + 1));
+    let standing = |epoch| async move { q.upload_target(first.task, epoch).await.unwrap() };
+    let target = standing(second.epoch).await;
+    assert_eq!(target.standing, Standing::Live);
+    assert_eq!(
+        (target.place.task, target.place.job, target.place.frame),
+        (first.task, j, 0)
+    );
+    assert_eq!(target.place.rect, second.rect);
+    assert_eq!(standing(first.epoch).await.standing, Standing::Stale);
+    assert!(matches!(
+        q.upload_target(first.task + 1000, 1).await,
+        Err(StoreError::NoSuchTask(_))
+    ));
     assert!(matches!(
         q.heartbeat(first.task, first.epoch, 6.5, 5.0).await,
         Err(StoreError::Stale { .. })
@@ -236,6 +250,8 @@ async fn stale_epochs_are_refused_and_nothing_is_accepted_twice(db: Db) {
         "done once"
     );
     assert!(q.accepted_under(second.task, second.epoch).await.unwrap());
+    assert_eq!(standing(second.epoch).await.standing, Standing::Accepted);
+    assert_eq!(standing(first.epoch).await.standing, Standing::Stale);
     assert!(
         !q.accepted_under(first.task, first.epoch).await.unwrap(),
         "the expired lease did not deliver it"
@@ -284,6 +300,24 @@ async fn failures_retry_elsewhere_then_fail_the_job_with_the_message(db: Db) {
     );
 }
 
+async fn a_task_a_worker_failed_goes_back_to_it_when_nothing_else_is_left(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    create(q, &job(2, TileSplit::Frame)).await;
+    let failed = lease(q, "a", 0.0, 10.0).await.unwrap();
+    q.fail(failed.task, failed.epoch, "a", "flaky")
+        .await
+        .unwrap();
+    let other = lease(q, "a", 0.0, 10.0).await.unwrap();
+    assert_ne!(other.task, failed.task, "first the one a has not failed");
+    let again = lease(q, "a", 0.0, 10.0).await.unwrap();
+    assert_eq!(
+        (again.task, again.epoch),
+        (failed.task, failed.epoch + 1),
+        "last, not never"
+    );
+}
+
 async fn a_worker_that_keeps_failing_is_kept_off_the_job(db: Db) {
     let q = db.open().await;
     let q = &*q;
@@ -313,10 +347,10 @@ async fn cancelling_fences_running_leases(db: Db) {
         complete(q, l.task, l.epoch).await,
         Err(StoreError::Stale { .. })
     ));
-    assert!(matches!(
-        q.check_live(l.task, l.epoch).await,
-        Err(StoreError::Stale { .. })
-    ));
+    assert_eq!(
+        q.upload_target(l.task, l.epoch).await.unwrap().standing,
+        Standing::Stale
+    );
     assert!(lease(q, "w", 0.0, 10.0).await.is_none());
     assert_eq!(q.job(j).await.unwrap().state, "cancelled");
     assert!(matches!(

@@ -10,6 +10,38 @@ use crate::store::{Lease, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 pub(super) const LIVE: &str = "t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
     AND j.id = t.job_id AND j.state IN ('queued', 'running')";
 
+/// Leases the first queued task of job `$1` in preview rank for worker
+/// `$2` until `$3`, tasks it has failed last, skipping tasks other
+/// transactions hold: the first branch walks `tasks_by_state` in rank
+/// order past the worker's failed tasks and stops at the first it can
+/// lock; the second, run only when the first finds none, takes the first
+/// it can lock whatever its failures. Cost: a few index probes, whatever
+/// the queue's length. Answers the task, frame, frame time, rectangle and
+/// new epoch.
+const PICK_IN_JOB: &str = "WITH pick AS (
+        SELECT id FROM (
+            SELECT * FROM (
+                SELECT c.id FROM tasks c WHERE c.state = 'queued' AND c.job_id = $1
+                  AND NOT EXISTS (SELECT 1 FROM failures x WHERE x.task_id = c.id AND x.worker = $2)
+                ORDER BY c.rank LIMIT 1 FOR UPDATE SKIP LOCKED) fresh
+            UNION ALL
+            SELECT * FROM (
+                SELECT c.id FROM tasks c WHERE c.state = 'queued' AND c.job_id = $1
+                ORDER BY c.rank LIMIT 1 FOR UPDATE SKIP LOCKED) failed
+            LIMIT 1) first)
+    UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3
+    FROM pick WHERE t.id = pick.id
+    RETURNING t.id, t.frame,
+        (SELECT f.time FROM frames f WHERE f.job_id = t.job_id AND f.frame = t.frame),
+        t.x, t.y, t.w, t.h, t.epoch";
+
+/// A job a worker may lease from.
+struct Candidate {
+    id: i64,
+    state: String,
+    build: Option<String>,
+}
+
 /// What one try at leasing found.
 enum Attempt {
     Leased(Lease),
@@ -43,51 +75,34 @@ impl PostgresStore {
         seconds: f64,
     ) -> Result<Attempt, StoreError> {
         transaction!(self, |tx| {
-            let expired = Self::expire_in(&tx, now).await?;
+            let (expired, candidates) = Self::expire_and_list_jobs(&tx, worker, now).await?;
             announce(&tx, expired.saturating_sub(1)).await?;
-            let pick = tx
-                .prepare_cached(
-                    "SELECT t.id, t.job_id, t.frame, f.time, t.x, t.y, t.w, t.h, t.epoch,
-                        j.state, j.build
-                     FROM tasks t JOIN jobs j ON j.id = t.job_id
-                       JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
-                     WHERE t.state = 'queued' AND j.state IN ('queued', 'running')
-                       AND (j.build IS NULL OR j.build = $3)
-                       AND j.requires <@ $4::TEXT[]
-                       AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = t.job_id AND x.worker = $1) < $2
-                     ORDER BY j.priority DESC, j.id ASC,
-                       EXISTS (SELECT 1 FROM failures x WHERE x.task_id = t.id AND x.worker = $1) ASC,
-                       t.rank ASC
-                     LIMIT 1
-                     FOR UPDATE OF t SKIP LOCKED",
-                )
-                .await?;
-            let Some(row) = tx
-                .query_opt(
-                    &pick,
-                    &[
-                        &worker.name,
-                        &WORKER_FAILURE_LIMIT,
-                        &worker.build,
-                        &worker.tags,
-                    ],
-                )
-                .await?
-            else {
+            let pick = tx.prepare_cached(PICK_IN_JOB).await?;
+            let mut leased = None;
+            for candidate in &candidates {
+                let found = tx
+                    .query_opt(&pick, &[&candidate.id, &worker.name, &(now + seconds)])
+                    .await?;
+                if let Some(row) = found {
+                    leased = Some((candidate, row));
+                    break;
+                }
+            }
+            let Some((job, row)) = leased else {
                 return Ok(Attempt::Nothing);
             };
             let lease = Lease {
                 task: row.get(0),
-                job: row.get(1),
-                frame: u32_of(row.get(2)),
-                time: row.get(3),
-                rect: [4, 5, 6, 7].map(|i| u32_of(row.get(i))),
-                epoch: row.get::<_, i64>(8) + 1,
+                job: job.id,
+                frame: u32_of(row.get(1)),
+                time: row.get(2),
+                rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
+                epoch: row.get(7),
             };
-            let (job_state, build): (String, Option<String>) = (row.get(9), row.get(10));
-            if job_state == "queued" || build.is_none() {
+            if job.state == "queued" || job.build.is_none() {
                 // The job's first lease: it runs on this worker's build,
-                // unless another build's worker got there first.
+                // unless another build's worker got there first (then
+                // the task's lease above rolls back with the rest).
                 let started = tx
                     .query_opt(
                         "UPDATE jobs SET state = CASE WHEN state = 'queued' THEN 'running' ELSE state END,
@@ -101,18 +116,62 @@ impl PostgresStore {
                     return Ok(Attempt::Raced);
                 }
             }
-            let update = tx
-                .prepare_cached(
-                    "UPDATE tasks SET state = 'leased', epoch = $2, worker = $3, lease_expires = $4 WHERE id = $1",
-                )
-                .await?;
-            tx.execute(
-                &update,
-                &[&lease.task, &lease.epoch, &worker.name, &(now + seconds)],
-            )
-            .await?;
             Attempt::Leased(lease)
         })
+    }
+
+    /// Returns expired leases to the queue and lists the jobs `worker`
+    /// may lease from that have a queued task, best first, in one
+    /// statement: how many leases expired, and the jobs. (The statement
+    /// reads the tables as they were before its own changes, so a job
+    /// whose only free tasks have just expired is found through
+    /// `expired`; the picks that follow see those tasks queued.)
+    async fn expire_and_list_jobs(
+        tx: &deadpool_postgres::Transaction<'_>,
+        worker: WorkerId<'_>,
+        now: f64,
+    ) -> Result<(usize, Vec<Candidate>), StoreError> {
+        let list = tx
+            .prepare_cached(
+                "WITH expired AS (
+                    UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+                    WHERE state = 'leased' AND lease_expires < $1 RETURNING job_id),
+                 candidates AS (
+                    SELECT j.id, j.state, j.build FROM jobs j
+                    WHERE j.state IN ('queued', 'running')
+                      AND (j.build IS NULL OR j.build = $2)
+                      AND j.requires <@ $3::TEXT[]
+                      AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = j.id AND x.worker = $4) < $5
+                      AND (EXISTS (SELECT 1 FROM tasks c WHERE c.state = 'queued' AND c.job_id = j.id)
+                        OR EXISTS (SELECT 1 FROM expired e WHERE e.job_id = j.id))
+                    ORDER BY j.priority DESC, j.id ASC)
+                 SELECT (SELECT COUNT(*) FROM expired),
+                    ARRAY(SELECT id FROM candidates), ARRAY(SELECT state FROM candidates),
+                    ARRAY(SELECT build FROM candidates)",
+            )
+            .await?;
+        let row = tx
+            .query_one(
+                &list,
+                &[
+                    &now,
+                    &worker.build,
+                    &worker.tags,
+                    &worker.name,
+                    &WORKER_FAILURE_LIMIT,
+                ],
+            )
+            .await?;
+        let expired = usize::try_from(row.get::<_, i64>(0)).unwrap_or(0);
+        let (ids, states, builds): (Vec<i64>, Vec<String>, Vec<Option<String>>) =
+            (row.get(1), row.get(2), row.get(3));
+        let candidates = ids
+            .into_iter()
+            .zip(states)
+            .zip(builds)
+            .map(|((id, state), build)| Candidate { id, state, build })
+            .collect();
+        Ok((expired, candidates))
     }
 
     /// Returns expired leases to the queue inside `tx`; how many.

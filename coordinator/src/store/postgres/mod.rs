@@ -40,7 +40,7 @@ use tokio_postgres::error::SqlState;
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
     WorkerId,
 };
 
@@ -149,6 +149,27 @@ pub struct PostgresStore {
     pool: Pool,
     waiters: std::sync::Arc<Waiters>,
     listener: tokio::task::JoinHandle<()>,
+}
+
+impl PostgresStore {
+    /// Runs `once` (one statement, committed on its own) on a pooled
+    /// connection, and again when it lost a race, like [`transaction`].
+    async fn retrying<T, F, Fut>(&self, once: F) -> Result<T, StoreError>
+    where
+        F: Fn(deadpool_postgres::Object) -> Fut,
+        Fut: std::future::Future<Output = Result<T, StoreError>>,
+    {
+        let mut attempt = 1;
+        loop {
+            match once(self.pool.get().await?).await {
+                Err(e) if e.may_retry() && attempt < ATTEMPTS => {
+                    attempt += 1;
+                    tokio::time::sleep(Duration::from_millis(u64::from(attempt) * 2)).await;
+                }
+                other => return other,
+            }
+        }
+    }
 }
 
 impl Drop for PostgresStore {
@@ -360,12 +381,8 @@ impl Store for PostgresStore {
         self.fail(task, epoch, worker, message).await
     }
 
-    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
-        self.task_place(task).await
-    }
-
-    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        self.check_live(task, epoch).await
+    async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
+        self.upload_target(task, epoch).await
     }
 
     async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError> {

@@ -3,44 +3,78 @@
 //! transaction), the frames waiting for assembly, and the farm's recent
 //! activity.
 
-use dusk_renderer::ErrorSums;
-
-use super::leases::LIVE;
 use super::{PostgresStore, transaction, u32_of};
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, PendingFrame,
-    RECENT_SECONDS, SeenWorker, StoreError, TaskPlace, TileReport, WorkerId,
+    RECENT_SECONDS, SeenWorker, Standing, StoreError, TaskPlace, TileReport, UploadTarget,
+    WorkerId,
 };
 
+/// Accepts task `$1`'s tile under lease `$2`, in one statement (so one
+/// round trip and one commit): the task is done if the lease is live
+/// (locked, so a second upload under it waits, then finds it done and
+/// changes nothing), its acceptance is recorded, and its report is added
+/// to its frame: times `$3`, `$4`, the error sums `$5` (a u128 in decimal,
+/// added as `numeric`, so exactly), `$6`, `$7`, and for the frame's last
+/// tile the assembly claim for replica `$8` until `$10`. The frame's row
+/// is updated by increment, which PostgreSQL re-applies to the newest row
+/// when another tile of the frame committed first. Answers the job, the
+/// frame, its tiles done and total, and the worker; no row if the lease
+/// is not live.
+const ACCEPT: &str = "WITH live AS (
+        SELECT t.id, t.job_id, t.frame, t.worker FROM tasks t, jobs j
+        WHERE t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
+          AND j.id = t.job_id AND j.state IN ('queued', 'running')
+        FOR UPDATE OF t),
+    done AS (
+        UPDATE tasks SET state = 'done', worker = NULL, lease_expires = NULL
+        FROM live WHERE tasks.id = live.id),
+    record AS (
+        INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at)
+        SELECT live.id, $2, live.job_id, COALESCE(live.worker, ''), $8, $9 FROM live)
+    UPDATE frames f SET tiles_done = f.tiles_done + 1,
+        wall_seconds = f.wall_seconds + $3, cpu_seconds = f.cpu_seconds + $4,
+        variance = (f.variance::numeric + $5::text::numeric)::text,
+        pixels = f.pixels + $6, passes = GREATEST(f.passes, $7),
+        assembly_replica = CASE WHEN f.tiles_done + 1 = f.tiles_total THEN $8
+            ELSE f.assembly_replica END,
+        assembly_expires = CASE WHEN f.tiles_done + 1 = f.tiles_total THEN $10
+            ELSE f.assembly_expires END
+    FROM live WHERE f.job_id = live.job_id AND f.frame = live.frame
+    RETURNING f.job_id, f.frame, f.tiles_done, f.tiles_total, live.worker";
+
 impl PostgresStore {
-    pub(super) async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
+    pub(super) async fn upload_target(
+        &self,
+        task: i64,
+        epoch: i64,
+    ) -> Result<UploadTarget, StoreError> {
         let client = self.pool.get().await?;
-        let row = client
-            .query_opt(
-                "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height
+        let statement = client
+            .prepare_cached(
+                "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
+                    t.epoch = $2 AND t.state = 'leased' AND j.state IN ('queued', 'running'),
+                    t.epoch = $2 AND t.state = 'done'
                  FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = $1",
-                &[&task],
             )
+            .await?;
+        let row = client
+            .query_opt(&statement, &[&task, &epoch])
             .await?
             .ok_or(StoreError::NoSuchTask(task))?;
-        Ok(TaskPlace {
+        let place = TaskPlace {
             task: row.get(0),
             job: row.get(1),
             frame: u32_of(row.get(2)),
             rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
             size: (u32_of(row.get(7)), u32_of(row.get(8))),
-        })
-    }
-
-    pub(super) async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        let client = self.pool.get().await?;
-        let statement = client
-            .prepare_cached(&format!("SELECT 1 FROM tasks t, jobs j WHERE {LIVE}"))
-            .await?;
-        match client.query_opt(&statement, &[&task, &epoch]).await? {
-            Some(_) => Ok(()),
-            None => Err(StoreError::Stale { task, epoch }),
-        }
+        };
+        let standing = match (row.get(9), row.get(10)) {
+            (true, _) => Standing::Live,
+            (_, true) => Standing::Accepted,
+            _ => Standing::Stale,
+        };
+        Ok(UploadTarget { place, standing })
     }
 
     pub(super) async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError> {
@@ -61,82 +95,43 @@ impl PostgresStore {
         report: &TileReport,
         by: Acceptor<'_>,
     ) -> Result<AcceptedBy, StoreError> {
-        transaction!(self, |tx| {
-            let done = tx
-                .prepare_cached(&format!(
-                    "WITH live AS (SELECT t.id, t.job_id, t.frame, t.worker FROM tasks t, jobs j
-                                   WHERE {LIVE} FOR UPDATE OF t)
-                     UPDATE tasks SET state = 'done', worker = NULL, lease_expires = NULL
-                     FROM live WHERE tasks.id = live.id
-                     RETURNING live.job_id, live.frame, live.worker"
-                ))
-                .await?;
-            let row = tx
-                .query_opt(&done, &[&task, &epoch])
-                .await?
-                .ok_or(StoreError::Stale { task, epoch })?;
-            let (job, frame): (i64, i64) = (row.get(0), row.get(1));
-            let worker: String = row.get::<_, Option<String>>(2).unwrap_or_default();
-            let record = tx
-                .prepare_cached(
-                    "INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at)
-                     VALUES ($1, $2, $3, $4, $5, $6)",
-                )
-                .await?;
-            tx.execute(
-                &record,
-                &[&task, &epoch, &job, &worker, &by.replica, &by.now],
-            )
-            .await?;
-            let sums = tx
-                .prepare_cached(
-                    "SELECT variance, pixels, passes, tiles_done, tiles_total FROM frames
-                     WHERE job_id = $1 AND frame = $2 FOR UPDATE",
-                )
-                .await?;
-            let row = tx.query_one(&sums, &[&job, &frame]).await?;
-            let variance: String = row.get(0);
-            let total = ErrorSums {
-                variance: variance.parse().unwrap_or(0),
-                pixels: u64::try_from(row.get::<_, i64>(1)).unwrap_or(0),
-                passes: u32_of(row.get(2)),
-            } + report.error;
-            let (tiles_done, tiles_total): (i64, i64) = (row.get::<_, i64>(3) + 1, row.get(4));
-            let complete = tiles_done == tiles_total;
-            let update = tx
-                .prepare_cached(
-                    "UPDATE frames SET tiles_done = $3, wall_seconds = wall_seconds + $4,
-                        cpu_seconds = cpu_seconds + $5, variance = $6, pixels = $7, passes = $8,
-                        assembly_replica = CASE WHEN $9 THEN $10 ELSE assembly_replica END,
-                        assembly_expires = CASE WHEN $9 THEN $11 ELSE assembly_expires END
-                     WHERE job_id = $1 AND frame = $2",
-                )
-                .await?;
-            tx.execute(
-                &update,
-                &[
-                    &job,
-                    &frame,
-                    &tiles_done,
-                    &report.wall_seconds,
-                    &report.cpu_seconds,
-                    &total.variance.to_string(),
-                    &i64::try_from(total.pixels).unwrap_or(i64::MAX),
-                    &i64::from(total.passes),
-                    &complete,
-                    &by.replica,
-                    &(by.now + ASSEMBLY_CLAIM_SECONDS),
-                ],
-            )
-            .await?;
-            AcceptedBy {
-                accepted: Accepted {
-                    job,
-                    frame: u32_of(frame),
-                    frame_complete: complete,
-                },
-                worker,
-            }
+        let variance = report.error.variance.to_string();
+        let pixels = i64::try_from(report.error.pixels).unwrap_or(i64::MAX);
+        let passes = i64::from(report.error.passes);
+        let claim_expires = by.now + ASSEMBLY_CLAIM_SECONDS;
+        let variance = &variance;
+        let row = self
+            .retrying(|client| async move {
+                let accept = client.prepare_cached(ACCEPT).await?;
+                let row = client
+                    .query_opt(
+                        &accept,
+                        &[
+                            &task,
+                            &epoch,
+                            &report.wall_seconds,
+                            &report.cpu_seconds,
+                            variance,
+                            &pixels,
+                            &passes,
+                            &by.replica,
+                            &by.now,
+                            &claim_expires,
+                        ],
+                    )
+                    .await?;
+                Ok(row)
+            })
+            .await?
+            .ok_or(StoreError::Stale { task, epoch })?;
+        let (tiles_done, tiles_total): (i64, i64) = (row.get(2), row.get(3));
+        Ok(AcceptedBy {
+            accepted: Accepted {
+                job: row.get(0),
+                frame: u32_of(row.get(1)),
+                frame_complete: tiles_done == tiles_total,
+            },
+            worker: row.get::<_, Option<String>>(4).unwrap_or_default(),
         })
     }
 

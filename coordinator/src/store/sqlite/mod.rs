@@ -22,7 +22,7 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskPlace, TileReport, Waiters,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
     WorkerId,
 };
 
@@ -387,12 +387,8 @@ impl Store for SqliteStore {
             .await
     }
 
-    async fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
-        self.run(move |q| q.task_place(task)).await
-    }
-
-    async fn check_live(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        self.run(move |q| q.check_live(task, epoch)).await
+    async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
+        self.run(move |q| q.upload_target(task, epoch)).await
     }
 
     async fn accepted_under(&self, task: i64, epoch: i64) -> Result<bool, StoreError> {

@@ -7,7 +7,7 @@ use rusqlite::{OptionalExtension, TransactionBehavior, params};
 use super::SqliteQueue;
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, RECENT_SECONDS,
-    StoreError, TaskPlace, TileReport,
+    Standing, StoreError, TaskPlace, TileReport, UploadTarget,
 };
 
 /// A task's place from a row of `id, job_id, frame, x, y, w, h, width, height`.
@@ -22,14 +22,27 @@ fn place_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<TaskPlace> {
 }
 
 impl SqliteQueue {
-    /// Where a task belongs, whatever its state.
-    pub fn task_place(&self, task: i64) -> Result<TaskPlace, StoreError> {
+    /// Where a task belongs, whatever its state, and how lease `epoch`
+    /// stands on it.
+    pub fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
         self.db
             .query_row(
-                "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height
+                "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
+                    t.epoch = ?2 AND t.state = 'leased' AND j.state IN ('queued', 'running'),
+                    t.epoch = ?2 AND t.state = 'done'
                  FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = ?1",
-                params![task],
-                place_from_row,
+                params![task, epoch],
+                |r| {
+                    let standing = match (r.get(9)?, r.get(10)?) {
+                        (true, _) => Standing::Live,
+                        (_, true) => Standing::Accepted,
+                        _ => Standing::Stale,
+                    };
+                    Ok(UploadTarget {
+                        place: place_from_row(r)?,
+                        standing,
+                    })
+                },
             )
             .optional()?
             .ok_or(StoreError::NoSuchTask(task))
@@ -77,13 +90,6 @@ impl SqliteQueue {
             |r| Ok((r.get(0)?, r.get(1)?)),
         )?;
         Ok(crate::store::rate(n, first, now))
-    }
-
-    /// Checks that `epoch` is the task's live lease, without changing it.
-    pub fn check_live(&mut self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        let tx = self.db.transaction()?;
-        Self::live(&tx, task, epoch)?;
-        Ok(())
     }
 
     /// Whether the task was accepted under lease `epoch`.
