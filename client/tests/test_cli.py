@@ -102,7 +102,7 @@ def test_submit_wait_and_fetch(
     assert cli.main(["submit", str(scene), "--out", str(out_dir)]) == 0
     captured = capsys.readouterr()
     assert captured.out.splitlines() == ["5"]
-    assert "job 5 done" in captured.err and f"1 frames in {out_dir}" in captured.err
+    assert "job 5 done" in captured.err and f"1 frame in {out_dir}" in captured.err
     assert (out_dir / "0000.png").read_bytes() == PNG
 
 
@@ -192,7 +192,7 @@ def test_global_options_after_the_command(
     mock.get("http://coord.test:80/v1/jobs", json={"jobs": []})
     assert cli.main(["jobs", "--data", str(tmp_path)]) == 0
     assert mock.calls[0].request.headers["Authorization"] == "Bearer from-data"
-    assert capsys.readouterr().out == ""
+    assert capsys.readouterr().out == "no jobs\n"
 
 
 def test_status_summary(
@@ -211,9 +211,11 @@ def test_status_summary(
         if line.strip().startswith(("0 ", "1 "))
     ]
     assert frame_rows == [
-        ["0", "16.5000", "done", "1.900", "3.700", "0.0041"],
-        ["1", "16.6000", "pending", "-", "-", "-"],
+        ["0", "16:30:00", "done", "1.900", "3.700", "0.0041"],
+        ["1", "16:36:00", "pending", "-", "-", "-"],
     ]
+    header = [line for line in out.splitlines() if line.strip().startswith("frame ")]
+    assert header[0].split()[:5] == ["frame", "time", "of", "day", "state"]
 
 
 def test_status_shows_the_coordinators_warning(
@@ -231,8 +233,8 @@ def test_status_shows_no_time_for_a_frame_not_started(
     frames[1].update(tiles_done=0, tiles_total=4, wall_seconds=0.0, cpu_seconds=0.0)
     mock.get(f"{URL}/v1/jobs/7", json=job_json(frames=frames))
     assert cli.main(["status", "7"]) == 0
-    row = [line for line in capsys.readouterr().out.splitlines() if "16.6000" in line]
-    assert row[0].split() == ["1", "16.6000", "pending", "-", "-", "-"]
+    row = [line for line in capsys.readouterr().out.splitlines() if "16:36" in line]
+    assert row[0].split() == ["1", "16:36:00", "pending", "-", "-", "-"]
 
 
 def test_status_shows_tiles_of_a_frame_in_progress(
@@ -242,8 +244,8 @@ def test_status_shows_tiles_of_a_frame_in_progress(
     frames[1].update(tiles_done=3, tiles_total=4, wall_seconds=1.5)
     mock.get(f"{URL}/v1/jobs/7", json=job_json(frames=frames))
     assert cli.main(["status", "7"]) == 0
-    row = [line for line in capsys.readouterr().out.splitlines() if "16.6000" in line]
-    assert row[0].split() == ["1", "16.6000", "3/4", "tiles", "1.500", "-", "-"]
+    row = [line for line in capsys.readouterr().out.splitlines() if "16:36" in line]
+    assert row[0].split() == ["1", "16:36:00", "3/4", "tiles", "1.500", "-", "-"]
 
 
 def test_status_shows_the_error(
@@ -295,7 +297,7 @@ def test_fetch_prints_folder_and_count(
     mock.get(f"{URL}/v1/jobs/7/frames/0", body=PNG)
     assert cli.main(["fetch", "7", "--out", str(tmp_path / "o"), "-q"]) == 0
     captured = capsys.readouterr()
-    assert captured.out.strip() == f"1 frames in {tmp_path / 'o'}"
+    assert captured.out.strip() == f"1 frame in {tmp_path / 'o'}"
     assert "1 of 3 frames finished" in captured.err
 
 
@@ -317,7 +319,7 @@ def test_actions(
     assert cli.main(["cancel", "7"]) == 0
     assert cli.main(["retry", "7"]) == 0
     assert cli.main(["priority", "7", "-3"]) == 0
-    assert cli.main(["delete", "7"]) == 0
+    assert cli.main(["delete", "7", "--force"]) == 0
     assert capsys.readouterr().out.splitlines() == [
         "job 7 cancelled: 1/3 frames kept",
         "job 7 queued: 2 frames to render",

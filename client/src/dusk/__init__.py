@@ -8,6 +8,7 @@ from .assets import Asset, find_assets, mesh_paths
 from .client import Client, Job
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .models import FrameStatus, JobStatus, TaskCounts
+from .times import TimeRange
 
 __all__ = [
     "Asset",
@@ -19,6 +20,7 @@ __all__ = [
     "JobFailed",
     "JobStatus",
     "TaskCounts",
+    "TimeRange",
     "__version__",
     "find_assets",
     "mesh_paths",

@@ -10,17 +10,24 @@ Commands are registered in :data:`COMMANDS` (name, help, arguments,
 handler). Settings (URL, token) are resolved only when a command first
 needs them, so ``dusk scene``, which talks to no coordinator, works
 without any.
+
+Text that comes from the coordinator (names, states, messages) is printed
+through :func:`dusk.text.printable`, so control characters in it reach the
+terminal escaped. A closed pipe (``dusk status 7 | head``) ends the command
+quietly with exit status 141, as for a program killed by SIGPIPE.
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, NoReturn, TextIO
 
 from . import config
 from ._version import __version__
@@ -29,7 +36,13 @@ from .errors import DuskError
 from .models import FrameStatus, JobStatus
 from .scene import dumps
 from .scenes import load_scene, rebase_meshes
+from .text import noun, plural, printable
+from .times import TimeRange, format_time_of_day
 from .video import DEFAULT_FPS, encode
+
+#: The exit status after a closed pipe: 128 + SIGPIPE, what a shell reports
+#: for a program that SIGPIPE ended.
+EXIT_BROKEN_PIPE = 141
 
 Handler = Callable[[argparse.Namespace, "Context"], int]
 
@@ -63,7 +76,41 @@ class Context:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status (0, 1 on an error)."""
+    """Run the command line; return the exit status (0, 1 on an error, 2 for
+    a usage error, 130 when interrupted, 141 when the output pipe closed)."""
+    try:
+        try:
+            return _main(argv)
+        finally:
+            # Buffered output meets a closed pipe here, not at exit, where
+            # Python would print the error instead of raising it.
+            sys.stdout.flush()
+            sys.stderr.flush()
+    except BrokenPipeError:
+        _drop_closed_streams()
+        return EXIT_BROKEN_PIPE
+
+
+def _drop_closed_streams() -> None:
+    """Point standard output and error, where their pipe closed, at
+    /dev/null, so that nothing more (Python's own flush at exit included)
+    fails on them."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (BrokenPipeError, ValueError):
+                try:
+                    os.dup2(devnull, stream.fileno())
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+    finally:
+        os.close(devnull)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.handler is None:
@@ -75,7 +122,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         handler: Handler = args.handler
         return handler(args, ctx)
     except DuskError as err:
-        print(f"dusk: error: {_explain(err, ctx.resolved)}", file=sys.stderr)
+        message = printable(_explain(err, ctx.resolved))
+        print(f"dusk: error: {message}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("dusk: interrupted", file=sys.stderr)
@@ -101,9 +149,95 @@ def _explain(err: DuskError, settings: config.Settings | None) -> str:
 # ---------------------------------------------------------------- parser
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with suggestions: a mistyped command or option gets the
+    nearest real one (``did you mean submit?``), and an unknown option of
+    a command is reported with that command's usage, not the top level's
+    (argparse leaves unknown options to the top-level parser)."""
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: Any = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        args = sys.argv[1:] if args is None else list(args)
+        self._check_options_before_command(args)
+        parsed, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(self._unrecognized(extras))
+        return parsed, extras
+
+    def _options(self) -> list[str]:
+        return [
+            option
+            for action in self._actions
+            for option in action.option_strings
+            if action.help is not argparse.SUPPRESS
+        ]
+
+    def _check_options_before_command(self, args: Sequence[str]) -> None:
+        """An unknown option before the command (``dusk --coordinatr X
+        jobs``) would otherwise make its value look like a mistyped
+        command; name the option instead."""
+        commands = [
+            name
+            for action in self._actions
+            if isinstance(action, argparse._SubParsersAction)
+            for name in action.choices or ()
+        ]
+        if not commands:
+            return
+        options = self._options()
+        for arg in args:
+            if arg in commands or arg == "--":
+                return
+            name = arg.split("=", 1)[0]
+            # argparse takes unambiguous prefixes (--coord) as the option.
+            if arg.startswith("-") and not any(o.startswith(name) for o in options):
+                self.error(self._unrecognized([arg]))
+
+    def _unrecognized(self, extras: list[str]) -> str:
+        options = [o for o in self._options() if o.startswith("--")]
+        hints: dict[str, str] = {}
+        for arg in extras:
+            if arg.startswith("-"):
+                name = arg.split("=", 1)[0]
+                close = difflib.get_close_matches(name, options, n=1)
+                if close:
+                    hints[name] = close[0]
+        if len(extras) == 1:
+            arg = extras[0]
+            name = arg.split("=", 1)[0]
+            message = f"unrecognized argument {arg}"
+            if name in hints:
+                return f"{message}; did you mean {hints[name]}?"
+            return message
+        parts = [f"unrecognized arguments: {' '.join(extras)}"]
+        parts += [f"{name}: did you mean {close}?" for name, close in hints.items()]
+        return "; ".join(parts)
+
+    def _check_value(self, action: argparse.Action, value: Any) -> None:
+        if (
+            isinstance(action, argparse._SubParsersAction)
+            and action.choices is not None
+            and value not in action.choices
+        ):
+            names = list(action.choices)
+            close = difflib.get_close_matches(str(value), names, n=1)
+            hint = (
+                f"did you mean {close[0]}?"
+                if close
+                else f"commands: {', '.join(names)}"
+            )
+            raise argparse.ArgumentError(None, f"unknown command {value!r}; {hint}")
+        super()._check_value(action, value)  # type: ignore[misc]
+
+    def error(self, message: str) -> NoReturn:
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {printable(message)}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser; the global options work before or after the command."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="dusk",
         description="Submit scenes to a dusk render farm and follow their jobs.",
         epilog="The coordinator's URL comes from --coordinator, DUSK_COORDINATOR, "
@@ -176,7 +310,35 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         help="a scene file (.json) or a scene script (.py)",
     )
     parser.add_argument(
-        "--frames", metavar="LIST", help="frame list, e.g. 0-509x10 or 3,5-10"
+        "--frames",
+        metavar="LIST",
+        help="frame list, e.g. 0-509x10 or 3,5-10 (with --times: of the range's frames)",
+    )
+    when = parser.add_argument_group(
+        "time of day",
+        "Render a range of times of day, frame i at START + i*step hours, or "
+        "one still. Times are hours (17.5) or H:MM (17:30). The range has "
+        "round((END-START)/step)+1 frames, so its last frame is the step "
+        "nearest END, up to half a step before or after it.",
+    )
+    times = when.add_mutually_exclusive_group()
+    times.add_argument(
+        "--times",
+        metavar="START-END",
+        help="a range of times of day, e.g. 17:00-17:30; needs --step, or --speed",
+    )
+    times.add_argument(
+        "--time", metavar="T", help="one still at this time of day, e.g. 17:30"
+    )
+    steps = when.add_mutually_exclusive_group()
+    steps.add_argument(
+        "--step", metavar="HOURS", help="hours between frames, e.g. 0.05 or 0:03"
+    )
+    steps.add_argument(
+        "--speed",
+        metavar="HOURS_PER_SECOND",
+        help="hours of the day a second of video: the step is SPEED/FPS, with "
+        f"--fps N (default {DEFAULT_FPS:g})",
     )
     parser.add_argument("--size", metavar="WxH", help="image size, e.g. 256x256")
     parser.add_argument("--aa", type=int, metavar="N", help="N×N samples per pixel")
@@ -280,6 +442,22 @@ def _args_priority(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("priority", type=int, metavar="P", help="new priority")
 
 
+def _args_rename(parser: argparse.ArgumentParser) -> None:
+    _args_job(parser)
+    parser.add_argument("name", metavar="NAME", help="the new name")
+
+
+def _args_delete(parser: argparse.ArgumentParser) -> None:
+    _args_job(parser)
+    parser.add_argument(
+        "-f",
+        "--force",
+        action="store_true",
+        help="delete a queued or running job without asking (needed when "
+        "standard input is not a terminal)",
+    )
+
+
 def _quiet(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
@@ -292,6 +470,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         raise DuskError(
             None, "bad_request", "--video needs --out DIR, the folder for the frames"
         )
+    times = _time_range(args)
     job = ctx.client().submit(
         args.scene,
         frames=args.frames,
@@ -303,29 +482,62 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         priority=args.priority,
         client_token=args.client_token,
         requires=_tags(args.requires),
+        times=times,
+        time=args.time,
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.
     print(job.id, flush=True)
     if args.wait or args.out is not None:
         status = job.wait(progress=not args.quiet)
-        print(
-            f"job {job.id} done: {status.frames_done}/{status.frames_total} frames",
-            file=sys.stderr,
-        )
+        print(f"job {job.id} done: {_done_of(status)}", file=sys.stderr)
         if args.out is not None:
             paths = job.fetch(args.out, progress=not args.quiet)
-            print(f"{len(paths)} frames in {args.out.resolve()}", file=sys.stderr)
+            print(
+                f"{plural(len(paths), 'frame')} in {args.out.resolve()}",
+                file=sys.stderr,
+            )
             if args.video is not None:
                 _encode(paths, args.video, args.fps, sys.stderr)
     return 0
+
+
+def _time_range(args: argparse.Namespace) -> TimeRange | None:
+    """``--times`` with ``--step`` or ``--speed`` (and ``--fps``), checked."""
+    if args.times is None:
+        if args.step is not None or args.speed is not None:
+            flag = "--step" if args.step is not None else "--speed"
+            raise DuskError(None, "bad_times", f"{flag} needs --times START-END")
+        return None
+    if args.step is None and args.speed is None:
+        raise DuskError(
+            None,
+            "bad_times",
+            f"--times {args.times} needs --step HOURS, or --speed "
+            "HOURS_PER_SECOND with --fps N",
+        )
+    if args.speed is not None:
+        return TimeRange.parse(args.times, fps=args.fps, speed=args.speed)
+    return TimeRange.parse(args.times, step=args.step)
+
+
+def _done_of(status: JobStatus) -> str:
+    """``3/24 frames``, ``1/1 frame``."""
+    total = status.frames_total
+    return f"{status.frames_done}/{total} {noun(total, 'frame')}"
+
+
+def _json(data: Any) -> str:
+    """JSON as ``--json`` prints it: json.dumps escapes every control
+    character but DEL, which is escaped here too."""
+    return json.dumps(data, indent=2).replace("\x7f", "\\u007f")
 
 
 def cmd_status(args: argparse.Namespace, ctx: Context) -> int:
     status = ctx.job(args.job).last_status
     assert status is not None
     if args.json:
-        print(json.dumps(status.raw, indent=2))
+        print(_json(status.raw))
     else:
         print(format_status(status))
     return 0
@@ -334,7 +546,9 @@ def cmd_status(args: argparse.Namespace, ctx: Context) -> int:
 def cmd_jobs(args: argparse.Namespace, ctx: Context) -> int:
     jobs = [job.last_status for job in ctx.client().jobs() if job.last_status]
     if args.json:
-        print(json.dumps({"jobs": [s.raw for s in jobs]}, indent=2))
+        print(_json({"jobs": [s.raw for s in jobs]}))
+    elif not jobs:
+        print("no jobs")
     else:
         for status in jobs:
             print(format_job_line(status))
@@ -343,7 +557,7 @@ def cmd_jobs(args: argparse.Namespace, ctx: Context) -> int:
 
 def cmd_wait(args: argparse.Namespace, ctx: Context) -> int:
     status = Job(ctx.client(), args.job).wait(progress=not args.quiet)
-    print(f"job {status.id} done: {status.frames_done}/{status.frames_total} frames")
+    print(f"job {status.id} done: {_done_of(status)}")
     return 0
 
 
@@ -352,12 +566,13 @@ def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
     paths = job.fetch(args.out, progress=not args.quiet)
     status = job.last_status
     if status is not None and status.frames_done < status.frames_total:
+        total = status.frames_total
         print(
-            f"dusk: job {job.id} is {status.state}: "
-            f"{status.frames_done} of {status.frames_total} frames finished",
+            f"dusk: job {job.id} is {printable(status.state)}: "
+            f"{status.frames_done} of {plural(total, 'frame')} finished",
             file=sys.stderr,
         )
-    print(f"{len(paths)} frames in {args.out.resolve()}")
+    print(f"{plural(len(paths), 'frame')} in {args.out.resolve()}")
     if args.video is not None:
         if not paths:
             raise DuskError(
@@ -369,7 +584,10 @@ def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
 
 def _encode(paths: list[Path], video: Path, fps: float, stream: TextIO) -> None:
     encode(paths, video, fps)
-    print(f"video {video.resolve()}: {len(paths)} frames at {fps:g} fps", file=stream)
+    print(
+        f"video {video.resolve()}: {plural(len(paths), 'frame')} at {fps:g} fps",
+        file=stream,
+    )
 
 
 def cmd_scene(args: argparse.Namespace, ctx: Context) -> int:
@@ -393,16 +611,17 @@ def cmd_scene(args: argparse.Namespace, ctx: Context) -> int:
 
 def cmd_cancel(args: argparse.Namespace, ctx: Context) -> int:
     status = Job(ctx.client(), args.job).cancel()
-    print(
-        f"job {status.id} {status.state}: {status.frames_done}/{status.frames_total} frames kept"
-    )
+    print(f"job {status.id} {printable(status.state)}: {_done_of(status)} kept")
     return 0
 
 
 def cmd_retry(args: argparse.Namespace, ctx: Context) -> int:
     status = Job(ctx.client(), args.job).retry()
     left = status.frames_total - status.frames_done
-    print(f"job {status.id} {status.state}: {left} frames to render")
+    print(
+        f"job {status.id} {printable(status.state)}: "
+        f"{plural(left, 'frame')} to render"
+    )
     return 0
 
 
@@ -412,10 +631,55 @@ def cmd_priority(args: argparse.Namespace, ctx: Context) -> int:
     return 0
 
 
+def cmd_rename(args: argparse.Namespace, ctx: Context) -> int:
+    status = Job(ctx.client(), args.job).rename(args.name)
+    print(f"job {status.id} renamed {_quoted(status.name)}")
+    return 0
+
+
 def cmd_delete(args: argparse.Namespace, ctx: Context) -> int:
-    Job(ctx.client(), args.job).delete()
+    job = Job(ctx.client(), args.job)
+    if not args.force:
+        status = job.status()
+        if not status.finished:
+            what = (
+                f"job {status.id} {_quoted(status.name)} is "
+                f"{printable(status.state)} ({_done_of(status)})"
+            )
+            if not _interactive():
+                raise DuskError(
+                    None,
+                    "needs_force",
+                    f"{what}; not a terminal to ask on, so pass --force "
+                    "to delete it",
+                )
+            if not _confirm(f"{what}; delete it and its frames? [y/N] "):
+                print(f"job {status.id} not deleted", file=sys.stderr)
+                return 1
+    job.delete()
     print(f"job {args.job} deleted")
     return 0
+
+
+def _interactive() -> bool:
+    """Whether there is a person to ask: standard input is a terminal."""
+    stdin = sys.stdin
+    return stdin is not None and stdin.isatty()
+
+
+def _confirm(question: str) -> bool:
+    """Asks on stderr, reads a line from stdin: yes only for y or yes."""
+    sys.stderr.write(question)
+    sys.stderr.flush()
+    answer = sys.stdin.readline()
+    if not answer.endswith("\n"):
+        sys.stderr.write("\n")  # end of input: the next line starts clean
+    return answer.strip().lower() in ("y", "yes")
+
+
+def _quoted(name: str) -> str:
+    """A job name in double quotes, control characters escaped."""
+    return '"' + printable(name).replace('"', '\\"') + '"'
 
 
 #: name, help, arguments, handler: the subcommands in the order --help lists them.
@@ -454,7 +718,14 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
         _args_priority,
         cmd_priority,
     ),
-    ("delete", "delete a job and its frames", _args_job, cmd_delete),
+    ("rename", "change a job's name", _args_rename, cmd_rename),
+    (
+        "delete",
+        "delete a job and its frames; a queued or running one only after "
+        "asking (or with --force)",
+        _args_delete,
+        cmd_delete,
+    ),
 ]
 
 
@@ -465,8 +736,9 @@ def format_job_line(status: JobStatus) -> str:
     """One job on one line: id, state, frames, priority, name."""
     frames = f"{status.frames_done}/{status.frames_total}"
     return (
-        f"{status.id:>5}  {status.state:<9}  {frames:>11} frames  "
-        f"priority {status.priority:<3}  {status.name}"
+        f"{status.id:>5}  {printable(status.state):<9}  {frames:>11} "
+        f"{noun(status.frames_total, 'frame'):<6}  "
+        f"priority {status.priority:<3}  {printable(status.name)}"
     )
 
 
@@ -474,7 +746,8 @@ def format_status(status: JobStatus) -> str:
     """A readable summary of one job, then a table of its frames."""
     t = status.tasks
     lines = [
-        f"job {status.id} {json.dumps(status.name)}: {status.state}, priority {status.priority}",
+        f"job {status.id} {_quoted(status.name)}: {printable(status.state)}, "
+        f"priority {status.priority}",
         f"frames   {status.frames_done}/{status.frames_total} done",
         f"tasks    {t.queued} queued, {t.leased} leased, {t.done} done, {t.failed} failed",
     ]
@@ -482,10 +755,10 @@ def format_status(status: JobStatus) -> str:
         split = f"tiles of {status.tile}" if status.tile else "one task a frame"
         lines.append(f"image    {status.width}x{status.height}, {split}")
     if status.build:
-        lines.append(f"build    {status.build}")
+        lines.append(f"build    {printable(status.build)}")
     requires = status.raw.get("requires")
     if isinstance(requires, list) and requires:
-        lines.append(f"requires {', '.join(str(t) for t in requires)}")
+        lines.append(f"requires {printable(', '.join(str(t) for t in requires))}")
     rate = []
     if status.tiles_per_second is not None:
         rate.append(f"{status.tiles_per_second:.1f} tiles/s")
@@ -494,22 +767,24 @@ def format_status(status: JobStatus) -> str:
     if rate:
         lines.append(f"rate     {', '.join(rate)}")
     if status.error:
-        lines.append(f"error    {' '.join(status.error.split())}")
+        lines.append(f"error    {printable(' '.join(str(status.error).split()))}")
     warning = status.raw.get("warning")
     if isinstance(warning, str) and warning:
-        lines.append(f"warning  {warning}")
+        lines.append(f"warning  {printable(warning)}")
     if status.frames:
         lines.append("")
         lines.append(
-            f"{'frame':>6}  {'time':>9}  {'state':<11}  {'wall s':>8}  {'cpu s':>8}  {'rmse':>9}"
+            f"{'frame':>6}  {'time of day':>11}  {'state':<11}  {'wall s':>8}  "
+            f"{'cpu s':>8}  {'rmse':>9}"
         )
         for f in status.frames:
             # Times are sums over finished tiles: none yet shows as "-", not 0.
             started = f.done or bool(f.tiles_done)
             wall = _num(f.wall_seconds if started else None, ".3f")
             cpu = _num(f.cpu_seconds if started else None, ".3f")
+            when = "-" if f.time is None else format_time_of_day(f.time, seconds=True)
             lines.append(
-                f"{f.frame:>6}  {_num(f.time, '.4f'):>9}  {_frame_state(f):<11}  "
+                f"{f.frame:>6}  {when:>11}  {_frame_state(f):<11}  "
                 f"{wall:>8}  {cpu:>8}  {_num(f.rmse, '.3g'):>9}"
             )
     return "\n".join(lines)

@@ -22,12 +22,14 @@ import requests
 from tqdm import tqdm
 
 from .assets import find_assets, upload_missing
-from .config import coordinator_urls
+from .config import coordinator_urls, require_token, resolve
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .http import Transport, describe
 from .models import FrameStatus, JobStatus
 from .scene import Scene, SceneError
 from .scenes import load_scene
+from .text import noun, plural, printable
+from .times import Hours, TimeRange, format_time_of_day, still_overrides
 from .video import DEFAULT_FPS, encode
 
 log = logging.getLogger("dusk")
@@ -72,6 +74,34 @@ class Client:
             ca_file=ca_file,
         )
 
+    @classmethod
+    def from_env(
+        cls,
+        env: Mapping[str, str] | None = None,
+        *,
+        timeout: float = 60.0,
+        retries: int = 3,
+        backoff: float = 0.5,
+    ) -> Client:
+        """A client set up from the environment, as the ``dusk`` command is.
+
+        The coordinators from ``$DUSK_COORDINATOR``, else ``DIR/address``
+        with ``DIR`` = ``$DUSK_DATA``, else ``http://127.0.0.1:8470``; the
+        token from ``$DUSK_TOKEN``, else ``DIR/client.token``; the CA file
+        from ``$DUSK_CA_FILE`` (:func:`dusk.config.resolve`). ``env``
+        defaults to ``os.environ``. No token anywhere is a DuskError
+        (``no_token``) saying where one may come from.
+        """
+        settings = resolve(env=env)
+        return cls(
+            settings.urls,
+            require_token(settings),
+            timeout=timeout,
+            retries=retries,
+            backoff=backoff,
+            ca_file=settings.ca_file,
+        )
+
     @property
     def url(self) -> str:
         """The coordinator requests go to first: the one that last answered."""
@@ -114,6 +144,9 @@ class Client:
         base_dir: str | os.PathLike[str] | None = None,
         client_token: str | None = None,
         requires: Sequence[str] | None = None,
+        *,
+        times: TimeRange | None = None,
+        time: Hours | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -138,7 +171,23 @@ class Client:
 
         ``requires`` names worker pools: the job's tasks go only to workers
         that have every one of these tags (``dusk-worker --tags``).
+
+        ``times`` renders a range of times of day: a :class:`TimeRange`,
+        e.g. ``TimeRange.parse("17:00-17:30", step=0.05)``, whose frames
+        become the scene's animation (``startTimeOfDay``, ``timeIncrement``,
+        ``numFrames``; see :mod:`dusk.times`); ``frames`` then selects
+        among them. ``time`` (hours, ``17.5`` or ``"17:30"``) renders one
+        still at that time of day. Either wins over the same keys in
+        ``overrides``; giving both is a DuskError (``bad_times``).
         """
+        if times is not None and time is not None:
+            raise DuskError(
+                None, "bad_times", "give times (a range) or time (a still), not both"
+            )
+        if times is not None and not isinstance(times, TimeRange):
+            raise TypeError(
+                f"times must be a dusk.TimeRange, not {type(times).__name__}"
+            )
         if isinstance(scene, Scene):
             scene_json: dict[str, Any] = _scene_json(scene)
             folder = None if base_dir is None else Path(base_dir)
@@ -155,6 +204,16 @@ class Client:
             raise TypeError(
                 f"scene must be a path, a dict or a Scene, not {type(scene).__name__}"
             )
+
+        # What the frames came to, for the farm's refusals of them.
+        note = None
+        if times is not None:
+            overrides = {**(overrides or {}), **times.overrides()}
+            note = f"{times.describe()}: {plural(times.num_frames, 'frame')}"
+        elif time is not None:
+            still = still_overrides(time, scene_json)
+            overrides = {**(overrides or {}), **still}
+            note = f"time {format_time_of_day(still['startTimeOfDay'])}: 1 frame"
 
         assets = find_assets(scene_json, folder)
         for asset in upload_missing(self.http, assets):
@@ -180,9 +239,15 @@ class Client:
             requires=requires,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
-        data = self.http.json(
-            "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
-        )
+        try:
+            data = self.http.json(
+                "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
+            )
+        except DuskError as err:
+            if note is None or err.code not in ("too_large", "bad_frames"):
+                raise
+            # The farm's own refusal, with what the range came to.
+            raise DuskError(err.status, err.code, f"{err.message} ({note})") from err
         status = JobStatus.from_json(data)
         return Job(self, status.id, status)
 
@@ -224,6 +289,14 @@ class Job:
         return f"Job({self.id}, {state})"
 
     @property
+    def state(self) -> str:
+        """The state in ``last_status`` (so listed jobs have it at once);
+        asks the coordinator only when no status was seen yet. Call
+        :meth:`status` for the state now."""
+        status = self.last_status if self.last_status is not None else self.status()
+        return status.state
+
+    @property
     def _route(self) -> str:
         return f"/v1/jobs/{self.id}"
 
@@ -254,8 +327,9 @@ class Job:
             initial=status.frames_done,
             desc=f"job {self.id}",
             unit="frame",
-            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
-            "[{elapsed}{postfix}]",
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+            + noun(status.frames_total, "frame")
+            + " [{elapsed}{postfix}]",
             file=sys.stderr,
             disable=not progress,
             dynamic_ncols=True,
@@ -482,7 +556,7 @@ def _integer(what: str, value: Any) -> int:
 
 
 def _rate(status: JobStatus) -> str:
-    parts = [status.state]
+    parts = [printable(status.state)]
     if status.tiles_per_second is not None:
         parts.append(f"{status.tiles_per_second:.1f} tiles/s")
     if status.eta_seconds is not None and not status.finished:
