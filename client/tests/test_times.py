@@ -4,6 +4,7 @@ refusals before anything is sent, and `dusk submit --times/--time`."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -155,9 +156,11 @@ def test_the_step_from_fps_and_speed() -> None:
         ),
     ],
 )
-def test_bad_ranges_are_refused_in_one_line(build: object, message: str) -> None:
+def test_bad_ranges_are_refused_in_one_line(
+    build: Callable[[], object], message: str
+) -> None:
     with pytest.raises(DuskError) as caught:
-        build()  # type: ignore[operator]
+        build()
     assert caught.value.code == "bad_times"
     assert str(caught.value) == message
 

@@ -228,7 +228,7 @@ class Parser(argparse.ArgumentParser):
                 else f"commands: {', '.join(names)}"
             )
             raise argparse.ArgumentError(None, f"unknown command {value!r}; {hint}")
-        super()._check_value(action, value)  # type: ignore[misc]
+        super()._check_value(action, value)
 
     def error(self, message: str) -> NoReturn:
         self.print_usage(sys.stderr)
