@@ -54,6 +54,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use dusk_coordinator::accept::finish_pending;
 use dusk_coordinator::routes::router;
 use dusk_coordinator::server::{Config, open};
 use dusk_coordinator::state::{AppState, Settings};
@@ -623,13 +624,25 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         empty += log.empty_leases;
     }
     let wall = started.elapsed().as_secs_f64();
-    // The frames still being written after the last answer.
+    // The frames still being written after the last answer. A frame whose
+    // writing failed (s3s-fs answers some LISTs 500 under concurrent
+    // deletes) is finished by the replicas' sweep, as `server::run`'s would
+    // (sooner: a server's waits for the failed claim to lapse).
     let mut polls = 0;
+    let mut swept = 0;
     loop {
         polls += 1;
         let record = replicas[0].state.store.job(job).await.unwrap();
         if record.state == "done" {
             break;
+        }
+        if polls % 20 == 0 {
+            for r in &replicas {
+                match finish_pending(&r.state, true).await {
+                    Ok(n) => swept += n,
+                    Err(e) => eprintln!("load: sweep: {e}"),
+                }
+            }
         }
         assert!(
             record.state == "running" && started.elapsed() < Duration::from_secs(600),
@@ -677,7 +690,8 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     };
     println!(
         "{} simulated workers, {} tasks (16×16 frames), {store}, objects {objects_label}, {} replica(s): \
-         {:.0} tasks leased+completed/s ({:.2} s; frames all written {:.0} ms after the last answer); \
+         {:.0} tasks leased+completed/s ({:.2} s; frames all written {:.0} ms after the last answer, \
+         {swept} of them by the sweep); \
          lease latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} leases, {empty} empty); \
          upload latency p50 {:.2} ms, p99 {:.2} ms",
         o.workers,
@@ -750,6 +764,7 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
                 "seconds": wall,
                 "tasks_per_second": tasks / wall,
                 "frames_written_lag_ms": (written - wall) * 1e3,
+                "frames_finished_by_sweep": swept,
                 "lease_p50_ms": percentile(&leases, 0.5),
                 "lease_p99_ms": percentile(&leases, 0.99),
                 "lease_max_ms": percentile(&leases, 1.0),

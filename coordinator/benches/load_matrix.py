@@ -216,7 +216,8 @@ def main() -> None:
                         f"tasks/s  lease p50 {data['lease_p50_ms']:6.2f} ms "
                         f"p99 {data['lease_p99_ms']:7.2f} ms  "
                         f"({time.monotonic() - started:.0f} s, load {data['load'][0]:.2f}"
-                        f"{', S3 500s: ' + str(data['s3_500s']) if data['s3_500s'] else ''})",
+                        f"{', S3 500s: ' + str(data['s3_500s']) if data['s3_500s'] else ''}"
+                        f"{', frames finished by the sweep: ' + str(data['frames_finished_by_sweep']) if data.get('frames_finished_by_sweep') else ''})",
                         flush=True,
                     )
                 loads.append(os.getloadavg())
