@@ -224,7 +224,7 @@ def check_job(
     status = farm.client("status", str(job)).stdout
     assert re.search(rf"^job {job} .*: done", status, re.M), status
     table = re.findall(
-        r"^\s*(\d+)\s+[\d.]+\s+(\S+)\s+[\d.]+\s+[\d.]+\s+(\S+)$", status, re.M
+        r"^\s*(\d+)\s+[\d:.]+\s+(\S+)\s+[\d.]+\s+[\d.]+\s+(\S+)$", status, re.M
     )
     assert len(table) == FRAME_COUNT, status
     for frame, state, rmse in table:
