@@ -313,20 +313,26 @@ def test_actions(
     mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
 ) -> None:
     mock.post(f"{URL}/v1/jobs/7/cancel", json=job_json(state="cancelled"))
+    mock.post(f"{URL}/v1/jobs/7/pause", json=job_json(state="paused"))
+    mock.post(f"{URL}/v1/jobs/7/resume", json=job_json(state="running"))
     mock.post(f"{URL}/v1/jobs/7/retry", json=job_json(state="queued"))
     mock.patch(f"{URL}/v1/jobs/7", json=job_json(priority=-3))
     mock.delete(f"{URL}/v1/jobs/7", status=204)
     assert cli.main(["cancel", "7"]) == 0
+    assert cli.main(["pause", "7"]) == 0
+    assert cli.main(["resume", "7"]) == 0
     assert cli.main(["retry", "7"]) == 0
     assert cli.main(["priority", "7", "-3"]) == 0
     assert cli.main(["delete", "7", "--force"]) == 0
     assert capsys.readouterr().out.splitlines() == [
         "job 7 cancelled: 1/3 frames kept",
+        "job 7 paused: nothing more is handed out; 2 tasks already leased will finish",
+        "job 7 running: 2 frames to render",
         "job 7 queued: 2 frames to render",
         "job 7 priority -3",
         "job 7 deleted",
     ]
-    assert posted(mock.calls[2]) == {"priority": -3}
+    assert posted(mock.calls[4]) == {"priority": -3}
 
 
 def test_no_command_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -615,6 +615,26 @@ def cmd_cancel(args: argparse.Namespace, ctx: Context) -> int:
     return 0
 
 
+def cmd_pause(args: argparse.Namespace, ctx: Context) -> int:
+    status = Job(ctx.client(), args.job).pause()
+    leased = status.tasks.leased
+    print(
+        f"job {status.id} {printable(status.state)}: nothing more is handed out; "
+        f"{plural(leased, 'task')} already leased will finish"
+    )
+    return 0
+
+
+def cmd_resume(args: argparse.Namespace, ctx: Context) -> int:
+    status = Job(ctx.client(), args.job).resume()
+    left = status.frames_total - status.frames_done
+    print(
+        f"job {status.id} {printable(status.state)}: "
+        f"{plural(left, 'frame')} to render"
+    )
+    return 0
+
+
 def cmd_retry(args: argparse.Namespace, ctx: Context) -> int:
     status = Job(ctx.client(), args.job).retry()
     left = status.frames_total - status.frames_done
@@ -707,6 +727,13 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
     ),
     ("cancel", "stop a job; finished frames stay", _args_job, cmd_cancel),
     (
+        "pause",
+        "hand out nothing more from a job; leased tasks finish and are kept",
+        _args_job,
+        cmd_pause,
+    ),
+    ("resume", "let a paused job run again", _args_job, cmd_resume),
+    (
         "retry",
         "queue a failed or cancelled job's unfinished work again",
         _args_job,
@@ -749,7 +776,8 @@ def format_status(status: JobStatus) -> str:
         f"job {status.id} {_quoted(status.name)}: {printable(status.state)}, "
         f"priority {status.priority}",
         f"frames   {status.frames_done}/{status.frames_total} done",
-        f"tasks    {t.queued} queued, {t.leased} leased, {t.done} done, {t.failed} failed",
+        f"tasks    {t.queued} queued, {t.leased} leased, {t.done} done, {t.failed} failed"
+        + (f", {t.cancelled} cancelled" if t.cancelled else ""),
     ]
     if status.width is not None and status.height is not None:
         split = f"tiles of {status.tile}" if status.tile else "one task a frame"

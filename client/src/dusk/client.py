@@ -440,6 +440,15 @@ class Job:
         """Stop handing out the job's tasks; finished frames stay."""
         return self._update(self.client.http.json("POST", f"{self._route}/cancel"))
 
+    def pause(self) -> JobStatus:
+        """Lease nothing more from the job; tasks already leased finish
+        and their tiles are kept."""
+        return self._update(self.client.http.json("POST", f"{self._route}/pause"))
+
+    def resume(self) -> JobStatus:
+        """Let a paused job run again."""
+        return self._update(self.client.http.json("POST", f"{self._route}/resume"))
+
     def retry(self) -> JobStatus:
         """Queue a failed or cancelled job's unfinished tasks again."""
         return self._update(self.client.http.json("POST", f"{self._route}/retry"))

@@ -26,10 +26,11 @@ class TaskCounts:
     leased: int = 0
     done: int = 0
     failed: int = 0
+    cancelled: int = 0
 
     @property
     def total(self) -> int:
-        return self.queued + self.leased + self.done + self.failed
+        return self.queued + self.leased + self.done + self.failed + self.cancelled
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any] | None) -> TaskCounts:
@@ -39,6 +40,7 @@ class TaskCounts:
             leased=int(data.get("leased", 0)),
             done=int(data.get("done", 0)),
             failed=int(data.get("failed", 0)),
+            cancelled=int(data.get("cancelled", 0)),
         )
 
 

@@ -127,6 +127,28 @@ pub async fn cancel(
     Ok(Json(job_view(&state, id).await?))
 }
 
+pub async fn pause(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(raw): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", &raw)?;
+    state.store.pause(id).await?;
+    tracing::info!(job = id, "job paused");
+    Ok(Json(job_view(&state, id).await?))
+}
+
+pub async fn resume(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(raw): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", &raw)?;
+    state.store.resume(id).await?;
+    tracing::info!(job = id, "job resumed");
+    Ok(Json(job_view(&state, id).await?))
+}
+
 pub async fn retry(
     _: ClientAuth,
     State(state): State<AppState>,

@@ -29,6 +29,8 @@ pub fn router(state: AppState) -> Router {
             get(jobs::show).patch(jobs::edit).delete(jobs::delete),
         )
         .route("/v1/jobs/{id}/cancel", post(jobs::cancel))
+        .route("/v1/jobs/{id}/pause", post(jobs::pause))
+        .route("/v1/jobs/{id}/resume", post(jobs::resume))
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
         .route("/v1/jobs/{id}/scene", get(worker::scene))

@@ -66,6 +66,7 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
             "leased": record.tasks.leased,
             "done": record.tasks.done,
             "failed": record.tasks.failed,
+            "cancelled": record.tasks.cancelled,
         },
         "tiles_per_second": tiles_per_second,
         "eta_seconds": eta,

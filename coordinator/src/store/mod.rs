@@ -139,9 +139,16 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         priority: Option<i64>,
         name: Option<&str>,
     ) -> Result<(), StoreError>;
-    /// Cancels a job: its queued and leased tasks are never handed out or
-    /// accepted again (leases are fenced by bumping their epoch).
+    /// Cancels a queued, running or paused job: its queued and leased
+    /// tasks become `cancelled`, never handed out or accepted again
+    /// (leases are fenced by bumping their epoch).
     async fn cancel(&self, job: i64) -> Result<(), StoreError>;
+    /// Pauses a queued or running job: nothing more is leased from it;
+    /// tasks already leased finish and their tiles are kept.
+    async fn pause(&self, job: i64) -> Result<(), StoreError>;
+    /// Resumes a paused job: `running` again, or `queued` if no worker
+    /// had started it.
+    async fn resume(&self, job: i64) -> Result<(), StoreError>;
     /// Queues a failed or cancelled job's unfinished tasks again, with
     /// fresh attempt counts and no worker exclusions. Finished tiles stay.
     async fn retry(&self, job: i64) -> Result<(), StoreError>;

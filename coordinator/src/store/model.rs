@@ -9,10 +9,18 @@ pub enum TaskState {
     Leased,
     Done,
     Failed,
+    /// Its job was cancelled before the task was done.
+    Cancelled,
 }
 
 impl TaskState {
-    pub const ALL: [Self; 4] = [Self::Queued, Self::Leased, Self::Done, Self::Failed];
+    pub const ALL: [Self; 5] = [
+        Self::Queued,
+        Self::Leased,
+        Self::Done,
+        Self::Failed,
+        Self::Cancelled,
+    ];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -20,6 +28,7 @@ impl TaskState {
             Self::Leased => "leased",
             Self::Done => "done",
             Self::Failed => "failed",
+            Self::Cancelled => "cancelled",
         }
     }
 }
@@ -94,6 +103,7 @@ pub struct TaskCounts {
     pub leased: i64,
     pub done: i64,
     pub failed: i64,
+    pub cancelled: i64,
 }
 
 impl TaskCounts {
@@ -103,6 +113,7 @@ impl TaskCounts {
             "queued" => self.queued += n,
             "leased" => self.leased += n,
             "done" => self.done += n,
+            "cancelled" => self.cancelled += n,
             _ => self.failed += n,
         }
     }
@@ -113,11 +124,12 @@ impl TaskCounts {
             TaskState::Leased => self.leased,
             TaskState::Done => self.done,
             TaskState::Failed => self.failed,
+            TaskState::Cancelled => self.cancelled,
         }
     }
 
     pub fn total(&self) -> i64 {
-        self.queued + self.leased + self.done + self.failed
+        self.queued + self.leased + self.done + self.failed + self.cancelled
     }
 }
 

@@ -98,6 +98,8 @@ on_both_stores!(
     a_worker_that_keeps_failing_is_kept_off_the_job,
     a_task_a_worker_failed_goes_back_to_it_when_nothing_else_is_left,
     cancelling_fences_running_leases,
+    a_paused_job_leases_nothing_and_its_leases_finish,
+    a_job_paused_before_any_lease_resumes_queued,
     state_survives_reopening_the_database,
     a_retried_submission_returns_the_first_job,
     a_job_runs_on_the_build_that_started_it,
@@ -343,6 +345,13 @@ async fn cancelling_fences_running_leases(db: Db) {
     let j = create(q, &job(3, TileSplit::Tiles(50))).await;
     let l = lease(q, "w", 0.0, 10.0).await.unwrap();
     q.cancel(j).await.unwrap();
+    let r = q.job(j).await.unwrap();
+    assert_eq!(
+        (r.tasks.cancelled, r.tasks.queued, r.tasks.leased),
+        (r.tasks.total(), 0, 0),
+        "unfinished tasks show as cancelled"
+    );
+    assert_eq!(q.task_totals().await.unwrap(), (r.tasks, 0));
     assert!(matches!(
         complete(q, l.task, l.epoch).await,
         Err(StoreError::Stale { .. })
@@ -355,6 +364,75 @@ async fn cancelling_fences_running_leases(db: Db) {
     assert_eq!(q.job(j).await.unwrap().state, "cancelled");
     assert!(matches!(
         q.cancel(999).await,
+        Err(StoreError::NoSuchJob(999))
+    ));
+}
+
+async fn a_paused_job_leases_nothing_and_its_leases_finish(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(3, TileSplit::Frame)).await;
+    let first = lease(q, "w", 0.0, 10.0).await.unwrap();
+    q.pause(j).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().state, "paused");
+    assert!(lease(q, "w", 1.0, 10.0).await.is_none(), "paused");
+    assert!(matches!(
+        q.pause(j).await,
+        Err(StoreError::WrongState { .. })
+    ));
+    // The lease taken before the pause runs on and its tile is kept.
+    q.heartbeat(first.task, first.epoch, 2.0, 10.0)
+        .await
+        .unwrap();
+    assert_eq!(
+        q.upload_target(first.task, first.epoch)
+            .await
+            .unwrap()
+            .standing,
+        Standing::Live
+    );
+    let accepted = complete(q, first.task, first.epoch).await.unwrap();
+    assert!(accepted.frame_complete);
+    q.mark_written(j, first.frame).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().state, "paused");
+    q.resume(j).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().state, "running");
+    assert!(matches!(
+        q.resume(j).await,
+        Err(StoreError::WrongState { .. })
+    ));
+    let mut frames = vec![first.frame];
+    while let Some(next) = lease(q, "w", 3.0, 10.0).await {
+        frames.push(next.frame);
+        complete(q, next.task, next.epoch).await.unwrap();
+        q.mark_written(j, next.frame).await.unwrap();
+    }
+    frames.sort_unstable();
+    assert_eq!(frames, [0, 1, 2], "each frame once, nothing lost");
+    assert_eq!(q.job(j).await.unwrap().state, "done");
+    assert!(matches!(
+        q.pause(j).await,
+        Err(StoreError::WrongState { .. })
+    ));
+}
+
+async fn a_job_paused_before_any_lease_resumes_queued(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Frame)).await;
+    q.pause(j).await.unwrap();
+    assert!(lease(q, "w", 0.0, 10.0).await.is_none());
+    q.resume(j).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().state, "queued");
+    // Paused, then cancelled, then retried: every task runs again.
+    q.pause(j).await.unwrap();
+    q.cancel(j).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().tasks.cancelled, 2);
+    q.retry(j).await.unwrap();
+    assert_eq!(q.job(j).await.unwrap().tasks.queued, 2);
+    assert!(lease(q, "w", 0.0, 10.0).await.is_some());
+    assert!(matches!(
+        q.pause(999).await,
         Err(StoreError::NoSuchJob(999))
     ));
 }

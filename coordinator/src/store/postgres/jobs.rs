@@ -55,6 +55,17 @@ fn frame_from_row(r: &Row) -> FrameRecord {
     }
 }
 
+/// A cancelled job's unfinished tasks (`$1`) become `cancelled`, out of
+/// the lease query's path; leased ones are fenced by a new epoch.
+const CANCEL_TASKS: &str =
+    "UPDATE tasks SET state = 'cancelled', worker = NULL, lease_expires = NULL,
+        epoch = CASE WHEN state = 'leased' THEN epoch + 1 ELSE epoch END
+     WHERE job_id = $1 AND state IN ('queued', 'leased')";
+
+/// A paused job `$1` runs again: `running` if a worker started it (its
+/// build is pinned), else `queued`.
+const RESUME: &str = "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END WHERE id = $1";
+
 impl PostgresStore {
     pub(super) async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError> {
         if job.frames.is_empty() {
@@ -251,21 +262,53 @@ impl PostgresStore {
     pub(super) async fn cancel(&self, job: i64) -> Result<(), StoreError> {
         transaction!(self, |tx| {
             let state = Self::locked_state(&tx, job).await?;
-            if state != "queued" && state != "running" {
+            if !["queued", "running", "paused"].contains(&state.as_str()) {
                 return Err(StoreError::WrongState {
                     job,
                     state,
-                    why: "only a queued or running job can be cancelled",
+                    why: "only a queued, running or paused job can be cancelled",
                 });
             }
             tx.execute("UPDATE jobs SET state = 'cancelled' WHERE id = $1", &[&job])
                 .await?;
-            tx.execute(
-                "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL, epoch = epoch + 1
-                 WHERE job_id = $1 AND state = 'leased'",
-                &[&job],
-            )
-            .await?;
+            tx.execute(CANCEL_TASKS, &[&job]).await?;
+        })
+    }
+
+    pub(super) async fn pause(&self, job: i64) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            let state = Self::locked_state(&tx, job).await?;
+            if state != "queued" && state != "running" {
+                return Err(StoreError::WrongState {
+                    job,
+                    state,
+                    why: "only a queued or running job can be paused",
+                });
+            }
+            tx.execute("UPDATE jobs SET state = 'paused' WHERE id = $1", &[&job])
+                .await?;
+        })
+    }
+
+    pub(super) async fn resume(&self, job: i64) -> Result<(), StoreError> {
+        transaction!(self, |tx| {
+            let state = Self::locked_state(&tx, job).await?;
+            if state != "paused" {
+                return Err(StoreError::WrongState {
+                    job,
+                    state,
+                    why: "only a paused job can be resumed",
+                });
+            }
+            tx.execute(RESUME, &[&job]).await?;
+            let queued: i64 = tx
+                .query_one(
+                    "SELECT COUNT(*) FROM tasks WHERE job_id = $1 AND state = 'queued'",
+                    &[&job],
+                )
+                .await?
+                .get(0);
+            announce(&tx, usize::try_from(queued).unwrap_or(0)).await?;
         })
     }
 
@@ -323,7 +366,7 @@ impl PostgresStore {
             )
             .await?;
             tx.execute(
-                "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running')
+                "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running', 'paused')
                    AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written)",
                 &[&job],
             )

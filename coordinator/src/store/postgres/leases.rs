@@ -6,9 +6,9 @@ use super::{PostgresStore, announce, transaction, u32_of};
 use crate::store::{Lease, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 
 /// The condition that makes a task's lease `$2` live (the task is `t`,
-/// its job `j`).
+/// its job `j`). A paused job's leases stay live: they finish.
 pub(super) const LIVE: &str = "t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
-    AND j.id = t.job_id AND j.state IN ('queued', 'running')";
+    AND j.id = t.job_id AND j.state IN ('queued', 'running', 'paused')";
 
 /// Leases the first queued task of job `$1` in preview rank for worker
 /// `$2` until `$3`, tasks it has failed last, skipping tasks other

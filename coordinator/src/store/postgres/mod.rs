@@ -336,6 +336,14 @@ impl Store for PostgresStore {
         self.cancel(job).await
     }
 
+    async fn pause(&self, job: i64) -> Result<(), StoreError> {
+        self.pause(job).await
+    }
+
+    async fn resume(&self, job: i64) -> Result<(), StoreError> {
+        self.resume(job).await
+    }
+
     async fn retry(&self, job: i64) -> Result<(), StoreError> {
         self.retry(job).await
     }

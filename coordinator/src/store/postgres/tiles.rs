@@ -24,7 +24,7 @@ use crate::store::{
 const ACCEPT: &str = "WITH live AS (
         SELECT t.id, t.job_id, t.frame, t.worker FROM tasks t, jobs j
         WHERE t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
-          AND j.id = t.job_id AND j.state IN ('queued', 'running')
+          AND j.id = t.job_id AND j.state IN ('queued', 'running', 'paused')
         FOR UPDATE OF t),
     done AS (
         UPDATE tasks SET state = 'done', worker = NULL, lease_expires = NULL
@@ -53,7 +53,7 @@ impl PostgresStore {
         let statement = client
             .prepare_cached(
                 "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
-                    t.epoch = $2 AND t.state = 'leased' AND j.state IN ('queued', 'running'),
+                    t.epoch = $2 AND t.state = 'leased' AND j.state IN ('queued', 'running', 'paused'),
                     t.epoch = $2 AND t.state = 'done'
                  FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = $1",
             )

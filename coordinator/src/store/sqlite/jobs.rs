@@ -211,32 +211,85 @@ impl SqliteQueue {
         }
     }
 
-    /// Cancels a job: its queued and leased tasks are never handed out or
-    /// accepted again (leases are fenced by bumping their epoch).
+    /// Cancels a job: its queued and leased tasks become `cancelled`,
+    /// never handed out or accepted again (leases are fenced by bumping
+    /// their epoch).
     pub fn cancel(&mut self, job: i64) -> Result<(), StoreError> {
-        let tx = self
-            .db
-            .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        let changed = tx.execute(
-            "UPDATE jobs SET state = 'cancelled' WHERE id = ?1 AND state IN ('queued', 'running')",
-            params![job],
+        let tx = self.change_state(
+            job,
+            &["queued", "running", "paused"],
+            "'cancelled'",
+            "only a queued, running or paused job can be cancelled",
         )?;
-        if changed == 0 {
-            drop(tx);
-            let state = self.job_state(job)?;
-            return Err(StoreError::WrongState {
-                job,
-                state,
-                why: "only a queued or running job can be cancelled",
-            });
-        }
         tx.execute(
-            "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL, epoch = epoch + 1
-             WHERE job_id = ?1 AND state = 'leased'",
+            "UPDATE tasks SET state = 'cancelled', worker = NULL, lease_expires = NULL,
+                epoch = CASE WHEN state = 'leased' THEN epoch + 1 ELSE epoch END
+             WHERE job_id = ?1 AND state IN ('queued', 'leased')",
             params![job],
         )?;
         tx.commit()?;
         Ok(())
+    }
+
+    /// Pauses a queued or running job: nothing more is leased from it,
+    /// and its leased tasks finish.
+    pub fn pause(&mut self, job: i64) -> Result<(), StoreError> {
+        self.change_state(
+            job,
+            &["queued", "running"],
+            "'paused'",
+            "only a queued or running job can be paused",
+        )?
+        .commit()?;
+        Ok(())
+    }
+
+    /// Resumes a paused job (`running`, or `queued` if no worker had
+    /// started it); how many of its tasks are queued.
+    pub fn resume(&mut self, job: i64) -> Result<usize, StoreError> {
+        let tx = self.change_state(
+            job,
+            &["paused"],
+            "CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END",
+            "only a paused job can be resumed",
+        )?;
+        let queued: i64 = tx.query_row(
+            "SELECT COUNT(*) FROM tasks WHERE job_id = ?1 AND state = 'queued'",
+            params![job],
+            |r| r.get(0),
+        )?;
+        tx.commit()?;
+        Ok(usize::try_from(queued).unwrap_or(0))
+    }
+
+    /// Sets job `job`'s state to the SQL expression `to` if it is one of
+    /// `from`, in a write transaction (so nothing changes it between the
+    /// check and the change) that it returns uncommitted; `WrongState`
+    /// with `why` otherwise.
+    fn change_state(
+        &mut self,
+        job: i64,
+        from: &[&str],
+        to: &str,
+        why: &'static str,
+    ) -> Result<rusqlite::Transaction<'_>, StoreError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let state: String = tx
+            .query_row("SELECT state FROM jobs WHERE id = ?1", params![job], |r| {
+                r.get(0)
+            })
+            .optional()?
+            .ok_or(StoreError::NoSuchJob(job))?;
+        if !from.contains(&state.as_str()) {
+            return Err(StoreError::WrongState { job, state, why });
+        }
+        tx.execute(
+            &format!("UPDATE jobs SET state = {to} WHERE id = ?1"),
+            params![job],
+        )?;
+        Ok(tx)
     }
 
     /// Queues a failed or cancelled job's unfinished tasks again, with
@@ -336,7 +389,7 @@ impl SqliteQueue {
             params![job, frame],
         )?;
         tx.execute(
-            "UPDATE jobs SET state = 'done' WHERE id = ?1 AND state IN ('queued', 'running')
+            "UPDATE jobs SET state = 'done' WHERE id = ?1 AND state IN ('queued', 'running', 'paused')
                AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = ?1 AND written = 0)",
             params![job],
         )?;

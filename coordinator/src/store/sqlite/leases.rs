@@ -83,7 +83,7 @@ impl SqliteQueue {
         tx.query_row(
             "SELECT t.job_id FROM tasks t JOIN jobs j ON j.id = t.job_id
              WHERE t.id = ?1 AND t.epoch = ?2 AND t.state = 'leased'
-               AND j.state IN ('queued', 'running')",
+               AND j.state IN ('queued', 'running', 'paused')",
             params![task, epoch],
             |r| r.get(0),
         )

@@ -324,6 +324,16 @@ impl Store for SqliteStore {
         self.run(move |q| q.cancel(job)).await
     }
 
+    async fn pause(&self, job: i64) -> Result<(), StoreError> {
+        self.run(move |q| q.pause(job)).await
+    }
+
+    async fn resume(&self, job: i64) -> Result<(), StoreError> {
+        self.freeing(move |q| q.resume(job), |n| *n)
+            .await
+            .map(|_| ())
+    }
+
     async fn retry(&self, job: i64) -> Result<(), StoreError> {
         self.freeing(move |q| q.retry(job), |n| *n)
             .await

@@ -28,7 +28,7 @@ impl SqliteQueue {
         self.db
             .query_row(
                 "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
-                    t.epoch = ?2 AND t.state = 'leased' AND j.state IN ('queued', 'running'),
+                    t.epoch = ?2 AND t.state = 'leased' AND j.state IN ('queued', 'running', 'paused'),
                     t.epoch = ?2 AND t.state = 'done'
                  FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = ?1",
                 params![task, epoch],

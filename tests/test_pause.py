@@ -1,0 +1,92 @@
+"""Pausing and resuming a job mid-render, end to end: once paused, the
+farm hands out nothing more from the job while the tiles already leased
+finish and are kept; resumed, it runs to the end with every tile rendered
+once and frames byte-identical to a local render.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+from farm import (
+    ROOT,
+    Coordinator,
+    Worker,
+    animate_locally,
+    dusk,
+    files,
+    submit,
+    wait_until,
+)
+
+KEYFRAMES = ROOT / "scenes" / "keyframes.json"
+FRAMES, SIZE = "0-3", "128x96"
+
+
+def test_a_paused_job_hands_out_nothing_and_resumes_with_nothing_lost(
+    tmp_path: Path,
+) -> None:
+    coordinator = Coordinator(tmp_path / "farm").start()
+    worker = Worker(coordinator, "w1").start()
+    try:
+        job = submit(
+            coordinator,
+            str(KEYFRAMES),
+            "--frames",
+            FRAMES,
+            "--size",
+            SIZE,
+            "--tile",
+            "16",
+        )
+        wait_until(
+            "a few tiles to be done",
+            lambda: coordinator.job(job)["tasks"]["done"] >= 3,
+            timeout=60,
+            poll=0.02,
+        )
+        paused = dusk(coordinator, "pause", str(job)).stdout
+        assert f"job {job} paused: nothing more is handed out" in paused, paused
+
+        # The tile the worker holds finishes and is kept; nothing follows.
+        wait_until(
+            "the leased tile to finish",
+            lambda: coordinator.job(job)["tasks"]["leased"] == 0,
+            timeout=30,
+        )
+        held = coordinator.job(job)
+        time.sleep(2.0)
+        still = coordinator.job(job)
+        assert still["state"] == "paused"
+        assert still["tasks"] == held["tasks"], "nothing leased while paused"
+        assert (
+            0
+            < still["tasks"]["done"]
+            < still["tasks"]["queued"] + still["tasks"]["done"]
+        )
+        assert (
+            worker.proc is not None and worker.proc.poll() is None
+        ), "the worker waits"
+        refused = dusk(coordinator, "resume", str(job + 1000), check=False)
+        assert refused.returncode != 0
+
+        resumed = dusk(coordinator, "resume", str(job)).stdout
+        assert f"job {job} running:" in resumed, resumed
+        wait_until(
+            "the resumed job to finish",
+            lambda: coordinator.job(job)["state"] == "done",
+            timeout=120,
+        )
+        again = dusk(coordinator, "pause", str(job), check=False)
+        assert again.returncode != 0 and "only a queued or running job" in again.stderr
+
+        dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+        animate_locally(KEYFRAMES, tmp_path / "local", FRAMES, SIZE)
+        assert files(tmp_path / "farm_frames") == files(tmp_path / "local")
+        done = coordinator.job(job)["tasks"]["done"]
+        assert worker.log.read_text().count("tile uploaded") == done, "each tile once"
+    finally:
+        worker.kill(signal.SIGTERM)
+        coordinator.kill(signal.SIGTERM)
