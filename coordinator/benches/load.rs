@@ -626,8 +626,8 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     let wall = started.elapsed().as_secs_f64();
     // The frames still being written after the last answer. A frame whose
     // writing failed (s3s-fs answers some LISTs 500 under concurrent
-    // deletes) is finished by the replicas' sweep, as `server::run`'s would
-    // (sooner: a server's waits for the failed claim to lapse).
+    // deletes) is finished by the replicas' sweep once its claim lapses,
+    // as `server::run`'s would.
     let mut polls = 0;
     let mut swept = 0;
     loop {
@@ -638,7 +638,7 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         }
         if polls % 20 == 0 {
             for r in &replicas {
-                match finish_pending(&r.state, true).await {
+                match finish_pending(&r.state, false).await {
                     Ok(n) => swept += n,
                     Err(e) => eprintln!("load: sweep: {e}"),
                 }

@@ -1,7 +1,8 @@
 """The coordinator's load bench (`coordinator/benches/load.rs`) on each of
 its stacks, side by side: SQLite + data folder (the default), PostgreSQL
 with one replica and objects in the data folder, PostgreSQL with one
-replica and S3, and PostgreSQL with two replicas and S3; each with 4 and
+replica and S3, and PostgreSQL with two replicas sharing a data folder or
+S3; each with 4 and
 32 simulated workers, in alternating order, several rounds; medians.
 
 PostgreSQL and the S3 server (s3s-fs) are started for the run through
@@ -15,7 +16,7 @@ workers apart), of PostgreSQL (the postmaster and its backends) and of
 s3s-fs is counted per task.
 
     .venv/bin/python coordinator/benches/load_matrix.py [--rounds 3] [--tasks 2000]
-        [--workers 4,32] [--configs sqlite,pg,pg-s3,pg2-s3] [--json FILE]
+        [--workers 4,32] [--configs sqlite,pg,pg2,pg-s3,pg2-s3] [--json FILE]
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ from services import Postgres, S3Server  # noqa: E402
 CONFIGS: dict[str, tuple[str, list[str]]] = {
     "sqlite": ("SQLite + data folder", []),
     "pg": ("PostgreSQL, 1 replica, data folder", ["--database", "{pg}"]),
+    "pg2": (
+        "PostgreSQL, 2 replicas, shared data folder",
+        ["--database", "{pg}", "--replicas", "2"],
+    ),
     "pg-s3": (
         "PostgreSQL, 1 replica, S3",
         ["--database", "{pg}", "--objects", "s3://{bucket}/bench"],
