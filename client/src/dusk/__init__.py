@@ -7,7 +7,7 @@ from ._version import __version__
 from .assets import Asset, find_assets, mesh_paths
 from .client import Client, Job
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
-from .models import FrameStatus, JobStatus, TaskCounts
+from .models import FrameStatus, JobStatus, TaskCounts, WorkerStatus, WorkerTask
 
 __all__ = [
     "Asset",
@@ -19,6 +19,8 @@ __all__ = [
     "JobFailed",
     "JobStatus",
     "TaskCounts",
+    "WorkerStatus",
+    "WorkerTask",
     "__version__",
     "find_assets",
     "mesh_paths",

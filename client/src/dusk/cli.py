@@ -24,6 +24,7 @@ from typing import TextIO
 
 from . import config
 from ._version import __version__
+from .cli_workers import COMMANDS as WORKER_COMMANDS
 from .client import Client, Job, format_seconds
 from .errors import DuskError
 from .models import FrameStatus, JobStatus
@@ -456,6 +457,7 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
     ),
     ("delete", "delete a job and its frames", _args_job, cmd_delete),
 ]
+COMMANDS += WORKER_COMMANDS
 
 
 # ------------------------------------------------------------- formatting

@@ -14,18 +14,20 @@ import os
 import secrets
 import sys
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Self
+from urllib.parse import quote
 
 import requests
 from tqdm import tqdm
 
+from . import pages
 from .assets import find_assets, upload_missing
 from .config import coordinator_urls
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .http import Transport, describe
-from .models import FrameStatus, JobStatus
+from .models import FrameStatus, JobStatus, WorkerStatus
 from .scene import Scene, SceneError
 from .scenes import load_scene
 from .video import DEFAULT_FPS, encode
@@ -203,6 +205,24 @@ class Client:
             ) from None
         statuses = [JobStatus.from_json(item) for item in items]
         return [Job(self, s.id, s) for s in statuses]
+
+    def workers(self, *, page_size: int | None = None) -> list[WorkerStatus]:
+        """Every worker the farm has seen, by name, following the list's
+        pages (``page_size`` workers a request; the coordinator's default
+        when ``None``)."""
+        return list(self.iter_workers(page_size=page_size))
+
+    def iter_workers(self, *, page_size: int | None = None) -> Iterator[WorkerStatus]:
+        """:meth:`workers` one at a time, asking for each page as it is reached."""
+        for item in pages.items(self.http, "/v1/workers", "workers", limit=page_size):
+            yield WorkerStatus.from_json(item)
+
+    def drain(self, name: str) -> WorkerStatus:
+        """Ask a worker to finish its task, take no more and exit; the worker
+        as it is now (``draining``). Asking again changes nothing, so the
+        request is retried like a read."""
+        route = f"/v1/workers/{quote(name, safe='')}/drain"
+        return WorkerStatus.from_json(self.http.json("POST", route, retry=True))
 
 
 class Job:

@@ -1,4 +1,5 @@
-"""Typed views of the coordinator's job JSON (``GET /v1/jobs/{id}``).
+"""Typed views of the coordinator's JSON: jobs (``GET /v1/jobs/{id}``) and
+workers (``GET /v1/workers``).
 
 Parsing is lenient on purpose: fields the coordinator adds later are kept
 in ``raw`` and otherwise ignored, and optional fields may be missing, so an
@@ -153,3 +154,97 @@ def _opt_float(value: Any) -> float | None:
 
 def _opt_int(value: Any) -> int | None:
     return None if value is None else int(value)
+
+
+#: What a worker may be doing (``GET /v1/workers``); later coordinators
+#: may add states, which are kept as given.
+WORKER_STATES = ("idle", "rendering", "draining", "offline")
+
+
+@dataclass(frozen=True)
+class WorkerTask:
+    """The task a worker holds: which tile of which frame of which job, and
+    since when (``None`` when the coordinator that leased it did not say)."""
+
+    task: int
+    job: int
+    frame: int
+    tile: int
+    rect: tuple[int, int, int, int] | None = None
+    since: float | None = None
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> WorkerTask:
+        rect = data.get("rect")
+        return cls(
+            task=int(data["task"]),
+            job=int(data["job"]),
+            frame=int(data["frame"]),
+            tile=int(data.get("tile", 0)),
+            rect=(
+                None
+                if rect is None
+                else (int(rect[0]), int(rect[1]), int(rect[2]), int(rect[3]))
+            ),
+            since=_opt_float(data.get("since")),
+        )
+
+
+@dataclass(frozen=True)
+class WorkerStatus:
+    """A worker as the coordinator lists it (``GET /v1/workers``).
+
+    ``state`` is one of :data:`WORKER_STATES` (or a later one); ``task`` the
+    task it holds, if any; ``last_seen`` when it was last heard from (unix
+    time); ``seconds_per_tile`` its mean render time over the last hour
+    (``None`` without tiles then). ``raw`` is the JSON as received.
+    """
+
+    name: str
+    state: str
+    build: str | None = None
+    host: str | None = None
+    tags: tuple[str, ...] = ()
+    task: WorkerTask | None = None
+    last_seen: float | None = None
+    tiles_done: int = 0
+    failures: int = 0
+    tiles_last_hour: int = 0
+    seconds_per_tile: float | None = None
+    drain_requested: float | None = None
+    drained: float | None = None
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_json(cls, data: Any) -> WorkerStatus:
+        """Parse a worker object; a shape the client cannot use is a DuskError."""
+        if not isinstance(data, Mapping):
+            raise DuskError(
+                None,
+                "bad_response",
+                "the coordinator sent a worker that is not an object",
+            )
+        try:
+            task = data.get("task")
+            return cls(
+                name=str(data["name"]),
+                state=str(data["state"]),
+                build=data.get("build"),
+                host=data.get("host"),
+                tags=tuple(str(t) for t in data.get("tags") or ()),
+                task=None if task is None else WorkerTask.from_json(task),
+                last_seen=_opt_float(data.get("last_seen")),
+                tiles_done=int(data.get("tiles_done", 0)),
+                failures=int(data.get("failures", 0)),
+                tiles_last_hour=int(data.get("tiles_last_hour", 0)),
+                seconds_per_tile=_opt_float(data.get("seconds_per_tile")),
+                drain_requested=_opt_float(data.get("drain_requested")),
+                drained=_opt_float(data.get("drained")),
+                raw=data,
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            raise DuskError(
+                None,
+                "bad_response",
+                f"the coordinator sent a worker this client cannot read: {err!r}",
+            ) from err

@@ -1,0 +1,141 @@
+"""The ``dusk workers`` and ``dusk drain`` commands: the farm's workers as
+a table, and asking one to finish its task and exit.
+
+Kept apart from :mod:`dusk.cli`, which registers them (its ``COMMANDS``),
+since they share nothing with the job commands but the client.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+from .client import Client, format_seconds
+from .models import WorkerStatus
+
+
+class HasClient(Protocol):
+    """What the commands need of the CLI's context."""
+
+    def client(self) -> Client: ...
+
+
+def _args_workers(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the workers' JSON (every page, as one list)",
+    )
+
+
+def _args_drain(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("name", metavar="WORKER", help="the worker's name")
+
+
+def cmd_workers(args: argparse.Namespace, ctx: HasClient) -> int:
+    workers = ctx.client().workers()
+    if args.json:
+        print(json.dumps({"workers": [w.raw for w in workers]}, indent=2))
+    else:
+        print(format_workers(workers, time.time()))
+    return 0
+
+
+def cmd_drain(args: argparse.Namespace, ctx: HasClient) -> int:
+    worker = ctx.client().drain(args.name)
+    name = printable(worker.name)
+    if worker.task is not None:
+        t = worker.task
+        print(
+            f"worker {name} {worker.state}: it finishes job {t.job} frame {t.frame} "
+            f"tile {t.tile}, takes no more tasks and exits"
+        )
+    else:
+        print(f"worker {name} {worker.state}: it exits when it next asks for work")
+    return 0
+
+
+COLUMNS = (
+    "NAME",
+    "STATE",
+    "HOST",
+    "JOB/FRAME/TILE",
+    "FOR",
+    "LAST SEEN",
+    "TILES",
+    "FAILED",
+    "S/TILE",
+    "BUILD",
+)
+
+
+def format_workers(workers: Sequence[WorkerStatus], now: float) -> str:
+    """The workers as a table: what each is doing, since when, what it has
+    done and its mean seconds per tile over the last hour."""
+    if not workers:
+        return "no worker has asked for work yet"
+    rows = [list(COLUMNS)]
+    for w in workers:
+        task = w.task
+        rows.append(
+            [
+                printable(w.name),
+                w.state,
+                printable(w.host or "-"),
+                "-" if task is None else f"{task.job}/{task.frame}/{task.tile}",
+                _ago(now, task.since if task else None, suffix=""),
+                _ago(now, w.last_seen, suffix=" ago"),
+                str(w.tiles_done),
+                str(w.failures),
+                "-" if w.seconds_per_tile is None else f"{w.seconds_per_tile:.2f}",
+                printable(w.build or "-"),
+            ]
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(COLUMNS) - 1)]
+    return "\n".join(
+        "  ".join(
+            [cell.ljust(width) for cell, width in zip(row, widths)] + [row[-1]]
+        ).rstrip()
+        for row in rows
+    )
+
+
+def _ago(now: float, then: float | None, *, suffix: str) -> str:
+    if then is None:
+        return "-"
+    return format_seconds(max(0.0, now - then)) + suffix
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters escaped (``\\x1b``), never raw."""
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+        for c in text
+    )
+
+
+#: name, help, arguments, handler, as :data:`dusk.cli.COMMANDS` takes them.
+COMMANDS: list[
+    tuple[
+        str,
+        str,
+        Callable[[argparse.ArgumentParser], None],
+        Callable[[argparse.Namespace, HasClient], int],
+    ]
+] = [
+    (
+        "workers",
+        "every worker the farm has seen: state, task, tiles, seconds per tile",
+        _args_workers,
+        cmd_workers,
+    ),
+    (
+        "drain",
+        "ask a worker to finish its task, take no more and exit",
+        _args_drain,
+        cmd_drain,
+    ),
+]
