@@ -241,8 +241,10 @@ mod tests {
             name: "w",
             build: "b",
             tags: &[],
+            host: None,
+            drains: false,
         };
-        while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap() {
+        while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
             let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
             s.objects
                 .put(&keys::tile(id, 0, l.task, l.epoch), png.into())

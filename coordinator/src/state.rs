@@ -113,6 +113,12 @@ impl Shared {
         }
         Ok(())
     }
+
+    /// Forgets when this replica last recorded `worker` as seen, so its
+    /// next lease request is recorded at once.
+    pub fn forget_seen(&self, worker: &str) {
+        self.seen.forget(worker);
+    }
 }
 
 /// How often a replica records that a worker asked for work, seconds:
@@ -126,6 +132,11 @@ struct SeenThrottle {
 }
 
 impl SeenThrottle {
+    fn forget(&self, worker: &str) {
+        let mut last = self.last.lock().unwrap_or_else(|p| p.into_inner());
+        last.remove(worker);
+    }
+
     fn due(&self, worker: WorkerId<'_>, now: f64) -> bool {
         let mut last = self.last.lock().unwrap_or_else(|p| p.into_inner());
         if last.len() > 100_000 {

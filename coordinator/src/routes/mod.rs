@@ -3,8 +3,10 @@
 mod assets;
 mod body;
 mod jobs;
+mod page;
 mod view;
 mod worker;
+mod workers;
 
 use axum::Router;
 use axum::routing::{get, post, put};
@@ -32,6 +34,8 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
+        .route("/v1/workers", get(workers::list))
+        .route("/v1/workers/{name}/drain", post(workers::drain))
         .route("/v1/lease", post(worker::lease))
         .route("/v1/tasks/{task}/heartbeat", post(worker::heartbeat))
         .route("/v1/tasks/{task}/tile", put(worker::upload_tile))

@@ -18,7 +18,7 @@ use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
 use crate::state::{AppState, now};
-use crate::store::{MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
+use crate::store::{Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
 
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
@@ -46,7 +46,18 @@ struct LeaseRequest {
     /// Long poll: how long to hold the request open for work to appear.
     #[serde(default)]
     wait_seconds: f64,
+    /// The machine the worker runs on, for `GET /v1/workers` (optional:
+    /// workers from before it send none).
+    #[serde(default)]
+    host: Option<String>,
+    /// The protocol features the worker understands; unknown ones are
+    /// ignored. `drain`: it obeys a `{"drain": true}` lease answer.
+    #[serde(default)]
+    features: Vec<String>,
 }
+
+/// The most features a lease request may name.
+const MAX_FEATURES: usize = 32;
 
 /// The longest long poll.
 const MAX_WAIT: f64 = 60.0;
@@ -78,10 +89,23 @@ pub async fn lease(
     if let Some(why) = request.tags.iter().find_map(|t| bad_tag(t)) {
         return Err(ApiError::BadRequest(format!("tags: {why}")));
     }
+    if request.host.as_ref().is_some_and(|h| h.len() > 255) {
+        return Err(ApiError::BadRequest(
+            "host: longer than 255 characters".into(),
+        ));
+    }
+    if request.features.len() > MAX_FEATURES {
+        return Err(ApiError::BadRequest(format!(
+            "features: {} features, the limit is {MAX_FEATURES}",
+            request.features.len()
+        )));
+    }
     let worker = WorkerId {
         name: &request.worker,
         build: &request.build,
         tags: &request.tags,
+        host: request.host.as_deref().filter(|h| !h.is_empty()),
+        drains: request.features.iter().any(|f| f == "drain"),
     };
     state.worker_seen(worker, now()).await?;
     loop {
@@ -103,12 +127,23 @@ pub async fn lease(
     }
 }
 
-/// One attempt at leasing a task: its JSON answer, or `None`.
+/// One attempt at leasing a task: its JSON answer (or the drain answer),
+/// or `None`.
 async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Response>, ApiError> {
     let t = now();
     let seconds = state.settings.lease_seconds;
-    let Some(l) = state.store.lease(worker, t, seconds).await? else {
-        return Ok(None);
+    let l = match state.store.lease(worker, t, seconds).await? {
+        Leased::Task(l) => l,
+        Leased::Nothing => return Ok(None),
+        Leased::Drain => {
+            // Its next lease request, should it be started again under the
+            // same name, must be recorded as seen again (so it is not
+            // shown as the drained, exited worker).
+            state.forget_seen(worker.name);
+            state.metrics.asked(worker.name, worker.build, t);
+            tracing::info!(worker = %worker.name, "worker drained: told to exit");
+            return Ok(Some(Json(json!({ "drain": true })).into_response()));
+        }
     };
     state.metrics.leased(worker.name, worker.build, t);
     tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, "leased");
@@ -142,11 +177,11 @@ pub async fn heartbeat(
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
     let seconds = state.settings.lease_seconds;
-    state
+    let drain = state
         .store
         .heartbeat(task, request.epoch, now(), seconds)
         .await?;
-    Ok(Json(json!({ "lease_seconds": seconds })))
+    Ok(Json(json!({ "lease_seconds": seconds, "drain": drain })))
 }
 
 pub async fn release(

@@ -49,9 +49,10 @@ mod waiters;
 use async_trait::async_trait;
 
 pub use model::{
-    Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, MAX_TAGS,
-    NewJob, PendingFrame, SeenWorker, Standing, TaskCounts, TaskPlace, TaskState, TileReport,
-    TileSplit, UploadTarget, WorkerBuilds, WorkerId, bad_tag,
+    Acceptance, Accepted, AcceptedBy, Acceptor, CurrentTask, DoneTile, FrameRecord, JobRecord,
+    Lease, Leased, MAX_TAGS, NewJob, Page, PendingFrame, SeenWorker, Standing, TaskCounts,
+    TaskPlace, TaskState, TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds,
+    WorkerId, WorkerRecord, WorkerState, bad_tag,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
@@ -94,6 +95,8 @@ pub enum StoreError {
     NoSuchJob(i64),
     #[error("no task {0}")]
     NoSuchTask(i64),
+    #[error("no worker {0:?} has asked for work")]
+    NoSuchWorker(String),
     #[error("job {0} has no frames")]
     EmptyJob(String),
     #[error("job {job} is {state}: {why}")]
@@ -155,21 +158,24 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// job first (oldest among equals), then the task's preview rank; tasks
     /// this worker has failed go last; jobs it has failed too often, jobs
     /// started by another renderer build and jobs requiring a tag the
-    /// worker lacks are skipped.
+    /// worker lacks are skipped. A worker that obeys drain answers and was
+    /// asked to drain gets [`Leased::Drain`] instead, which delivers the
+    /// drain (recorded as `drained` at `now`).
     async fn lease(
         &self,
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, StoreError>;
-    /// Extends a live lease to `now + seconds`.
+    ) -> Result<Leased, StoreError>;
+    /// Extends a live lease to `now + seconds`; whether the worker holding
+    /// it is asked to drain.
     async fn heartbeat(
         &self,
         task: i64,
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), StoreError>;
+    ) -> Result<bool, StoreError>;
     /// Gives a live lease back without counting a failure.
     async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
     /// Records a failed attempt; the task is queued again, or after
@@ -230,6 +236,16 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError>;
     /// The workers seen in the last [`RECENT_SECONDS`], by name.
     async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError>;
+    /// A page of every worker ever seen, by name (bytewise), each with its
+    /// live lease at `now` and its tiles since `now - WORKER_STATS_SECONDS`:
+    /// one read, whatever the page's length.
+    async fn workers(&self, page: Page<'_>, now: f64) -> Result<Vec<WorkerRecord>, StoreError>;
+    /// One worker, as [`Self::workers`] shows it; `None` if never seen.
+    async fn worker(&self, name: &str, now: f64) -> Result<Option<WorkerRecord>, StoreError>;
+    /// Asks a worker to drain (kept until a lease answer delivers it; a
+    /// second ask keeps the first's time). [`StoreError::NoSuchWorker`]
+    /// for a worker never seen.
+    async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError>;
 
     /// Every row of every job (for `migrate`).
     async fn export(&self) -> Result<snapshot::Snapshot, StoreError>;

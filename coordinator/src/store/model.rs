@@ -155,13 +155,38 @@ pub struct FrameRecord {
     pub error: ErrorSums,
 }
 
-/// Who is asking for work: a worker's name, its renderer build and its
-/// tags (its pools).
+/// Who is asking for work: a worker's name, its renderer build, its tags
+/// (its pools), the host it says it runs on, and whether it obeys a drain
+/// answer (workers older than drain neither send a host nor obey).
 #[derive(Debug, Clone, Copy)]
 pub struct WorkerId<'a> {
     pub name: &'a str,
     pub build: &'a str,
     pub tags: &'a [String],
+    pub host: Option<&'a str>,
+    pub drains: bool,
+}
+
+/// What a lease request gets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Leased {
+    /// A task.
+    Task(Lease),
+    /// Nothing this worker may take just now.
+    Nothing,
+    /// The worker was asked to drain: it gets no task and should exit. The
+    /// drain is delivered (recorded as such) by this answer.
+    Drain,
+}
+
+impl Leased {
+    /// The task, if one was leased.
+    pub fn task(self) -> Option<Lease> {
+        match self {
+            Self::Task(lease) => Some(lease),
+            Self::Nothing | Self::Drain => None,
+        }
+    }
 }
 
 /// A worker as last seen asking for work.
@@ -171,6 +196,126 @@ pub struct SeenWorker {
     pub build: String,
     pub tags: Vec<String>,
     pub last_seen: f64,
+}
+
+/// Where a page of a list starts and how long it is: the rows after the
+/// key `after` (all from the first when `None`), at most `limit`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Page<'a> {
+    pub after: Option<&'a str>,
+    pub limit: usize,
+}
+
+/// A worker as `GET /v1/workers` shows it: what its lease requests said,
+/// the task it holds, and what it has done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkerRecord {
+    pub name: String,
+    pub build: String,
+    /// The host it named (workers older than the field send none).
+    pub host: Option<String>,
+    pub tags: Vec<String>,
+    /// Its last lease request (recorded at most every few seconds).
+    pub last_seen: f64,
+    /// Whether it obeys a drain answer.
+    pub drains: bool,
+    /// When a drain was asked, until it is delivered.
+    pub drain_requested: Option<f64>,
+    /// When a drain answer was last delivered to it.
+    pub drained: Option<f64>,
+    /// Tiles accepted from it and tasks it failed, ever (counted by
+    /// coordinators of schema 4 and later).
+    pub tiles_done: i64,
+    pub failures: i64,
+    /// The live lease it holds (the latest, should it hold two).
+    pub task: Option<CurrentTask>,
+    /// Tiles accepted from it over the last [`WORKER_STATS_SECONDS`].
+    pub recent_tiles: i64,
+    /// Their mean render time (wall seconds), when known.
+    pub recent_seconds_per_tile: Option<f64>,
+}
+
+/// The window a worker's mean seconds per tile is measured over.
+pub const WORKER_STATS_SECONDS: f64 = 3600.0;
+
+/// A live lease a worker holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurrentTask {
+    pub task: i64,
+    pub job: i64,
+    pub frame: u32,
+    pub rect: [u32; 4],
+    /// The tile's index in its frame, row by row (as [`TileSplit::tiles`]).
+    pub tile: u32,
+    pub epoch: i64,
+    /// When the lease began (unknown for a lease an older coordinator
+    /// granted).
+    pub since: Option<f64>,
+    pub lease_expires: f64,
+}
+
+/// Where a worker stands, from its record and the time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkerState {
+    Idle,
+    Rendering,
+    Draining,
+    Offline,
+}
+
+impl WorkerState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Rendering => "rendering",
+            Self::Draining => "draining",
+            Self::Offline => "offline",
+        }
+    }
+}
+
+impl WorkerRecord {
+    /// When it was last heard from: its last lease request, or the last
+    /// heartbeat (or lease) of the task it holds, which set the lease's
+    /// expiry a lease period ahead.
+    pub fn heard(&self, lease_seconds: f64) -> f64 {
+        let beat = self
+            .task
+            .map_or(f64::MIN, |t| t.lease_expires - lease_seconds);
+        self.last_seen.max(beat)
+    }
+
+    /// Its state at `now`: a worker holding a live lease is rendering (or
+    /// draining, when asked to); one not heard from for a lease period, or
+    /// told to drain and not heard from since, is offline; else idle (or
+    /// draining while a drain waits for its next lease request).
+    pub fn state(&self, now: f64, lease_seconds: f64) -> WorkerState {
+        if self.task.is_none() {
+            let exited = self.drained.is_some_and(|d| d >= self.last_seen);
+            if exited || now - self.heard(lease_seconds) > lease_seconds {
+                return WorkerState::Offline;
+            }
+        }
+        match (self.drain_requested, self.task) {
+            (Some(_), _) => WorkerState::Draining,
+            (None, Some(_)) => WorkerState::Rendering,
+            (None, None) => WorkerState::Idle,
+        }
+    }
+}
+
+impl TileSplit {
+    /// The index of the tile at `(x, y)` in a frame `width` wide, row by
+    /// row, as [`Self::tiles`] orders them.
+    pub fn tile_index(self, width: u32, x: u32, y: u32) -> u32 {
+        match self {
+            Self::Frame => 0,
+            Self::Tiles(side) => {
+                let side = side.max(1);
+                (y / side) * width.div_ceil(side) + x / side
+            }
+        }
+    }
 }
 
 /// A task leased to a worker.
@@ -333,3 +478,84 @@ pub fn bad_tag(tag: &str) -> Option<String> {
 
 /// The most tags a worker may have or a job may require.
 pub const MAX_TAGS: usize = 32;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record() -> WorkerRecord {
+        WorkerRecord {
+            name: "w".into(),
+            build: "b".into(),
+            host: None,
+            tags: Vec::new(),
+            last_seen: 100.0,
+            drains: true,
+            drain_requested: None,
+            drained: None,
+            tiles_done: 0,
+            failures: 0,
+            task: None,
+            recent_tiles: 0,
+            recent_seconds_per_tile: None,
+        }
+    }
+
+    fn task(lease_expires: f64) -> CurrentTask {
+        CurrentTask {
+            task: 1,
+            job: 1,
+            frame: 0,
+            rect: [0, 0, 1, 1],
+            tile: 0,
+            epoch: 1,
+            since: None,
+            lease_expires,
+        }
+    }
+
+    #[test]
+    fn a_worker_is_idle_rendering_draining_or_offline() {
+        let idle = record();
+        assert_eq!(idle.state(110.0, 30.0), WorkerState::Idle);
+        assert_eq!(idle.state(131.0, 30.0), WorkerState::Offline);
+        // Heartbeats keep a rendering worker heard from.
+        let rendering = WorkerRecord {
+            task: Some(task(190.0)),
+            ..record()
+        };
+        assert_eq!(rendering.heard(30.0), 160.0);
+        assert_eq!(rendering.state(170.0, 30.0), WorkerState::Rendering);
+        let asked = WorkerRecord {
+            drain_requested: Some(150.0),
+            ..rendering.clone()
+        };
+        assert_eq!(asked.state(170.0, 30.0), WorkerState::Draining);
+        let idle_asked = WorkerRecord {
+            drain_requested: Some(105.0),
+            ..record()
+        };
+        assert_eq!(idle_asked.state(110.0, 30.0), WorkerState::Draining);
+        assert_eq!(idle_asked.state(200.0, 30.0), WorkerState::Offline);
+        // Told to drain: offline at once, until it asks for work again.
+        let drained = WorkerRecord {
+            drained: Some(100.0),
+            ..record()
+        };
+        assert_eq!(drained.state(101.0, 30.0), WorkerState::Offline);
+        let back = WorkerRecord {
+            last_seen: 120.0,
+            ..drained
+        };
+        assert_eq!(back.state(121.0, 30.0), WorkerState::Idle);
+    }
+
+    #[test]
+    fn tiles_are_numbered_row_by_row() {
+        let split = TileSplit::Tiles(64);
+        for (i, [x, y, _, _]) in split.tiles(200, 130).into_iter().enumerate() {
+            assert_eq!(split.tile_index(200, x, y) as usize, i);
+        }
+        assert_eq!(TileSplit::Frame.tile_index(200, 0, 0), 0);
+    }
+}

@@ -46,6 +46,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0003_worker_pools.sql"),
         postgres: include_str!("postgres/migrations/0003_worker_pools.sql"),
     },
+    Migration {
+        version: 4,
+        compatible_from: 3,
+        sqlite: include_str!("sqlite/migrations/0004_workers.sql"),
+        postgres: include_str!("postgres/migrations/0004_workers.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -116,6 +116,8 @@ on_both_stores!(
     a_snapshot_copies_into_another_store_exactly,
     a_job_goes_only_to_workers_with_every_tag_it_requires,
     a_restarted_replica_takes_back_its_own_claims_at_once,
+    workers_are_listed_with_their_task_and_counts_in_pages,
+    a_worker_asked_to_drain_is_told_so_and_then_shown_offline,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -147,6 +149,8 @@ fn w(name: &str) -> WorkerId<'_> {
         name,
         build: BUILD,
         tags: &[],
+        host: None,
+        drains: false,
     }
 }
 
@@ -174,7 +178,7 @@ async fn complete(q: &dyn Store, task: i64, epoch: i64) -> Result<Accepted, Stor
 }
 
 async fn lease(q: &dyn Store, worker: &str, now: f64, seconds: f64) -> Option<Lease> {
-    q.lease(w(worker), now, seconds).await.unwrap()
+    q.lease(w(worker), now, seconds).await.unwrap().task()
 }
 
 #[test]
@@ -407,9 +411,9 @@ async fn a_job_runs_on_the_build_that_started_it(db: Db) {
     let other = WorkerId {
         name: "b",
         build: "dusk-renderer 0.1.0+other",
-        tags: &[],
+        ..w("b")
     };
-    assert!(q.lease(other, 0.0, 10.0).await.unwrap().is_none());
+    assert!(q.lease(other, 0.0, 10.0).await.unwrap().task().is_none());
     assert!(lease(q, "b", 0.0, 10.0).await.is_some());
 }
 
@@ -589,9 +593,8 @@ async fn recent_tiles_and_workers_are_counted_from_the_store(db: Db) {
     q.worker_seen(w("a"), 100.0).await.unwrap();
     q.worker_seen(
         WorkerId {
-            name: "b",
             build: "other",
-            tags: &[],
+            ..w("b")
         },
         100.0,
     )
@@ -615,7 +618,7 @@ async fn concurrent_leases_never_hand_out_a_task_twice(db: Db) {
         workers.push(tokio::spawn(async move {
             let name = format!("w{i}");
             let mut got = Vec::new();
-            while let Some(l) = q.lease(w(&name), 0.0, 60.0).await.unwrap() {
+            while let Some(l) = q.lease(w(&name), 0.0, 60.0).await.unwrap().task() {
                 got.push(l.task);
                 q.accept_tile(l.task, l.epoch, &report(), REPLICA)
                     .await
@@ -796,22 +799,20 @@ async fn a_job_goes_only_to_workers_with_every_tag_it_requires(db: Db) {
         "fast".to_string(),
         "gpu".to_string(),
     ];
-    let tagged = |name, tags| WorkerId {
-        name,
-        build: BUILD,
-        tags,
-    };
-    assert!(q.lease(w("plain"), 0.0, 10.0).await.unwrap().is_none());
+    let tagged = |name, tags| WorkerId { tags, ..w(name) };
+    assert!(lease(q, "plain", 0.0, 10.0).await.is_none());
     assert!(
         q.lease(tagged("fast", &some), 0.0, 10.0)
             .await
             .unwrap()
+            .task()
             .is_none()
     );
     let l = q
         .lease(tagged("big", &all), 0.0, 10.0)
         .await
         .unwrap()
+        .task()
         .unwrap();
     assert_eq!(l.job, j);
     // A job with no requirements goes to any worker, tagged or not.
@@ -820,6 +821,7 @@ async fn a_job_goes_only_to_workers_with_every_tag_it_requires(db: Db) {
         q.lease(tagged("fast", &some), 0.0, 10.0)
             .await
             .unwrap()
+            .task()
             .unwrap()
             .job,
         any
@@ -861,4 +863,166 @@ async fn a_restarted_replica_takes_back_its_own_claims_at_once(db: Db) {
         [j],
         "r1 restarted"
     );
+}
+
+/// A worker that names its host and obeys drain answers.
+fn current(name: &str) -> WorkerId<'_> {
+    WorkerId {
+        host: Some("render-7"),
+        drains: true,
+        ..w(name)
+    }
+}
+
+async fn workers_are_listed_with_their_task_and_counts_in_pages(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(2, TileSplit::Tiles(40))).await;
+    for name in ["b", "a", "c"] {
+        q.worker_seen(current(name), 100.0).await.unwrap();
+    }
+    // a renders two tiles (1 s each, as `report` says), b fails one.
+    for _ in 0..2 {
+        let l = q
+            .lease(current("a"), 100.0, 30.0)
+            .await
+            .unwrap()
+            .task()
+            .unwrap();
+        let by = Acceptor {
+            replica: "r1",
+            now: 101.0,
+        };
+        q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+    }
+    let l = q
+        .lease(current("b"), 102.0, 30.0)
+        .await
+        .unwrap()
+        .task()
+        .unwrap();
+    q.fail(l.task, l.epoch, "b", "boom").await.unwrap();
+    let held = q
+        .lease(current("a"), 103.0, 30.0)
+        .await
+        .unwrap()
+        .task()
+        .unwrap();
+    assert!(
+        !q.heartbeat(held.task, held.epoch, 110.0, 30.0)
+            .await
+            .unwrap()
+    );
+
+    let first = q
+        .workers(
+            Page {
+                after: None,
+                limit: 2,
+            },
+            111.0,
+        )
+        .await
+        .unwrap();
+    let names: Vec<&str> = first.iter().map(|w| w.name.as_str()).collect();
+    assert_eq!(names, ["a", "b"]);
+    let rest = q
+        .workers(
+            Page {
+                after: Some("b"),
+                limit: 2,
+            },
+            111.0,
+        )
+        .await
+        .unwrap();
+    assert_eq!(rest.len(), 1);
+    assert_eq!(rest[0].name, "c");
+
+    let a = &first[0];
+    assert_eq!(a.host.as_deref(), Some("render-7"));
+    assert_eq!((a.tiles_done, a.failures), (2, 0));
+    assert_eq!(a.recent_tiles, 2);
+    assert_eq!(a.recent_seconds_per_tile, Some(1.0));
+    let task = a.task.expect("a holds a lease");
+    assert_eq!(
+        (task.task, task.job, task.frame),
+        (held.task, j, held.frame)
+    );
+    assert_eq!(task.rect, held.rect);
+    let split = TileSplit::Tiles(40);
+    let index = split
+        .tiles(100, 60)
+        .iter()
+        .position(|r| *r == held.rect)
+        .unwrap();
+    assert_eq!(task.tile as usize, index);
+    assert_eq!(task.since, Some(103.0));
+    assert_eq!(task.lease_expires, 140.0);
+    assert_eq!(a.heard(30.0), 110.0, "its heartbeat");
+    assert_eq!(a.state(111.0, 30.0), WorkerState::Rendering);
+    let b = &first[1];
+    assert_eq!((b.tiles_done, b.failures), (0, 1));
+    assert_eq!(b.recent_seconds_per_tile, None);
+    assert!(b.task.is_none());
+    assert_eq!(b.state(111.0, 30.0), WorkerState::Idle);
+    assert_eq!(b.state(200.0, 30.0), WorkerState::Offline);
+    // An hour on, the mean has no tiles; the counts stay.
+    let later = q.worker("a", 4000.0).await.unwrap().unwrap();
+    assert_eq!(
+        (later.recent_tiles, later.recent_seconds_per_tile),
+        (0, None)
+    );
+    assert_eq!(later.tiles_done, 2);
+    assert!(later.task.is_none(), "its lease has expired");
+    assert!(q.worker("nobody", 111.0).await.unwrap().is_none());
+}
+
+async fn a_worker_asked_to_drain_is_told_so_and_then_shown_offline(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    create(q, &job(3, TileSplit::Frame)).await;
+    q.worker_seen(current("d"), 10.0).await.unwrap();
+    q.worker_seen(w("old"), 10.0).await.unwrap();
+    let l = q
+        .lease(current("d"), 10.0, 30.0)
+        .await
+        .unwrap()
+        .task()
+        .unwrap();
+    assert!(matches!(
+        q.request_drain("nobody", 11.0).await,
+        Err(StoreError::NoSuchWorker(_))
+    ));
+    q.request_drain("d", 11.0).await.unwrap();
+    q.request_drain("d", 12.0).await.unwrap();
+    let d = q.worker("d", 12.0).await.unwrap().unwrap();
+    assert_eq!(d.drain_requested, Some(11.0), "the first ask's time");
+    assert_eq!(d.state(12.0, 30.0), WorkerState::Draining);
+    // The heartbeat says so; the task in hand is finished and accepted.
+    assert!(q.heartbeat(l.task, l.epoch, 13.0, 30.0).await.unwrap());
+    complete(q, l.task, l.epoch).await.unwrap();
+    // Its next lease request gets the drain, not a task, and delivers it.
+    q.worker_seen(current("d"), 14.0).await.unwrap();
+    assert_eq!(
+        q.lease(current("d"), 14.0, 30.0).await.unwrap(),
+        Leased::Drain
+    );
+    let d = q.worker("d", 15.0).await.unwrap().unwrap();
+    assert_eq!((d.drain_requested, d.drained), (None, Some(14.0)));
+    assert_eq!(d.state(15.0, 30.0), WorkerState::Offline);
+    // Started again under the same name, it works as before.
+    q.worker_seen(current("d"), 20.0).await.unwrap();
+    assert!(
+        q.lease(current("d"), 20.0, 30.0)
+            .await
+            .unwrap()
+            .task()
+            .is_some()
+    );
+    let d = q.worker("d", 21.0).await.unwrap().unwrap();
+    assert_eq!(d.state(21.0, 30.0), WorkerState::Rendering);
+    // A worker that does not obey drain answers is never sent one.
+    q.request_drain("old", 22.0).await.unwrap();
+    assert!(lease(q, "old", 22.0, 30.0).await.is_some());
 }

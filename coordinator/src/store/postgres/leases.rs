@@ -3,7 +3,7 @@
 //! wait on each other), extending, giving back, failing, expiring.
 
 use super::{PostgresStore, announce, transaction, u32_of};
-use crate::store::{Lease, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
+use crate::store::{Lease, Leased, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 
 /// The condition that makes a task's lease `$2` live (the task is `t`,
 /// its job `j`).
@@ -11,7 +11,8 @@ pub(super) const LIVE: &str = "t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
     AND j.id = t.job_id AND j.state IN ('queued', 'running')";
 
 /// Leases the first queued task of job `$1` in preview rank for worker
-/// `$2` until `$3`, tasks it has failed last, skipping tasks other
+/// `$2` until `$3` (recording `$4` as the lease's start), tasks it has
+/// failed last, skipping tasks other
 /// transactions hold: the first branch walks `tasks_by_state` in rank
 /// order past the worker's failed tasks and stops at the first it can
 /// lock; the second, run only when the first finds none, takes the first
@@ -29,7 +30,8 @@ const PICK_IN_JOB: &str = "WITH pick AS (
                 SELECT c.id FROM tasks c WHERE c.state = 'queued' AND c.job_id = $1
                 ORDER BY c.rank LIMIT 1 FOR UPDATE SKIP LOCKED) failed
             LIMIT 1) first)
-    UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3
+    UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3,
+        leased_at = $4, leased_epoch = t.epoch + 1
     FROM pick WHERE t.id = pick.id
     RETURNING t.id, t.frame,
         (SELECT f.time FROM frames f WHERE f.job_id = t.job_id AND f.frame = t.frame),
@@ -46,6 +48,8 @@ struct Candidate {
 enum Attempt {
     Leased(Lease),
     Nothing,
+    /// The worker was asked to drain, and this answer delivers it.
+    Drain,
     /// Another build started the job meanwhile: look again.
     Raced,
 }
@@ -56,16 +60,17 @@ impl PostgresStore {
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, StoreError> {
+    ) -> Result<Leased, StoreError> {
         // Each race excludes the job it lost, so a few tries always end.
         for _ in 0..16 {
             match self.try_lease(worker, now, seconds).await? {
-                Attempt::Leased(lease) => return Ok(Some(lease)),
-                Attempt::Nothing => return Ok(None),
+                Attempt::Leased(lease) => return Ok(Leased::Task(lease)),
+                Attempt::Nothing => return Ok(Leased::Nothing),
+                Attempt::Drain => return Ok(Leased::Drain),
                 Attempt::Raced => {}
             }
         }
-        Ok(None)
+        Ok(Leased::Nothing)
     }
 
     async fn try_lease(
@@ -75,35 +80,66 @@ impl PostgresStore {
         seconds: f64,
     ) -> Result<Attempt, StoreError> {
         transaction!(self, |tx| {
-            let (expired, candidates) = Self::expire_and_list_jobs(&tx, worker, now).await?;
-            announce(&tx, expired.saturating_sub(1)).await?;
-            let pick = tx.prepare_cached(PICK_IN_JOB).await?;
-            let mut leased = None;
-            for candidate in &candidates {
-                let found = tx
-                    .query_opt(&pick, &[&candidate.id, &worker.name, &(now + seconds)])
-                    .await?;
-                if let Some(row) = found {
-                    leased = Some((candidate, row));
-                    break;
+            let (expired, drain, candidates) = Self::expire_and_list_jobs(&tx, worker, now).await?;
+            if drain && worker.drains {
+                // Every expired task is someone else's to take.
+                announce(&tx, expired).await?;
+                tx.execute(
+                    "UPDATE workers SET drain_requested = NULL, drained = $2 WHERE name = $1",
+                    &[&worker.name, &now],
+                )
+                .await?;
+                Attempt::Drain
+            } else {
+                announce(&tx, expired.saturating_sub(1)).await?;
+                match Self::pick(&tx, worker, &candidates, now, seconds).await? {
+                    leased @ Attempt::Leased(_) => leased,
+                    // Nothing, or a race lost: roll back.
+                    other => return Ok(other),
                 }
             }
-            let Some((job, row)) = leased else {
-                return Ok(Attempt::Nothing);
-            };
-            let lease = Lease {
-                task: row.get(0),
-                job: job.id,
-                frame: u32_of(row.get(1)),
-                time: row.get(2),
-                rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
-                epoch: row.get(7),
-            };
-            if job.state == "queued" || job.build.is_none() {
-                // The job's first lease: it runs on this worker's build,
-                // unless another build's worker got there first (then
-                // the task's lease above rolls back with the rest).
-                let started = tx
+        })
+    }
+
+    /// Leases the first task `worker` may take of the `candidates`' inside
+    /// `tx`; the caller rolls back unless it is [`Attempt::Leased`].
+    async fn pick(
+        tx: &deadpool_postgres::Transaction<'_>,
+        worker: WorkerId<'_>,
+        candidates: &[Candidate],
+        now: f64,
+        seconds: f64,
+    ) -> Result<Attempt, StoreError> {
+        let pick = tx.prepare_cached(PICK_IN_JOB).await?;
+        let mut leased = None;
+        for candidate in candidates {
+            let found = tx
+                .query_opt(
+                    &pick,
+                    &[&candidate.id, &worker.name, &(now + seconds), &now],
+                )
+                .await?;
+            if let Some(row) = found {
+                leased = Some((candidate, row));
+                break;
+            }
+        }
+        let Some((job, row)) = leased else {
+            return Ok(Attempt::Nothing);
+        };
+        let lease = Lease {
+            task: row.get(0),
+            job: job.id,
+            frame: u32_of(row.get(1)),
+            time: row.get(2),
+            rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
+            epoch: row.get(7),
+        };
+        if job.state == "queued" || job.build.is_none() {
+            // The job's first lease: it runs on this worker's build,
+            // unless another build's worker got there first (then
+            // the task's lease above rolls back with the rest).
+            let started = tx
                     .query_opt(
                         "UPDATE jobs SET state = CASE WHEN state = 'queued' THEN 'running' ELSE state END,
                             build = COALESCE(build, $2)
@@ -111,18 +147,18 @@ impl PostgresStore {
                         &[&lease.job, &worker.build],
                     )
                     .await?;
-                let build: Option<String> = started.and_then(|r| r.get(0));
-                if build.as_deref() != Some(worker.build) {
-                    return Ok(Attempt::Raced);
-                }
+            let build: Option<String> = started.and_then(|r| r.get(0));
+            if build.as_deref() != Some(worker.build) {
+                return Ok(Attempt::Raced);
             }
-            Attempt::Leased(lease)
-        })
+        }
+        Ok(Attempt::Leased(lease))
     }
 
     /// Returns expired leases to the queue and lists the jobs `worker`
     /// may lease from that have a queued task, best first, in one
-    /// statement: how many leases expired, and the jobs. (The statement
+    /// statement: how many leases expired, whether the worker is asked to
+    /// drain, and the jobs. (The statement
     /// reads the tables as they were before its own changes, so a job
     /// whose only free tasks have just expired is found through
     /// `expired`; the picks that follow see those tasks queued.)
@@ -130,7 +166,7 @@ impl PostgresStore {
         tx: &deadpool_postgres::Transaction<'_>,
         worker: WorkerId<'_>,
         now: f64,
-    ) -> Result<(usize, Vec<Candidate>), StoreError> {
+    ) -> Result<(usize, bool, Vec<Candidate>), StoreError> {
         let list = tx
             .prepare_cached(
                 "WITH expired AS (
@@ -147,7 +183,9 @@ impl PostgresStore {
                     ORDER BY j.priority DESC, j.id ASC)
                  SELECT (SELECT COUNT(*) FROM expired),
                     ARRAY(SELECT id FROM candidates), ARRAY(SELECT state FROM candidates),
-                    ARRAY(SELECT build FROM candidates)",
+                    ARRAY(SELECT build FROM candidates),
+                    EXISTS (SELECT 1 FROM workers w
+                            WHERE w.name = $4 AND w.drain_requested IS NOT NULL)",
             )
             .await?;
         let row = tx
@@ -163,6 +201,7 @@ impl PostgresStore {
             )
             .await?;
         let expired = usize::try_from(row.get::<_, i64>(0)).unwrap_or(0);
+        let drain: bool = row.get(4);
         let (ids, states, builds): (Vec<i64>, Vec<String>, Vec<Option<String>>) =
             (row.get(1), row.get(2), row.get(3));
         let candidates = ids
@@ -171,7 +210,7 @@ impl PostgresStore {
             .zip(builds)
             .map(|((id, state), build)| Candidate { id, state, build })
             .collect();
-        Ok((expired, candidates))
+        Ok((expired, drain, candidates))
     }
 
     /// Returns expired leases to the queue inside `tx`; how many.
@@ -202,19 +241,21 @@ impl PostgresStore {
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<bool, StoreError> {
         let client = self.pool.get().await?;
         let statement = client
             .prepare_cached(&format!(
-                "UPDATE tasks t SET lease_expires = $3 FROM jobs j WHERE {LIVE}"
+                "UPDATE tasks t SET lease_expires = $3 FROM jobs j WHERE {LIVE}
+                 RETURNING EXISTS (SELECT 1 FROM workers w
+                                   WHERE w.name = t.worker AND w.drain_requested IS NOT NULL)"
             ))
             .await?;
         match client
-            .execute(&statement, &[&task, &epoch, &(now + seconds)])
+            .query_opt(&statement, &[&task, &epoch, &(now + seconds)])
             .await?
         {
-            0 => Err(StoreError::Stale { task, epoch }),
-            _ => Ok(()),
+            None => Err(StoreError::Stale { task, epoch }),
+            Some(row) => Ok(row.get(0)),
         }
     }
 
@@ -259,6 +300,11 @@ impl PostgresStore {
             tx.execute(
                 "INSERT INTO failures (task_id, job_id, worker) VALUES ($1, $2, $3)",
                 &[&task, &job, &worker],
+            )
+            .await?;
+            tx.execute(
+                "UPDATE workers SET failures = failures + 1 WHERE name = $1",
+                &[&worker],
             )
             .await?;
             let failed = attempts >= max;

@@ -29,6 +29,7 @@ mod leases;
 mod listen;
 mod snapshot;
 mod tiles;
+mod workers;
 
 use std::time::Duration;
 
@@ -39,9 +40,9 @@ use tokio_postgres::error::SqlState;
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
+    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
     PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId,
+    WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "postgres";
@@ -353,7 +354,7 @@ impl Store for PostgresStore {
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, StoreError> {
+    ) -> Result<Leased, StoreError> {
         self.lease(worker, now, seconds).await
     }
 
@@ -363,7 +364,7 @@ impl Store for PostgresStore {
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<bool, StoreError> {
         self.heartbeat(task, epoch, now, seconds).await
     }
 
@@ -438,6 +439,18 @@ impl Store for PostgresStore {
 
     async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
         self.recent_workers(now).await
+    }
+
+    async fn workers(&self, page: Page<'_>, now: f64) -> Result<Vec<WorkerRecord>, StoreError> {
+        self.workers(page, now).await
+    }
+
+    async fn worker(&self, name: &str, now: f64) -> Result<Option<WorkerRecord>, StoreError> {
+        self.worker(name, now).await
+    }
+
+    async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError> {
+        self.request_drain(name, now).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

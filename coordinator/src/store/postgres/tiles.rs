@@ -1,13 +1,12 @@
 //! Tiles on PostgreSQL: accepting one (task done, frame sums, acceptance
 //! record and, for a frame's last tile, its assembly claim, in one
-//! transaction), the frames waiting for assembly, and the farm's recent
-//! activity.
+//! transaction), the frames waiting for assembly, and a job's recent
+//! rate.
 
 use super::{PostgresStore, transaction, u32_of};
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, PendingFrame,
-    RECENT_SECONDS, SeenWorker, Standing, StoreError, TaskPlace, TileReport, UploadTarget,
-    WorkerId,
+    RECENT_SECONDS, Standing, StoreError, TaskPlace, TileReport, UploadTarget,
 };
 
 /// Accepts task `$1`'s tile under lease `$2`, in one statement (so one
@@ -16,7 +15,8 @@ use crate::store::{
 /// changes nothing), its acceptance is recorded, and its report is added
 /// to its frame: times `$3`, `$4`, the error sums `$5` (a u128 in decimal,
 /// added as `numeric`, so exactly), `$6`, `$7`, and for the frame's last
-/// tile the assembly claim for replica `$8` until `$10`. The frame's row
+/// tile the assembly claim for replica `$8` until `$10`; the worker's tile
+/// count goes up by one. The frame's row
 /// is updated by increment, which PostgreSQL re-applies to the newest row
 /// when another tile of the frame committed first. Answers the job, the
 /// frame, its tiles done and total, and the worker; no row if the lease
@@ -30,8 +30,10 @@ const ACCEPT: &str = "WITH live AS (
         UPDATE tasks SET state = 'done', worker = NULL, lease_expires = NULL
         FROM live WHERE tasks.id = live.id),
     record AS (
-        INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at)
-        SELECT live.id, $2, live.job_id, COALESCE(live.worker, ''), $8, $9 FROM live)
+        INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at, wall_seconds)
+        SELECT live.id, $2, live.job_id, COALESCE(live.worker, ''), $8, $9, $3 FROM live),
+    counted AS (
+        UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker)
     UPDATE frames f SET tiles_done = f.tiles_done + 1,
         wall_seconds = f.wall_seconds + $3, cpu_seconds = f.cpu_seconds + $4,
         variance = (f.variance::numeric + $5::text::numeric)::text,
@@ -223,46 +225,5 @@ impl PostgresStore {
             )
             .await?;
         Ok(crate::store::rate(row.get(0), row.get(1), now))
-    }
-
-    pub(super) async fn worker_seen(
-        &self,
-        worker: WorkerId<'_>,
-        now: f64,
-    ) -> Result<(), StoreError> {
-        let client = self.pool.get().await?;
-        let statement = client
-            .prepare_cached(
-                "INSERT INTO workers (name, build, last_seen, tags) VALUES ($1, $2, $3, $4)
-                 ON CONFLICT (name) DO UPDATE SET build = EXCLUDED.build, tags = EXCLUDED.tags,
-                    last_seen = GREATEST(workers.last_seen, EXCLUDED.last_seen)",
-            )
-            .await?;
-        client
-            .execute(
-                &statement,
-                &[&worker.name, &worker.build, &now, &worker.tags],
-            )
-            .await?;
-        Ok(())
-    }
-
-    pub(super) async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
-        let client = self.pool.get().await?;
-        let rows = client
-            .query(
-                "SELECT name, build, tags, last_seen FROM workers WHERE last_seen >= $1 ORDER BY name",
-                &[&(now - RECENT_SECONDS)],
-            )
-            .await?;
-        Ok(rows
-            .iter()
-            .map(|r| SeenWorker {
-                name: r.get(0),
-                build: r.get(1),
-                tags: r.get(2),
-                last_seen: r.get(3),
-            })
-            .collect())
     }
 }

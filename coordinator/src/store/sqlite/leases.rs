@@ -4,19 +4,20 @@
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
 use super::SqliteQueue;
-use crate::store::{Lease, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
+use crate::store::{Lease, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
 
 impl SqliteQueue {
     /// Leases the next task for `worker` for `seconds`: the highest-priority
     /// job first (oldest among equals), then the task's preview rank; tasks
     /// this worker has failed go last, jobs it has failed too often and
-    /// jobs started by another renderer build are skipped.
+    /// jobs started by another renderer build are skipped; a worker asked
+    /// to drain that obeys drain answers gets one instead.
     pub fn lease(
         &mut self,
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, StoreError> {
+    ) -> Result<Leased, StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -25,6 +26,17 @@ impl SqliteQueue {
              WHERE state = 'leased' AND lease_expires < ?1",
             params![now],
         )?;
+        if worker.drains {
+            let delivered = tx.execute(
+                "UPDATE workers SET drain_requested = NULL, drained = ?2
+                 WHERE name = ?1 AND drain_requested IS NOT NULL",
+                params![worker.name, now],
+            )?;
+            if delivered > 0 {
+                tx.commit()?;
+                return Ok(Leased::Drain);
+            }
+        }
         let next = tx
             .query_row(
                 "SELECT t.id, t.job_id, t.frame, f.time, t.x, t.y, t.w, t.h, t.epoch
@@ -59,8 +71,10 @@ impl SqliteQueue {
             .optional()?;
         if let Some(lease) = next {
             tx.execute(
-                "UPDATE tasks SET state = 'leased', epoch = ?2, worker = ?3, lease_expires = ?4 WHERE id = ?1",
-                params![lease.task, lease.epoch, worker.name, now + seconds],
+                "UPDATE tasks SET state = 'leased', epoch = ?2, worker = ?3, lease_expires = ?4,
+                    leased_at = ?5, leased_epoch = ?2
+                 WHERE id = ?1",
+                params![lease.task, lease.epoch, worker.name, now + seconds, now],
             )?;
             tx.execute(
                 "UPDATE jobs SET state = CASE state WHEN 'queued' THEN 'running' ELSE state END,
@@ -70,7 +84,7 @@ impl SqliteQueue {
             )?;
         }
         tx.commit()?;
-        Ok(next)
+        Ok(next.map_or(Leased::Nothing, Leased::Task))
     }
 
     /// Checks that `epoch` is the task's live lease (and its job still
@@ -91,14 +105,15 @@ impl SqliteQueue {
         .ok_or(StoreError::Stale { task, epoch })
     }
 
-    /// Extends a live lease to `now + seconds`.
+    /// Extends a live lease to `now + seconds`; whether its worker is
+    /// asked to drain.
     pub fn heartbeat(
         &mut self,
         task: i64,
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<bool, StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -107,8 +122,17 @@ impl SqliteQueue {
             "UPDATE tasks SET lease_expires = ?2 WHERE id = ?1",
             params![task, now + seconds],
         )?;
+        let drain = tx
+            .query_row(
+                "SELECT w.drain_requested IS NOT NULL FROM tasks t JOIN workers w ON w.name = t.worker
+                 WHERE t.id = ?1",
+                params![task],
+                |r| r.get(0),
+            )
+            .optional()?
+            .unwrap_or(false);
         tx.commit()?;
-        Ok(())
+        Ok(drain)
     }
 
     /// Gives a live lease back without counting a failure.
@@ -141,6 +165,10 @@ impl SqliteQueue {
         tx.execute(
             "INSERT INTO failures (task_id, job_id, worker) VALUES (?1, ?2, ?3)",
             params![task, job, worker],
+        )?;
+        tx.execute(
+            "UPDATE workers SET failures = failures + 1 WHERE name = ?1",
+            params![worker],
         )?;
         let (attempts, max, frame): (i64, i64, u32) = tx.query_row(
             "SELECT t.attempts + 1, j.max_attempts, t.frame FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = ?1",

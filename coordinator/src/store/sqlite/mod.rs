@@ -12,6 +12,7 @@ mod jobs;
 mod leases;
 mod snapshot;
 mod tiles;
+mod workers;
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -21,9 +22,9 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Lease, NewJob,
+    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
     PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId,
+    WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "sqlite";
@@ -149,33 +150,6 @@ impl SqliteQueue {
         Ok(rows.collect::<Result<_, _>>()?)
     }
 
-    /// Records that a worker asked for work.
-    pub fn worker_seen(&mut self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
-        self.db.execute(
-            "INSERT INTO workers (name, build, last_seen, tags) VALUES (?1, ?2, ?3, ?4)
-             ON CONFLICT (name) DO UPDATE SET build = excluded.build, tags = excluded.tags,
-                last_seen = MAX(last_seen, excluded.last_seen)",
-            params![worker.name, worker.build, now, tags_json(worker.tags)],
-        )?;
-        Ok(())
-    }
-
-    /// The workers seen recently, by name.
-    pub fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
-        let mut q = self.db.prepare(
-            "SELECT name, build, tags, last_seen FROM workers WHERE last_seen >= ?1 ORDER BY name",
-        )?;
-        let rows = q.query_map(params![now - super::RECENT_SECONDS], |r| {
-            Ok(SeenWorker {
-                name: r.get(0)?,
-                build: r.get(1)?,
-                tags: tags_of(&r.get::<_, String>(2)?),
-                last_seen: r.get(3)?,
-            })
-        })?;
-        Ok(rows.collect::<Result<_, _>>()?)
-    }
-
     fn job_state(&self, job: i64) -> Result<String, StoreError> {
         self.db
             .query_row("SELECT state FROM jobs WHERE id = ?1", params![job], |r| {
@@ -194,6 +168,37 @@ pub(super) fn tags_json(tags: &[String]) -> String {
 /// Tags from their JSON array.
 pub(super) fn tags_of(json: &str) -> Vec<String> {
     serde_json::from_str(json).unwrap_or_default()
+}
+
+/// A [`WorkerId`] with its own strings, to move onto the blocking pool.
+struct OwnedWorker {
+    name: String,
+    build: String,
+    tags: Vec<String>,
+    host: Option<String>,
+    drains: bool,
+}
+
+impl OwnedWorker {
+    fn of(worker: WorkerId<'_>) -> Self {
+        Self {
+            name: worker.name.to_owned(),
+            build: worker.build.to_owned(),
+            tags: worker.tags.to_vec(),
+            host: worker.host.map(str::to_owned),
+            drains: worker.drains,
+        }
+    }
+
+    fn id(&self) -> WorkerId<'_> {
+        WorkerId {
+            name: &self.name,
+            build: &self.build,
+            tags: &self.tags,
+            host: self.host.as_deref(),
+            drains: self.drains,
+        }
+    }
 }
 
 /// The embedded store: a [`SqliteQueue`] run on the blocking pool.
@@ -343,21 +348,9 @@ impl Store for SqliteStore {
         worker: WorkerId<'_>,
         now: f64,
         seconds: f64,
-    ) -> Result<Option<Lease>, StoreError> {
-        let (name, build, tags) = (
-            worker.name.to_owned(),
-            worker.build.to_owned(),
-            worker.tags.to_vec(),
-        );
-        self.run(move |q| {
-            let worker = WorkerId {
-                name: &name,
-                build: &build,
-                tags: &tags,
-            };
-            q.lease(worker, now, seconds)
-        })
-        .await
+    ) -> Result<Leased, StoreError> {
+        let owned = OwnedWorker::of(worker);
+        self.run(move |q| q.lease(owned.id(), now, seconds)).await
     }
 
     async fn heartbeat(
@@ -366,7 +359,7 @@ impl Store for SqliteStore {
         epoch: i64,
         now: f64,
         seconds: f64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<bool, StoreError> {
         self.run(move |q| q.heartbeat(task, epoch, now, seconds))
             .await
     }
@@ -454,24 +447,28 @@ impl Store for SqliteStore {
     }
 
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
-        let (name, build, tags) = (
-            worker.name.to_owned(),
-            worker.build.to_owned(),
-            worker.tags.to_vec(),
-        );
-        self.run(move |q| {
-            let worker = WorkerId {
-                name: &name,
-                build: &build,
-                tags: &tags,
-            };
-            q.worker_seen(worker, now)
-        })
-        .await
+        let owned = OwnedWorker::of(worker);
+        self.run(move |q| q.worker_seen(owned.id(), now)).await
     }
 
     async fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
         self.run(move |q| q.recent_workers(now)).await
+    }
+
+    async fn workers(&self, page: Page<'_>, now: f64) -> Result<Vec<WorkerRecord>, StoreError> {
+        let (after, limit) = (page.after.map(str::to_owned), page.limit);
+        self.run(move |q| q.workers(after.as_deref(), limit, now))
+            .await
+    }
+
+    async fn worker(&self, name: &str, now: f64) -> Result<Option<WorkerRecord>, StoreError> {
+        let name = name.to_owned();
+        self.run(move |q| q.worker(&name, now)).await
+    }
+
+    async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError> {
+        let name = name.to_owned();
+        self.run(move |q| q.request_drain(&name, now)).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

@@ -130,9 +130,13 @@ impl SqliteQueue {
             params![task],
         )?;
         tx.execute(
-            "INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-            params![task, epoch, job, worker, by.replica, by.now],
+            "INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at, wall_seconds)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+            params![task, epoch, job, worker, by.replica, by.now, report.wall_seconds],
+        )?;
+        tx.execute(
+            "UPDATE workers SET tiles_done = tiles_done + 1 WHERE name = ?1",
+            params![worker],
         )?;
         let (variance, pixels, passes, done, total): (String, u64, u32, u32, u32) = tx.query_row(
             "SELECT variance, pixels, passes, tiles_done, tiles_total FROM frames WHERE job_id = ?1 AND frame = ?2",

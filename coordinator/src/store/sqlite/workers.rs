@@ -1,0 +1,141 @@
+//! Workers: recording who asks for work, listing them with the task each
+//! holds and what each has done, and asking one to drain.
+
+use rusqlite::{OptionalExtension, params};
+
+use super::{SqliteQueue, tags_json, tags_of};
+use crate::store::{
+    CurrentTask, RECENT_SECONDS, SeenWorker, StoreError, TileSplit, WORKER_STATS_SECONDS, WorkerId,
+    WorkerRecord,
+};
+
+/// A worker's row with its latest live lease (at `?1`) and its tiles since
+/// `?2`; the caller adds the `WHERE` (on `w`) and the order.
+const WORKER_VIEW: &str = "SELECT w.name, w.build, w.host, w.tags, w.last_seen, w.drains,
+        w.drain_requested, w.drained, w.tiles_done, w.failures,
+        t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, t.epoch,
+        CASE WHEN t.leased_epoch = t.epoch THEN t.leased_at END, t.lease_expires,
+        j.tile, j.width,
+        (SELECT COUNT(*) FROM acceptances a WHERE a.worker = w.name AND a.accepted_at >= ?2),
+        (SELECT AVG(a.wall_seconds) FROM acceptances a
+         WHERE a.worker = w.name AND a.accepted_at >= ?2)
+    FROM workers w
+    LEFT JOIN tasks t ON t.id = (
+        SELECT l.id FROM tasks l
+        WHERE l.state = 'leased' AND l.worker = w.name AND l.lease_expires >= ?1
+        ORDER BY l.lease_expires DESC, l.id DESC LIMIT 1)
+    LEFT JOIN jobs j ON j.id = t.job_id";
+
+fn record(r: &rusqlite::Row<'_>) -> rusqlite::Result<WorkerRecord> {
+    let task = match r.get::<_, Option<i64>>(10)? {
+        None => None,
+        Some(task) => {
+            let rect = [r.get(13)?, r.get(14)?, r.get(15)?, r.get(16)?];
+            let split = TileSplit::from_column(r.get(20)?);
+            Some(CurrentTask {
+                task,
+                job: r.get(11)?,
+                frame: r.get(12)?,
+                rect,
+                tile: split.tile_index(r.get(21)?, rect[0], rect[1]),
+                epoch: r.get(17)?,
+                since: r.get(18)?,
+                lease_expires: r.get(19)?,
+            })
+        }
+    };
+    Ok(WorkerRecord {
+        name: r.get(0)?,
+        build: r.get(1)?,
+        host: r.get(2)?,
+        tags: tags_of(&r.get::<_, String>(3)?),
+        last_seen: r.get(4)?,
+        drains: r.get(5)?,
+        drain_requested: r.get(6)?,
+        drained: r.get(7)?,
+        tiles_done: r.get(8)?,
+        failures: r.get(9)?,
+        task,
+        recent_tiles: r.get(22)?,
+        recent_seconds_per_tile: r.get(23)?,
+    })
+}
+
+impl SqliteQueue {
+    /// Records that a worker asked for work.
+    pub fn worker_seen(&mut self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
+        self.db.execute(
+            "INSERT INTO workers (name, build, last_seen, tags, host, drains)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6)
+             ON CONFLICT (name) DO UPDATE SET build = excluded.build, tags = excluded.tags,
+                host = excluded.host, drains = excluded.drains,
+                last_seen = MAX(last_seen, excluded.last_seen)",
+            params![
+                worker.name,
+                worker.build,
+                now,
+                tags_json(worker.tags),
+                worker.host,
+                worker.drains
+            ],
+        )?;
+        Ok(())
+    }
+
+    /// The workers seen recently, by name.
+    pub fn recent_workers(&self, now: f64) -> Result<Vec<SeenWorker>, StoreError> {
+        let mut q = self.db.prepare(
+            "SELECT name, build, tags, last_seen FROM workers WHERE last_seen >= ?1 ORDER BY name",
+        )?;
+        let rows = q.query_map(params![now - RECENT_SECONDS], |r| {
+            Ok(SeenWorker {
+                name: r.get(0)?,
+                build: r.get(1)?,
+                tags: tags_of(&r.get::<_, String>(2)?),
+                last_seen: r.get(3)?,
+            })
+        })?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// Up to `limit` workers named after `after` (bytewise), by name.
+    pub fn workers(
+        &self,
+        after: Option<&str>,
+        limit: usize,
+        now: f64,
+    ) -> Result<Vec<WorkerRecord>, StoreError> {
+        let mut q = self.db.prepare_cached(&format!(
+            "{WORKER_VIEW} WHERE ?3 IS NULL OR w.name > ?3 ORDER BY w.name LIMIT ?4"
+        ))?;
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = q.query_map(
+            params![now, now - WORKER_STATS_SECONDS, after, limit],
+            record,
+        )?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// One worker, if it was ever seen.
+    pub fn worker(&self, name: &str, now: f64) -> Result<Option<WorkerRecord>, StoreError> {
+        let mut q = self
+            .db
+            .prepare_cached(&format!("{WORKER_VIEW} WHERE w.name = ?3"))?;
+        Ok(
+            q.query_row(params![now, now - WORKER_STATS_SECONDS, name], record)
+                .optional()?,
+        )
+    }
+
+    /// Asks a worker to drain.
+    pub fn request_drain(&mut self, name: &str, now: f64) -> Result<(), StoreError> {
+        let asked = self.db.execute(
+            "UPDATE workers SET drain_requested = COALESCE(drain_requested, ?2) WHERE name = ?1",
+            params![name, now],
+        )?;
+        if asked == 0 {
+            return Err(StoreError::NoSuchWorker(name.to_string()));
+        }
+        Ok(())
+    }
+}
