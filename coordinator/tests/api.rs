@@ -647,3 +647,110 @@ fn a_job_whose_build_no_worker_has_says_so() {
     drop(server);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn workers_are_listed_in_pages_and_a_drain_reaches_the_worker() {
+    let dir = temp_dir("workers");
+    let server = Server::start(&dir, Settings::default());
+    let r = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({"scene": scene_json(), "frames": "0-2", "overrides": {"width": 16, "height": 16}}),
+    );
+    assert_eq!(r.status(), StatusCode::CREATED);
+    let lease_as = |worker: &str| {
+        let body = json!({"worker": worker, "build": dusk_renderer::BUILD,
+                          "host": "render-7", "features": ["drain", "from-the-future"]});
+        server.post("/v1/lease", &server.worker, &body)
+    };
+    // A current worker takes a task; one of the previous protocol (no
+    // host, no features) takes another.
+    let current: Value = lease_as("new").json().unwrap();
+    let old = server.lease("old").expect("the old protocol still leases");
+
+    // The list: client token only, pages of `limit`, the task each holds.
+    let r = server.get("/v1/workers", &server.worker);
+    assert_eq!(r.status(), StatusCode::FORBIDDEN);
+    let page: Value = server
+        .get("/v1/workers?limit=1", &server.client)
+        .json()
+        .unwrap();
+    assert_eq!(page["workers"].as_array().unwrap().len(), 1);
+    let new = &page["workers"][0];
+    assert_eq!(new["name"], "new");
+    assert_eq!(new["host"], "render-7");
+    assert_eq!(new["build"], dusk_renderer::BUILD);
+    assert_eq!(new["state"], "rendering");
+    assert_eq!(new["task"]["task"], current["task"]);
+    assert_eq!(new["task"]["tile"], 0);
+    assert!(new["task"]["since"].as_f64().is_some());
+    let next = page["next"].as_str().expect("a second page");
+    let page: Value = server
+        .get(&format!("/v1/workers?limit=1&after={next}"), &server.client)
+        .json()
+        .unwrap();
+    assert_eq!(page["workers"][0]["name"], "old");
+    assert_eq!(page["workers"][0]["host"], Value::Null);
+    assert_eq!(page["next"], Value::Null);
+    for bad in ["limit=0", "after=zz", "page=2"] {
+        let r = server.get(&format!("/v1/workers?{bad}"), &server.client);
+        assert_eq!(
+            error_code(r),
+            (StatusCode::BAD_REQUEST, "bad_request".into()),
+            "{bad}"
+        );
+    }
+
+    // Drain: unknown and old workers are refused; a current one is told
+    // in its heartbeat's answer, then by its next lease request.
+    let drain = |name: &str| {
+        server.post(
+            &format!("/v1/workers/{name}/drain"),
+            &server.client,
+            &json!({}),
+        )
+    };
+    assert_eq!(
+        error_code(drain("nobody")),
+        (StatusCode::NOT_FOUND, "not_found".into())
+    );
+    assert_eq!(
+        error_code(drain("old")),
+        (StatusCode::CONFLICT, "conflict".into())
+    );
+    let r = drain("new");
+    assert_eq!(r.status(), StatusCode::OK);
+    assert_eq!(r.json::<Value>().unwrap()["state"], "draining");
+    let beat: Value = server
+        .post(
+            &format!("/v1/tasks/{}/heartbeat", current["task"]),
+            &server.worker,
+            &json!({"epoch": current["epoch"]}),
+        )
+        .json()
+        .unwrap();
+    assert_eq!(beat["drain"], true);
+    let old_beat: Value = server
+        .post(
+            &format!("/v1/tasks/{}/heartbeat", old["task"]),
+            &server.worker,
+            &json!({"epoch": old["epoch"]}),
+        )
+        .json()
+        .unwrap();
+    assert_eq!(old_beat["drain"], false);
+    let told = lease_as("new");
+    assert_eq!(told.status(), StatusCode::OK);
+    assert_eq!(told.json::<Value>().unwrap(), json!({"drain": true}));
+    let list: Value = server.get("/v1/workers", &server.client).json().unwrap();
+    let new = &list["workers"][0];
+    assert_eq!(new["name"], "new");
+    assert_eq!(new["drain_requested"], Value::Null);
+    assert!(new["drained"].as_f64().is_some());
+    // It still holds its lease (its task in hand), so it shows rendering
+    // until that ends; the old worker goes on leasing.
+    assert_eq!(new["state"], "rendering");
+    assert!(server.lease("old").is_some());
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
