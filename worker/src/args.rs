@@ -230,6 +230,24 @@ fn parse_name(text: &str) -> Result<String, String> {
     }
 }
 
+/// The machine's host name as the kernel has it (what `hostname` prints),
+/// else `/etc/hostname`'s or `$HOSTNAME`; sent with lease requests so the
+/// farm's list of workers says where each runs.
+pub fn host_name() -> Option<String> {
+    ["/proc/sys/kernel/hostname", "/etc/hostname"]
+        .iter()
+        .filter_map(|file| std::fs::read_to_string(file).ok())
+        .chain(std::env::var("HOSTNAME").ok())
+        .map(|h| {
+            h.trim()
+                .chars()
+                .filter(|c| !c.is_control())
+                .take(255)
+                .collect::<String>()
+        })
+        .find(|h| !h.is_empty())
+}
+
 /// HOSTNAME-PID: unique among the workers of a farm, and says where to
 /// look when one misbehaves.
 pub fn default_name() -> String {

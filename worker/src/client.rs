@@ -9,6 +9,7 @@
 //! coordinator replicas: [`failover`](crate::failover) picks which.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dusk_renderer::ErrorSums;
@@ -19,6 +20,7 @@ use serde::Deserialize;
 use serde::de::DeserializeOwned;
 use serde_json::json;
 
+use crate::chain::full_message;
 use crate::failover::Coordinators;
 use crate::tls::certificate_error;
 
@@ -46,6 +48,33 @@ pub struct Lease {
     pub epoch: u64,
     pub lease_seconds: f64,
 }
+
+/// What `POST /v1/lease` answers.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LeaseAnswer {
+    /// A task to render.
+    Task(Lease),
+    /// Nothing for this worker within the wait.
+    Nothing,
+    /// `{"drain": true}`: the farm asks this worker to take no more tasks
+    /// and exit (`dusk drain`).
+    Drain,
+}
+
+/// What a heartbeat answers.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct Beat {
+    /// The lease's new length, seconds.
+    pub lease_seconds: f64,
+    /// The farm asks this worker to drain: finish the task, take no more.
+    /// (Coordinators older than drain leave it out.)
+    #[serde(default)]
+    pub drain: bool,
+}
+
+/// The protocol features this worker understands, sent with each lease
+/// request so that the coordinator answers in kind.
+pub const FEATURES: &[&str] = &["drain"];
 
 /// What a tile upload reports beside the PNG.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -170,6 +199,9 @@ pub struct Client {
     /// Base URLs without trailing slashes; paths are appended to them.
     coordinators: Arc<Coordinators>,
     auth: HeaderValue,
+    /// Set once a coordinator refused the lease request's `host` and
+    /// `features` (one older than them): they are left out from then on.
+    legacy: Arc<AtomicBool>,
 }
 
 impl Client {
@@ -214,21 +246,27 @@ impl Client {
             http,
             coordinators: Arc::new(coordinators),
             auth,
+            legacy: Arc::default(),
         })
     }
 
-    /// `POST /v1/lease`: a task, or `None` when there is nothing for us
-    /// within `wait` (the coordinator holds the request open that long).
+    /// `POST /v1/lease`: a task, nothing within `wait` (the coordinator
+    /// holds the request open that long), or a drain.
     ///
     /// `tags` go with the request only when there are some, so a worker
     /// without tags speaks the protocol of coordinators older than tags.
+    /// `host` and [`FEATURES`] go with it until a coordinator refuses them
+    /// as unknown fields (one older than them, which refuses any field it
+    /// does not know): the request is then sent again without them, and
+    /// they are left out from then on.
     pub fn lease(
         &self,
         worker: &str,
         build: &str,
         tags: &[String],
+        host: Option<&str>,
         wait: Duration,
-    ) -> Result<Option<Lease>, ClientError> {
+    ) -> Result<LeaseAnswer, ClientError> {
         let call = "POST /v1/lease".to_string();
         let mut body = json!({
             "worker": worker,
@@ -238,21 +276,43 @@ impl Client {
         if !tags.is_empty() {
             body["tags"] = json!(tags);
         }
-        let (status, body) = self.send(&call, |base| {
-            self.http.post(url(base, "/v1/lease")).json(&body)
-        })?;
-        if status == StatusCode::NO_CONTENT {
-            return Ok(None);
+        let mut full = body.clone();
+        if let Some(host) = host {
+            full["host"] = json!(host);
         }
-        parse(&call, status, &body).map(Some)
+        full["features"] = json!(FEATURES);
+        let send = |body: &serde_json::Value| {
+            self.send(&call, |base| {
+                self.http.post(url(base, "/v1/lease")).json(body)
+            })
+        };
+        let answer = if self.legacy.load(Ordering::Relaxed) {
+            send(&body)
+        } else {
+            match send(&full) {
+                Err(e) if refuses_new_fields(&e) => {
+                    tracing::info!(
+                        "the coordinator is older than the lease request's host and features \
+                         fields ({}); asking without them (dusk drain cannot reach this worker \
+                         through it)",
+                        full_message(&e)
+                    );
+                    self.legacy.store(true, Ordering::Relaxed);
+                    send(&body)
+                }
+                other => other,
+            }
+        };
+        let (status, body) = answer?;
+        if status == StatusCode::NO_CONTENT {
+            return Ok(LeaseAnswer::Nothing);
+        }
+        lease_answer(&call, status, &body)
     }
 
-    /// `POST /v1/tasks/{task}/heartbeat`: the lease's new length in seconds.
-    pub fn heartbeat(&self, task: u64, epoch: u64) -> Result<f64, ClientError> {
-        #[derive(Deserialize)]
-        struct Answer {
-            lease_seconds: f64,
-        }
+    /// `POST /v1/tasks/{task}/heartbeat`: the lease's new length, and
+    /// whether the farm asks this worker to drain.
+    pub fn heartbeat(&self, task: u64, epoch: u64) -> Result<Beat, ClientError> {
         let path = format!("/v1/tasks/{task}/heartbeat");
         let call = format!("POST {path}");
         let body = json!({ "epoch": epoch });
@@ -262,7 +322,7 @@ impl Client {
                 .timeout(HEARTBEAT_TIMEOUT)
                 .json(&body)
         })?;
-        parse::<Answer>(&call, status, &body).map(|a| a.lease_seconds)
+        parse::<Beat>(&call, status, &body)
     }
 
     /// `GET /v1/jobs/{job}/scene`: the job's effective scene as JSON text.
@@ -422,6 +482,38 @@ pub fn tile_query(epoch: u64, r: &TileReport) -> String {
     )
 }
 
+/// A lease request refused for its `host` or `features` field: the
+/// coordinator is older than them.
+fn refuses_new_fields(e: &ClientError) -> bool {
+    match e {
+        ClientError::Api {
+            status: 400,
+            message,
+            ..
+        } => {
+            message.contains("unknown field")
+                && (message.contains("`host`") || message.contains("`features`"))
+        }
+        _ => false,
+    }
+}
+
+/// A `200` lease answer: a task, or `{"drain": true}`.
+fn lease_answer(call: &str, status: StatusCode, body: &[u8]) -> Result<LeaseAnswer, ClientError> {
+    #[derive(Deserialize)]
+    struct Drain {
+        #[serde(default)]
+        drain: bool,
+    }
+    match parse::<Lease>(call, status, body) {
+        Ok(lease) => Ok(LeaseAnswer::Task(lease)),
+        Err(e) => match serde_json::from_slice::<Drain>(body) {
+            Ok(Drain { drain: true }) => Ok(LeaseAnswer::Drain),
+            _ => Err(e),
+        },
+    }
+}
+
 fn parse<T: DeserializeOwned>(
     call: &str,
     status: StatusCode,
@@ -551,6 +643,31 @@ mod tests {
         );
         let bad = parse::<Lease>("POST /v1/lease", StatusCode::OK, b"{\"task\": 1}").unwrap_err();
         assert!(bad.to_string().contains("missing field"), "{bad}");
+        let call = "POST /v1/lease";
+        assert_eq!(
+            lease_answer(call, StatusCode::OK, br#"{"drain": true}"#).unwrap(),
+            LeaseAnswer::Drain
+        );
+        assert!(matches!(
+            lease_answer(call, StatusCode::OK, body).unwrap(),
+            LeaseAnswer::Task(_)
+        ));
+        let bad = lease_answer(call, StatusCode::OK, br#"{"drain": false}"#).unwrap_err();
+        assert!(bad.to_string().contains("missing field"), "{bad}");
+        let beat: Beat = parse("x", StatusCode::OK, br#"{"lease_seconds": 30.0}"#).unwrap();
+        assert!(!beat.drain, "an older coordinator says nothing of drain");
+        let old = api_error(
+            call,
+            400,
+            br#"{"error": {"code": "bad_request", "message": "body: unknown field `host`, expected one of `worker`, `build`"}}"#,
+        );
+        assert!(refuses_new_fields(&old));
+        let tags = api_error(
+            call,
+            400,
+            br#"{"error": {"code": "bad_request", "message": "body: unknown field `tags`"}}"#,
+        );
+        assert!(!refuses_new_fields(&tags), "tags are not left out");
     }
 
     /// A coordinator on loopback serving HTTPS with `pki`'s certificate,
@@ -618,7 +735,10 @@ mod tests {
         let wait = Duration::ZERO;
 
         let trusting = Client::with_ca([&url], "t", ca(&farm.ca)).unwrap();
-        assert_eq!(trusting.lease("w", "b", &[], wait).unwrap(), None);
+        assert_eq!(
+            trusting.lease("w", "b", &[], None, wait).unwrap(),
+            LeaseAnswer::Nothing
+        );
 
         // The built-in roots only, or another farm's CA: refused, and said so.
         let other = pki("other");
@@ -626,7 +746,7 @@ mod tests {
             Client::new([&url], "t").unwrap(),
             Client::with_ca([&url], "t", ca(&other.ca)).unwrap(),
         ] {
-            let e = client.lease("w", "b", &[], wait).unwrap_err();
+            let e = client.lease("w", "b", &[], None, wait).unwrap_err();
             assert!(matches!(e, ClientError::Certificate { .. }), "{e:?}");
             assert!(e.is_retryable() && e.fails_over() && !e.is_auth());
             assert_eq!(

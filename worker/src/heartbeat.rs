@@ -6,7 +6,9 @@
 //! lost heartbeat never lets the lease lapse. When the coordinator says the
 //! lease is stale (expired and re-leased, the job cancelled) the task is no
 //! longer ours, and the flag the worker checks says so: its result must be
-//! dropped, not uploaded.
+//! dropped, not uploaded. When an answer says the farm asks this worker to
+//! drain (`dusk drain`), another flag says so: the worker finishes the
+//! task and takes no more.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,6 +29,7 @@ const RETRY_INTERVAL: Duration = Duration::from_secs(1);
 #[derive(Debug)]
 pub struct Heartbeat {
     lost: Arc<AtomicBool>,
+    drain: Arc<AtomicBool>,
     stop: Option<mpsc::Sender<()>>,
     thread: Option<JoinHandle<()>>,
 }
@@ -36,8 +39,10 @@ impl Heartbeat {
     /// `lease_seconds`.
     pub fn start(client: Client, task: u64, epoch: u64, lease_seconds: f64) -> Self {
         let lost = Arc::new(AtomicBool::new(false));
+        let drain = Arc::new(AtomicBool::new(false));
         let (stop, stopped) = mpsc::channel::<()>();
         let flag = Arc::clone(&lost);
+        let draining = Arc::clone(&drain);
         let thread = std::thread::Builder::new()
             .name(format!("heartbeat-{task}"))
             .spawn(move || {
@@ -48,7 +53,16 @@ impl Heartbeat {
                         Ok(()) | Err(RecvTimeoutError::Disconnected) => return,
                     }
                     match client.heartbeat(task, epoch) {
-                        Ok(seconds) => wait = interval(seconds),
+                        Ok(beat) => {
+                            wait = interval(beat.lease_seconds);
+                            if beat.drain && !draining.swap(true, Ordering::SeqCst) {
+                                tracing::info!(
+                                    task,
+                                    "the farm asks this worker to drain: it finishes this task, \
+                                     then takes no more and exits"
+                                );
+                            }
+                        }
                         Err(e) if e.lease_lost() => {
                             // The worker loop says what it does about it.
                             tracing::debug!(task, "lease lost: {}", full_message(&e));
@@ -65,6 +79,7 @@ impl Heartbeat {
             .expect("the system can start a thread");
         Self {
             lost,
+            drain,
             stop: Some(stop),
             thread: Some(thread),
         }
@@ -73,6 +88,11 @@ impl Heartbeat {
     /// Whether the coordinator has said the task is no longer ours.
     pub fn lost(&self) -> bool {
         self.lost.load(Ordering::SeqCst)
+    }
+
+    /// Whether a heartbeat's answer asked this worker to drain.
+    pub fn drain_asked(&self) -> bool {
+        self.drain.load(Ordering::SeqCst)
     }
 }
 

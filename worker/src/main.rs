@@ -113,6 +113,8 @@ fn run(args: &Args) -> Result<(), StartError> {
         name,
         build: dusk_renderer::BUILD.to_string(),
         tags: args.tags.0.clone(),
+        host: args::host_name(),
+        draining: false,
         once: args.once,
         pool,
         assets,

@@ -13,9 +13,16 @@
 //! - **the lease's** (stale: expired and re-leased, or the job cancelled):
 //!   the task is no longer ours, so its result is dropped, never uploaded.
 //!
-//! The worker only stops when asked to (a signal, `--once`) or when the
-//! coordinator refuses it outright (a wrong token): retrying cannot fix
-//! that, and a supervisor should see the worker exit.
+//! The worker only stops when asked to (a signal, `--once`, a drain from
+//! the farm) or when the coordinator refuses it outright (a wrong token):
+//! retrying cannot fix that, and a supervisor should see the worker exit.
+//!
+//! A drain (`dusk drain`) arrives in answers the worker already gets: a
+//! heartbeat's `"drain": true` while it renders, a lease request's
+//! `{"drain": true}` otherwise. Either way it finishes the task in hand,
+//! takes no other (one handed to it anyway is given back) and exits 0.
+//! After a heartbeat's notice it still asks once more, so that the lease
+//! answer records the drain as delivered.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -27,7 +34,7 @@ use tracing::{debug, error, info, warn};
 use crate::assets::{AssetCache, AssetError};
 use crate::backoff::Backoff;
 use crate::chain::full_message;
-use crate::client::{Client, ClientError, Lease};
+use crate::client::{Client, ClientError, Lease, LeaseAnswer};
 use crate::heartbeat::Heartbeat;
 use crate::render::{self, Job, Rendered, SceneCache, TaskError};
 use crate::shutdown::{Current, Shutdown};
@@ -72,6 +79,10 @@ pub struct Worker {
     pub build: String,
     /// The pools this worker is in (sent with every lease request).
     pub tags: Vec<String>,
+    /// The machine's host name, for the farm's list of workers.
+    pub host: Option<String>,
+    /// A heartbeat said the farm asks this worker to drain.
+    pub draining: bool,
     pub once: bool,
     pub pool: rayon::ThreadPool,
     pub assets: AssetCache,
@@ -90,15 +101,27 @@ impl Worker {
                 return Ok(());
             }
             let asked = Instant::now();
-            match self
-                .client
-                .lease(&self.name, &self.build, &self.tags, LONG_POLL)
-            {
-                Ok(Some(lease)) => {
+            let answer = self.client.lease(
+                &self.name,
+                &self.build,
+                &self.tags,
+                self.host.as_deref(),
+                LONG_POLL,
+            );
+            match answer {
+                Ok(LeaseAnswer::Drain) => {
+                    info!("drained: the farm asked this worker to take no more tasks; exiting");
+                    return Ok(());
+                }
+                Ok(LeaseAnswer::Task(lease)) => {
                     idle.reset();
-                    if self.shutdown.requested() {
+                    if self.shutdown.requested() || self.draining {
                         self.give_back(&lease);
-                        info!("stopped");
+                        if self.draining {
+                            info!("drained: exiting");
+                        } else {
+                            info!("stopped");
+                        }
                         return Ok(());
                     }
                     let worked = self.task(&lease);
@@ -113,7 +136,11 @@ impl Worker {
                         self.shutdown.sleep(unreachable.next_delay());
                     }
                 }
-                Ok(None) => {
+                Ok(LeaseAnswer::Nothing) if self.draining => {
+                    info!("drained: exiting");
+                    return Ok(());
+                }
+                Ok(LeaseAnswer::Nothing) => {
                     unreachable.reset();
                     if self.once {
                         info!("no task for this worker; exiting (--once)");
@@ -201,6 +228,7 @@ impl Worker {
                 false
             }
         };
+        self.draining |= beat.drain_asked();
         drop(beat);
         self.shutdown.set_current(None);
         worked

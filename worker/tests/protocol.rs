@@ -373,3 +373,57 @@ fn a_wrong_token_stops_the_worker() {
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(log.contains("does not accept this worker's token"), "{log}");
 }
+
+#[test]
+fn a_drain_answer_makes_the_worker_exit_after_its_task() {
+    // The first lease is a task whose heartbeats ask for a drain; the
+    // next lease request is answered with the drain itself.
+    let scene = minimal_scene(32, 32);
+    let tasks = one_task(scene, [0, 0, 16, 16], vec![]);
+    let leases = AtomicU32::new(0);
+    let fake = Fake::start(move |r| match (r.method.as_str(), r.path.as_str()) {
+        ("POST", "/v1/lease") if leases.fetch_add(1, Ordering::SeqCst) > 0 => {
+            Reply::json(200, json!({"drain": true}))
+        }
+        ("POST", "/v1/tasks/1/heartbeat") => {
+            Reply::json(200, json!({"lease_seconds": 30.0, "drain": true}))
+        }
+        _ => tasks(r),
+    });
+    let dir = temp_dir("drain");
+    let (status, log) = worker(&fake.url(), &dir, &[]).wait(EXIT);
+    assert!(status.success(), "{log}");
+    assert_eq!(fake.calls("PUT", "/v1/tasks/1/tile").len(), 1, "{log}");
+    assert!(log.contains("drained"), "{log}");
+    let leases = fake.calls("POST", "/v1/lease");
+    assert_eq!(leases.len(), 2, "{log}");
+    let body = leases[0].json();
+    assert_eq!(body["features"], json!(["drain"]));
+    assert!(
+        body["host"].as_str().is_some_and(|h| !h.is_empty()),
+        "{body}"
+    );
+}
+
+#[test]
+fn a_coordinator_older_than_host_and_features_is_asked_without_them() {
+    let fake = Fake::start(|r| {
+        if r.json().get("host").is_some() || r.json().get("features").is_some() {
+            Reply::error(
+                400,
+                "bad_request",
+                "body: unknown field `host`, expected one of `worker`, `build`, `tags`, `wait_seconds`",
+            )
+        } else {
+            Reply::no_content()
+        }
+    });
+    let dir = temp_dir("legacy");
+    let (status, log) = worker(&fake.url(), &dir, &["--once"]).wait(EXIT);
+    assert!(status.success(), "{log}");
+    let leases = fake.calls("POST", "/v1/lease");
+    assert_eq!(leases.len(), 2, "{log}");
+    let second = leases[1].json();
+    assert!(second.get("host").is_none() && second.get("features").is_none());
+    assert!(log.contains("older than the lease request's host"), "{log}");
+}
