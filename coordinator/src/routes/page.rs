@@ -78,7 +78,7 @@ pub fn encode(key: &str) -> String {
 
 /// The key a cursor names, if it is one.
 fn decode(cursor: &str) -> Option<String> {
-    if cursor.len() % 2 != 0 || !cursor.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if !cursor.len().is_multiple_of(2) || !cursor.bytes().all(|b| b.is_ascii_hexdigit()) {
         return None;
     }
     let bytes = (0..cursor.len())
