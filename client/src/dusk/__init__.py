@@ -7,7 +7,7 @@ from ._version import __version__
 from .assets import Asset, find_assets, mesh_paths
 from .client import Client, Job
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
-from .models import FrameStatus, JobStatus, TaskCounts
+from .models import FrameStatus, JobStatus, TaskCounts, WorkerStatus, WorkerTask
 from .times import TimeRange
 
 __all__ = [
@@ -21,6 +21,8 @@ __all__ = [
     "JobStatus",
     "TaskCounts",
     "TimeRange",
+    "WorkerStatus",
+    "WorkerTask",
     "__version__",
     "find_assets",
     "mesh_paths",

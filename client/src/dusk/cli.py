@@ -31,6 +31,7 @@ from typing import Any, NoReturn, TextIO
 
 from . import config
 from ._version import __version__
+from .cli_workers import COMMANDS as WORKER_COMMANDS
 from .client import Client, Job, format_seconds
 from .errors import DuskError
 from .models import FrameStatus, JobStatus
@@ -754,6 +755,7 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
         cmd_delete,
     ),
 ]
+COMMANDS += WORKER_COMMANDS
 
 
 # ------------------------------------------------------------- formatting
