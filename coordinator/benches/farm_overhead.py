@@ -116,6 +116,38 @@ def pids(procs: list[Coordinator] | list[Worker]) -> list[int]:
     return [p.proc.pid for p in procs if p.proc is not None]
 
 
+def timed_submit(
+    coordinator: Coordinator,
+    label: str,
+    parts: dict[str, list[int]],
+    frames: str,
+    size: str,
+    out: Path,
+) -> float:
+    """Seconds from `dusk submit --wait` to the last frame fetched into
+    `out`, the workers already up; the CPU of `parts` is recorded under
+    `label`."""
+    time.sleep(1.0)  # the workers are up and long-polling
+    before = snapshot(parts)
+    started = time.perf_counter()
+    dusk(
+        coordinator,
+        "submit",
+        str(SCENE),
+        "--frames",
+        frames,
+        "--size",
+        size,
+        "--wait",
+        "-q",
+        "--out",
+        str(out),
+    )
+    seconds = time.perf_counter() - started
+    record(label, before, snapshot(parts))
+    return seconds
+
+
 def farm(
     work: Path, out: Path, frames: str, size: str, workers: int, threads: int
 ) -> float:
@@ -125,25 +157,9 @@ def farm(
     ]
     parts = {"workers": pids(procs), "coordinator": pids([coordinator])}
     try:
-        time.sleep(1.0)  # the workers are up and long-polling
-        before = snapshot(parts)
-        started = time.perf_counter()
-        dusk(
-            coordinator,
-            "submit",
-            str(SCENE),
-            "--frames",
-            frames,
-            "--size",
-            size,
-            "--wait",
-            "-q",
-            "--out",
-            str(out),
+        return timed_submit(
+            coordinator, f"farm {workers}×{threads}", parts, frames, size, out
         )
-        seconds = time.perf_counter() - started
-        record(f"farm {workers}×{threads}", before, snapshot(parts))
-        return seconds
     finally:
         for w in procs:
             w.kill(signal.SIGTERM)
@@ -204,25 +220,14 @@ def farm_shared(
             "postgres": [pg.pid],
             "s3s-fs": [s3.proc.pid],
         }
-        time.sleep(1.0)  # the workers are up and long-polling
-        before = snapshot(parts)
-        started = time.perf_counter()
-        dusk(
+        return timed_submit(
             Coordinator(data, url=",".join(urls)),
-            "submit",
-            str(SCENE),
-            "--frames",
+            f"pg+s3 {workers}×{threads}",
+            parts,
             frames,
-            "--size",
             size,
-            "--wait",
-            "-q",
-            "--out",
-            str(out),
+            out,
         )
-        seconds = time.perf_counter() - started
-        record(f"pg+s3 {workers}×{threads}", before, snapshot(parts))
-        return seconds
     finally:
         for w in procs:
             w.kill(signal.SIGTERM)
