@@ -41,25 +41,30 @@ def test_a_paused_job_hands_out_nothing_and_resumes_with_nothing_lost(
             "--tile",
             "16",
         )
+        # Pause while the worker holds a tile, so that tile must be kept.
         wait_until(
-            "a few tiles to be done",
-            lambda: coordinator.job(job)["tasks"]["done"] >= 3,
+            "a few tiles done and one being rendered",
+            lambda: (t := coordinator.job(job)["tasks"])["done"] >= 3
+            and t["leased"] == 1,
             timeout=60,
-            poll=0.02,
+            poll=0.01,
         )
         paused = dusk(coordinator, "pause", str(job)).stdout
         assert f"job {job} paused: nothing more is handed out" in paused, paused
+        at_pause = coordinator.job(job)["tasks"]
 
-        # The tile the worker holds finishes and is kept; nothing follows.
+        # The tile the worker holds finishes and is kept (well before its
+        # 30 s lease could lapse); nothing follows.
         wait_until(
-            "the leased tile to finish",
+            "the leased tile to be accepted",
             lambda: coordinator.job(job)["tasks"]["leased"] == 0,
-            timeout=30,
+            timeout=10,
         )
         held = coordinator.job(job)
         time.sleep(2.0)
         still = coordinator.job(job)
         assert still["state"] == "paused"
+        assert still["tasks"]["done"] == at_pause["done"] + at_pause["leased"]
         assert still["tasks"] == held["tasks"], "nothing leased while paused"
         assert (
             0
