@@ -254,6 +254,7 @@ mod tests {
                 wall_seconds: 0.0,
                 cpu_seconds: 0.0,
                 error: dusk_renderer::ErrorSums::default(),
+                log: None,
             };
             let by = Acceptor {
                 replica: "dead",

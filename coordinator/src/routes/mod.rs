@@ -1,6 +1,7 @@
 //! The HTTP routes of API v1 (coordinator/API.md), one file per resource.
 
 mod assets;
+mod attempts;
 mod body;
 mod jobs;
 mod page;
@@ -35,6 +36,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/resume", post(jobs::resume))
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
+        .route("/v1/jobs/{id}/frames/{frame}/attempts", get(attempts::list))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
         .route("/v1/workers", get(workers::list))
         .route("/v1/workers/{name}/drain", post(workers::drain))

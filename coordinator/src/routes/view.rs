@@ -79,16 +79,38 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "warning": warning(record, &live.workers, remaining),
     });
     if let Some(frames) = frames {
-        view["frames"] = frames.iter().map(|f| frame(record.id, f)).collect();
+        view["frames"] = frames
+            .iter()
+            .map(|f| frame(record.id, &record.state, f))
+            .collect();
     }
     view
 }
 
-fn frame(job: i64, f: &FrameRecord) -> Value {
+/// A frame's state: `done` (its image of this generation is stored),
+/// `failed` (a tile failed for good), `cancelled` (its job was, before it
+/// was done), `rendering` (tiles are in) or `pending`.
+pub fn frame_state(job_state: &str, f: &FrameRecord) -> &'static str {
+    if f.written {
+        "done"
+    } else if f.failed {
+        "failed"
+    } else if job_state == "cancelled" {
+        "cancelled"
+    } else if f.tiles_done > 0 {
+        "rendering"
+    } else {
+        "pending"
+    }
+}
+
+fn frame(job: i64, job_state: &str, f: &FrameRecord) -> Value {
     json!({
         "frame": f.frame,
         "time": f.time,
+        "state": frame_state(job_state, f),
         "done": f.written,
+        "generation": f.generation,
         "tiles_done": f.tiles_done,
         "tiles_total": f.tiles_total,
         "wall_seconds": f.wall_seconds,

@@ -18,7 +18,9 @@ use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
 use crate::state::{AppState, now};
-use crate::store::{Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
+use crate::store::{
+    Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag, capped_log,
+};
 
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
@@ -156,6 +158,9 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             "rect": l.rect,
             "epoch": l.epoch,
             "lease_seconds": seconds,
+            // This coordinator keeps render logs: send them with the tile
+            // or the failure.
+            "logs": true,
         }))
         .into_response(),
     ))
@@ -193,7 +198,7 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
-    state.store.release(task, request.epoch).await?;
+    state.store.release(task, request.epoch, now()).await?;
     tracing::info!(task, "task given back");
     Ok(Json(json!({})))
 }
@@ -204,6 +209,10 @@ struct FailRequest {
     epoch: i64,
     worker: String,
     message: String,
+    /// The worker's render log of the attempt (optional: workers from
+    /// before logs send none; only sent when the lease said `logs`).
+    #[serde(default)]
+    log: Option<String>,
 }
 
 pub async fn fail(
@@ -216,9 +225,10 @@ pub async fn fail(
     let task = body::id("task", &raw)?;
     let request: FailRequest = body::json(&headers, raw_body, SMALL).await?;
     let message: String = request.message.chars().take(4000).collect();
+    let log = request.log.as_deref().map(capped_log);
     state
         .store
-        .fail(task, request.epoch, &request.worker, &message)
+        .fail_with_log(task, request.epoch, &request.worker, (&message, log), now())
         .await?;
     state.metrics.failed(&request.worker, now());
     tracing::warn!(task, worker = %request.worker, "task failed: {message}");
@@ -235,6 +245,9 @@ struct TileQuery {
     variance: String,
     pixels: u64,
     passes: u32,
+    /// The worker's render log of the attempt (optional, as for `fail`).
+    #[serde(default)]
+    log: Option<String>,
 }
 
 impl TileQuery {
@@ -259,6 +272,7 @@ impl TileQuery {
                 pixels: self.pixels,
                 passes: self.passes,
             },
+            log: self.log.as_deref().map(|l| capped_log(l).to_owned()),
         })
     }
 }

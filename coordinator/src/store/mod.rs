@@ -49,10 +49,11 @@ mod waiters;
 use async_trait::async_trait;
 
 pub use model::{
-    Acceptance, Accepted, AcceptedBy, Acceptor, CurrentTask, DoneTile, FrameRecord, JobRecord,
-    Lease, Leased, MAX_TAGS, NewJob, Page, PendingFrame, SeenWorker, Standing, TaskCounts,
-    TaskPlace, TaskState, TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds,
-    WorkerId, WorkerRecord, WorkerState, bad_tag,
+    Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, CurrentTask, DoneTile, FrameRecord,
+    JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page, PendingFrame,
+    SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileReport, TileSplit,
+    UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId, WorkerRecord, WorkerState, bad_tag,
+    capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
@@ -183,8 +184,8 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         now: f64,
         seconds: f64,
     ) -> Result<bool, StoreError>;
-    /// Gives a live lease back without counting a failure.
-    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
+    /// Gives a live lease back at `now` without counting a failure.
+    async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError>;
     /// Records a failed attempt; the task is queued again, or after
     /// `max_attempts` it fails and so does its job, with `message`.
     async fn fail(
@@ -193,7 +194,24 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         epoch: i64,
         worker: &str,
         message: &str,
+    ) -> Result<(), StoreError> {
+        let now = crate::state::now();
+        self.fail_with_log(task, epoch, worker, (message, None), now)
+            .await
+    }
+    /// [`Self::fail`] at `now`, keeping the worker's render log of the
+    /// attempt with its message.
+    async fn fail_with_log(
+        &self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        report: (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError>;
+    /// A frame's tasks, in tile order, each with every attempt at it
+    /// (two reads, whatever the frame's tiles and attempts).
+    async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError>;
 
     /// Where a task belongs, whatever its state, and how lease `epoch`
     /// stands on it, without changing it: what an upload reads before it

@@ -160,8 +160,16 @@ pub struct FrameRecord {
     pub time: f64,
     pub tiles_total: u32,
     pub tiles_done: u32,
-    /// Whether the assembled frame is stored.
+    /// Whether the assembled frame of its current generation is stored.
     pub written: bool,
+    /// How many times it was requeued (its tiles are rendered again and
+    /// its image stored under a new key each time).
+    pub generation: i64,
+    /// The newest generation whose image is stored (what the frame route
+    /// serves), if any.
+    pub written_generation: Option<i64>,
+    /// Whether one of its tasks failed for good (`state` `failed`).
+    pub failed: bool,
     pub wall_seconds: f64,
     pub cpu_seconds: f64,
     pub error: ErrorSums,
@@ -343,11 +351,105 @@ pub struct Lease {
 }
 
 /// What a worker reports with a tile.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TileReport {
     pub wall_seconds: f64,
     pub cpu_seconds: f64,
     pub error: ErrorSums,
+    /// The worker's render log for this attempt (capped by the caller at
+    /// [`MAX_LOG_BYTES`]); workers from before logs send none.
+    pub log: Option<String>,
+}
+
+/// The longest render log kept for one attempt, bytes (a log is a few
+/// lines: the renderer's report and its warnings).
+pub const MAX_LOG_BYTES: usize = 8 << 10;
+
+/// `text` cut to at most [`MAX_LOG_BYTES`] on a character boundary.
+pub fn capped_log(text: &str) -> &str {
+    let mut end = text.len().min(MAX_LOG_BYTES);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    &text[..end]
+}
+
+/// What became of one lease of a task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The lease is live: the worker is rendering.
+    Running,
+    /// Its tile was accepted.
+    Done,
+    /// The worker reported a failure.
+    Failed,
+    /// The worker gave the task back (it was stopped).
+    Released,
+    /// The lease ran out before a tile came (the worker died, hung or was
+    /// cut off).
+    Lapsed,
+    /// The job was cancelled during the attempt.
+    Cancelled,
+}
+
+impl Outcome {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Running => "running",
+            Self::Done => "done",
+            Self::Failed => "failed",
+            Self::Released => "released",
+            Self::Lapsed => "lapsed",
+            Self::Cancelled => "cancelled",
+        }
+    }
+
+    /// An attempt's outcome from its row: the recorded one, or, while none
+    /// is recorded, `running` if its lease is still the task's live one
+    /// and `lapsed` if not (a lease granted by an older binary, or one
+    /// whose expiry no sweep has recorded yet).
+    pub fn of(recorded: Option<&str>, lease_live: bool) -> Self {
+        match recorded {
+            Some("done") => Self::Done,
+            Some("failed") => Self::Failed,
+            Some("released") => Self::Released,
+            Some("cancelled") => Self::Cancelled,
+            Some(_) => Self::Lapsed,
+            None if lease_live => Self::Running,
+            None => Self::Lapsed,
+        }
+    }
+}
+
+/// One lease of a task: who, when, and what became of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttemptRecord {
+    pub epoch: i64,
+    pub worker: String,
+    pub started: f64,
+    /// When it ended, if it has (a lapsed lease's end is when a sweep
+    /// found it lapsed).
+    pub ended: Option<f64>,
+    pub outcome: Outcome,
+    /// The failure message of a failed attempt.
+    pub message: Option<String>,
+    /// The worker's render log, if it sent one.
+    pub log: Option<String>,
+}
+
+/// A task of a frame with every attempt at it, oldest first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskHistory {
+    pub task: i64,
+    /// Its index in the frame: tiles in row-major order from the top left,
+    /// from 0 (what `dusk log --tile N` names).
+    pub index: usize,
+    pub rect: [u32; 4],
+    pub state: String,
+    /// Failed attempts counted against `max_attempts`.
+    pub failures: i64,
+    pub last_error: Option<String>,
+    pub attempts: Vec<AttemptRecord>,
 }
 
 /// Which coordinator accepts a tile, and when.

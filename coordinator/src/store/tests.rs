@@ -120,6 +120,7 @@ on_both_stores!(
     a_restarted_replica_takes_back_its_own_claims_at_once,
     workers_are_listed_with_their_task_and_counts_in_pages,
     a_worker_asked_to_drain_is_told_so_and_then_shown_offline,
+    every_lease_leaves_an_attempt_with_its_outcome_and_log,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -165,6 +166,7 @@ fn report() -> TileReport {
             pixels: 4,
             passes: 2,
         },
+        log: None,
     }
 }
 
@@ -519,9 +521,9 @@ async fn a_released_task_goes_back_without_a_failure(db: Db) {
     let q = &*q;
     let j = create(q, &job(1, TileSplit::Frame)).await;
     let l = lease(q, "w", 0.0, 10.0).await.unwrap();
-    q.release(l.task, l.epoch).await.unwrap();
+    q.release(l.task, l.epoch, 0.0).await.unwrap();
     assert!(matches!(
-        q.release(l.task, l.epoch).await,
+        q.release(l.task, l.epoch, 0.0).await,
         Err(StoreError::Stale { .. })
     ));
     let again = lease(q, "w", 0.0, 10.0).await.unwrap();
@@ -1103,4 +1105,102 @@ async fn a_worker_asked_to_drain_is_told_so_and_then_shown_offline(db: Db) {
     // A worker that does not obey drain answers is never sent one.
     q.request_drain("old", 22.0).await.unwrap();
     assert!(lease(q, "old", 22.0, 30.0).await.is_some());
+}
+
+async fn every_lease_leaves_an_attempt_with_its_outcome_and_log(db: Db) {
+    let q = db.open().await;
+    let id = create(&*q, &job(1, TileSplit::Tiles(50))).await; // 2×2 tiles
+    let lease = |worker: &'static str, now: f64| {
+        let q = Arc::clone(&q);
+        async move { q.lease(w(worker), now, 10.0).await.unwrap().task().unwrap() }
+    };
+    // Tile 0: fails on a, then done on b, with logs.
+    let a = lease("a", 1.0).await;
+    q.fail_with_log(
+        a.task,
+        a.epoch,
+        "a",
+        ("boom", Some("rays: 12 primary")),
+        2.0,
+    )
+    .await
+    .unwrap();
+    // Then a (which takes the task it failed last) has one released and
+    // one lapse (its lease ends at 13).
+    let c = lease("a", 3.0).await;
+    let d = lease("a", 3.0).await;
+    assert_ne!(c.task, a.task);
+    assert_ne!(c.task, d.task);
+    q.release(c.task, c.epoch, 4.0).await.unwrap();
+    q.expire(20.0).await.unwrap();
+    // The failed task goes to another worker, then every task runs again.
+    let mut done = Vec::new();
+    while let Some(l) = q.lease(w("b"), 21.0, 10.0).await.unwrap().task() {
+        done.push(l);
+    }
+    assert_eq!(done.len(), 4);
+    let running = done.pop().unwrap();
+    for l in &done {
+        let mut r = report();
+        r.log = Some(format!("tile {}", l.task));
+        q.accept_tile(
+            l.task,
+            l.epoch,
+            &r,
+            Acceptor {
+                replica: "r",
+                now: 22.0,
+            },
+        )
+        .await
+        .unwrap();
+    }
+
+    let tasks = q.attempts(id, 0).await.unwrap();
+    assert_eq!(tasks.len(), 4);
+    assert_eq!(
+        tasks.iter().map(|t| t.index).collect::<Vec<_>>(),
+        [0, 1, 2, 3]
+    );
+    // Row-major from the top left.
+    assert_eq!(tasks[0].rect, [0, 0, 50, 50]);
+    assert_eq!(tasks[1].rect, [50, 0, 50, 50]);
+    assert_eq!(tasks[2].rect[1], 50);
+    let of = |task: i64| tasks.iter().find(|t| t.task == task).unwrap();
+    let outcomes = |task: i64| {
+        of(task)
+            .attempts
+            .iter()
+            .map(|a| (a.worker.as_str(), a.outcome))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(outcomes(a.task)[0], ("a", Outcome::Failed));
+    let failed = &of(a.task).attempts[0];
+    assert_eq!((failed.started, failed.ended), (1.0, Some(2.0)));
+    assert_eq!(failed.message.as_deref(), Some("boom"));
+    assert_eq!(failed.log.as_deref(), Some("rays: 12 primary"));
+    assert_eq!(of(a.task).failures, 1);
+    assert_eq!(outcomes(c.task)[0], ("a", Outcome::Released));
+    assert_eq!(of(c.task).attempts[0].ended, Some(4.0));
+    assert_eq!(outcomes(d.task)[0], ("a", Outcome::Lapsed));
+    assert_eq!(of(d.task).attempts[0].ended, Some(20.0));
+    for l in &done {
+        let last = of(l.task).attempts.last().unwrap();
+        assert_eq!((last.worker.as_str(), last.outcome), ("b", Outcome::Done));
+        assert_eq!(last.log, Some(format!("tile {}", l.task)));
+        assert_eq!(last.epoch, l.epoch);
+    }
+    let live = of(running.task).attempts.last().unwrap();
+    assert_eq!((live.outcome, live.ended), (Outcome::Running, None));
+
+    // Cancelling closes the live attempt as cancelled.
+    q.cancel(id).await.unwrap();
+    let tasks = q.attempts(id, 0).await.unwrap();
+    let cancelled = tasks.iter().find(|t| t.task == running.task).unwrap();
+    assert_eq!(
+        cancelled.attempts.last().unwrap().outcome,
+        Outcome::Cancelled
+    );
+    assert!(cancelled.attempts.last().unwrap().ended.is_some());
+    assert!(q.attempts(id, 7).await.unwrap().is_empty());
 }

@@ -5,6 +5,7 @@
 use dusk_renderer::ErrorSums;
 use tokio_postgres::Row;
 
+use super::attempts::CLOSE_CANCELLED;
 use super::{PostgresStore, announce, transaction, u32_of};
 use crate::order::preview_order;
 use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileSplit};
@@ -35,7 +36,9 @@ fn job_from_row(r: &Row) -> JobRecord {
     }
 }
 
-const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes";
+const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
+    generation, written_generation,
+    EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = frames.job_id AND t.frame = frames.frame AND t.state = 'failed')";
 
 fn frame_from_row(r: &Row) -> FrameRecord {
     let variance: String = r.get(7);
@@ -52,6 +55,9 @@ fn frame_from_row(r: &Row) -> FrameRecord {
             pixels: u64::try_from(r.get::<_, i64>(8)).unwrap_or(0),
             passes: u32_of(r.get(9)),
         },
+        generation: r.get(10),
+        written_generation: r.get(11),
+        failed: r.get(12),
     }
 }
 
@@ -270,6 +276,8 @@ impl PostgresStore {
                 });
             }
             tx.execute("UPDATE jobs SET state = 'cancelled' WHERE id = $1", &[&job])
+                .await?;
+            tx.execute(CLOSE_CANCELLED, &[&job, &crate::state::now()])
                 .await?;
             tx.execute(CANCEL_TASKS, &[&job]).await?;
         })

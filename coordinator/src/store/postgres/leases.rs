@@ -2,6 +2,7 @@
 //! LOCKED` (replicas leasing at once each take a different task and never
 //! wait on each other), extending, giving back, failing, expiring.
 
+use super::attempts::close_attempt;
 use super::{PostgresStore, announce, transaction, u32_of};
 use crate::store::{Lease, Leased, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 
@@ -18,7 +19,7 @@ pub(super) const LIVE: &str = "t.id = $1 AND t.epoch = $2 AND t.state = 'leased'
 /// lock; the second, run only when the first finds none, takes the first
 /// it can lock whatever its failures. Cost: a few index probes, whatever
 /// the queue's length. Answers the task, frame, frame time, rectangle and
-/// new epoch.
+/// new epoch, and opens the lease's attempt.
 const PICK_IN_JOB: &str = "WITH pick AS (
         SELECT id FROM (
             SELECT * FROM (
@@ -29,13 +30,18 @@ const PICK_IN_JOB: &str = "WITH pick AS (
             SELECT * FROM (
                 SELECT c.id FROM tasks c WHERE c.state = 'queued' AND c.job_id = $1
                 ORDER BY c.rank LIMIT 1 FOR UPDATE SKIP LOCKED) failed
-            LIMIT 1) first)
-    UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3,
-        leased_at = $4, leased_epoch = t.epoch + 1
-    FROM pick WHERE t.id = pick.id
-    RETURNING t.id, t.frame,
-        (SELECT f.time FROM frames f WHERE f.job_id = t.job_id AND f.frame = t.frame),
-        t.x, t.y, t.w, t.h, t.epoch";
+            LIMIT 1) first),
+    leased AS (
+        UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3,
+            leased_at = $4, leased_epoch = t.epoch + 1
+        FROM pick WHERE t.id = pick.id
+        RETURNING t.id, t.job_id, t.frame,
+            (SELECT f.time FROM frames f WHERE f.job_id = t.job_id AND f.frame = t.frame) AS time,
+            t.x, t.y, t.w, t.h, t.epoch),
+    opened AS (
+        INSERT INTO attempts (task_id, epoch, job_id, frame, worker, started)
+        SELECT id, epoch, job_id, frame, $2, $4 FROM leased ON CONFLICT DO NOTHING)
+    SELECT id, frame, time, x, y, w, h, epoch FROM leased";
 
 /// A job a worker may lease from.
 struct Candidate {
@@ -171,7 +177,10 @@ impl PostgresStore {
             .prepare_cached(
                 "WITH expired AS (
                     UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
-                    WHERE state = 'leased' AND lease_expires < $1 RETURNING job_id),
+                    WHERE state = 'leased' AND lease_expires < $1 RETURNING id, epoch, job_id),
+                 lapsed AS (
+                    UPDATE attempts a SET outcome = 'lapsed', ended = $1 FROM expired e
+                    WHERE a.task_id = e.id AND a.epoch = e.epoch AND a.outcome IS NULL),
                  candidates AS (
                     SELECT j.id, j.state, j.build FROM jobs j
                     WHERE j.state IN ('queued', 'running')
@@ -220,11 +229,17 @@ impl PostgresStore {
     ) -> Result<usize, StoreError> {
         let expire = tx
             .prepare_cached(
-                "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
-                 WHERE state = 'leased' AND lease_expires < $1",
+                "WITH expired AS (
+                    UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
+                    WHERE state = 'leased' AND lease_expires < $1 RETURNING id, epoch),
+                 lapsed AS (
+                    UPDATE attempts a SET outcome = 'lapsed', ended = $1 FROM expired e
+                    WHERE a.task_id = e.id AND a.epoch = e.epoch AND a.outcome IS NULL)
+                 SELECT COUNT(*) FROM expired",
             )
             .await?;
-        Ok(tx.execute(&expire, &[&now]).await? as usize)
+        let expired: i64 = tx.query_one(&expire, &[&now]).await?.get(0);
+        Ok(usize::try_from(expired).unwrap_or(0))
     }
 
     pub(super) async fn expire(&self, now: f64) -> Result<usize, StoreError> {
@@ -259,7 +274,7 @@ impl PostgresStore {
         }
     }
 
-    pub(super) async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
+    pub(super) async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError> {
         transaction!(self, |tx| {
             let released = tx
                 .execute(
@@ -273,6 +288,7 @@ impl PostgresStore {
             if released == 0 {
                 return Err(StoreError::Stale { task, epoch });
             }
+            close_attempt(&tx, (task, epoch), "released", now, (None, None)).await?;
             announce(&tx, 1).await?;
         })
     }
@@ -282,7 +298,8 @@ impl PostgresStore {
         task: i64,
         epoch: i64,
         worker: &str,
-        message: &str,
+        (message, log): (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError> {
         transaction!(self, |tx| {
             let row = tx
@@ -297,6 +314,7 @@ impl PostgresStore {
                 .ok_or(StoreError::Stale { task, epoch })?;
             let (job, attempts, max, frame): (i64, i64, i64, i64) =
                 (row.get(0), row.get(1), row.get(2), row.get(3));
+            close_attempt(&tx, (task, epoch), "failed", now, (Some(message), log)).await?;
             tx.execute(
                 "INSERT INTO failures (task_id, job_id, worker) VALUES ($1, $2, $3)",
                 &[&task, &job, &worker],

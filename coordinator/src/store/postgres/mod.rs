@@ -24,6 +24,7 @@
 //! one LISTEN connection, so N replicas need N × 17 of the server's
 //! `max_connections` (100 by default) besides other clients.
 
+mod attempts;
 mod jobs;
 mod leases;
 mod listen;
@@ -41,8 +42,8 @@ use tokio_postgres::error::SqlState;
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId, WorkerRecord,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget,
+    Waiters, WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "postgres";
@@ -376,18 +377,23 @@ impl Store for PostgresStore {
         self.heartbeat(task, epoch, now, seconds).await
     }
 
-    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        self.release(task, epoch).await
+    async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError> {
+        self.release(task, epoch, now).await
     }
 
-    async fn fail(
+    async fn fail_with_log(
         &self,
         task: i64,
         epoch: i64,
         worker: &str,
-        message: &str,
+        report: (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError> {
-        self.fail(task, epoch, worker, message).await
+        self.fail(task, epoch, worker, report, now).await
+    }
+
+    async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError> {
+        self.attempts(job, frame).await
     }
 
     async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {

@@ -33,7 +33,10 @@ const ACCEPT: &str = "WITH live AS (
         INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at, wall_seconds)
         SELECT live.id, $2, live.job_id, COALESCE(live.worker, ''), $8, $9, $3 FROM live),
     counted AS (
-        UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker)
+        UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker),
+    closed AS (
+        UPDATE attempts a SET outcome = 'done', ended = $9, log = $11
+        FROM live WHERE a.task_id = live.id AND a.epoch = $2 AND a.outcome IS NULL)
     UPDATE frames f SET tiles_done = f.tiles_done + 1,
         wall_seconds = f.wall_seconds + $3, cpu_seconds = f.cpu_seconds + $4,
         variance = (f.variance::numeric + $5::text::numeric)::text,
@@ -119,6 +122,7 @@ impl PostgresStore {
                             &by.replica,
                             &by.now,
                             &claim_expires,
+                            &report.log,
                         ],
                     )
                     .await?;

@@ -4,7 +4,7 @@
 use dusk_renderer::ErrorSums;
 use rusqlite::{Connection, OptionalExtension, Params, TransactionBehavior, params};
 
-use super::SqliteQueue;
+use super::{SqliteQueue, attempts};
 use crate::order::preview_order;
 use crate::store::{
     FrameRecord, JobRecord, NewJob, PendingFrame, StoreError, TaskCounts, TileSplit,
@@ -26,7 +26,9 @@ pub(super) fn task_counts(
     Ok(counts)
 }
 
-const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes";
+const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
+    generation, written_generation,
+    EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = frames.job_id AND t.frame = frames.frame AND t.state = 'failed')";
 
 fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
     let variance: String = r.get(7)?;
@@ -43,6 +45,9 @@ fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
             pixels: r.get(8)?,
             passes: r.get(9)?,
         },
+        generation: r.get(10)?,
+        written_generation: r.get(11)?,
+        failed: r.get(12)?,
     })
 }
 
@@ -221,6 +226,7 @@ impl SqliteQueue {
             "'cancelled'",
             "only a queued, running or paused job can be cancelled",
         )?;
+        attempts::close_cancelled(&tx, job, crate::state::now())?;
         tx.execute(
             "UPDATE tasks SET state = 'cancelled', worker = NULL, lease_expires = NULL,
                 epoch = CASE WHEN state = 'leased' THEN epoch + 1 ELSE epoch END

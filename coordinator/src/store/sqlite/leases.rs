@@ -3,7 +3,7 @@
 
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
-use super::SqliteQueue;
+use super::{SqliteQueue, attempts};
 use crate::store::{Lease, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
 
 impl SqliteQueue {
@@ -21,6 +21,7 @@ impl SqliteQueue {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        attempts::close_lapsed(&tx, now)?;
         tx.execute(
             "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
              WHERE state = 'leased' AND lease_expires < ?1",
@@ -75,6 +76,13 @@ impl SqliteQueue {
                     leased_at = ?5, leased_epoch = ?2
                  WHERE id = ?1",
                 params![lease.task, lease.epoch, worker.name, now + seconds, now],
+            )?;
+            attempts::open(
+                &tx,
+                (lease.task, lease.epoch),
+                (lease.job, lease.frame),
+                worker.name,
+                now,
             )?;
             tx.execute(
                 "UPDATE jobs SET state = CASE state WHEN 'queued' THEN 'running' ELSE state END,
@@ -136,11 +144,12 @@ impl SqliteQueue {
     }
 
     /// Gives a live lease back without counting a failure.
-    pub fn release(&mut self, task: i64, epoch: i64) -> Result<(), StoreError> {
+    pub fn release(&mut self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         Self::live(&tx, task, epoch)?;
+        attempts::close(&tx, (task, epoch), "released", now, (None, None))?;
         tx.execute(
             "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL WHERE id = ?1",
             params![task],
@@ -156,12 +165,14 @@ impl SqliteQueue {
         task: i64,
         epoch: i64,
         worker: &str,
-        message: &str,
+        (message, log): (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         let job = Self::live(&tx, task, epoch)?;
+        attempts::close(&tx, (task, epoch), "failed", now, (Some(message), log))?;
         tx.execute(
             "INSERT INTO failures (task_id, job_id, worker) VALUES (?1, ?2, ?3)",
             params![task, job, worker],

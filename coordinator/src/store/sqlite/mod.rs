@@ -8,6 +8,7 @@
 //! stall the async runtime. One coordinator owns the file: at open it drops
 //! the assembly claims its last run left, and finishes those frames itself.
 
+mod attempts;
 mod jobs;
 mod leases;
 mod snapshot;
@@ -23,8 +24,8 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId, WorkerRecord,
+    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget,
+    Waiters, WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "sqlite";
@@ -118,11 +119,17 @@ impl SqliteQueue {
 
     /// Returns expired leases to the queue; how many.
     pub fn expire(&mut self, now: f64) -> Result<usize, StoreError> {
-        Ok(self.db.execute(
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        attempts::close_lapsed(&tx, now)?;
+        let expired = tx.execute(
             "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
              WHERE state = 'leased' AND lease_expires < ?1",
             params![now],
-        )?)
+        )?;
+        tx.commit()?;
+        Ok(expired)
     }
 
     /// Task counts by state over all jobs, and the queue depth.
@@ -374,20 +381,30 @@ impl Store for SqliteStore {
             .await
     }
 
-    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError> {
-        self.freeing(move |q| q.release(task, epoch), |_| 1).await
+    async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError> {
+        self.freeing(move |q| q.release(task, epoch, now), |_| 1)
+            .await
     }
 
-    async fn fail(
+    async fn fail_with_log(
         &self,
         task: i64,
         epoch: i64,
         worker: &str,
-        message: &str,
+        (message, log): (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError> {
         let (worker, message) = (worker.to_owned(), message.to_owned());
-        self.freeing(move |q| q.fail(task, epoch, &worker, &message), |_| 1)
-            .await
+        let log = log.map(str::to_owned);
+        self.freeing(
+            move |q| q.fail(task, epoch, &worker, (&message, log.as_deref()), now),
+            |_| 1,
+        )
+        .await
+    }
+
+    async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError> {
+        self.run(move |q| q.attempts(job, frame)).await
     }
 
     async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
@@ -405,7 +422,7 @@ impl Store for SqliteStore {
         report: &TileReport,
         by: Acceptor<'_>,
     ) -> Result<AcceptedBy, StoreError> {
-        let (report, replica, now) = (*report, by.replica.to_owned(), by.now);
+        let (report, replica, now) = (report.clone(), by.replica.to_owned(), by.now);
         self.run(move |q| {
             q.accept_tile(
                 task,

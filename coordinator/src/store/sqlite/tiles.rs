@@ -4,7 +4,7 @@
 use dusk_renderer::ErrorSums;
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
-use super::SqliteQueue;
+use super::{SqliteQueue, attempts};
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, RECENT_SECONDS,
     Standing, StoreError, TaskPlace, TileReport, UploadTarget,
@@ -137,6 +137,13 @@ impl SqliteQueue {
         tx.execute(
             "UPDATE workers SET tiles_done = tiles_done + 1 WHERE name = ?1",
             params![worker],
+        )?;
+        attempts::close(
+            &tx,
+            (task, epoch),
+            "done",
+            by.now,
+            (None, report.log.as_deref()),
         )?;
         let (variance, pixels, passes, done, total): (String, u64, u32, u32, u32) = tx.query_row(
             "SELECT variance, pixels, passes, tiles_done, tiles_total FROM frames WHERE job_id = ?1 AND frame = ?2",

@@ -1,0 +1,129 @@
+//! Task attempts on SQLite: a row per lease, opened when it is granted and
+//! closed with its outcome by whatever ends it, in the same transaction.
+
+use rusqlite::{Transaction, params};
+
+use super::SqliteQueue;
+use crate::store::{AttemptRecord, Outcome, StoreError, TaskHistory};
+
+/// Opens the attempt of a lease just granted.
+pub(super) fn open(
+    tx: &Transaction<'_>,
+    (task, epoch): (i64, i64),
+    (job, frame): (i64, u32),
+    worker: &str,
+    now: f64,
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "INSERT OR IGNORE INTO attempts (task_id, epoch, job_id, frame, worker, started)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+        params![task, epoch, job, frame, worker, now],
+    )?;
+    Ok(())
+}
+
+/// Closes the open attempt of lease (`task`, `epoch`) with `outcome`.
+pub(super) fn close(
+    tx: &Transaction<'_>,
+    (task, epoch): (i64, i64),
+    outcome: &str,
+    now: f64,
+    (message, log): (Option<&str>, Option<&str>),
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE attempts SET outcome = ?3, ended = ?4, message = ?5, log = ?6
+         WHERE task_id = ?1 AND epoch = ?2 AND outcome IS NULL",
+        params![task, epoch, outcome, now, message, log],
+    )?;
+    Ok(())
+}
+
+/// Closes as `lapsed` the attempts of the leases that ran out by `now`
+/// (before the sweep returns their tasks to the queue).
+pub(super) fn close_lapsed(tx: &Transaction<'_>, now: f64) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE attempts SET outcome = 'lapsed', ended = ?1
+         WHERE outcome IS NULL AND EXISTS (
+            SELECT 1 FROM tasks t WHERE t.id = attempts.task_id AND t.epoch = attempts.epoch
+              AND t.state = 'leased' AND t.lease_expires < ?1)",
+        params![now],
+    )?;
+    Ok(())
+}
+
+/// Closes as `cancelled` the attempts of a job's live leases (before its
+/// cancel fences them).
+pub(super) fn close_cancelled(tx: &Transaction<'_>, job: i64, now: f64) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE attempts SET outcome = 'cancelled', ended = ?2
+         WHERE job_id = ?1 AND outcome IS NULL AND EXISTS (
+            SELECT 1 FROM tasks t WHERE t.id = attempts.task_id AND t.epoch = attempts.epoch
+              AND t.state = 'leased')",
+        params![job, now],
+    )?;
+    Ok(())
+}
+
+impl SqliteQueue {
+    /// A frame's tasks in tile order, each with its attempts.
+    pub fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError> {
+        let mut tasks = self.db.prepare(
+            "SELECT id, x, y, w, h, state, attempts, last_error, epoch FROM tasks
+             WHERE job_id = ?1 AND frame = ?2 ORDER BY y, x",
+        )?;
+        let mut live = Vec::new();
+        let mut histories: Vec<TaskHistory> = tasks
+            .query_map(params![job, frame], |r| {
+                let state: String = r.get(5)?;
+                live.push((state == "leased").then_some(r.get::<_, i64>(8)?));
+                Ok(TaskHistory {
+                    task: r.get(0)?,
+                    index: 0,
+                    rect: [r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?],
+                    state,
+                    failures: r.get(6)?,
+                    last_error: r.get(7)?,
+                    attempts: Vec::new(),
+                })
+            })?
+            .collect::<Result<_, _>>()?;
+        let mut rows = self.db.prepare(
+            "SELECT task_id, epoch, worker, started, ended, outcome, message, log FROM attempts
+             WHERE job_id = ?1 AND frame = ?2 ORDER BY task_id, epoch",
+        )?;
+        let attempts = rows
+            .query_map(params![job, frame], |r| {
+                Ok((
+                    r.get::<_, i64>(0)?,
+                    r.get::<_, i64>(1)?,
+                    r.get::<_, String>(2)?,
+                    r.get::<_, f64>(3)?,
+                    r.get::<_, Option<f64>>(4)?,
+                    r.get::<_, Option<String>>(5)?,
+                    r.get::<_, Option<String>>(6)?,
+                    r.get::<_, Option<String>>(7)?,
+                ))
+            })?
+            .collect::<Result<Vec<_>, _>>()?;
+        for (i, h) in histories.iter_mut().enumerate() {
+            h.index = i;
+            let live_epoch = live[i];
+            h.attempts = attempts
+                .iter()
+                .filter(|a| a.0 == h.task)
+                .map(
+                    |(_, epoch, worker, started, ended, outcome, message, log)| AttemptRecord {
+                        epoch: *epoch,
+                        worker: worker.clone(),
+                        started: *started,
+                        ended: *ended,
+                        outcome: Outcome::of(outcome.as_deref(), live_epoch == Some(*epoch)),
+                        message: message.clone(),
+                        log: log.clone(),
+                    },
+                )
+                .collect();
+        }
+        Ok(histories)
+    }
+}
