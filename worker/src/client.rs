@@ -47,6 +47,11 @@ pub struct Lease {
     pub rect: [u32; 4],
     pub epoch: u64,
     pub lease_seconds: f64,
+    /// The coordinator keeps render logs: send them with the tile or the
+    /// failure (coordinators older than logs leave it out, and would
+    /// refuse the field).
+    #[serde(default)]
+    pub logs: bool,
 }
 
 /// What `POST /v1/lease` answers.
@@ -77,11 +82,13 @@ pub struct Beat {
 pub const FEATURES: &[&str] = &["drain"];
 
 /// What a tile upload reports beside the PNG.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TileReport {
     pub wall_seconds: f64,
     pub cpu_seconds: f64,
     pub error: ErrorSums,
+    /// The render log, sent when the lease asked for logs.
+    pub log: Option<String>,
 }
 
 /// The answer to an accepted tile.
@@ -378,10 +385,13 @@ impl Client {
         task: u64,
         epoch: u64,
         worker: &str,
-        message: &str,
+        (message, log): (&str, Option<&str>),
     ) -> Result<(), ClientError> {
         let path = format!("/v1/tasks/{task}/fail");
-        let body = json!({ "epoch": epoch, "worker": worker, "message": message });
+        let mut body = json!({ "epoch": epoch, "worker": worker, "message": message });
+        if let Some(log) = log {
+            body["log"] = json!(log);
+        }
         self.post_ok(&path, &body)
     }
 
@@ -479,7 +489,11 @@ pub fn tile_query(epoch: u64, r: &TileReport) -> String {
         r.error.variance,
         r.error.pixels,
         r.error.passes
-    )
+    ) + &r
+        .log
+        .as_ref()
+        .and_then(|log| serde_urlencoded::to_string([("log", log)]).ok())
+        .map_or(String::new(), |q| format!("&{q}"))
 }
 
 /// A lease request refused for its `host` or `features` field: the
@@ -574,6 +588,7 @@ mod tests {
                 pixels: 16384,
                 passes: 4,
             },
+            log: None,
         };
         assert_eq!(
             tile_query(3, &report),
@@ -584,10 +599,12 @@ mod tests {
             wall_seconds: f64::NAN,
             cpu_seconds: -1.0,
             error: ErrorSums::default(),
+            log: Some("a b&c=é".into()),
         };
         assert_eq!(
             tile_query(1, &odd),
-            "epoch=1&wall_seconds=0&cpu_seconds=0&variance=0&pixels=0&passes=0"
+            "epoch=1&wall_seconds=0&cpu_seconds=0&variance=0&pixels=0&passes=0\
+             &log=a+b%26c%3D%C3%A9"
         );
     }
 

@@ -17,6 +17,7 @@ mod chain;
 mod client;
 mod failover;
 mod heartbeat;
+mod log;
 mod render;
 mod shutdown;
 mod tls;

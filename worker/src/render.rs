@@ -19,6 +19,7 @@ use dusk_renderer::{PrepareError, PreparedScene, Rect, RenderError};
 
 use crate::assets::AssetError;
 use crate::client::TileReport;
+use crate::log;
 
 /// How many jobs' prepared scenes to keep: the one being rendered and the
 /// one before it (a farm interleaves jobs of equal priority).
@@ -103,12 +104,14 @@ pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
     })
 }
 
-/// Renders `rect` of frame `frame` on `pool` and encodes it as PNG.
+/// Renders `rect` of frame `frame` on `pool` and encodes it as PNG, with
+/// the render log `origin` signs.
 pub fn render(
     job: &Job,
     frame: u32,
     rect: Rect,
     pool: &rayon::ThreadPool,
+    origin: &log::Origin<'_>,
 ) -> Result<Rendered, TaskError> {
     let time = job.scene.frame_time(frame);
     let tile = pool.install(|| job.prepared.render_tile(time, rect, &|_| {}))?;
@@ -120,12 +123,14 @@ pub fn render(
             "samples were NaN or infinite and were written as black (a renderer bug)"
         );
     }
+    let log = log::rendered(origin, frame, time, &tile, &job.prepared.warnings);
     Ok(Rendered {
         png,
         report: TileReport {
             wall_seconds: tile.wall_seconds,
             cpu_seconds: tile.cpu_seconds,
             error: tile.error,
+            log: Some(log),
         },
         time,
     })
@@ -191,6 +196,15 @@ mod tests {
             .unwrap()
     }
 
+    fn origin() -> log::Origin<'static> {
+        log::Origin {
+            worker: "w",
+            build: "b",
+            host: None,
+            threads: 2,
+        }
+    }
+
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("dusk-worker-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -201,15 +215,21 @@ mod tests {
     fn a_tile_renders_to_a_png_of_its_size() {
         let dir = temp_dir("render");
         let job = prepare(minimal(16), &dir).unwrap();
-        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), &pool()).unwrap();
+        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), &pool(), &origin()).unwrap();
         let image = image::load_from_memory(&whole.png).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (16, 16));
         assert_eq!(whole.report.error.pixels, 256);
         assert_eq!(whole.time, job.scene.frame_time(0));
         assert!(whole.report.wall_seconds > 0.0);
+        let log = whole.report.log.as_deref().unwrap();
+        assert!(log.starts_with("w (b, 2 threads)\nframe 0 "), "{log}");
+        assert!(
+            log.contains("tile 16×16 at (0, 0)") && log.contains("rays: 4608 primary"),
+            "{log}"
+        );
 
         // A tile is the same pixels as that part of the whole frame.
-        let part = render(&job, 0, Rect::new(8, 12, 8, 4), &pool()).unwrap();
+        let part = render(&job, 0, Rect::new(8, 12, 8, 4), &pool(), &origin()).unwrap();
         let part = image::load_from_memory(&part.png).unwrap().to_rgb8();
         assert_eq!(part.dimensions(), (8, 4));
         let crop = image::imageops::crop_imm(&image, 8, 12, 8, 4).to_image();
@@ -219,7 +239,7 @@ mod tests {
     #[test]
     fn a_tile_outside_the_frame_is_the_jobs_fault() {
         let job = prepare(minimal(16), &temp_dir("outside")).unwrap();
-        let err = render(&job, 0, Rect::new(8, 8, 16, 16), &pool()).unwrap_err();
+        let err = render(&job, 0, Rect::new(8, 8, 16, 16), &pool(), &origin()).unwrap_err();
         assert!(matches!(err, TaskError::Render(_)), "{err}");
         assert!(err.to_string().contains("16×16 frame"), "{err}");
     }

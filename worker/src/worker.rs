@@ -36,6 +36,7 @@ use crate::backoff::Backoff;
 use crate::chain::full_message;
 use crate::client::{Client, ClientError, Lease, LeaseAnswer};
 use crate::heartbeat::Heartbeat;
+use crate::log;
 use crate::render::{self, Job, Rendered, SceneCache, TaskError};
 use crate::shutdown::{Current, Shutdown};
 
@@ -199,7 +200,8 @@ impl Worker {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
-            render::render(&job, lease.frame, rect, &self.pool).map_err(Problem::Job)
+            render::render(&job, lease.frame, rect, &self.pool, &self.origin())
+                .map_err(Problem::Job)
         });
         let worked = match rendered {
             _ if beat.lost() => {
@@ -340,7 +342,14 @@ impl Worker {
     /// heartbeat refused after a coordinator restart may mean the tile went
     /// in just before it.
     fn upload(&self, lease: &Lease, rect: Rect, tile: Rendered, started: Instant) {
-        let Rendered { png, report, time } = tile;
+        let Rendered {
+            png,
+            mut report,
+            time,
+        } = tile;
+        if !lease.logs {
+            report.log = None;
+        }
         let result = retry(
             UPLOAD_ATTEMPTS,
             || false,
@@ -385,12 +394,19 @@ impl Worker {
             frame = lease.frame,
             "task failed: {message}"
         );
+        let log = lease
+            .logs
+            .then(|| log::failed(&self.origin(), lease.frame, lease.time, message));
         let reported = retry(
             ATTEMPTS,
             || false,
             || {
-                self.client
-                    .fail(lease.task, lease.epoch, &self.name, message)
+                self.client.fail(
+                    lease.task,
+                    lease.epoch,
+                    &self.name,
+                    (message, log.as_deref()),
+                )
             },
         );
         match reported {
@@ -403,6 +419,16 @@ impl Worker {
                 "cannot report the failure ({}); the lease will expire",
                 full_message(&e)
             ),
+        }
+    }
+
+    /// Who renders, for the render logs.
+    fn origin(&self) -> log::Origin<'_> {
+        log::Origin {
+            worker: &self.name,
+            build: &self.build,
+            host: self.host.as_deref(),
+            threads: self.pool.current_num_threads(),
         }
     }
 
