@@ -31,6 +31,7 @@ from typing import Any, NoReturn, TextIO
 
 from . import config
 from ._version import __version__
+from .cli_frames import COMMANDS as FRAME_COMMANDS
 from .cli_workers import COMMANDS as WORKER_COMMANDS
 from .client import Client, Job, format_seconds
 from .errors import DuskError
@@ -755,7 +756,7 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
         cmd_delete,
     ),
 ]
-COMMANDS += WORKER_COMMANDS
+COMMANDS += FRAME_COMMANDS + WORKER_COMMANDS
 
 
 # ------------------------------------------------------------- formatting
@@ -823,6 +824,8 @@ def format_status(status: JobStatus) -> str:
 def _frame_state(frame: FrameStatus) -> str:
     if frame.done:
         return "done"
+    if frame.state in ("failed", "cancelled"):
+        return frame.state
     if frame.tiles_done and frame.tiles_total:
         return f"{frame.tiles_done}/{frame.tiles_total} tiles"
     return "pending"

@@ -27,7 +27,7 @@ from .assets import find_assets, upload_missing
 from .config import coordinator_urls, require_token, resolve
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .http import Transport, describe
-from .models import FrameStatus, JobStatus, WorkerStatus
+from .models import FrameAttempts, FrameStatus, JobStatus, WorkerStatus
 from .scene import Scene, SceneError
 from .scenes import load_scene
 from .text import noun, plural, printable
@@ -468,6 +468,27 @@ class Job:
     def resume(self) -> JobStatus:
         """Let a paused job run again."""
         return self._update(self.client.http.json("POST", f"{self._route}/resume"))
+
+    def attempts(self, frame: int) -> FrameAttempts:
+        """A frame's tasks, each with every attempt at it: worker, start and
+        end, outcome, failure message and render log."""
+        return FrameAttempts.from_json(
+            self.client.http.json("GET", f"{self._route}/frames/{frame}/attempts")
+        )
+
+    def requeue(self, frames: Frames) -> dict[str, Any]:
+        """Render ``frames`` (a list such as ``"3,10-12"`` or numbers) again,
+        in any job state; each frame's old image is served until its new one
+        is complete. The answer names the frames and, when no connected
+        worker can take them, says why (``warning``)."""
+        answer = self.client.http.json(
+            "POST", f"{self._route}/requeue", json={"frames": frame_list(frames)}
+        )
+        if not isinstance(answer, dict):
+            raise DuskError(
+                None, "bad_response", "requeue: the answer is not an object"
+            )
+        return answer
 
     def retry(self) -> JobStatus:
         """Queue a failed or cancelled job's unfinished tasks again."""

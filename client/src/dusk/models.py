@@ -59,6 +59,11 @@ class FrameStatus:
     tiles_done: int | None = None
     tiles_total: int | None = None
     """Tile counts, when the coordinator sends them (not in API.md v1)."""
+    state: str | None = None
+    """``done``, ``rendering``, ``pending``, ``failed`` or ``cancelled``
+    (coordinators before attempts leave it out)."""
+    generation: int = 0
+    """How many times the frame was requeued."""
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> FrameStatus:
@@ -72,6 +77,8 @@ class FrameStatus:
             url=data.get("url"),
             tiles_done=_opt_int(data.get("tiles_done")),
             tiles_total=_opt_int(data.get("tiles_total")),
+            state=data.get("state"),
+            generation=int(data.get("generation") or 0),
         )
 
 
@@ -249,4 +256,94 @@ class WorkerStatus:
                 None,
                 "bad_response",
                 f"the coordinator sent a worker this client cannot read: {err!r}",
+            ) from err
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One lease of a task: who rendered, when, and what became of it.
+
+    ``outcome`` is ``running``, ``done``, ``failed``, ``released`` (the worker
+    gave it back), ``lapsed`` (its lease ran out) or ``cancelled``; ``log`` is
+    the worker's render log, if it sent one.
+    """
+
+    attempt: int
+    worker: str
+    started: float
+    outcome: str
+    ended: float | None = None
+    seconds: float | None = None
+    message: str | None = None
+    log: str | None = None
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Attempt:
+        return cls(
+            attempt=int(data["attempt"]),
+            worker=str(data["worker"]),
+            started=float(data["started"]),
+            outcome=str(data["outcome"]),
+            ended=_opt_float(data.get("ended")),
+            seconds=_opt_float(data.get("seconds")),
+            message=data.get("message"),
+            log=data.get("log"),
+        )
+
+
+@dataclass(frozen=True)
+class TaskAttempts:
+    """A task of a frame (``tile`` is its index, row-major from the top left,
+    from 0) with every attempt at it, oldest first."""
+
+    task: int
+    tile: int
+    rect: tuple[int, int, int, int]
+    state: str
+    failures: int
+    last_error: str | None
+    attempts: tuple[Attempt, ...]
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> TaskAttempts:
+        x, y, w, h = (int(v) for v in data["rect"])
+        return cls(
+            task=int(data["task"]),
+            tile=int(data["tile"]),
+            rect=(x, y, w, h),
+            state=str(data["state"]),
+            failures=int(data.get("failures", 0)),
+            last_error=data.get("last_error"),
+            attempts=tuple(Attempt.from_json(a) for a in data.get("attempts") or ()),
+        )
+
+
+@dataclass(frozen=True)
+class FrameAttempts:
+    """A frame's tasks and attempts (``GET .../frames/{frame}/attempts``)."""
+
+    job: int
+    frame: int
+    time: float | None
+    state: str
+    tasks: tuple[TaskAttempts, ...]
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_json(cls, data: Any) -> FrameAttempts:
+        """Parse the answer; a shape the client cannot use is a DuskError."""
+        try:
+            return cls(
+                job=int(data["job"]),
+                frame=int(data["frame"]),
+                time=_opt_float(data.get("time")),
+                state=str(data["state"]),
+                tasks=tuple(TaskAttempts.from_json(t) for t in data["tasks"]),
+                raw=data,
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            raise DuskError(
+                None,
+                "bad_response",
+                f"the coordinator sent attempts this client cannot read: {err!r}",
             ) from err
