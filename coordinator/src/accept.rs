@@ -25,13 +25,15 @@ use crate::assembly::{Canvas, decode_tile};
 use crate::error::ApiError;
 use crate::objects::keys;
 use crate::state::{Shared, now};
-use crate::store::{Acceptor, Standing, StoreError, TileReport, UploadTarget};
+use crate::store::{Acceptor, PendingFrame, Standing, StoreError, TileReport, UploadTarget};
 
 /// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
 pub struct FinishFrame {
     pub job: i64,
     pub frame: u32,
+    /// The frame's generation whose tiles these are.
+    pub generation: i64,
     canvas: Canvas,
 }
 
@@ -80,7 +82,10 @@ pub async fn accept_tile(
         Standing::Stale => return Err(StoreError::Stale { task, epoch }.into()),
     }
     s.objects
-        .put(&keys::tile(place.job, place.frame, task, epoch), png)
+        .put(
+            &keys::tile(place.job, place.frame, place.generation, task, epoch),
+            png,
+        )
         .await?;
     let by = Acceptor {
         replica: &s.replica,
@@ -99,7 +104,7 @@ pub async fn accept_tile(
     let canvas = s.assembler.place(
         (place.job, place.frame),
         place.size,
-        (task, place.rect),
+        (task, epoch, place.rect),
         &rgb,
         complete,
     );
@@ -107,6 +112,7 @@ pub async fn accept_tile(
         finish: canvas.map(|canvas| FinishFrame {
             job: place.job,
             frame: place.frame,
+            generation: place.generation,
             canvas,
         }),
     })
@@ -115,12 +121,18 @@ pub async fn accept_tile(
 impl FinishFrame {
     /// A frame to finish from its stored tiles (after a restart or on
     /// another replica), using this replica's canvas if it has one.
-    pub fn pending(s: &Shared, job: i64, frame: u32, (width, height): (u32, u32)) -> Self {
+    pub fn pending(s: &Shared, p: &PendingFrame) -> Self {
+        let (width, height) = p.size;
         let canvas = s
             .assembler
-            .take(job, frame)
+            .take(p.job, p.frame)
             .unwrap_or_else(|| Canvas::blank(width, height));
-        Self { job, frame, canvas }
+        Self {
+            job: p.job,
+            frame: p.frame,
+            generation: p.generation,
+            canvas,
+        }
     }
 
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
@@ -129,21 +141,32 @@ impl FinishFrame {
     /// already gone) finds the frame stored and goes on from there, so a
     /// written frame never leaves tiles behind.
     pub async fn run(self, s: &Shared) -> Result<(), ApiError> {
-        let Self { job, frame, canvas } = self;
-        let key = keys::frame(job, frame);
+        let Self {
+            job,
+            frame,
+            generation,
+            canvas,
+        } = self;
+        let key = keys::frame(job, frame, generation);
         let mut legacy = Vec::new();
         if !s.objects.exists(&key).await? {
-            let png = assemble(s, job, frame, canvas, &mut legacy).await?;
+            let png = assemble(s, (job, frame, generation), canvas, &mut legacy).await?;
             s.objects.put(&key, png.into()).await?;
         }
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, frame))
+            .delete_prefix(&keys::frame_tiles(job, frame, generation))
             .await?;
         for old in legacy {
             s.objects.delete(&old).await?;
         }
-        s.store.mark_written(job, frame).await?;
-        tracing::info!(job, frame, "frame written");
+        s.store.mark_written(job, frame, generation).await?;
+        if generation > 0 {
+            // The image of the generation before, no longer served.
+            s.objects
+                .delete(&keys::frame(job, frame, generation - 1))
+                .await?;
+        }
+        tracing::info!(job, frame, generation, "frame written");
         Ok(())
     }
 }
@@ -152,16 +175,15 @@ impl FinishFrame {
 /// objects) and encodes it; `legacy` gets the old-style keys it read.
 async fn assemble(
     s: &Shared,
-    job: i64,
-    frame: u32,
+    (job, frame, generation): (i64, u32, i64),
     mut canvas: Canvas,
     legacy: &mut Vec<String>,
 ) -> Result<Vec<u8>, ApiError> {
     for tile in s.store.done_tiles(job, frame).await? {
-        if canvas.placed.contains(&tile.task) {
+        if canvas.placed.contains(&(tile.task, tile.epoch)) {
             continue;
         }
-        let key = keys::tile(job, frame, tile.task, tile.epoch);
+        let key = keys::tile(job, frame, generation, tile.task, tile.epoch);
         let png = match s.objects.get(&key).await? {
             Some(png) => png,
             // Accepted by a coordinator from before tiles were keyed by
@@ -177,7 +199,7 @@ async fn assemble(
         };
         let [_, _, w, h] = tile.rect;
         let rgb = cpu(move || decode_tile(&png, w, h)).await?;
-        canvas.place(tile.task, tile.rect, &rgb);
+        canvas.place((tile.task, tile.epoch), tile.rect, &rgb);
     }
     cpu(move || canvas.encode()).await
 }
@@ -193,9 +215,7 @@ pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiErro
         .claim_pending_frames(&s.replica, now(), starting)
         .await?;
     for p in &pending {
-        FinishFrame::pending(s, p.job, p.frame, p.size)
-            .run(s)
-            .await?;
+        FinishFrame::pending(s, p).run(s).await?;
     }
     Ok(pending.len())
 }
@@ -247,7 +267,7 @@ mod tests {
         while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
             let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
             s.objects
-                .put(&keys::tile(id, 0, l.task, l.epoch), png.into())
+                .put(&keys::tile(id, 0, 0, l.task, l.epoch), png.into())
                 .await
                 .unwrap();
             let report = TileReport {
@@ -272,12 +292,17 @@ mod tests {
     async fn a_frame_left_unwritten_is_finished_and_its_tiles_deleted() {
         let (s, job) = farm("unwritten").await;
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
-        let png = s.objects.get(&keys::frame(job, 0)).await.unwrap().unwrap();
+        let png = s
+            .objects
+            .get(&keys::frame(job, 0, 0))
+            .await
+            .unwrap()
+            .unwrap();
         let expected = dusk_renderer::film::encode_png(32, 16, &[7; 32 * 16 * 3]).unwrap();
         assert!(png[..] == expected[..]);
         assert!(
             s.objects
-                .list(&keys::frame_tiles(job, 0))
+                .list(&keys::frame_tiles(job, 0, 0))
                 .await
                 .unwrap()
                 .is_empty()
@@ -291,16 +316,16 @@ mod tests {
         // The run before stored the frame and deleted the tiles, then died.
         let frame = Bytes::from_static(b"the frame as stored");
         s.objects
-            .put(&keys::frame(job, 0), frame.clone())
+            .put(&keys::frame(job, 0, 0), frame.clone())
             .await
             .unwrap();
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, 0))
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
             .await
             .unwrap();
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         assert_eq!(
-            s.objects.get(&keys::frame(job, 0)).await.unwrap(),
+            s.objects.get(&keys::frame(job, 0, 0)).await.unwrap(),
             Some(frame)
         );
         assert!(s.store.frame(job, 0).await.unwrap().unwrap().written);
@@ -311,7 +336,7 @@ mod tests {
     async fn lost_tiles_of_an_unstored_frame_are_an_error_not_a_black_frame() {
         let (s, job) = farm("lost").await;
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, 0))
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
             .await
             .unwrap();
         let e = finish_pending(&s, false).await.unwrap_err();

@@ -20,14 +20,15 @@ use crate::error::ApiError;
 /// replica finishes it).
 const MAX_CANVASES: usize = 16;
 
-/// A frame being assembled: 8-bit sRGB, row-major, and which tasks' tiles
-/// it holds.
+/// A frame being assembled: 8-bit sRGB, row-major, and which tiles it
+/// holds, by task and lease epoch (a requeued frame's tiles come under new
+/// epochs, so a canvas left from the generation before is painted over).
 #[derive(Debug)]
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
     pub rgb: Vec<u8>,
-    pub placed: BTreeSet<i64>,
+    pub placed: BTreeSet<(i64, i64)>,
 }
 
 impl Canvas {
@@ -41,16 +42,16 @@ impl Canvas {
         }
     }
 
-    /// Copies task `task`'s tile to its place (the rect lies inside the
-    /// frame: tasks are made from the frame's size).
-    pub fn place(&mut self, task: i64, rect: [u32; 4], rgb: &[u8]) {
+    /// Copies the tile of `task` under lease `epoch` to its place (the
+    /// rect lies inside the frame: tasks are made from the frame's size).
+    pub fn place(&mut self, (task, epoch): (i64, i64), rect: [u32; 4], rgb: &[u8]) {
         let [x, y, w, _] = rect.map(|v| v as usize);
         let row = w * 3;
         for (i, line) in rgb.chunks_exact(row).enumerate() {
             let start = ((y + i) * self.width as usize + x) * 3;
             self.rgb[start..start + row].copy_from_slice(line);
         }
-        self.placed.insert(task);
+        self.placed.insert((task, epoch));
     }
 
     /// The frame as PNG bytes.
@@ -93,14 +94,14 @@ impl Assembler {
         self.canvases.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Places task `task`'s tile into its frame's canvas. Returns the
+    /// Places the tile of `task` under lease `epoch` into its frame's canvas. Returns the
     /// canvas, taken out of the cache, when `complete` (the frame's last
     /// tile): the caller fills in what it lacks and writes the frame.
     pub fn place(
         &self,
         (job, frame): (i64, u32),
         (width, height): (u32, u32),
-        (task, rect): (i64, [u32; 4]),
+        (task, epoch, rect): (i64, i64, [u32; 4]),
         rgb: &[u8],
         complete: bool,
     ) -> Option<Canvas> {
@@ -112,7 +113,7 @@ impl Assembler {
             .entry((job, frame))
             .or_insert_with(|| (tick, Canvas::blank(width, height)));
         entry.0 = tick;
-        entry.1.place(task, rect, rgb);
+        entry.1.place((task, epoch), rect, rgb);
         if complete {
             return canvases.remove(&(job, frame)).map(|(_, c)| c);
         }
@@ -182,17 +183,20 @@ mod tests {
     fn tiles_land_where_they_belong() {
         let a = Assembler::default();
         assert!(
-            a.place((1, 0), (3, 2), (7, [1, 0, 2, 2]), &[9; 12], false)
+            a.place((1, 0), (3, 2), (7, 1, [1, 0, 2, 2]), &[9; 12], false)
                 .is_none()
         );
         let frame = a
-            .place((1, 0), (3, 2), (8, [0, 0, 1, 2]), &[5; 6], true)
+            .place((1, 0), (3, 2), (8, 1, [0, 0, 1, 2]), &[5; 6], true)
             .unwrap();
         assert_eq!(
             frame.rgb,
             [5, 5, 5, 9, 9, 9, 9, 9, 9, 5, 5, 5, 9, 9, 9, 9, 9, 9]
         );
-        assert_eq!(frame.placed.into_iter().collect::<Vec<_>>(), [7, 8]);
+        assert_eq!(
+            frame.placed.into_iter().collect::<Vec<_>>(),
+            [(7, 1), (8, 1)]
+        );
         assert!(a.is_empty());
     }
 
@@ -203,7 +207,7 @@ mod tests {
             a.place(
                 (1, frame),
                 (1, 1),
-                (i64::from(frame), [0, 0, 1, 1]),
+                (i64::from(frame), 1, [0, 0, 1, 1]),
                 &[1; 3],
                 false,
             );

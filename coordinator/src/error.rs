@@ -91,9 +91,10 @@ impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e {
             StoreError::Stale { .. } => Self::StaleLease(e.to_string()),
-            StoreError::NoSuchJob(_) | StoreError::NoSuchTask(_) | StoreError::NoSuchWorker(_) => {
-                Self::NotFound(e.to_string())
-            }
+            StoreError::NoSuchJob(_)
+            | StoreError::NoSuchTask(_)
+            | StoreError::NoSuchWorker(_)
+            | StoreError::NoSuchFrame { .. } => Self::NotFound(e.to_string()),
             StoreError::EmptyJob(_) => Self::BadFrames(e.to_string()),
             StoreError::WrongState { .. } => Self::Conflict(e.to_string()),
             StoreError::Unavailable { .. } => Self::Unavailable(e.to_string()),

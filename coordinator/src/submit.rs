@@ -128,6 +128,26 @@ impl PreparedJob {
     }
 }
 
+/// A frame list given after submission (`dusk requeue --frames`): its
+/// frames in order. The job decides which exist; numbers are bounded so
+/// that a list cannot expand past ten times `max_frames`.
+pub fn parse_frame_list(list: &str, max_frames: usize) -> Result<Vec<u32>, String> {
+    let bound = u32::try_from(max_frames)
+        .unwrap_or(u32::MAX)
+        .saturating_mul(10);
+    let frames = FrameList::parse(list, bound).map_err(|e| e.to_string())?.0;
+    if frames.is_empty() {
+        return Err("the list is empty".into());
+    }
+    if frames.len() > max_frames {
+        return Err(format!(
+            "{} frames, the limit is {max_frames}",
+            frames.len()
+        ));
+    }
+    Ok(frames)
+}
+
 /// Turns a request into the job to queue.
 pub fn prepare_job(
     request: JobRequest,

@@ -53,14 +53,20 @@ pub mod keys {
         format!("jobs/{job}/")
     }
 
-    /// The tiles of a frame in progress.
-    pub fn frame_tiles(job: i64, frame: u32) -> String {
-        format!("jobs/{job}/tiles/{frame:04}/")
+    /// The tiles of a frame in progress, of its `generation` (a requeued
+    /// frame's tiles go in a folder of their own, so a late finish of the
+    /// generation before, which deletes its folder, cannot touch them;
+    /// generation 0 keeps the name it always had).
+    pub fn frame_tiles(job: i64, frame: u32, generation: i64) -> String {
+        match generation {
+            0 => format!("jobs/{job}/tiles/{frame:04}/"),
+            g => format!("jobs/{job}/tiles/{frame:04}-g{g}/"),
+        }
     }
 
     /// A tile, as uploaded under lease `epoch`.
-    pub fn tile(job: i64, frame: u32, task: i64, epoch: i64) -> String {
-        format!("{}{task}-{epoch}.png", frame_tiles(job, frame))
+    pub fn tile(job: i64, frame: u32, generation: i64, task: i64, epoch: i64) -> String {
+        format!("{}{task}-{epoch}.png", frame_tiles(job, frame, generation))
     }
 
     /// A tile as a coordinator from before per-frame tile folders stored
@@ -69,9 +75,13 @@ pub mod keys {
         format!("jobs/{job}/tiles/{task}.png")
     }
 
-    /// An assembled frame.
-    pub fn frame(job: i64, frame: u32) -> String {
-        format!("jobs/{job}/frames/{frame:04}.png")
+    /// An assembled frame of `generation` (each requeue's image has its
+    /// own key, so the one before is served until the new one is stored).
+    pub fn frame(job: i64, frame: u32, generation: i64) -> String {
+        match generation {
+            0 => format!("jobs/{job}/frames/{frame:04}.png"),
+            g => format!("jobs/{job}/frames/{frame:04}-g{g}.png"),
+        }
     }
 }
 
@@ -203,9 +213,15 @@ mod tests {
 
     #[test]
     fn keys_are_deterministic_and_nested() {
-        assert_eq!(keys::frame(3, 7), "jobs/3/frames/0007.png");
-        assert_eq!(keys::tile(3, 7, 41, 2), "jobs/3/tiles/0007/41-2.png");
-        assert!(keys::tile(3, 7, 41, 2).starts_with(&keys::frame_tiles(3, 7)));
-        assert!(keys::frame_tiles(3, 7).starts_with(&keys::job(3)));
+        assert_eq!(keys::frame(3, 7, 0), "jobs/3/frames/0007.png");
+        assert_eq!(keys::frame(3, 7, 2), "jobs/3/frames/0007-g2.png");
+        assert_eq!(keys::tile(3, 7, 0, 41, 2), "jobs/3/tiles/0007/41-2.png");
+        assert_eq!(keys::tile(3, 7, 1, 41, 2), "jobs/3/tiles/0007-g1/41-2.png");
+        for g in [0, 1] {
+            assert!(keys::tile(3, 7, g, 41, 2).starts_with(&keys::frame_tiles(3, 7, g)));
+            assert!(keys::frame_tiles(3, 7, g).starts_with(&keys::job(3)));
+        }
+        // One generation's folder is not a prefix of another's.
+        assert!(!keys::frame_tiles(3, 7, 1).starts_with(&keys::frame_tiles(3, 7, 0)));
     }
 }

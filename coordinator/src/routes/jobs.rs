@@ -14,7 +14,7 @@ use crate::error::ApiError;
 use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
 use crate::store::{JobRecord, WorkerBuilds};
-use crate::submit::{JobRequest, prepare_job};
+use crate::submit::{JobRequest, parse_frame_list, prepare_job};
 
 /// The job's full view.
 async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
@@ -160,6 +160,56 @@ pub async fn retry(
     Ok(Json(job_view(&state, id).await?))
 }
 
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Requeue {
+    /// A frame list, as in a submission (`3,10-12`).
+    frames: String,
+}
+
+/// Renders frames of a job again, in any state; says so plainly when no
+/// worker that could take them has asked for work lately.
+pub async fn requeue(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(raw): Path<String>,
+    headers: HeaderMap,
+    raw_body: Body,
+) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", &raw)?;
+    let request: Requeue = body::json(&headers, raw_body, 64 << 10).await?;
+    let record = state.store.job(id).await?;
+    let frames = parse_frame_list(&request.frames, state.settings.jobs.max_frames)
+        .map_err(|why| ApiError::BadFrames(format!("frames: {why}")))?;
+    let queued = state.store.requeue(id, &frames, now()).await?;
+    tracing::info!(job = id, frames = ?frames, tasks = queued, "frames queued again");
+    let record = state.store.job(id).await.unwrap_or(record);
+    let live = live(&state, &record).await?;
+    let warning = requeue_warning(&record, &live.workers);
+    Ok(Json(json!({
+        "job": id,
+        "frames": frames,
+        "tasks_queued": queued,
+        "state": record.state,
+        "warning": warning,
+    })))
+}
+
+/// Why requeued frames will wait, if no worker that could take them has
+/// asked for work in the last minute.
+fn requeue_warning(record: &JobRecord, workers: &WorkerBuilds) -> Option<String> {
+    if workers.compatible > 0 {
+        return None;
+    }
+    Some(match &record.build {
+        Some(build) => format!(
+            "no connected worker runs this job's renderer build ({build}), so the frames wait \
+             until one does: start a worker of that build, or submit the scene again as a new job"
+        ),
+        None => "no connected worker can take this job's tasks; the frames wait for one".into(),
+    })
+}
+
 pub async fn delete(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -186,15 +236,17 @@ pub async fn frame(
         .frame(id, number)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("job {id} has no frame {number}")))?;
-    if !record.written {
+    // The newest generation stored: a requeued frame's image of the
+    // generation before is served until the new one is written.
+    let Some(generation) = record.written_generation.or(record.written.then_some(0)) else {
         return Err(ApiError::Conflict(format!(
             "frame {number} of job {id} is not finished ({} of {} tiles)",
             record.tiles_done, record.tiles_total
         )));
-    }
+    };
     let bytes = state
         .objects
-        .get(&keys::frame(id, number))
+        .get(&keys::frame(id, number, generation))
         .await?
         .ok_or_else(|| {
             ApiError::Internal(format!(

@@ -98,6 +98,8 @@ pub enum StoreError {
     NoSuchTask(i64),
     #[error("no worker {0:?} has asked for work")]
     NoSuchWorker(String),
+    #[error("job {job} has no frame {frame}")]
+    NoSuchFrame { job: i64, frame: u32 },
     #[error("job {0} has no frames")]
     EmptyJob(String),
     #[error("job {job} is {state}: {why}")]
@@ -245,9 +247,19 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         now: f64,
         own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError>;
-    /// Records that a frame's image is stored; the job is done when its
-    /// last frame is.
-    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError>;
+    /// Records that generation `generation` of a frame's image is stored
+    /// (nothing, if a requeue has replaced that generation); the job ends
+    /// when no frame is left that can still be done (`done` when all are
+    /// written).
+    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError>;
+    /// Renders `frames` of a job again, in any job state, under a new
+    /// generation each: their tasks are queued afresh (live leases fenced,
+    /// failures and attempt counts forgotten) and the job runs again (a
+    /// paused one stays paused); the frame's image of the generation before
+    /// stays served until the new one is written. How many tasks were
+    /// queued; [`StoreError::NoSuchFrame`] for a frame the job lacks (and
+    /// then nothing changes).
+    async fn requeue(&self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError>;
 
     /// Task counts by state over all jobs, and tasks queued in runnable
     /// jobs (the queue depth).

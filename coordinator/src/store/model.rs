@@ -497,6 +497,8 @@ pub struct TaskPlace {
     pub rect: [u32; 4],
     /// The frame's width and height.
     pub size: (u32, u32),
+    /// The frame's generation (how many times it was requeued).
+    pub generation: i64,
 }
 
 /// How a lease stands on its task when a tile is uploaded under it.
@@ -534,6 +536,7 @@ pub struct PendingFrame {
     pub job: i64,
     pub frame: u32,
     pub size: (u32, u32),
+    pub generation: i64,
 }
 
 /// Workers heard from recently, by whether they can take a job's tasks.

@@ -121,6 +121,7 @@ on_both_stores!(
     workers_are_listed_with_their_task_and_counts_in_pages,
     a_worker_asked_to_drain_is_told_so_and_then_shown_offline,
     every_lease_leaves_an_attempt_with_its_outcome_and_log,
+    a_requeued_frame_renders_again_under_a_new_generation,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -265,7 +266,7 @@ async fn stale_epochs_are_refused_and_nothing_is_accepted_twice(db: Db) {
         "the expired lease did not deliver it"
     );
     assert_eq!(q.job(j).await.unwrap().state, "running", "until written");
-    q.mark_written(j, 0).await.unwrap();
+    q.mark_written(j, 0, 0).await.unwrap();
     assert_eq!(q.job(j).await.unwrap().state, "done");
     assert!(lease(q, "w", 7.0, 5.0).await.is_none());
 }
@@ -399,7 +400,7 @@ async fn a_paused_job_leases_nothing_and_its_leases_finish(db: Db) {
     );
     let accepted = complete(q, first.task, first.epoch).await.unwrap();
     assert!(accepted.frame_complete);
-    q.mark_written(j, first.frame).await.unwrap();
+    q.mark_written(j, first.frame, 0).await.unwrap();
     assert_eq!(q.job(j).await.unwrap().state, "paused");
     q.resume(j).await.unwrap();
     assert_eq!(q.job(j).await.unwrap().state, "running");
@@ -411,7 +412,7 @@ async fn a_paused_job_leases_nothing_and_its_leases_finish(db: Db) {
     while let Some(next) = lease(q, "w", 3.0, 10.0).await {
         frames.push(next.frame);
         complete(q, next.task, next.epoch).await.unwrap();
-        q.mark_written(j, next.frame).await.unwrap();
+        q.mark_written(j, next.frame, 0).await.unwrap();
     }
     frames.sort_unstable();
     assert_eq!(frames, [0, 1, 2], "each frame once, nothing lost");
@@ -634,7 +635,8 @@ async fn the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over(db: Db)
         vec![PendingFrame {
             job: j,
             frame: first.frame,
-            size: (100, 60)
+            size: (100, 60),
+            generation: 0,
         }]
     );
     assert!(
@@ -643,7 +645,7 @@ async fn the_last_tile_claims_the_frame_and_a_lapsed_claim_is_taken_over(db: Db)
             .unwrap()
             .is_empty()
     );
-    q.mark_written(j, first.frame).await.unwrap();
+    q.mark_written(j, first.frame, 0).await.unwrap();
     let much_later = late + 10.0 * ASSEMBLY_CLAIM_SECONDS;
     assert!(
         q.claim_pending_frames("r3", much_later, false)
@@ -1203,4 +1205,99 @@ async fn every_lease_leaves_an_attempt_with_its_outcome_and_log(db: Db) {
     );
     assert!(cancelled.attempts.last().unwrap().ended.is_some());
     assert!(q.attempts(id, 7).await.unwrap().is_empty());
+}
+
+/// Leases and accepts every task `worker` can get; the last accepted
+/// frame's claim goes to replica `r`.
+async fn render_all(q: &dyn Store, worker: &str, now: f64) -> usize {
+    let mut n = 0;
+    while let Some(l) = q.lease(w(worker), now, 10.0).await.unwrap().task() {
+        q.accept_tile(l.task, l.epoch, &report(), Acceptor { replica: "r", now })
+            .await
+            .unwrap();
+        n += 1;
+    }
+    n
+}
+
+async fn a_requeued_frame_renders_again_under_a_new_generation(db: Db) {
+    let q = db.open().await;
+    let j = create(&*q, &job(3, TileSplit::Tiles(50))).await;
+    assert_eq!(render_all(&*q, "a", 1.0).await, 12);
+    for f in 0..3 {
+        q.mark_written(j, f, 0).await.unwrap();
+    }
+    assert_eq!(q.job(j).await.unwrap().state, "done");
+
+    assert!(matches!(
+        q.requeue(j, &[1, 9], 2.0).await,
+        Err(StoreError::NoSuchFrame { frame: 9, .. })
+    ));
+    assert_eq!(
+        q.frame(j, 1).await.unwrap().unwrap().generation,
+        0,
+        "nothing changed"
+    );
+    assert_eq!(q.requeue(j, &[1], 2.0).await.unwrap(), 4);
+    let record = q.job(j).await.unwrap();
+    assert_eq!(
+        (
+            record.state.as_str(),
+            record.tasks.queued,
+            record.frames_done
+        ),
+        ("running", 4, 2)
+    );
+    let f = q.frame(j, 1).await.unwrap().unwrap();
+    assert_eq!(
+        (f.generation, f.written, f.written_generation),
+        (1, false, Some(0))
+    );
+    assert_eq!((f.tiles_done, f.error.pixels), (0, 0));
+
+    // Rendered again: the frame's claim is of generation 1, a late finish
+    // of generation 0 changes nothing, and generation 1 ends the job.
+    assert_eq!(render_all(&*q, "b", 30.0).await, 4);
+    let pending = q.claim_pending_frames("s", 100.0, false).await.unwrap();
+    assert_eq!(
+        pending
+            .iter()
+            .map(|p| (p.frame, p.generation))
+            .collect::<Vec<_>>(),
+        [(1, 1)]
+    );
+    q.mark_written(j, 1, 0).await.unwrap();
+    assert!(!q.frame(j, 1).await.unwrap().unwrap().written);
+    assert_eq!(q.job(j).await.unwrap().state, "running");
+    q.mark_written(j, 1, 1).await.unwrap();
+    let f = q.frame(j, 1).await.unwrap().unwrap();
+    assert_eq!((f.written, f.written_generation), (true, Some(1)));
+    assert_eq!(q.job(j).await.unwrap().state, "done");
+
+    // A failed job: requeueing the failed frame lets it finish done; a
+    // failed job whose requeued frame is done but another still failed
+    // ends failed again.
+    let k = create(&*q, &job(2, TileSplit::Frame)).await;
+    for worker in ["x", "y", "z"] {
+        let l = q
+            .lease(w(worker), 200.0, 10.0)
+            .await
+            .unwrap()
+            .task()
+            .unwrap();
+        assert_eq!(l.frame, 0);
+        q.fail(l.task, l.epoch, worker, "bad").await.unwrap();
+    }
+    assert_eq!(q.job(k).await.unwrap().state, "failed");
+    q.requeue(k, &[1], 201.0).await.unwrap();
+    assert_eq!(render_all(&*q, "b", 202.0).await, 1);
+    q.mark_written(k, 1, 1).await.unwrap();
+    let again = q.job(k).await.unwrap();
+    assert_eq!(again.state, "failed");
+    assert!(again.error.unwrap().contains("bad"));
+    q.requeue(k, &[0], 203.0).await.unwrap();
+    assert_eq!(render_all(&*q, "b", 204.0).await, 1);
+    q.mark_written(k, 0, 1).await.unwrap();
+    let done = q.job(k).await.unwrap();
+    assert_eq!((done.state.as_str(), done.error), ("done", None));
 }

@@ -72,6 +72,22 @@ const CANCEL_TASKS: &str =
 /// build is pinned), else `queued`.
 const RESUME: &str = "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END WHERE id = $1";
 
+/// Ends job `$1` once no frame is left that can still be done: `done`
+/// when every frame is written, else (frames requeued in a failed or
+/// cancelled job are done, the rest still cannot be) `failed` if a task
+/// failed, or `cancelled`.
+const END_JOB: &str = "UPDATE jobs SET
+        state = CASE WHEN NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written) THEN 'done'
+            WHEN EXISTS (SELECT 1 FROM tasks WHERE job_id = $1 AND state = 'failed') THEN 'failed'
+            ELSE 'cancelled' END,
+        error = CASE WHEN NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written) THEN NULL
+            ELSE error END
+    WHERE id = $1 AND state IN ('queued', 'running', 'paused')
+      AND NOT EXISTS (SELECT 1 FROM tasks WHERE job_id = $1 AND state IN ('queued', 'leased'))
+      AND NOT EXISTS (SELECT 1 FROM frames f WHERE f.job_id = $1 AND NOT f.written
+            AND NOT EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = f.job_id AND t.frame = f.frame
+                            AND t.state IN ('failed', 'cancelled')))";
+
 impl PostgresStore {
     pub(super) async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError> {
         if job.frames.is_empty() {
@@ -363,22 +379,80 @@ impl PostgresStore {
         })
     }
 
-    pub(super) async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
+    pub(super) async fn mark_written(
+        &self,
+        job: i64,
+        frame: u32,
+        generation: i64,
+    ) -> Result<(), StoreError> {
         transaction!(self, |tx| {
             // The job's row is locked first, so that two replicas writing
             // its last two frames at once cannot both miss the other's.
             Self::locked_state(&tx, job).await?;
-            tx.execute(
-                "UPDATE frames SET written = true, assembly_expires = NULL WHERE job_id = $1 AND frame = $2",
-                &[&job, &i64::from(frame)],
-            )
-            .await?;
-            tx.execute(
-                "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running', 'paused')
-                   AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written)",
-                &[&job],
-            )
-            .await?;
+            let marked = tx
+                .execute(
+                    "UPDATE frames SET written = true, written_generation = $3, assembly_expires = NULL
+                     WHERE job_id = $1 AND frame = $2 AND generation = $3",
+                    &[&job, &i64::from(frame), &generation],
+                )
+                .await?;
+            if marked > 0 {
+                tx.execute(END_JOB, &[&job]).await?;
+            }
+        })
+    }
+
+    pub(super) async fn requeue(
+        &self,
+        job: i64,
+        frames: &[u32],
+        now: f64,
+    ) -> Result<usize, StoreError> {
+        transaction!(self, |tx| {
+            let state = Self::locked_state(&tx, job).await?;
+            let mut queued = 0;
+            for &frame in frames {
+                let number = i64::from(frame);
+                let found = tx
+                    .execute(
+                        "UPDATE frames SET generation = generation + 1, tiles_done = 0,
+                            wall_seconds = 0, cpu_seconds = 0, variance = '0', pixels = 0,
+                            passes = 0, written = false, assembly_replica = NULL,
+                            assembly_expires = NULL
+                         WHERE job_id = $1 AND frame = $2",
+                        &[&job, &number],
+                    )
+                    .await?;
+                if found == 0 {
+                    return Err(StoreError::NoSuchFrame { job, frame });
+                }
+                tx.execute(
+                    "UPDATE attempts SET outcome = 'cancelled', ended = $3,
+                        message = 'the frame was requeued'
+                     WHERE job_id = $1 AND frame = $2 AND outcome IS NULL",
+                    &[&job, &number, &now],
+                )
+                .await?;
+                tx.execute(
+                    "DELETE FROM failures WHERE task_id IN
+                        (SELECT id FROM tasks WHERE job_id = $1 AND frame = $2)",
+                    &[&job, &number],
+                )
+                .await?;
+                queued += tx
+                    .execute(
+                        "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL,
+                            worker = NULL, lease_expires = NULL, epoch = epoch + 1
+                         WHERE job_id = $1 AND frame = $2",
+                        &[&job, &number],
+                    )
+                    .await? as usize;
+            }
+            if state != "paused" {
+                tx.execute(RESUME, &[&job]).await?;
+            }
+            announce(&tx, queued).await?;
+            queued
         })
     }
 

@@ -431,8 +431,12 @@ impl Store for PostgresStore {
         self.claim_pending_frames(replica, now, own).await
     }
 
-    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
-        self.mark_written(job, frame).await
+    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError> {
+        self.mark_written(job, frame, generation).await
+    }
+
+    async fn requeue(&self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError> {
+        self.requeue(job, frames, now).await
     }
 
     async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {

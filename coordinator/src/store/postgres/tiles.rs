@@ -59,8 +59,10 @@ impl PostgresStore {
             .prepare_cached(
                 "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
                     t.epoch = $2 AND t.state = 'leased' AND j.state IN ('queued', 'running', 'paused'),
-                    t.epoch = $2 AND t.state = 'done'
-                 FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = $1",
+                    t.epoch = $2 AND t.state = 'done', f.generation
+                 FROM tasks t JOIN jobs j ON j.id = t.job_id
+                   JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
+                 WHERE t.id = $1",
             )
             .await?;
         let row = client
@@ -73,6 +75,7 @@ impl PostgresStore {
             frame: u32_of(row.get(2)),
             rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
             size: (u32_of(row.get(7)), u32_of(row.get(8))),
+            generation: row.get(11),
         };
         let standing = match (row.get(9), row.get(10)) {
             (true, _) => Standing::Live,
@@ -203,7 +206,7 @@ impl PostgresStore {
                      UPDATE frames f SET assembly_replica = $1, assembly_expires = $3
                      FROM pending p, jobs j
                      WHERE f.job_id = p.job_id AND f.frame = p.frame AND j.id = f.job_id
-                     RETURNING f.job_id, f.frame, j.width, j.height",
+                     RETURNING f.job_id, f.frame, j.width, j.height, f.generation",
                     &[&replica, &now, &(now + ASSEMBLY_CLAIM_SECONDS), &own],
                 )
                 .await?;
@@ -213,6 +216,7 @@ impl PostgresStore {
                     job: r.get(0),
                     frame: u32_of(r.get(1)),
                     size: (u32_of(r.get(2)), u32_of(r.get(3))),
+                    generation: r.get(4),
                 })
                 .collect();
             pending.sort_unstable_by_key(|p| (p.job, p.frame));

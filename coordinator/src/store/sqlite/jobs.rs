@@ -51,6 +51,22 @@ fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
     })
 }
 
+/// Ends job `?1` once no frame is left that can still be done: `done`
+/// when every frame is written, else (frames requeued in a failed or
+/// cancelled job are done, the rest still cannot be) `failed` if a task
+/// failed, or `cancelled`.
+const END_JOB: &str = "UPDATE jobs SET
+        state = CASE WHEN NOT EXISTS (SELECT 1 FROM frames WHERE job_id = ?1 AND written = 0) THEN 'done'
+            WHEN EXISTS (SELECT 1 FROM tasks WHERE job_id = ?1 AND state = 'failed') THEN 'failed'
+            ELSE 'cancelled' END,
+        error = CASE WHEN NOT EXISTS (SELECT 1 FROM frames WHERE job_id = ?1 AND written = 0) THEN NULL
+            ELSE error END
+    WHERE id = ?1 AND state IN ('queued', 'running', 'paused')
+      AND NOT EXISTS (SELECT 1 FROM tasks WHERE job_id = ?1 AND state IN ('queued', 'leased'))
+      AND NOT EXISTS (SELECT 1 FROM frames f WHERE f.job_id = ?1 AND f.written = 0
+            AND NOT EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = f.job_id AND t.frame = f.frame
+                            AND t.state IN ('failed', 'cancelled')))";
+
 impl SqliteQueue {
     /// Queues a job's frames and tasks, preview-first. Returns the job id
     /// and whether it is new: a job with the same client token is returned
@@ -354,7 +370,8 @@ impl SqliteQueue {
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         let pending: Vec<PendingFrame> = {
             let mut q = tx.prepare(
-                "SELECT f.job_id, f.frame, j.width, j.height FROM frames f JOIN jobs j ON j.id = f.job_id
+                "SELECT f.job_id, f.frame, j.width, j.height, f.generation
+                 FROM frames f JOIN jobs j ON j.id = f.job_id
                  WHERE f.written = 0 AND f.tiles_done = f.tiles_total
                    AND (f.assembly_expires IS NULL OR f.assembly_expires < ?1)
                  ORDER BY f.job_id, f.frame",
@@ -364,6 +381,7 @@ impl SqliteQueue {
                     job: r.get(0)?,
                     frame: r.get(1)?,
                     size: (r.get(2)?, r.get(3)?),
+                    generation: r.get(4)?,
                 })
             })?;
             rows.collect::<Result<_, _>>()?
@@ -384,22 +402,80 @@ impl SqliteQueue {
         Ok(pending)
     }
 
-    /// Records that a frame's image is stored; the job is done when its
-    /// last frame is.
-    pub fn mark_written(&mut self, job: i64, frame: u32) -> Result<(), StoreError> {
+    /// Records that generation `generation` of a frame's image is stored
+    /// (a generation a requeue has since replaced changes nothing); the
+    /// job ends when no frame is left that can still be done.
+    pub fn mark_written(
+        &mut self,
+        job: i64,
+        frame: u32,
+        generation: i64,
+    ) -> Result<(), StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        tx.execute(
-            "UPDATE frames SET written = 1, assembly_expires = NULL WHERE job_id = ?1 AND frame = ?2",
-            params![job, frame],
+        let marked = tx.execute(
+            "UPDATE frames SET written = 1, written_generation = ?3, assembly_expires = NULL
+             WHERE job_id = ?1 AND frame = ?2 AND generation = ?3",
+            params![job, frame, generation],
         )?;
-        tx.execute(
-            "UPDATE jobs SET state = 'done' WHERE id = ?1 AND state IN ('queued', 'running', 'paused')
-               AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = ?1 AND written = 0)",
-            params![job],
-        )?;
+        if marked > 0 {
+            tx.execute(END_JOB, params![job])?;
+        }
         tx.commit()?;
         Ok(())
+    }
+
+    /// Renders frames of a job again, in any state: each frame's tasks are
+    /// queued afresh (live leases fenced, failures forgotten) under a new
+    /// generation, and the job runs again (a paused job stays paused).
+    /// Frames the job lacks are refused, naming the first.
+    pub fn requeue(&mut self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let state: String = tx
+            .query_row("SELECT state FROM jobs WHERE id = ?1", params![job], |r| {
+                r.get(0)
+            })
+            .optional()?
+            .ok_or(StoreError::NoSuchJob(job))?;
+        let mut queued = 0;
+        for &frame in frames {
+            let found = tx.execute(
+                "UPDATE frames SET generation = generation + 1, tiles_done = 0, wall_seconds = 0,
+                    cpu_seconds = 0, variance = '0', pixels = 0, passes = 0, written = 0,
+                    assembly_replica = NULL, assembly_expires = NULL
+                 WHERE job_id = ?1 AND frame = ?2",
+                params![job, frame],
+            )?;
+            if found == 0 {
+                return Err(StoreError::NoSuchFrame { job, frame });
+            }
+            tx.execute(
+                "UPDATE attempts SET outcome = 'cancelled', ended = ?3, message = 'the frame was requeued'
+                 WHERE job_id = ?1 AND frame = ?2 AND outcome IS NULL",
+                params![job, frame, now],
+            )?;
+            tx.execute(
+                "DELETE FROM failures WHERE task_id IN (SELECT id FROM tasks WHERE job_id = ?1 AND frame = ?2)",
+                params![job, frame],
+            )?;
+            queued += tx.execute(
+                "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL, worker = NULL,
+                    lease_expires = NULL, epoch = epoch + 1
+                 WHERE job_id = ?1 AND frame = ?2",
+                params![job, frame],
+            )?;
+        }
+        if state != "paused" {
+            tx.execute(
+                "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END
+                 WHERE id = ?1",
+                params![job],
+            )?;
+        }
+        tx.commit()?;
+        Ok(queued)
     }
 }

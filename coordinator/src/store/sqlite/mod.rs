@@ -457,8 +457,15 @@ impl Store for SqliteStore {
             .await
     }
 
-    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError> {
-        self.run(move |q| q.mark_written(job, frame)).await
+    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError> {
+        self.run(move |q| q.mark_written(job, frame, generation))
+            .await
+    }
+
+    async fn requeue(&self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError> {
+        let frames = frames.to_vec();
+        self.freeing(move |q| q.requeue(job, &frames, now), |n| *n)
+            .await
     }
 
     async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {

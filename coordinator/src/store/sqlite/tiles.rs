@@ -10,7 +10,8 @@ use crate::store::{
     Standing, StoreError, TaskPlace, TileReport, UploadTarget,
 };
 
-/// A task's place from a row of `id, job_id, frame, x, y, w, h, width, height`.
+/// A task's place from a row of `id, job_id, frame, x, y, w, h, width,
+/// height, generation`.
 fn place_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<TaskPlace> {
     Ok(TaskPlace {
         task: r.get(0)?,
@@ -18,6 +19,7 @@ fn place_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<TaskPlace> {
         frame: r.get(2)?,
         rect: [r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?],
         size: (r.get(7)?, r.get(8)?),
+        generation: r.get(11)?,
     })
 }
 
@@ -29,8 +31,10 @@ impl SqliteQueue {
             .query_row(
                 "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
                     t.epoch = ?2 AND t.state = 'leased' AND j.state IN ('queued', 'running', 'paused'),
-                    t.epoch = ?2 AND t.state = 'done'
-                 FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = ?1",
+                    t.epoch = ?2 AND t.state = 'done', f.generation
+                 FROM tasks t JOIN jobs j ON j.id = t.job_id
+                   JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
+                 WHERE t.id = ?1",
                 params![task, epoch],
                 |r| {
                     let standing = match (r.get(9)?, r.get(10)?) {
