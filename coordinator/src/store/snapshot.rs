@@ -37,6 +37,8 @@ pub struct FrameRow {
     pub written: bool,
     pub assembly_replica: Option<String>,
     pub assembly_expires: Option<f64>,
+    pub generation: i64,
+    pub written_generation: Option<i64>,
 }
 
 /// A `tasks` row.

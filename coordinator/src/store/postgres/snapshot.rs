@@ -40,7 +40,8 @@ impl PostgresStore {
         let frames = client
             .query(
                 "SELECT job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance,
-                    pixels, passes, written, assembly_replica, assembly_expires
+                    pixels, passes, written, assembly_replica, assembly_expires, generation,
+                    written_generation
                  FROM frames ORDER BY job_id, frame",
                 &[],
             )
@@ -60,6 +61,8 @@ impl PostgresStore {
                 written: r.get(10),
                 assembly_replica: r.get(11),
                 assembly_expires: r.get(12),
+                generation: r.get(13),
+                written_generation: r.get(14),
             })
             .collect();
         let tasks = client
@@ -171,14 +174,18 @@ impl PostgresStore {
                 .map(|r| r.assembly_replica.as_deref())
                 .collect();
             let expires: Vec<Option<f64>> = chunk.iter().map(|r| r.assembly_expires).collect();
+            let written_generation: Vec<Option<i64>> =
+                chunk.iter().map(|r| r.written_generation).collect();
             tx.execute(
-                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires)
+                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation)
                  SELECT * FROM UNNEST($1::BIGINT[], $2::BIGINT[], $3::FLOAT8[], $4::BIGINT[], $5::BIGINT[], $6::FLOAT8[], $7::FLOAT8[],
-                                      $8::TEXT[], $9::BIGINT[], $10::BIGINT[], $11::BOOL[], $12::TEXT[], $13::FLOAT8[])",
+                                      $8::TEXT[], $9::BIGINT[], $10::BIGINT[], $11::BOOL[], $12::TEXT[], $13::FLOAT8[],
+                                      $14::BIGINT[], $15::BIGINT[])",
                 &[
                     &col(|r| r.job_id), &col(|r| r.frame), &floats(|r| r.time), &col(|r| r.tiles_total),
                     &col(|r| r.tiles_done), &floats(|r| r.wall_seconds), &floats(|r| r.cpu_seconds),
                     &variance, &col(|r| r.pixels), &col(|r| r.passes), &written, &replica, &expires,
+                    &col(|r| r.generation), &written_generation,
                 ],
             )
             .await?;

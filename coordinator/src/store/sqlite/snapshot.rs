@@ -38,7 +38,8 @@ impl SqliteQueue {
         let frames = db
             .prepare(
                 "SELECT job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance,
-                    pixels, passes, written, assembly_replica, assembly_expires
+                    pixels, passes, written, assembly_replica, assembly_expires, generation,
+                    written_generation
                  FROM frames ORDER BY job_id, frame",
             )?
             .query_map([], |r| {
@@ -56,6 +57,8 @@ impl SqliteQueue {
                     written: r.get(10)?,
                     assembly_replica: r.get(11)?,
                     assembly_expires: r.get(12)?,
+                    generation: r.get(13)?,
+                    written_generation: r.get(14)?,
                 })
             })?
             .collect::<Result<_, _>>()?;
@@ -146,9 +149,9 @@ impl SqliteQueue {
         }
         for f in s.frames.iter().filter(|f| new.contains(&f.job_id)) {
             tx.execute(
-                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
-                params![f.job_id, f.frame, f.time, f.tiles_total, f.tiles_done, f.wall_seconds, f.cpu_seconds, f.variance, f.pixels, f.passes, f.written, f.assembly_replica, f.assembly_expires],
+                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+                params![f.job_id, f.frame, f.time, f.tiles_total, f.tiles_done, f.wall_seconds, f.cpu_seconds, f.variance, f.pixels, f.passes, f.written, f.assembly_replica, f.assembly_expires, f.generation, f.written_generation],
             )?;
         }
         for t in s.tasks.iter().filter(|t| new.contains(&t.job_id)) {
