@@ -387,7 +387,8 @@ impl Worker {
 
     /// Reports a task that cannot be rendered.
     fn fail(&self, lease: &Lease, message: &str) {
-        let message = cut(message, MAX_MESSAGE);
+        let message = self.without_local_paths(message);
+        let message = cut(&message, MAX_MESSAGE);
         warn!(
             task = lease.task,
             job = lease.job,
@@ -420,6 +421,16 @@ impl Worker {
                 full_message(&e)
             ),
         }
+    }
+
+    /// `message` with this machine's asset cache folder left out: a mesh is
+    /// named by its asset (`mesh asset df3e…`), which means the same on
+    /// every worker, never by a path here.
+    fn without_local_paths(&self, message: &str) -> String {
+        let dir = self.assets.dir().display().to_string();
+        message
+            .replace(&format!("{dir}/"), "asset ")
+            .replace(&dir, "the worker's asset cache")
     }
 
     /// Who renders, for the render logs.
