@@ -235,6 +235,7 @@ mod tests {
             client_token: None,
             created: 0.0,
             requires: Vec::new(),
+            notify: None,
         };
         let (id, _) = s.store.create_job(&job).await.unwrap();
         let worker = WorkerId {

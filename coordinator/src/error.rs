@@ -5,6 +5,7 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 
+use crate::notify::allow::AllowError;
 use crate::objects::ObjectError;
 use crate::store::StoreError;
 
@@ -99,6 +100,12 @@ impl From<StoreError> for ApiError {
             StoreError::Unavailable { .. } => Self::Unavailable(e.to_string()),
             StoreError::Database { .. } | StoreError::Schema(_) => Self::Internal(e.to_string()),
         }
+    }
+}
+
+impl From<AllowError> for ApiError {
+    fn from(e: AllowError) -> Self {
+        Self::BadRequest(e.to_string())
     }
 }
 

@@ -8,7 +8,7 @@
 //! accepted. Around them an axum service ([`routes`], documented in
 //! `coordinator/API.md`) takes jobs from clients, hands tasks to workers,
 //! checks and assembles the tiles they upload ([`accept`], [`assembly`])
-//! and serves the frames. [`migrate`] moves an embedded farm onto the
+//! and serves the frames, and notifies a job's end ([`notify`]). [`migrate`] moves an embedded farm onto the
 //! shared services.
 
 pub mod accept;
@@ -17,6 +17,7 @@ pub mod auth;
 pub mod error;
 pub mod metrics;
 pub mod migrate;
+pub mod notify;
 pub mod objects;
 pub mod order;
 pub mod routes;

@@ -8,6 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use std::time::Duration;
+
+use dusk_coordinator::notify::NotifySettings;
+use dusk_coordinator::notify::allow::Allowlist;
+use dusk_coordinator::notify::backoff::Backoff;
 use dusk_coordinator::objects::S3Options;
 use dusk_coordinator::server::{Config, TlsFiles, run};
 use dusk_coordinator::state::{BodyLimits, Settings};
@@ -29,6 +34,37 @@ enum Command {
     /// Copy an embedded farm (SQLite + data folder) to PostgreSQL and S3,
     /// and verify the copy. Safe to run again.
     Migrate(Migrate),
+    /// Print the farm's webhook signing secret (made and stored on first
+    /// use; every replica on the database signs with it).
+    WebhookSecret(WebhookSecret),
+}
+
+#[derive(Debug, Args)]
+struct WebhookSecret {
+    /// The data folder (for the default database).
+    #[arg(long, env = "DUSK_DATA", value_name = "DIR")]
+    data: Option<PathBuf>,
+    /// The store: sqlite:PATH or postgres://… [default: sqlite:DATA/dusk.sqlite].
+    #[arg(long, env = "DUSK_DATABASE", value_name = "URL")]
+    database: Option<String>,
+}
+
+impl WebhookSecret {
+    async fn run(self) -> Result<(), String> {
+        let url = match (self.database, self.data) {
+            (Some(url), _) => url,
+            (None, Some(data)) => format!("sqlite:{}", data.join("dusk.sqlite").display()),
+            (None, None) => return Err("--data DIR or --database URL is required".into()),
+        };
+        let store = dusk_coordinator::store::open(&url)
+            .await
+            .map_err(|e| e.to_string())?;
+        println!(
+            "{}",
+            dusk_coordinator::notify::secret(store.as_ref()).await?
+        );
+        Ok(())
+    }
 }
 
 /// Where the S3-compatible object storage is (for `--objects s3://…`).
@@ -118,6 +154,62 @@ struct Serve {
     /// Most tasks (frames × tiles) in one job.
     #[arg(long, default_value_t = JobLimits::default().max_tasks)]
     max_tasks: usize,
+    #[command(flatten)]
+    notify: NotifyFlags,
+}
+
+/// Job-end notifications (coordinator/API.md, "Notifications").
+#[derive(Debug, Args)]
+struct NotifyFlags {
+    /// Where the end of a job that names no notify URL is POSTed.
+    #[arg(long, env = "DUSK_NOTIFY_DEFAULT", value_name = "URL")]
+    notify_default: Option<String>,
+    /// Hosts (names or IP addresses, comma-separated) notify URLs may
+    /// name besides loopback, which is always allowed.
+    #[arg(
+        long,
+        env = "DUSK_NOTIFY_ALLOW",
+        value_name = "HOST[,HOST]",
+        default_value = ""
+    )]
+    notify_allow: String,
+    /// The delay before a failed delivery's first retry, milliseconds;
+    /// doubled at each retry.
+    #[arg(long, value_name = "MS", default_value_t = 30_000,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    notify_retry_base_ms: u64,
+    /// Attempts of a delivery before it is given up.
+    #[arg(long, value_name = "N", default_value_t = 8,
+          value_parser = clap::value_parser!(u32).range(1..=30))]
+    notify_attempts: u32,
+    /// The most one delivery attempt may take, seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10,
+          value_parser = clap::value_parser!(u64).range(1..=300))]
+    notify_timeout: u64,
+}
+
+impl NotifyFlags {
+    fn settings(self) -> Result<NotifySettings, String> {
+        let settings = NotifySettings {
+            default_url: None,
+            allow: std::sync::Arc::new(Allowlist::parse(&self.notify_allow)),
+            backoff: Backoff {
+                base: Duration::from_millis(self.notify_retry_base_ms),
+                max_attempts: self.notify_attempts,
+            },
+            timeout: Duration::from_secs(self.notify_timeout),
+        };
+        let default_url = match self.notify_default.as_deref() {
+            None | Some("") => None,
+            Some(url) => settings
+                .destination(Some(url))
+                .map_err(|e| format!("--notify-default: {e}"))?,
+        };
+        Ok(NotifySettings {
+            default_url,
+            ..settings
+        })
+    }
 }
 
 #[derive(Debug, Args)]
@@ -171,6 +263,7 @@ impl Serve {
                     ..JobLimits::default()
                 },
                 database_pool: self.database_pool as usize,
+                notify: self.notify.settings()?,
             },
         })
     }
@@ -203,6 +296,7 @@ fn main() -> ExitCode {
                 .map(|report| println!("{report}"))
                 .map_err(|e| e.to_string())
         }),
+        (Some(Command::WebhookSecret(w)), _) => runtime.block_on(w.run()),
         (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {

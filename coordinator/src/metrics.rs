@@ -24,6 +24,8 @@ pub struct WorkerCounts {
 #[derive(Debug, Default)]
 struct Inner {
     tiles_total: u64,
+    /// Notification attempts by result: delivered, retry, failed.
+    notifications: BTreeMap<&'static str, u64>,
     recent: VecDeque<f64>,
     workers: BTreeMap<String, WorkerCounts>,
 }
@@ -91,6 +93,12 @@ impl Metrics {
         w.last_seen = now;
     }
 
+    /// Counts a notification attempt by its result (`delivered`, `retry`
+    /// or `failed`).
+    pub fn notification(&self, result: &'static str) {
+        *self.lock().notifications.entry(result).or_default() += 1;
+    }
+
     /// The Prometheus text exposition, with the queue's gauges given.
     pub fn render(
         &self,
@@ -135,6 +143,17 @@ impl Metrics {
             "gauge",
             "Tiles accepted per second over the last minute.",
             format!("dusk_tiles_per_second {:.3}\n", rate(Some(&m.recent), now)),
+        );
+        let mut body = String::new();
+        for (result, n) in &m.notifications {
+            let _ = writeln!(body, "dusk_notifications_total{{result=\"{result}\"}} {n}");
+        }
+        section(
+            &mut out,
+            "dusk_notifications_total",
+            "counter",
+            "Job-end notification attempts by this replica, by result (delivered, retry, failed).",
+            body,
         );
         type Field = fn(&WorkerCounts) -> String;
         let per_worker: [(&str, &str, &str, Field); 4] = [
@@ -194,6 +213,7 @@ mod tests {
         let m = Metrics::default();
         m.leased("w\"1", "b", 1.0);
         m.tile("w\"1", 2.0);
+        m.notification("delivered");
         let text = m.render(3.0, &[("queued", 4)], 4, &[("running".into(), 1)]);
         for needle in [
             "dusk_tasks{state=\"queued\"} 4",
@@ -202,6 +222,7 @@ mod tests {
             "dusk_tiles_accepted_total 1",
             "dusk_worker_tiles_total{worker=\"w\\\"1\"} 1",
             "# TYPE dusk_tiles_per_second gauge",
+            "dusk_notifications_total{result=\"delivered\"} 1",
         ] {
             assert!(text.contains(needle), "{needle} in\n{text}");
         }

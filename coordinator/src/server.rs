@@ -129,7 +129,7 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
         objects,
         config.data.clone(),
         tokens,
-        config.settings,
+        config.settings.clone(),
         replica,
     );
     // A frame that cannot be finished now (the storage is down) is left to
@@ -187,6 +187,7 @@ pub async fn run(config: Config) -> Result<(), StartError> {
         "coordinator listening"
     );
     tokio::spawn(sweep(state.clone()));
+    tokio::spawn(crate::notify::run(state.clone()));
     let app = router(state);
     match tls {
         None => axum::serve(listener, app)

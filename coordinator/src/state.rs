@@ -10,6 +10,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use crate::assembly::Assembler;
 use crate::auth::Tokens;
 use crate::metrics::Metrics;
+use crate::notify::NotifySettings;
 use crate::objects::Objects;
 use crate::store::{Store, StoreError, WorkerId};
 use crate::submit::JobLimits;
@@ -33,13 +34,15 @@ impl Default for BodyLimits {
 }
 
 /// How the coordinator runs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Settings {
     pub lease_seconds: f64,
     pub bodies: BodyLimits,
     pub jobs: JobLimits,
     /// Connections to a PostgreSQL store, per replica (plus one LISTEN).
     pub database_pool: usize,
+    /// Job-end notifications: default URL, allowlist, retries.
+    pub notify: NotifySettings,
 }
 
 impl Default for Settings {
@@ -49,6 +52,7 @@ impl Default for Settings {
             bodies: BodyLimits::default(),
             jobs: JobLimits::default(),
             database_pool: crate::store::DEFAULT_POOL,
+            notify: NotifySettings::default(),
         }
     }
 }

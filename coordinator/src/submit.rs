@@ -53,6 +53,9 @@ pub struct JobRequest {
     /// Tags a worker must all have to take the job's tasks.
     #[serde(default)]
     pub requires: Vec<String>,
+    /// Where the job's end is POSTed (`""`: nowhere, even with a farm
+    /// default); checked by the route against the allowlist.
+    pub notify: Option<String>,
 }
 
 /// The scene values a job may override (job over scene over defaults).
@@ -204,6 +207,7 @@ pub fn prepare_job(
         scene: text,
         client_token: request.client_token,
         created: now,
+        notify: request.notify,
     };
     Ok(PreparedJob { job, assets })
 }

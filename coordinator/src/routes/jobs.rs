@@ -46,9 +46,13 @@ pub async fn submit(
 ) -> Result<impl IntoResponse, ApiError> {
     let request: JobRequest = body::json(&headers, raw, state.settings.bodies.job).await?;
     let limits = state.settings.jobs;
-    let prepared = tokio::task::spawn_blocking(move || prepare_job(request, &limits, now()))
+    let mut prepared = tokio::task::spawn_blocking(move || prepare_job(request, &limits, now()))
         .await
         .map_err(|e| ApiError::internal("checking the scene", e))??;
+    prepared.job.notify = state
+        .settings
+        .notify
+        .destination(prepared.job.notify.as_deref())?;
     prepared.check_assets(&state.objects).await?;
     let job = &prepared.job;
     let (id, new) = state.store.create_job(job).await?;
@@ -68,6 +72,22 @@ pub async fn submit(
         StatusCode::OK
     };
     Ok((status, Json(job_view(&state, id).await?)))
+}
+
+/// `GET /v1/jobs/{id}/notifications`: the job's end deliveries.
+pub async fn notifications(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(raw): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", &raw)?;
+    let record = state.store.job(id).await?;
+    let deliveries = state.store.deliveries(id).await?;
+    Ok(Json(json!({
+        "job": id,
+        "notify": record.notify,
+        "notifications": deliveries.iter().map(view::delivery).collect::<Vec<_>>(),
+    })))
 }
 
 pub async fn list(_: ClientAuth, State(state): State<AppState>) -> Result<Json<Value>, ApiError> {

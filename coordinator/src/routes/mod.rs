@@ -34,6 +34,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/pause", post(jobs::pause))
         .route("/v1/jobs/{id}/resume", post(jobs::resume))
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
+        .route("/v1/jobs/{id}/notifications", get(jobs::notifications))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
         .route("/v1/workers", get(workers::list))

@@ -2,7 +2,7 @@
 
 use serde_json::{Value, json};
 
-use crate::store::{FrameRecord, JobRecord, TileSplit, WorkerBuilds};
+use crate::store::{Delivery, FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
 /// and the workers that could take its tasks.
@@ -54,6 +54,7 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "priority": record.priority,
         "state": record.state,
         "error": record.error,
+        "notify": record.notify,
         "build": record.build,
         "created": record.created,
         "width": record.width,
@@ -95,5 +96,22 @@ fn frame(job: i64, f: &FrameRecord) -> Value {
         "cpu_seconds": f.cpu_seconds,
         "rmse": if f.tiles_done == f.tiles_total { f.error.rmse() } else { None },
         "url": format!("/v1/jobs/{job}/frames/{}", f.frame),
+    })
+}
+
+/// One delivery of a job's end, as `GET /v1/jobs/{id}/notifications`
+/// shows it.
+pub fn delivery(d: &Delivery) -> Value {
+    json!({
+        "delivery": d.id,
+        "url": d.url,
+        "state": d.end.state,
+        "outcome": d.outcome,
+        "attempts": d.attempts,
+        "next_attempt": d.next_attempt,
+        "last_status": d.last_status,
+        "last_error": d.last_error,
+        "delivered_at": d.delivered_at,
+        "finished_at": d.end.finished_at,
     })
 }

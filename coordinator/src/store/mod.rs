@@ -39,6 +39,7 @@
 //!
 //! Schemas are versioned ([`schema`]) and migrated on start.
 
+pub mod delivery;
 mod model;
 pub(crate) mod postgres;
 pub mod schema;
@@ -48,6 +49,7 @@ mod waiters;
 
 use async_trait::async_trait;
 
+pub use delivery::{AttemptResult, Delivery, JobEnd, Next};
 pub use model::{
     Acceptance, Accepted, AcceptedBy, Acceptor, CurrentTask, DoneTile, FrameRecord, JobRecord,
     Lease, Leased, MAX_TAGS, NewJob, Page, PendingFrame, SeenWorker, Standing, TaskCounts,
@@ -253,6 +255,31 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// second ask keeps the first's time). [`StoreError::NoSuchWorker`]
     /// for a worker never seen.
     async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError>;
+
+    /// The farm's webhook signing secret: `candidate` is stored if no
+    /// secret is yet (the first replica to ask wins the race), and the
+    /// stored secret is returned.
+    async fn webhook_secret(&self, candidate: &str) -> Result<String, StoreError>;
+    /// Claims for `replica`, until `now + seconds`, up to `limit` pending
+    /// deliveries due at `now` whose claim (if any) has lapsed, counting
+    /// an attempt of each. Replicas claiming at once take different ones.
+    async fn claim_deliveries(
+        &self,
+        replica: &str,
+        now: f64,
+        seconds: f64,
+        limit: usize,
+    ) -> Result<Vec<Delivery>, StoreError>;
+    /// Records how an attempt of a delivery `replica` claimed went, and
+    /// drops the claim; `false` (nothing changed) if the claim was lost.
+    async fn record_attempt(
+        &self,
+        id: i64,
+        replica: &str,
+        result: &AttemptResult,
+    ) -> Result<bool, StoreError>;
+    /// A job's deliveries, oldest first.
+    async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError>;
 
     /// Every row of every job (for `migrate`).
     async fn export(&self) -> Result<snapshot::Snapshot, StoreError>;

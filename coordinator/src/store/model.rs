@@ -94,6 +94,8 @@ pub struct NewJob {
     /// Tags a worker must all have to be given the job's tasks (sorted,
     /// no repeats); empty: any worker.
     pub requires: Vec<String>,
+    /// Where the job's end is POSTed (checked against the allowlist).
+    pub notify: Option<String>,
 }
 
 /// Task counts by state.
@@ -151,6 +153,8 @@ pub struct JobRecord {
     pub frames_done: i64,
     /// The tags a worker needs to be given the job's tasks.
     pub requires: Vec<String>,
+    /// Where the job's end is POSTed.
+    pub notify: Option<String>,
 }
 
 /// One frame of a job.

@@ -52,6 +52,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0004_workers.sql"),
         postgres: include_str!("postgres/migrations/0004_workers.sql"),
     },
+    Migration {
+        version: 5,
+        compatible_from: 4,
+        sqlite: include_str!("sqlite/migrations/0005_notifications.sql"),
+        postgres: include_str!("postgres/migrations/0005_notifications.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -137,6 +137,7 @@ fn job(frames: u32, split: TileSplit) -> NewJob {
         client_token: None,
         created: 0.0,
         requires: Vec::new(),
+        notify: None,
     }
 }
 

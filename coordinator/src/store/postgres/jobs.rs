@@ -14,7 +14,7 @@ const CHUNK: usize = 20_000;
 
 const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires";
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify";
 
 fn job_from_row(r: &Row) -> JobRecord {
     JobRecord {
@@ -32,6 +32,7 @@ fn job_from_row(r: &Row) -> JobRecord {
         frames_total: r.get(10),
         frames_done: r.get(11),
         requires: r.get(12),
+        notify: r.get(13),
     }
 }
 
@@ -84,8 +85,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -97,6 +98,7 @@ impl PostgresStore {
                         &i64::from(job.split.to_column()),
                         &job.client_token,
                         &job.requires,
+                        &job.notify,
                     ],
                 )
                 .await?
@@ -272,6 +274,7 @@ impl PostgresStore {
             tx.execute("UPDATE jobs SET state = 'cancelled' WHERE id = $1", &[&job])
                 .await?;
             tx.execute(CANCEL_TASKS, &[&job]).await?;
+            super::deliveries::enqueue(&tx, job).await?;
         })
     }
 
@@ -365,12 +368,16 @@ impl PostgresStore {
                 &[&job, &i64::from(frame)],
             )
             .await?;
-            tx.execute(
-                "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running', 'paused')
+            let ended = tx
+                .execute(
+                    "UPDATE jobs SET state = 'done' WHERE id = $1 AND state IN ('queued', 'running', 'paused')
                    AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = $1 AND NOT written)",
-                &[&job],
-            )
-            .await?;
+                    &[&job],
+                )
+                .await?;
+            if ended > 0 {
+                super::deliveries::enqueue(&tx, job).await?;
+            }
         })
     }
 

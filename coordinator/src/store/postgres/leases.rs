@@ -322,6 +322,7 @@ impl PostgresStore {
                     ],
                 )
                 .await?;
+                super::deliveries::enqueue(&tx, job).await?;
             } else {
                 announce(&tx, 1).await?;
             }

@@ -24,6 +24,7 @@
 //! one LISTEN connection, so N replicas need N × 17 of the server's
 //! `max_connections` (100 by default) besides other clients.
 
+mod deliveries;
 mod jobs;
 mod leases;
 mod listen;
@@ -40,9 +41,9 @@ use tokio_postgres::error::SqlState;
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId, WorkerRecord,
+    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, FrameRecord, JobRecord,
+    Leased, NewJob, Page, PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport,
+    UploadTarget, Waiters, WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "postgres";
@@ -459,6 +460,33 @@ impl Store for PostgresStore {
 
     async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError> {
         self.request_drain(name, now).await
+    }
+
+    async fn webhook_secret(&self, candidate: &str) -> Result<String, StoreError> {
+        self.webhook_secret(candidate).await
+    }
+
+    async fn claim_deliveries(
+        &self,
+        replica: &str,
+        now: f64,
+        seconds: f64,
+        limit: usize,
+    ) -> Result<Vec<Delivery>, StoreError> {
+        self.claim_deliveries(replica, now, seconds, limit).await
+    }
+
+    async fn record_attempt(
+        &self,
+        id: i64,
+        replica: &str,
+        result: &AttemptResult,
+    ) -> Result<bool, StoreError> {
+        self.record_attempt(id, replica, result).await
+    }
+
+    async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError> {
+        self.deliveries(job).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

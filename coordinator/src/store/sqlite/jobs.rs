@@ -71,8 +71,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
             params![
                 job.name,
                 job.priority,
@@ -83,7 +83,8 @@ impl SqliteQueue {
                 job.height,
                 job.split.to_column(),
                 job.client_token,
-                super::tags_json(&job.requires)
+                super::tags_json(&job.requires),
+                job.notify
             ],
         )?;
         let id = tx.last_insert_rowid();
@@ -118,7 +119,7 @@ impl SqliteQueue {
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires
+                    requires, notify
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -137,6 +138,7 @@ impl SqliteQueue {
                         frames_total: r.get(10)?,
                         frames_done: r.get(11)?,
                         requires: super::tags_of(&r.get::<_, String>(12)?),
+                        notify: r.get(13)?,
                     })
                 },
             )
@@ -227,6 +229,7 @@ impl SqliteQueue {
              WHERE job_id = ?1 AND state IN ('queued', 'leased')",
             params![job],
         )?;
+        super::deliveries::enqueue(&tx, job)?;
         tx.commit()?;
         Ok(())
     }
@@ -388,11 +391,14 @@ impl SqliteQueue {
             "UPDATE frames SET written = 1, assembly_expires = NULL WHERE job_id = ?1 AND frame = ?2",
             params![job, frame],
         )?;
-        tx.execute(
+        let ended = tx.execute(
             "UPDATE jobs SET state = 'done' WHERE id = ?1 AND state IN ('queued', 'running', 'paused')
                AND NOT EXISTS (SELECT 1 FROM frames WHERE job_id = ?1 AND written = 0)",
             params![job],
         )?;
+        if ended > 0 {
+            super::deliveries::enqueue(&tx, job)?;
+        }
         tx.commit()?;
         Ok(())
     }

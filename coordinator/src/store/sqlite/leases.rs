@@ -192,6 +192,7 @@ impl SqliteQueue {
                     format!("frame {frame} failed {attempts} times: {message}")
                 ],
             )?;
+            super::deliveries::enqueue(&tx, job)?;
         }
         tx.commit()?;
         Ok(())

@@ -8,6 +8,7 @@
 //! stall the async runtime. One coordinator owns the file: at open it drops
 //! the assembly claims its last run left, and finishes those frames itself.
 
+mod deliveries;
 mod jobs;
 mod leases;
 mod snapshot;
@@ -22,9 +23,9 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, DoneTile, FrameRecord, JobRecord, Leased, NewJob, Page,
-    PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport, UploadTarget, Waiters,
-    WorkerId, WorkerRecord,
+    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, FrameRecord, JobRecord,
+    Leased, NewJob, Page, PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TileReport,
+    UploadTarget, Waiters, WorkerId, WorkerRecord,
 };
 
 const STORE: &str = "sqlite";
@@ -479,6 +480,38 @@ impl Store for SqliteStore {
     async fn request_drain(&self, name: &str, now: f64) -> Result<(), StoreError> {
         let name = name.to_owned();
         self.run(move |q| q.request_drain(&name, now)).await
+    }
+
+    async fn webhook_secret(&self, candidate: &str) -> Result<String, StoreError> {
+        let candidate = candidate.to_owned();
+        self.run(move |q| q.webhook_secret(&candidate)).await
+    }
+
+    async fn claim_deliveries(
+        &self,
+        replica: &str,
+        now: f64,
+        seconds: f64,
+        limit: usize,
+    ) -> Result<Vec<Delivery>, StoreError> {
+        let replica = replica.to_owned();
+        self.run(move |q| q.claim_deliveries(&replica, now, seconds, limit))
+            .await
+    }
+
+    async fn record_attempt(
+        &self,
+        id: i64,
+        replica: &str,
+        result: &AttemptResult,
+    ) -> Result<bool, StoreError> {
+        let (replica, result) = (replica.to_owned(), result.clone());
+        self.run(move |q| q.record_attempt(id, &replica, &result))
+            .await
+    }
+
+    async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError> {
+        self.run(move |q| q.deliveries(job)).await
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {
