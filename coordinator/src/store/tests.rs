@@ -1105,3 +1105,5 @@ async fn a_worker_asked_to_drain_is_told_so_and_then_shown_offline(db: Db) {
     q.request_drain("old", 22.0).await.unwrap();
     assert!(lease(q, "old", 22.0, 30.0).await.is_some());
 }
+
+mod deliveries;
