@@ -9,6 +9,7 @@ from .client import Client, Job
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .models import FrameStatus, JobStatus, TaskCounts, WorkerStatus, WorkerTask
 from .times import TimeRange
+from .webhooks import verify_signature
 
 __all__ = [
     "Asset",
@@ -26,4 +27,5 @@ __all__ = [
     "__version__",
     "find_assets",
     "mesh_paths",
+    "verify_signature",
 ]

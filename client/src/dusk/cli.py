@@ -360,6 +360,13 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "of these tags (dusk-worker --tags)",
     )
     parser.add_argument(
+        "--notify",
+        metavar="URL",
+        help="POST a signed JSON event to URL when the job is done, failed or "
+        "cancelled ('' for none, even with the farm's default); the host must "
+        "be on loopback or on the coordinator's --notify-allow list",
+    )
+    parser.add_argument(
         "--client-token",
         metavar="TOKEN",
         help="idempotency key: submitting again with the same token returns "
@@ -485,12 +492,13 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         requires=_tags(args.requires),
         times=times,
         time=args.time,
+        notify=args.notify,
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.
     print(job.id, flush=True)
     if args.wait or args.out is not None:
-        status = job.wait(progress=not args.quiet)
+        status = job.wait(progress=not args.quiet, notices=True)
         print(f"job {job.id} done: {_done_of(status)}", file=sys.stderr)
         if args.out is not None:
             paths = job.fetch(args.out, progress=not args.quiet)
@@ -557,7 +565,7 @@ def cmd_jobs(args: argparse.Namespace, ctx: Context) -> int:
 
 
 def cmd_wait(args: argparse.Namespace, ctx: Context) -> int:
-    status = Job(ctx.client(), args.job).wait(progress=not args.quiet)
+    status = Job(ctx.client(), args.job).wait(progress=not args.quiet, notices=True)
     print(f"job {status.id} done: {_done_of(status)}")
     return 0
 

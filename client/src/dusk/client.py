@@ -33,8 +33,12 @@ from .scenes import load_scene
 from .text import noun, plural, printable
 from .times import Hours, TimeRange, format_time_of_day, still_overrides
 from .video import DEFAULT_FPS, encode
+from .watch import WorkerWatch
 
 log = logging.getLogger("dusk")
+
+#: How often waiting on a job looks whether any worker is connected, seconds.
+WORKER_LOOK_EVERY = 2.0
 
 Frames = str | int | Iterable[int]
 Size = str | tuple[int, int]
@@ -149,6 +153,7 @@ class Client:
         *,
         times: TimeRange | None = None,
         time: Hours | None = None,
+        notify: str | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -181,6 +186,11 @@ class Client:
         among them. ``time`` (hours, ``17.5`` or ``"17:30"``) renders one
         still at that time of day. Either wins over the same keys in
         ``overrides``; giving both is a DuskError (``bad_times``).
+
+        ``notify`` is a URL the coordinator POSTs a signed event to when
+        the job is done, failed or cancelled (see :func:`verify_signature`);
+        ``""`` sends none even when the farm has a default. The host must
+        be on loopback or on the coordinator's ``--notify-allow`` list.
         """
         if times is not None and time is not None:
             raise DuskError(
@@ -239,6 +249,7 @@ class Client:
             overrides=overrides,
             client_token=client_token or secrets.token_hex(16),
             requires=requires,
+            notify=notify,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         try:
@@ -281,6 +292,16 @@ class Client:
         """:meth:`workers` one at a time, asking for each page as it is reached."""
         for item in pages.items(self.http, "/v1/workers", "workers", limit=page_size):
             yield WorkerStatus.from_json(item)
+
+    def any_worker_connected(self) -> bool | None:
+        """Whether any worker is connected (listed in a state other than
+        ``offline``); ``None`` if the coordinator cannot say (an older one
+        without ``GET /v1/workers``, or a failed request)."""
+        try:
+            return any(w.state != "offline" for w in self.iter_workers())
+        except DuskError as err:
+            log.debug("listing workers: %s", err)
+            return None
 
     def drain(self, name: str) -> WorkerStatus:
         """Ask a worker to finish its task, take no more and exit; the worker
@@ -329,7 +350,11 @@ class Job:
         return self._update(self.client.http.json("GET", self._route, retry=True))
 
     def wait(
-        self, progress: bool = True, poll: float = 0.25, timeout: float | None = None
+        self,
+        progress: bool = True,
+        poll: float = 0.25,
+        timeout: float | None = None,
+        notices: bool = False,
     ) -> JobStatus:
         """Poll every ``poll`` seconds until the job is finished.
 
@@ -339,9 +364,15 @@ class Job:
         the final status if the job is done; raises :class:`JobFailed` if it
         ended failed or cancelled, and a DuskError with code ``timeout`` if
         ``timeout`` seconds pass first.
+
+        With ``notices`` (as ``dusk wait`` does), it also says on stderr
+        when the farm has no connected worker, once, and again only after
+        one connected in between (:mod:`dusk.watch`).
         """
         deadline = None if timeout is None else time.monotonic() + timeout
         status = self.status()
+        watch = WorkerWatch(self.client.any_worker_connected)
+        next_look = time.monotonic()
         with tqdm(
             total=status.frames_total or None,
             initial=status.frames_done,
@@ -360,6 +391,11 @@ class Job:
                 bar.refresh()
                 if status.finished:
                     break
+                if notices and time.monotonic() >= next_look:
+                    next_look = time.monotonic() + WORKER_LOOK_EVERY
+                    notice = watch.look()
+                    if notice:
+                        bar.write(f"job {self.id}: {notice}", file=sys.stderr)
                 if deadline is not None and time.monotonic() >= deadline:
                     raise DuskError(
                         None,
@@ -514,6 +550,7 @@ def job_body(
     overrides: Mapping[str, Any] | None = None,
     client_token: str | None = None,
     requires: Sequence[str] | None = None,
+    notify: str | None = None,
 ) -> dict[str, Any]:
     """The ``POST /v1/jobs`` body; optional fields are left out when unset.
 
@@ -545,6 +582,10 @@ def job_body(
         if isinstance(requires, str) or not all(isinstance(t, str) for t in requires):
             raise TypeError("requires must be a sequence of tag strings")
         body["requires"] = list(requires)
+    if notify is not None:
+        if not isinstance(notify, str):
+            raise TypeError("notify must be a URL string")
+        body["notify"] = notify
     return body
 
 
