@@ -164,6 +164,8 @@ async fn attempt(
     let at = now();
     let next = match &sent.error {
         None => Next::Delivered,
+        // The URL is no longer allowed (the flags changed): no retry helps.
+        Some(_) if sent.permanent => Next::GiveUp,
         Some(_) => state
             .settings
             .notify

@@ -21,6 +21,8 @@ pub struct Sent {
     pub status: Option<u16>,
     /// Why the attempt failed; `None` when the receiver took the event.
     pub error: Option<String>,
+    /// Whether trying again cannot help (the URL is no longer allowed).
+    pub permanent: bool,
 }
 
 /// The delivery client.
@@ -47,7 +49,12 @@ impl Sender {
     pub async fn send(&self, url: &str, body: Vec<u8>, secret: &str, timestamp: i64) -> Sent {
         let url = match self.allow.check_url(url) {
             Ok(url) => url,
-            Err(e) => return failed(None, e.to_string()),
+            Err(e) => {
+                return Sent {
+                    permanent: true,
+                    ..failed(None, e.to_string())
+                };
+            }
         };
         let signature = sign(secret, timestamp, &body);
         let answer = self
@@ -68,6 +75,7 @@ impl Sender {
             return Sent {
                 status: Some(status.as_u16()),
                 error: None,
+                permanent: false,
             };
         }
         let text = read_some(&mut response).await;
@@ -86,6 +94,7 @@ fn failed(status: Option<u16>, error: String) -> Sent {
     Sent {
         status,
         error: Some(error),
+        permanent: false,
     }
 }
 

@@ -15,7 +15,10 @@ const ENQUEUE: &str = "INSERT INTO deliveries (job_id, url, job_name, state, err
         (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id), ?2, ?2
      FROM jobs WHERE id = ?1 AND notify IS NOT NULL";
 
-/// Queues the end of `job` (which the caller's transaction just ended).
+/// Queues the end of `job` (which the caller's transaction just ended),
+/// due at once. The time is the wall clock's, not a caller's: it is what
+/// receivers are told as `finished_at`, and the methods that end a job
+/// take no clock.
 pub(super) fn enqueue(tx: &rusqlite::Transaction<'_>, job: i64) -> Result<(), StoreError> {
     tx.execute(ENQUEUE, params![job, crate::state::now()])?;
     Ok(())
