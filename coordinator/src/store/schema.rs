@@ -58,6 +58,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0005_attempts.sql"),
         postgres: include_str!("postgres/migrations/0005_attempts.sql"),
     },
+    Migration {
+        version: 6,
+        compatible_from: 5,
+        sqlite: include_str!("sqlite/migrations/0006_notifications.sql"),
+        postgres: include_str!("postgres/migrations/0006_notifications.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -15,7 +15,7 @@ const CHUNK: usize = 20_000;
 
 const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires";
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify";
 
 fn job_from_row(r: &Row) -> JobRecord {
     JobRecord {
@@ -33,6 +33,7 @@ fn job_from_row(r: &Row) -> JobRecord {
         frames_total: r.get(10),
         frames_done: r.get(11),
         requires: r.get(12),
+        notify: r.get(13),
     }
 }
 
@@ -106,8 +107,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -119,6 +120,7 @@ impl PostgresStore {
                         &i64::from(job.split.to_column()),
                         &job.client_token,
                         &job.requires,
+                        &job.notify,
                     ],
                 )
                 .await?
@@ -296,6 +298,7 @@ impl PostgresStore {
             tx.execute(CLOSE_CANCELLED, &[&job, &crate::state::now()])
                 .await?;
             tx.execute(CANCEL_TASKS, &[&job]).await?;
+            super::deliveries::enqueue(&tx, job).await?;
         })
     }
 
@@ -396,8 +399,8 @@ impl PostgresStore {
                     &[&job, &i64::from(frame), &generation],
                 )
                 .await?;
-            if marked > 0 {
-                tx.execute(END_JOB, &[&job]).await?;
+            if marked > 0 && tx.execute(END_JOB, &[&job]).await? > 0 {
+                super::deliveries::enqueue(&tx, job).await?;
             }
         })
     }
