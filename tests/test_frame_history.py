@@ -111,11 +111,11 @@ def test_requeued_frames_render_again_to_the_same_bytes(tmp_path: Path) -> None:
         assert refused.returncode != 0 and "no frame 9" in refused.stderr
         assert coordinator.job(job)["state"] == "done"
 
-        # Requeued with no worker connected: said plainly, and the frame
-        # before stays served until the new one is written.
+        # Requeued with its worker gone: the frame before stays served
+        # until the new one is written.
         worker.kill(signal.SIGTERM)
-        out = dusk(coordinator, "requeue", str(job), "--frames", "2").stdout
-        assert "warning: no connected worker" in out, out
+        dusk(coordinator, "requeue", str(job), "--frames", "2")
+        assert coordinator.job(job)["frames"][2]["state"] == "pending"
         frame = coordinator.get(f"/v1/jobs/{job}/frames/2")
         assert frame.status_code == 200 and frame.content == first["0002.png"]
     finally:
@@ -123,10 +123,12 @@ def test_requeued_frames_render_again_to_the_same_bytes(tmp_path: Path) -> None:
         coordinator.kill(signal.SIGTERM)
 
 
-def test_status_into_a_closed_pipe_ends_quietly(tmp_path: Path) -> None:
+def test_no_worker_is_said_plainly_and_status_into_a_closed_pipe_ends_quietly(
+    tmp_path: Path,
+) -> None:
     coordinator = Coordinator(tmp_path / "farm").start()
     try:
-        job = submit(coordinator, str(KEYFRAMES), "--frames", "0-99", "--size", "8x8")
+        job = submit(coordinator, str(KEYFRAMES), "--size", "8x8")
         command, env = client_command(coordinator, "status", str(job))
         piped = subprocess.run(
             " ".join(f"'{c}'" for c in command) + " | true",
@@ -140,5 +142,12 @@ def test_status_into_a_closed_pipe_ends_quietly(tmp_path: Path) -> None:
         assert (
             "Traceback" not in piped.stderr and "BrokenPipe" not in piped.stderr
         ), piped.stderr
+
+        # A cancelled job requeued on a farm no worker has asked for work.
+        dusk(coordinator, "cancel", str(job))
+        out = dusk(coordinator, "requeue", str(job), "--frames", "0-2").stdout
+        assert f"job {job}: 3 frames queued again (0, 1, 2)" in out, out
+        assert "warning: no connected worker can take this job's tasks" in out, out
+        assert coordinator.job(job)["state"] == "queued"
     finally:
         coordinator.kill(signal.SIGTERM)
