@@ -80,17 +80,30 @@ def test_frame_split_with_a_mesh_asset(farm, tmp_path: Path) -> None:
     ).read_bytes()
 
 
-def test_a_malformed_mesh_fails_the_job_with_its_message(farm, tmp_path: Path) -> None:
+def test_a_malformed_mesh_is_refused_at_submission_with_its_path(
+    farm, tmp_path: Path
+) -> None:
     coordinator, _ = farm
-    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    (tmp_path / "assets").mkdir()
+    (tmp_path / "assets" / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
     scene = (ROOT / "scenes" / "phong.json").read_text()
-    scene = re.sub(r'"assets/[a-z_]+\.obj"', '"broken.obj"', scene)
+    scene = re.sub(r'"assets/[a-z_]+\.obj"', '"assets/bad.obj"', scene)
     (tmp_path / "broken.json").write_text(scene)
-    job = submit(coordinator, str(tmp_path / "broken.json"), "--size", "16x16")
-    wait_until("the job to fail", lambda: coordinator.job(job)["state"] == "failed")
-    status = dusk(coordinator, "status", str(job)).stdout
-    assert "failed" in status
-    assert "broken.obj" in status or "index" in status.lower(), status
+    refused = dusk(
+        coordinator,
+        "submit",
+        str(tmp_path / "broken.json"),
+        "--size",
+        "16x16",
+        check=False,
+    )
+    assert refused.returncode != 0
+    message = refused.stderr
+    assert "'assets/bad.obj'" in message and ".mesh" in message, message
+    assert (
+        "not a mesh the renderer can load" in message and "out of bounds" in message
+    ), message
+    assert coordinator.get("/v1/jobs").json()["jobs"] == [], "nothing was queued"
 
 
 def accepted_tasks(workers: list[Worker]) -> list[int]:

@@ -7,6 +7,7 @@ pipe ending quietly.
 
 from __future__ import annotations
 
+import hashlib
 import re
 import signal
 import subprocess
@@ -30,7 +31,15 @@ def test_a_failed_tile_shows_every_attempt_with_its_log(tmp_path: Path) -> None:
     coordinator = Coordinator(tmp_path / "farm").start()
     workers = [Worker(coordinator, f"w{i}").start() for i in range(2)]
     try:
-        (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+        # A malformed mesh stored by a coordinator from before meshes were
+        # checked at upload (today's refuses it: test_farm.py): it fails on
+        # every worker that tries it.
+        broken = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"
+        (tmp_path / "broken.obj").write_bytes(broken)
+        (coordinator.data / "assets").mkdir(exist_ok=True)
+        (coordinator.data / "assets" / hashlib.sha256(broken).hexdigest()).write_bytes(
+            broken
+        )
         scene = (ROOT / "scenes" / "phong.json").read_text()
         scene = re.sub(r'"assets/[a-z_]+\.obj"', '"broken.obj"', scene)
         (tmp_path / "broken.json").write_text(scene)

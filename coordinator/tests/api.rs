@@ -500,6 +500,37 @@ fn bad_requests_are_refused_with_their_code() {
         .send()
         .unwrap();
     assert_eq!(error_code(r), (StatusCode::BAD_REQUEST, "bad_asset".into()));
+    // A mesh the renderer cannot load is refused before it is stored.
+    let broken = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
+    let name = dusk_coordinator::objects::sha256_hex(broken.as_bytes());
+    let put = |body: &'static str, name: &str| {
+        server
+            .http()
+            .put(format!("{}/v1/assets/{name}", server.url))
+            .bearer_auth(c)
+            .body(body)
+            .send()
+            .unwrap()
+    };
+    let r = put(broken, &name);
+    assert_eq!(r.status(), StatusCode::BAD_REQUEST);
+    let body: Value = r.json().unwrap();
+    assert_eq!(body["error"]["code"], "bad_asset");
+    let message = body["error"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("not a mesh the renderer can load"),
+        "{message}"
+    );
+    let head = server
+        .http()
+        .head(format!("{}/v1/assets/{name}", server.url))
+        .bearer_auth(c)
+        .send()
+        .unwrap();
+    assert_eq!(head.status(), StatusCode::NOT_FOUND, "nothing was stored");
+    let fine = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    let fine_name = dusk_coordinator::objects::sha256_hex(fine.as_bytes());
+    assert_eq!(put(fine, &fine_name).status(), StatusCode::CREATED);
     assert_eq!(
         error_code(server.get("/v1/jobs/99", c)),
         (StatusCode::NOT_FOUND, "not_found".into())

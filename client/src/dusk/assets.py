@@ -176,13 +176,24 @@ def upload_missing(transport: Transport, assets: list[Asset]) -> list[Asset]:
             # response's release closes it with the connection.
             return file.open("rb")
 
-        transport.request(
-            "PUT",
-            route,
-            body=body,
-            headers={"Content-Type": "application/octet-stream"},
-            expect=(200, 201),
-            retry=True,
-        )
+        try:
+            transport.request(
+                "PUT",
+                route,
+                body=body,
+                headers={"Content-Type": "application/octet-stream"},
+                expect=(200, 201),
+                retry=True,
+            )
+        except DuskError as err:
+            if err.code != "bad_asset":
+                raise
+            # The coordinator loaded it with the renderer's loader and
+            # refused it: say which of the user's files, where it is used.
+            raise DuskError(
+                err.status,
+                "bad_asset",
+                f"scene: {asset.nodes[0]}: {asset.path!r}: {err.message}",
+            ) from None
         uploaded.append(asset)
     return uploaded

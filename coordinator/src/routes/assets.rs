@@ -1,4 +1,7 @@
-//! Assets: meshes uploaded once, named and verified by their SHA-256.
+//! Assets: meshes uploaded once, named and verified by their SHA-256, and
+//! loaded with the renderer's own OBJ loader before they are stored, so a
+//! malformed mesh is refused at `dusk submit` (which names the file) rather
+//! than failing its job's tasks on every worker.
 
 use axum::body::Body;
 use axum::extract::{Path, State};
@@ -40,6 +43,11 @@ pub async fn upload(
             "the upload hashes to {actual}, not to its name {name}"
         )));
     }
+    let checked = bytes.clone();
+    tokio::task::spawn_blocking(move || dusk_renderer::mesh::parse_obj(&checked).map(|_| ()))
+        .await
+        .map_err(|e| ApiError::internal("loading a mesh", e))?
+        .map_err(|e| ApiError::BadAsset(format!("not a mesh the renderer can load: {e}")))?;
     let key = keys::asset(&name);
     let size = bytes.len();
     let status = if state.objects.exists(&key).await? {
