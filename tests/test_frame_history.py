@@ -152,6 +152,15 @@ def test_no_worker_is_said_plainly_and_status_into_a_closed_pipe_ends_quietly(
             "Traceback" not in piped.stderr and "BrokenPipe" not in piped.stderr
         ), piped.stderr
 
+        # Jobs are listed newest first in pages that follow `next`.
+        more = [submit(coordinator, str(KEYFRAMES), "--size", "8x8") for _ in range(2)]
+        first = coordinator.get("/v1/jobs?limit=2").json()
+        assert [j["id"] for j in first["jobs"]] == [more[1], more[0]]
+        rest = coordinator.get(f"/v1/jobs?limit=2&after={first['next']}").json()
+        assert [j["id"] for j in rest["jobs"]] == [job] and rest["next"] is None
+        listed = dusk(coordinator, "jobs").stdout.splitlines()
+        assert [int(line.split()[0]) for line in listed] == [more[1], more[0], job]
+
         # A cancelled job requeued on a farm no worker has asked for work.
         dusk(coordinator, "cancel", str(job))
         out = dusk(coordinator, "requeue", str(job), "--frames", "0-2").stdout

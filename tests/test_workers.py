@@ -80,7 +80,8 @@ def test_workers_are_listed_and_a_drained_worker_finishes_its_task_and_exits(
         assert second["next"] is None
 
         drained = dusk(coordinator, "drain", "a").stdout
-        assert drained.startswith("worker a draining"), drained
+        # Draining, or (when it asked for work between the two) drained.
+        assert drained.startswith(("worker a draining", "worker a drained")), drained
         assert coordinator.job(job)["state"] == "running", "drained mid-job"
         assert a.proc is not None
         assert a.proc.wait(timeout=60) == 0

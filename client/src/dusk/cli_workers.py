@@ -53,6 +53,9 @@ def cmd_drain(args: argparse.Namespace, ctx: HasClient) -> int:
             f"worker {name} {worker.state}: it finishes job {t.job} frame {t.frame} "
             f"tile {t.tile}, takes no more tasks and exits"
         )
+    elif worker.state == "offline" and worker.drained is not None:
+        # It asked for work between the drain and this answer, and was told.
+        print(f"worker {name} drained: it was told to take no more tasks and exits")
     else:
         print(f"worker {name} {worker.state}: it exits when it next asks for work")
     return 0

@@ -270,17 +270,17 @@ class Client:
         job.status()
         return job
 
-    def jobs(self) -> list[Job]:
-        """Every job, newest first; their ``last_status`` has no ``frames``."""
-        data = self.http.json("GET", "/v1/jobs", retry=True)
-        try:
-            items = data["jobs"]
-        except (KeyError, TypeError):
-            raise DuskError(
-                None, "bad_response", "GET /v1/jobs: the answer has no `jobs` list"
-            ) from None
-        statuses = [JobStatus.from_json(item) for item in items]
-        return [Job(self, s.id, s) for s in statuses]
+    def jobs(self, *, page_size: int | None = None) -> list[Job]:
+        """Every job, newest first, following the list's pages (``page_size``
+        jobs a request; the coordinator's default when ``None``); their
+        ``last_status`` has no ``frames``."""
+        return list(self.iter_jobs(page_size=page_size))
+
+    def iter_jobs(self, *, page_size: int | None = None) -> Iterator[Job]:
+        """:meth:`jobs` one at a time, asking for each page as it is reached."""
+        for item in pages.items(self.http, "/v1/jobs", "jobs", limit=page_size):
+            status = JobStatus.from_json(item)
+            yield Job(self, status.id, status)
 
     def workers(self, *, page_size: int | None = None) -> list[WorkerStatus]:
         """Every worker the farm has seen, by name, following the list's

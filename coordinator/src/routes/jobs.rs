@@ -2,12 +2,13 @@
 
 use axum::Json;
 use axum::body::Body;
-use axum::extract::{Path, State};
+use axum::extract::{Path, RawQuery, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::IntoResponse;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::page::PageRequest;
 use super::{body, view};
 use crate::auth::ClientAuth;
 use crate::error::ApiError;
@@ -90,13 +91,35 @@ pub async fn notifications(
     })))
 }
 
-pub async fn list(_: ClientAuth, State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    let records = state.store.jobs().await?;
-    let mut jobs: Vec<Value> = Vec::with_capacity(records.len());
-    for r in &records {
-        jobs.push(view::job(r, None, live(&state, r).await?));
-    }
-    Ok(Json(json!({ "jobs": jobs })))
+/// A page of jobs, newest first (API.md, "Lists"), each with its rate and
+/// workers: a fixed number of reads, whatever the page's length.
+pub async fn list(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    RawQuery(query): RawQuery,
+) -> Result<Json<Value>, ApiError> {
+    let request = PageRequest::parse(query.as_deref())?;
+    let records = state
+        .store
+        .jobs(request.after_id()?, request.limit + 1)
+        .await?;
+    let (records, next) = request.finish(records, |r| r.id.to_string());
+    let t = now();
+    let ids: Vec<i64> = records.iter().map(|r| r.id).collect();
+    let rates = state.store.tiles_per_second_of(&ids, t).await?;
+    let seen = state.store.recent_workers(t).await?;
+    let jobs: Vec<Value> = records
+        .iter()
+        .zip(rates)
+        .map(|(r, tiles_per_second)| {
+            let live = view::Live {
+                tiles_per_second,
+                workers: WorkerBuilds::of(&seen, r.build.as_deref(), &r.requires),
+            };
+            view::job(r, None, live)
+        })
+        .collect();
+    Ok(Json(json!({ "jobs": jobs, "next": next })))
 }
 
 pub async fn show(

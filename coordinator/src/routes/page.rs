@@ -60,14 +60,29 @@ impl PageRequest {
     pub fn finish<T>(
         &self,
         mut items: Vec<T>,
-        key: impl Fn(&T) -> &str,
+        key: impl Fn(&T) -> String,
     ) -> (Vec<T>, Option<String>) {
         if items.len() <= self.limit {
             return (items, None);
         }
         items.truncate(self.limit);
-        let next = items.last().map(|last| encode(key(last)));
+        let next = items.last().map(|last| encode(&key(last)));
         (items, next)
+    }
+
+    /// The key `after` names as a job id (job lists are keyed by id,
+    /// newest first).
+    pub fn after_id(&self) -> Result<Option<i64>, ApiError> {
+        self.after
+            .as_deref()
+            .map(|key| {
+                key.parse::<i64>().map_err(|_| {
+                    ApiError::BadRequest(format!(
+                        "after: not a cursor of this list (pass back a `next` as it came)"
+                    ))
+                })
+            })
+            .transpose()
     }
 }
 
@@ -118,10 +133,10 @@ mod tests {
     #[test]
     fn the_item_past_the_limit_makes_a_next_cursor() {
         let page = PageRequest::parse(Some("limit=2")).unwrap();
-        let (items, next) = page.finish(vec!["a", "b", "c"], |s| *s);
+        let (items, next) = page.finish(vec!["a", "b", "c"], |s| s.to_string());
         assert_eq!(items, ["a", "b"]);
         assert_eq!(next, Some(encode("b")));
-        let (items, next) = page.finish(vec!["a", "b"], |s| *s);
+        let (items, next) = page.finish(vec!["a", "b"], |s| s.to_string());
         assert_eq!((items.len(), next), (2, None));
     }
 }

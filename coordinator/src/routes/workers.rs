@@ -55,7 +55,7 @@ pub async fn list(
         limit: request.limit + 1,
     };
     let records = state.store.workers(page, t).await?;
-    let (records, next) = request.finish(records, |w| w.name.as_str());
+    let (records, next) = request.finish(records, |w| w.name.clone());
     let lease_seconds = state.settings.lease_seconds;
     let workers: Vec<Value> = records.iter().map(|w| view(w, t, lease_seconds)).collect();
     Ok(Json(json!({ "workers": workers, "next": next })))

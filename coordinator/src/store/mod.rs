@@ -132,8 +132,9 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn create_job(&self, job: &NewJob) -> Result<(i64, bool), StoreError>;
     /// A job's record.
     async fn job(&self, job: i64) -> Result<JobRecord, StoreError>;
-    /// Every job, newest first.
-    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError>;
+    /// Up to `limit` jobs, newest first, of ids below `before` (all when
+    /// `None`): one page of `GET /v1/jobs`, in a fixed number of reads.
+    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError>;
     /// A job's frames in frame order.
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError>;
     /// One frame of a job, if the job has it.
@@ -271,6 +272,9 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// Tiles a second accepted for `job` over the last [`RECENT_SECONDS`],
     /// whichever replica accepted them.
     async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError>;
+    /// [`Self::tiles_per_second`] of several jobs, in their order, in one
+    /// read.
+    async fn tiles_per_second_of(&self, jobs: &[i64], now: f64) -> Result<Vec<f64>, StoreError>;
     /// Records that a worker asked for work.
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError>;
     /// The workers seen in the last [`RECENT_SECONDS`], by name.

@@ -122,6 +122,7 @@ on_both_stores!(
     a_worker_asked_to_drain_is_told_so_and_then_shown_offline,
     every_lease_leaves_an_attempt_with_its_outcome_and_log,
     a_requeued_frame_renders_again_under_a_new_generation,
+    jobs_are_listed_newest_first_in_pages_with_their_rates,
 );
 
 fn job(frames: u32, split: TileSplit) -> NewJob {
@@ -479,7 +480,7 @@ async fn a_retried_submission_returns_the_first_job(db: Db) {
     let (first, new) = q.create_job(&tokened).await.unwrap();
     assert!(new);
     assert_eq!(q.create_job(&tokened).await.unwrap(), (first, false));
-    assert_eq!(q.jobs().await.unwrap().len(), 1);
+    assert_eq!(q.jobs(None, 10).await.unwrap().len(), 1);
     let (other, new) = q.create_job(&job(2, TileSplit::Frame)).await.unwrap();
     assert!(new && other != first);
 }
@@ -1301,6 +1302,46 @@ async fn a_requeued_frame_renders_again_under_a_new_generation(db: Db) {
     q.mark_written(k, 0, 1).await.unwrap();
     let done = q.job(k).await.unwrap();
     assert_eq!((done.state.as_str(), done.error), ("done", None));
+}
+
+async fn jobs_are_listed_newest_first_in_pages_with_their_rates(db: Db) {
+    let q = db.open().await;
+    let ids = [
+        create(&*q, &job(1, TileSplit::Tiles(50))).await,
+        create(&*q, &job(1, TileSplit::Frame)).await,
+        create(&*q, &job(2, TileSplit::Frame)).await,
+    ];
+    let page = |before, limit| {
+        let q = Arc::clone(&q);
+        async move {
+            q.jobs(before, limit)
+                .await
+                .unwrap()
+                .iter()
+                .map(|j| (j.id, j.tasks.queued))
+                .collect::<Vec<_>>()
+        }
+    };
+    assert_eq!(page(None, 2).await, [(ids[2], 2), (ids[1], 1)]);
+    assert_eq!(page(Some(ids[1]), 2).await, [(ids[0], 4)]);
+    assert!(page(Some(ids[0]), 2).await.is_empty());
+    // Two tiles of the oldest job accepted: the batch's rates equal each
+    // job's own.
+    for now in [10.0, 12.0] {
+        let l = q.lease(w("a"), now, 10.0).await.unwrap().task().unwrap();
+        assert_eq!(l.job, ids[0], "equal priorities: the oldest job first");
+        q.accept_tile(l.task, l.epoch, &report(), Acceptor { replica: "r", now })
+            .await
+            .unwrap();
+    }
+    let rates = q.tiles_per_second_of(&ids, 13.0).await.unwrap();
+    assert!(
+        rates[0] > 0.0 && rates[1] == 0.0 && rates[2] == 0.0,
+        "{rates:?}"
+    );
+    for (id, rate) in ids.iter().zip(&rates) {
+        assert_eq!(*rate, q.tiles_per_second(*id, 13.0).await.unwrap());
+    }
 }
 
 mod deliveries;

@@ -187,12 +187,17 @@ impl PostgresStore {
         Ok(record)
     }
 
-    pub(super) async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+    pub(super) async fn jobs(
+        &self,
+        before: Option<i64>,
+        limit: usize,
+    ) -> Result<Vec<JobRecord>, StoreError> {
         let client = self.pool.get().await?;
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
         let mut records: Vec<JobRecord> = client
             .query(
-                &format!("SELECT {JOB_COLUMNS} FROM jobs ORDER BY id DESC"),
-                &[],
+                &format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id < $1 ORDER BY id DESC LIMIT $2"),
+                &[&before.unwrap_or(i64::MAX), &limit],
             )
             .await?
             .iter()
@@ -200,10 +205,12 @@ impl PostgresStore {
             .collect();
         let index: std::collections::HashMap<i64, usize> =
             records.iter().enumerate().map(|(i, r)| (r.id, i)).collect();
+        let ids: Vec<i64> = records.iter().map(|r| r.id).collect();
         for r in client
             .query(
-                "SELECT job_id, state, COUNT(*) FROM tasks GROUP BY job_id, state",
-                &[],
+                "SELECT job_id, state, COUNT(*) FROM tasks WHERE job_id = ANY($1)
+                 GROUP BY job_id, state",
+                &[&ids],
             )
             .await?
         {

@@ -310,8 +310,8 @@ impl Store for PostgresStore {
         self.job(job).await
     }
 
-    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
-        self.jobs().await
+    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
+        self.jobs(before, limit).await
     }
 
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
@@ -450,6 +450,10 @@ impl Store for PostgresStore {
 
     async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError> {
         self.tiles_per_second(job, now).await
+    }
+
+    async fn tiles_per_second_of(&self, jobs: &[i64], now: f64) -> Result<Vec<f64>, StoreError> {
+        self.tiles_per_second_of(jobs, now).await
     }
 
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {

@@ -224,6 +224,32 @@ impl PostgresStore {
         })
     }
 
+    pub(super) async fn tiles_per_second_of(
+        &self,
+        jobs: &[i64],
+        now: f64,
+    ) -> Result<Vec<f64>, StoreError> {
+        let client = self.pool.get().await?;
+        let rows = client
+            .query(
+                "SELECT job_id, COUNT(*), MIN(accepted_at) FROM acceptances
+                 WHERE job_id = ANY($1) AND accepted_at >= $2 GROUP BY job_id",
+                &[&jobs, &(now - RECENT_SECONDS)],
+            )
+            .await?;
+        let by_job: std::collections::HashMap<i64, (i64, Option<f64>)> = rows
+            .iter()
+            .map(|r| (r.get(0), (r.get(1), r.get(2))))
+            .collect();
+        Ok(jobs
+            .iter()
+            .map(|j| {
+                let (n, first) = by_job.get(j).copied().unwrap_or((0, None));
+                crate::store::rate(n, first, now)
+            })
+            .collect())
+    }
+
     pub(super) async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError> {
         let client = self.pool.get().await?;
         let row = client

@@ -174,10 +174,19 @@ impl SqliteQueue {
     }
 
     /// Every job, newest first.
-    pub fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+    pub fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
         let ids: Vec<i64> = {
-            let mut q = self.db.prepare("SELECT id FROM jobs ORDER BY id DESC")?;
-            q.query_map([], |r| r.get(0))?.collect::<Result<_, _>>()?
+            let mut q = self
+                .db
+                .prepare("SELECT id FROM jobs WHERE id < ?1 ORDER BY id DESC LIMIT ?2")?;
+            q.query_map(
+                params![
+                    before.unwrap_or(i64::MAX),
+                    i64::try_from(limit).unwrap_or(i64::MAX)
+                ],
+                |r| r.get(0),
+            )?
+            .collect::<Result<_, _>>()?
         };
         ids.into_iter().map(|id| self.job(id)).collect()
     }

@@ -304,8 +304,8 @@ impl Store for SqliteStore {
         self.run(move |q| q.job(job)).await
     }
 
-    async fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
-        self.run(|q| q.jobs()).await
+    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
+        self.run(move |q| q.jobs(before, limit)).await
     }
 
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
@@ -479,6 +479,14 @@ impl Store for SqliteStore {
 
     async fn tiles_per_second(&self, job: i64, now: f64) -> Result<f64, StoreError> {
         self.run(move |q| q.tiles_per_second(job, now)).await
+    }
+
+    async fn tiles_per_second_of(&self, jobs: &[i64], now: f64) -> Result<Vec<f64>, StoreError> {
+        // One call on the connection (SQLite is in-process: a query a job
+        // costs no round trip).
+        let jobs = jobs.to_vec();
+        self.run(move |q| jobs.iter().map(|&j| q.tiles_per_second(j, now)).collect())
+            .await
     }
 
     async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
