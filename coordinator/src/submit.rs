@@ -174,13 +174,14 @@ pub fn prepare_job(
     let Value::Object(scene) = &mut value else {
         return Err(ApiError::BadScene("scene: must be a JSON object".into()));
     };
-    apply_overrides(scene, &request.overrides);
+    apply_overrides(scene, &request.overrides)?;
     let mut assets = Vec::new();
     if let Some(root) = scene.get_mut("root") {
         rewrite_meshes(root, "root", &request.assets, &mut assets)?;
     }
     let text = value.to_string();
-    let parsed = Scene::from_json(&text).map_err(|e| ApiError::BadScene(e.to_string()))?;
+    let parsed = Scene::from_json(&text)
+        .map_err(|e| ApiError::BadScene(without_position(&e.to_string())))?;
 
     let count = parsed.animation.as_ref().map_or(1, |a| a.num_frames);
     let frames = match &request.frames {
@@ -251,7 +252,58 @@ fn required_tags(tags: &[String]) -> Result<Vec<String>, ApiError> {
 
 /// Writes the job's overrides into the scene's `render` and `animation`
 /// blocks; validation then checks them like the scene's own values.
-fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) {
+/// `message` without serde_json's ` at line L column C`: positions in the
+/// text the coordinator re-serialised mean nothing in the user's file, and
+/// the message already names the JSON path.
+fn without_position(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(at) = rest.find(" at line ") {
+        out.push_str(&rest[..at]);
+        let tail = &rest[at + " at line ".len()..];
+        let digits = |t: &str| t.len() - t.trim_start_matches(|c: char| c.is_ascii_digit()).len();
+        let line = digits(tail);
+        let after_line = &tail[line..];
+        match after_line.strip_prefix(" column ") {
+            Some(col) if line > 0 && digits(col) > 0 => rest = &col[digits(col)..],
+            _ => {
+                out.push_str(" at line ");
+                rest = tail;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Applies a submission's overrides to the scene. An animation override on
+/// a scene without an animation must give the whole block: there is no
+/// value of the scene's to fill the rest from.
+fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) -> Result<(), ApiError> {
+    if !scene.contains_key("animation") {
+        let missing: Vec<&str> = [
+            ("numFrames", o.num_frames.is_some()),
+            ("timeIncrement", o.time_increment.is_some()),
+        ]
+        .iter()
+        .filter(|(_, given)| !given)
+        .map(|(name, _)| *name)
+        .collect();
+        let any =
+            o.num_frames.is_some() || o.time_increment.is_some() || o.start_time_of_day.is_some();
+        if any && !missing.is_empty() {
+            return Err(ApiError::BadRequest(format!(
+                "overrides: the scene has no animation block to take {} from, so give {} \
+                 too (for a time range: dusk submit --times START-END --step HOURS)",
+                missing.join(" and "),
+                missing
+                    .iter()
+                    .map(|m| format!("overrides.{m}"))
+                    .collect::<Vec<_>>()
+                    .join(" and ")
+            )));
+        }
+    }
     let render = [
         ("width", o.width.map(Value::from)),
         ("height", o.height.map(Value::from)),
@@ -278,6 +330,7 @@ fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) {
             }
         }
     }
+    Ok(())
 }
 
 /// Replaces every node's `mesh` path with the hash the submission maps it
@@ -368,6 +421,58 @@ mod tests {
             prepare_job(request(json!({"scene": bad})), &JobLimits::default(), 0.0).unwrap_err();
         assert_eq!(e.code(), "bad_scene");
         assert!(e.to_string().contains("root.children[0].mat"), "{e}");
+    }
+
+    #[test]
+    fn positions_in_the_reserialised_scene_are_left_out() {
+        assert_eq!(
+            without_position(
+                "render.aa: invalid type: string \"x\", expected u32 at line 1 column 28"
+            ),
+            "render.aa: invalid type: string \"x\", expected u32"
+        );
+        assert_eq!(
+            without_position("no position at line x"),
+            "no position at line x"
+        );
+        let mut bad = scene();
+        bad["render"]["aa"] = json!("x");
+        let e =
+            prepare_job(request(json!({ "scene": bad })), &JobLimits::default(), 0.0).unwrap_err();
+        let message = e.to_string();
+        assert!(
+            message.contains("render.aa") && !message.contains(" line "),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn an_animation_override_on_a_still_names_what_is_missing() {
+        let mut still = scene();
+        still.as_object_mut().unwrap().remove("animation");
+        let e = prepare_job(
+            request(json!({ "scene": still, "overrides": {"numFrames": 4} })),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        let message = e.to_string();
+        assert!(
+            message.contains("no animation block to take timeIncrement from")
+                && message.contains("overrides.timeIncrement"),
+            "{message}"
+        );
+        let job = prepare_job(
+            request(json!({ "scene": still,
+                "overrides": {"numFrames": 4, "timeIncrement": 0.5, "startTimeOfDay": 17.0} })),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(
+            job.job.frames,
+            vec![(0, 17.0), (1, 17.5), (2, 18.0), (3, 18.5)]
+        );
     }
 
     #[test]
