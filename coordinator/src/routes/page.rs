@@ -77,9 +77,9 @@ impl PageRequest {
             .as_deref()
             .map(|key| {
                 key.parse::<i64>().map_err(|_| {
-                    ApiError::BadRequest(format!(
-                        "after: not a cursor of this list (pass back a `next` as it came)"
-                    ))
+                    ApiError::BadRequest(
+                        "after: not a cursor of this list (pass back a `next` as it came)".into(),
+                    )
                 })
             })
             .transpose()
