@@ -60,13 +60,51 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("dusk-render: error: {err}");
-            let mut source = std::error::Error::source(&err);
-            while let Some(cause) = source {
-                eprintln!("  caused by: {cause}");
-                source = cause.source();
-            }
+            eprintln!("dusk-render: error: {}", one_line(&err));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes on one line: each cause whose text the message
+/// so far already holds is left out (most messages quote their source), the
+/// others are appended after a colon.
+fn one_line(err: &dyn std::error::Error) -> String {
+    let mut line = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line = format!("{line}: {text}");
+        }
+        source = cause.source();
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot read scene x.json: {0}")]
+    struct Read(#[source] std::io::Error);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("x.json: {0}")]
+    struct Outer(#[source] Read);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("rendering failed")]
+    struct Quiet(#[source] std::io::Error);
+
+    #[test]
+    fn causes_already_quoted_are_not_repeated() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        assert_eq!(
+            one_line(&Outer(Read(io()))),
+            "x.json: cannot read scene x.json: no such file"
+        );
+        assert_eq!(one_line(&Quiet(io())), "rendering failed: no such file");
     }
 }

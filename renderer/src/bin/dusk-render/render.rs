@@ -12,7 +12,7 @@ use crate::args::{RenderArgs, Size};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
-    #[error("{}: {source}", file.display())]
+    #[error("{}", scene_message(file, source))]
     Scene {
         file: PathBuf,
         #[source]
@@ -43,6 +43,15 @@ pub enum CliError {
 }
 
 /// Loads a scene with the command line's overrides applied and checked.
+/// A scene error prefixed with its file, unless it already names it (a
+/// file that cannot be read).
+fn scene_message(file: &Path, source: &SceneError) -> String {
+    match source {
+        SceneError::Read { .. } => source.to_string(),
+        _ => format!("{}: {source}", file.display()),
+    }
+}
+
 pub fn load_scene(
     file: &Path,
     sets: &[String],
