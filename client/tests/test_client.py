@@ -231,6 +231,24 @@ def test_wait_until_done(
     assert "3/3 frames" in err and "tiles/s" in err
 
 
+def test_progress_into_a_log_redraws_at_most_once_a_second(
+    client: dusk.Client,
+    mock: responses.RequestsMock,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # Twenty polls within about half a second, stderr not a terminal: the
+    # bar is drawn when it starts and when the job ends, not at each poll.
+    for done in range(20):
+        mock.get(
+            f"{URL}/v1/jobs/7", json=job_json(state="running", frames_done=done % 3)
+        )
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(state="done", frames_done=3))
+    dusk.Job(client, 7).wait(progress=True, poll=0.02)
+    err = capsys.readouterr().err
+    draws = err.count("job 7:")
+    assert 1 <= draws <= 4, err
+
+
 def test_wait_on_a_failed_job_raises(
     client: dusk.Client, mock: responses.RequestsMock
 ) -> None:

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import os
 import secrets
 import sys
@@ -384,11 +385,15 @@ class Job:
             file=sys.stderr,
             disable=not progress,
             dynamic_ncols=True,
+            mininterval=redraw_every(),
         ) as bar:
+            drawn = -math.inf
             while True:
                 bar.set_postfix_str(_rate(status), refresh=False)
                 bar.update(status.frames_done - bar.n)
-                bar.refresh()
+                if status.finished or time.monotonic() - drawn >= redraw_every():
+                    bar.refresh()
+                    drawn = time.monotonic()
                 if status.finished:
                     break
                 if notices and time.monotonic() >= next_look:
@@ -443,6 +448,7 @@ class Job:
             unit="frame",
             file=sys.stderr,
             disable=not progress or not done,
+            mininterval=redraw_every(),
         )
         for frame in bar:
             dest = folder / f"{frame.frame:04d}.png"
@@ -624,6 +630,13 @@ def parse_size(size: Size) -> tuple[int, int]:
         )
     width, height = size
     return _integer("width", width), _integer("height", height)
+
+
+def redraw_every() -> float:
+    """Seconds between progress redraws: a terminal's bar moves smoothly,
+    while one written into a log (stderr not a terminal) redraws at most
+    once a second."""
+    return 0.1 if sys.stderr.isatty() else 1.0
 
 
 def frame_list(frames: Frames) -> str:
