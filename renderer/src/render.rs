@@ -87,6 +87,22 @@ impl Tile {
     }
 }
 
+impl Tile {
+    /// The tile encoded in `format`, through the scene's tone mapper.
+    pub fn encode(
+        &self,
+        format: crate::film::Format,
+        scene: &PreparedScene,
+    ) -> Result<Vec<u8>, crate::film::OutputError> {
+        format.encode(
+            self.rect.width,
+            self.rect.height,
+            &self.pixels,
+            &scene.tone_mapper,
+        )
+    }
+}
+
 impl PreparedScene {
     /// The whole frame as one rectangle.
     pub fn frame_rect(&self) -> Rect {

@@ -13,6 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dusk_renderer::ErrorSums;
+use dusk_renderer::film::Format;
 use reqwest::StatusCode;
 use reqwest::blocking::RequestBuilder;
 use reqwest::header::{AUTHORIZATION, CONTENT_TYPE, HeaderValue};
@@ -47,6 +48,10 @@ pub struct Lease {
     pub rect: [u32; 4],
     pub epoch: u64,
     pub lease_seconds: f64,
+    /// The format to upload the tile in (coordinators older than formats
+    /// leave it out: PNG).
+    #[serde(default)]
+    pub format: Format,
 }
 
 /// What `POST /v1/lease` answers.
@@ -73,8 +78,9 @@ pub struct Beat {
 }
 
 /// The protocol features this worker understands, sent with each lease
-/// request so that the coordinator answers in kind.
-pub const FEATURES: &[&str] = &["drain"];
+/// request so that the coordinator answers in kind. `formats`: it renders
+/// tiles in the lease's `format` (png, png16, exr).
+pub const FEATURES: &[&str] = &["drain", "formats"];
 
 /// What a tile upload reports beside the PNG.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -357,7 +363,7 @@ impl Client {
         task: u64,
         epoch: u64,
         report: &TileReport,
-        png: &[u8],
+        (format, bytes): (Format, &[u8]),
     ) -> Result<Accepted, ClientError> {
         let path = format!("/v1/tasks/{task}/tile");
         let call = format!("PUT {path}");
@@ -366,8 +372,8 @@ impl Client {
             self.http
                 .put(format!("{}?{query}", url(base, &path)))
                 .timeout(TRANSFER_TIMEOUT)
-                .header(CONTENT_TYPE, "image/png")
-                .body(png.to_vec())
+                .header(CONTENT_TYPE, format.content_type())
+                .body(bytes.to_vec())
         })?;
         parse(&call, status, &body)
     }
@@ -641,6 +647,11 @@ mod tests {
             (lease.task, lease.job, lease.frame, lease.epoch),
             (812, 7, 12, 1)
         );
+        assert_eq!(lease.format, Format::Png, "an older coordinator: PNG");
+        let exr = br#"{ "task": 812, "job": 7, "frame": 12, "time": 16.54, "format": "exr",
+            "rect": [128, 0, 128, 128], "epoch": 1, "lease_seconds": 30.0 }"#;
+        let lease: Lease = parse("POST /v1/lease", StatusCode::OK, exr).unwrap();
+        assert_eq!(lease.format, Format::Exr);
         let bad = parse::<Lease>("POST /v1/lease", StatusCode::OK, b"{\"task\": 1}").unwrap_err();
         assert!(bad.to_string().contains("missing field"), "{bad}");
         let call = "POST /v1/lease";

@@ -1,19 +1,21 @@
 //! Rendering one task: a job's scene made ready once and kept for the
-//! job's next tasks, and one tile of it encoded as the PNG to upload.
+//! job's next tasks, and one tile of it encoded in the job's format (PNG,
+//! 16-bit PNG or OpenEXR) to upload.
 //!
 //! A job is usually split into many tiles and frames that arrive one after
 //! another, and [`PreparedScene::new`] (meshes parsed, BVHs built) can take
 //! longer than a tile, so the last few jobs' prepared scenes are kept in a
 //! [`SceneCache`]. Rendering goes through the same library calls as
 //! `dusk-render`: the scene's own `frame_time`, `render_tile` on this
-//! worker's thread pool, and the one fixed PNG encoder, so the farm's
-//! frames are byte-identical to local renders.
+//! worker's thread pool, and the one fixed encoder of each format
+//! ([`Format::encode`]), so the farm's frames are byte-identical to local
+//! renders.
 
 use std::collections::{HashSet, VecDeque};
 use std::path::Path;
 use std::sync::Arc;
 
-use dusk_renderer::film::{OutputError, encode_png};
+use dusk_renderer::film::{Format, OutputError};
 use dusk_renderer::scene::{Node, Scene, SceneError};
 use dusk_renderer::{PrepareError, PreparedScene, Rect, RenderError};
 
@@ -59,7 +61,9 @@ pub struct Job {
 /// One rendered tile, ready to upload.
 #[derive(Debug)]
 pub struct Rendered {
-    pub png: Vec<u8>,
+    /// The tile encoded in its job's format.
+    pub bytes: Vec<u8>,
+    pub format: Format,
     pub report: TileReport,
     /// The frame time it was rendered at.
     pub time: f64,
@@ -103,17 +107,17 @@ pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
     })
 }
 
-/// Renders `rect` of frame `frame` on `pool` and encodes it as PNG.
+/// Renders `rect` of frame `frame` on `pool` and encodes it in `format`.
 pub fn render(
     job: &Job,
     frame: u32,
     rect: Rect,
+    format: Format,
     pool: &rayon::ThreadPool,
 ) -> Result<Rendered, TaskError> {
     let time = job.scene.frame_time(frame);
     let tile = pool.install(|| job.prepared.render_tile(time, rect, &|_| {}))?;
-    let rgb = pool.install(|| tile.to_rgb8(&job.prepared));
-    let png = encode_png(rect.width, rect.height, &rgb)?;
+    let bytes = pool.install(|| tile.encode(format, &job.prepared))?;
     if tile.stats.non_finite > 0 {
         tracing::warn!(
             samples = tile.stats.non_finite,
@@ -121,7 +125,8 @@ pub fn render(
         );
     }
     Ok(Rendered {
-        png,
+        bytes,
+        format,
         report: TileReport {
             wall_seconds: tile.wall_seconds,
             cpu_seconds: tile.cpu_seconds,
@@ -201,25 +206,39 @@ mod tests {
     fn a_tile_renders_to_a_png_of_its_size() {
         let dir = temp_dir("render");
         let job = prepare(minimal(16), &dir).unwrap();
-        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), &pool()).unwrap();
-        let image = image::load_from_memory(&whole.png).unwrap().to_rgb8();
+        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), Format::Png, &pool()).unwrap();
+        let image = image::load_from_memory(&whole.bytes).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (16, 16));
         assert_eq!(whole.report.error.pixels, 256);
         assert_eq!(whole.time, job.scene.frame_time(0));
         assert!(whole.report.wall_seconds > 0.0);
 
         // A tile is the same pixels as that part of the whole frame.
-        let part = render(&job, 0, Rect::new(8, 12, 8, 4), &pool()).unwrap();
-        let part = image::load_from_memory(&part.png).unwrap().to_rgb8();
+        let part = render(&job, 0, Rect::new(8, 12, 8, 4), Format::Png, &pool()).unwrap();
+        let part = image::load_from_memory(&part.bytes).unwrap().to_rgb8();
         assert_eq!(part.dimensions(), (8, 4));
         let crop = image::imageops::crop_imm(&image, 8, 12, 8, 4).to_image();
         assert_eq!(part, crop);
     }
 
     #[test]
+    fn a_tile_renders_in_its_jobs_format() {
+        let job = prepare(minimal(16), &temp_dir("formats")).unwrap();
+        let rect = Rect::new(0, 0, 16, 8);
+        let exr = render(&job, 0, rect, Format::Exr, &pool()).unwrap();
+        let hdr =
+            image::load_from_memory_with_format(&exr.bytes, image::ImageFormat::OpenExr).unwrap();
+        assert_eq!(hdr.color(), image::ColorType::Rgb32F);
+        assert_eq!((hdr.width(), hdr.height()), (16, 8));
+        let deep = render(&job, 0, rect, Format::Png16, &pool()).unwrap();
+        let deep = image::load_from_memory(&deep.bytes).unwrap();
+        assert_eq!(deep.color(), image::ColorType::Rgb16);
+    }
+
+    #[test]
     fn a_tile_outside_the_frame_is_the_jobs_fault() {
         let job = prepare(minimal(16), &temp_dir("outside")).unwrap();
-        let err = render(&job, 0, Rect::new(8, 8, 16, 16), &pool()).unwrap_err();
+        let err = render(&job, 0, Rect::new(8, 8, 16, 16), Format::Png, &pool()).unwrap_err();
         assert!(matches!(err, TaskError::Render(_)), "{err}");
         assert!(err.to_string().contains("16×16 frame"), "{err}");
     }

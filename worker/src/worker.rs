@@ -199,7 +199,7 @@ impl Worker {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
-            render::render(&job, lease.frame, rect, &self.pool).map_err(Problem::Job)
+            render::render(&job, lease.frame, rect, lease.format, &self.pool).map_err(Problem::Job)
         });
         let worked = match rendered {
             _ if beat.lost() => {
@@ -340,13 +340,18 @@ impl Worker {
     /// heartbeat refused after a coordinator restart may mean the tile went
     /// in just before it.
     fn upload(&self, lease: &Lease, rect: Rect, tile: Rendered, started: Instant) {
-        let Rendered { png, report, time } = tile;
+        let Rendered {
+            bytes,
+            format,
+            report,
+            time,
+        } = tile;
         let result = retry(
             UPLOAD_ATTEMPTS,
             || false,
             || {
                 self.client
-                    .upload_tile(lease.task, lease.epoch, &report, &png)
+                    .upload_tile(lease.task, lease.epoch, &report, (format, &bytes))
             },
         );
         match result {

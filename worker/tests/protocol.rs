@@ -398,7 +398,7 @@ fn a_drain_answer_makes_the_worker_exit_after_its_task() {
     let leases = fake.calls("POST", "/v1/lease");
     assert_eq!(leases.len(), 2, "{log}");
     let body = leases[0].json();
-    assert_eq!(body["features"], json!(["drain"]));
+    assert_eq!(body["features"], json!(["drain", "formats"]));
     assert!(
         body["host"].as_str().is_some_and(|h| !h.is_empty()),
         "{body}"

@@ -1,4 +1,4 @@
-//! The sRGB transfer function and 8-bit quantisation.
+//! The sRGB transfer function and 8- and 16-bit quantisation.
 
 /// Linear [0, 1] to sRGB-encoded [0, 1] (IEC 61966-2-1).
 #[inline]
@@ -18,6 +18,15 @@ pub fn quantize(x: f32) -> u8 {
         return 0;
     }
     (x.min(1.0) * 255.0 + 0.5) as u8
+}
+
+/// Rounds an encoded [0, 1] value to 16 bits, as [`quantize`] does to 8.
+#[inline]
+pub fn quantize16(x: f32) -> u16 {
+    if !(x > 0.0) {
+        return 0;
+    }
+    (x.min(1.0) * 65535.0 + 0.5) as u16
 }
 
 #[cfg(test)]
@@ -43,5 +52,16 @@ mod tests {
         assert_eq!(quantize(-1.0), 0);
         assert_eq!(quantize(f32::NAN), 0);
         assert_eq!(quantize(0.5 / 255.0), 1);
+    }
+
+    #[test]
+    fn quantize16_rounds_and_clamps() {
+        assert_eq!(quantize16(0.0), 0);
+        assert_eq!(quantize16(1.0), 65535);
+        assert_eq!(quantize16(2.0), 65535);
+        assert_eq!(quantize16(f32::NAN), 0);
+        assert_eq!(quantize16(0.5), 32768);
+        // The 8-bit value is the 16-bit one's nearest.
+        assert_eq!(quantize16(0.2) / 257, u16::from(quantize(0.2)));
     }
 }

@@ -27,7 +27,7 @@
 
 use glam::Vec3;
 
-use super::{linear_to_srgb, quantize};
+use super::{linear_to_srgb, quantize, quantize16};
 use crate::scene::ToneMapSettings;
 
 /// One power segment: y = exp(ln_a + b·ln((x − offset_x)·scale_x))·scale_y
@@ -213,6 +213,13 @@ impl ToneMapper {
     pub fn map(&self, radiance: Vec3) -> [u8; 3] {
         let c = radiance * self.exposure;
         [c.x, c.y, c.z].map(|x| quantize(linear_to_srgb(self.curve.eval(x))))
+    }
+
+    /// One pixel's 16-bit sRGB value: the same curve as [`Self::map`].
+    #[inline]
+    pub fn map16(&self, radiance: Vec3) -> [u16; 3] {
+        let c = radiance * self.exposure;
+        [c.x, c.y, c.z].map(|x| quantize16(linear_to_srgb(self.curve.eval(x))))
     }
 }
 

@@ -1,11 +1,12 @@
-//! `dusk-render animate`: a frame sequence, one PNG per frame (file number =
-//! frame number), under one progress bar.
+//! `dusk-render animate`: a frame sequence, one file per frame (file number =
+//! frame number) in the `--format`, and with `--hdr` an OpenEXR beside
+//! each, under one progress bar.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use dusk_renderer::anim::FrameList;
-use dusk_renderer::film;
+use dusk_renderer::film::{self, Format};
 
 use crate::args::AnimateArgs;
 use crate::render::{CliError, load_scene, prepare, progress_bar, thread_pool};
@@ -24,11 +25,13 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         Some(list) => FrameList::parse(list, animation.num_frames)?,
         None => FrameList((0..animation.num_frames).collect()),
     };
-    if !args.out.contains('%') {
-        return Err(CliError::Animation {
-            file: PathBuf::from(&args.out),
-            message: "the output pattern needs the frame number as %d or %0Nd".into(),
-        });
+    for pattern in std::iter::once(&args.out).chain(&args.hdr) {
+        if !pattern.contains('%') {
+            return Err(CliError::Animation {
+                file: PathBuf::from(pattern),
+                message: "the output pattern needs the frame number as %d or %0Nd".into(),
+            });
+        }
     }
     let pool = thread_pool(args.threads)?;
     let started = Instant::now();
@@ -58,17 +61,12 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
                 bar.println(line);
             }
         }
-        let rgb = pool.install(|| tile.to_rgb8(&prepared));
-        let file = PathBuf::from(frame_file(&args.out, frame));
-        if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| {
-                CliError::Output(film::OutputError::Write {
-                    file: dir.to_path_buf(),
-                    source,
-                })
-            })?;
+        let outputs = std::iter::once((&args.out, args.format))
+            .chain(args.hdr.iter().map(|hdr| (hdr, Format::Exr)));
+        for (pattern, format) in outputs {
+            let bytes = pool.install(|| tile.encode(format, &prepared))?;
+            write_frame(&PathBuf::from(frame_file(pattern, frame)), &bytes)?;
         }
-        film::write_png(&file, rect.width, rect.height, &rgb)?;
     }
     bar.finish_and_clear();
     if !args.quiet && !errors.is_empty() {
@@ -103,6 +101,19 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         );
     }
     Ok(())
+}
+
+/// Writes a frame's file, creating its folder.
+fn write_frame(file: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
+    if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| {
+            CliError::Output(film::OutputError::Write {
+                file: dir.to_path_buf(),
+                source,
+            })
+        })?;
+    }
+    Ok(film::write_file(file, bytes)?)
 }
 
 /// The pattern with its first `%d` or `%0Nd` replaced by `frame`.

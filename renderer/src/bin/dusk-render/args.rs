@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand};
+use dusk_renderer::film::Format;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -19,7 +20,7 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Render one frame of a scene to PNG (the default subcommand).
+    /// Render one frame of a scene to PNG or EXR (the default subcommand).
     Render(RenderArgs),
     /// Export the sky alone as an equirectangular linear HDR map (OpenEXR)
     /// and a tone-mapped PNG beside it.
@@ -28,7 +29,7 @@ pub enum Command {
     SkyConvergence(ConvergenceArgs),
     /// Measure the fog integral's error against its run time by view steps.
     FogConvergence(FogConvergenceArgs),
-    /// Render an animation's frames to numbered PNGs.
+    /// Render an animation's frames to numbered files.
     Animate(AnimateArgs),
     /// Print what rendering the scene will and will not do.
     Explain(ExplainArgs),
@@ -64,9 +65,13 @@ pub fn with_default_subcommand(args: impl IntoIterator<Item = OsString>) -> Vec<
 pub struct RenderArgs {
     /// The scene file (JSON; see scenes/README.md).
     pub scene: PathBuf,
-    /// Where to write the tone-mapped 8-bit PNG.
+    /// Where to write the frame, in the --format.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// The output's format: png (8-bit sRGB after the tone curve), png16
+    /// (16-bit, the same curve) or exr (linear radiance, 32-bit float).
+    #[arg(long, value_name = "FORMAT", default_value = "png")]
+    pub format: Format,
     /// Frame time in hours of the day [default: the scene's, else 12].
     #[arg(long)]
     pub time: Option<f64>,
@@ -145,6 +150,13 @@ pub struct AnimateArgs {
     /// out/%04d.png.
     #[arg(long, value_name = "PATTERN")]
     pub out: String,
+    /// The frames' format: png, png16 or exr (as `render --format`).
+    #[arg(long, value_name = "FORMAT", default_value = "png")]
+    pub format: Format,
+    /// Also write each frame's linear radiance as OpenEXR, to this
+    /// pattern (e.g. out/%04d.exr).
+    #[arg(long, value_name = "PATTERN")]
+    pub hdr: Option<String>,
     /// Frames to render, e.g. 0-509, 0-509x10, 3,5-10 [default: all].
     #[arg(long, value_name = "LIST")]
     pub frames: Option<String>,
@@ -265,6 +277,39 @@ mod tests {
         assert_eq!(a.len(), 3);
         let a = with_default_subcommand(os(&["dusk-render", "--help"]));
         assert_eq!(a[1], "--help");
+    }
+
+    #[test]
+    fn formats_parse() {
+        let cli = Cli::parse_from(with_default_subcommand(os(&[
+            "dusk-render",
+            "s.json",
+            "-o",
+            "a.exr",
+            "--format",
+            "exr",
+        ])));
+        let Command::Render(args) = cli.command else {
+            panic!("not render")
+        };
+        assert_eq!(args.format, Format::Exr);
+        let cli = Cli::try_parse_from(os(&["dusk-render", "animate", "s.json", "--out", "%d.png"]));
+        let Command::Animate(args) = cli.unwrap().command else {
+            panic!("not animate")
+        };
+        assert_eq!(args.format, Format::Png);
+        assert!(
+            Cli::try_parse_from(os(&[
+                "dusk-render",
+                "render",
+                "s.json",
+                "-o",
+                "a",
+                "--format",
+                "tif"
+            ]))
+            .is_err()
+        );
     }
 
     #[test]

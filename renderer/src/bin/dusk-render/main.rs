@@ -1,12 +1,14 @@
 //! `dusk-render`: render dusk scenes on this machine.
 //!
 //! ```text
-//! dusk-render [render] SCENE.json -o OUT.png [--time T] [--size WxH] [--aa N]
-//!             [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr] [--set PATH=JSON] [--quiet]
+//! dusk-render [render] SCENE.json -o OUT.png [--format png|png16|exr] [--time T]
+//!             [--size WxH] [--aa N] [--threads N] [--tile X,Y,W,H] [--hdr OUT.exr]
+//!             [--set PATH=JSON] [--quiet]
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
 //! dusk-render fog-convergence [--csv OUT.csv] [--reference-steps N]
-//! dusk-render animate SCENE.json --out DIR/%04d.png [--frames LIST] [--size WxH] [--aa N]
+//! dusk-render animate SCENE.json --out DIR/%04d.png [--format png|png16|exr]
+//!             [--hdr DIR/%04d.exr] [--frames LIST] [--size WxH] [--aa N]
 //! dusk-render explain SCENE.json
 //! dusk-render convergence SCENE.json [--size WxH] [--csv OUT.csv]
 //! ```

@@ -1,9 +1,9 @@
-//! `dusk-render render`: one frame (or one tile of it) to PNG.
+//! `dusk-render render`: one frame (or one tile of it) to PNG or EXR.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use dusk_renderer::film::{self, OutputError};
+use dusk_renderer::film::{self, Format, OutputError};
 use dusk_renderer::scene::{Scene, SceneError};
 use dusk_renderer::{PrepareError, PreparedScene, RayStats, Rect, RenderError};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -102,12 +102,12 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
     let bar = progress_bar(rect.pixel_count() as u64, args.quiet);
     let tile = pool.install(|| prepared.render_tile(time, rect, &|n| bar.inc(n)))?;
     bar.finish_and_clear();
-    let rgb = pool.install(|| tile.to_rgb8(&prepared));
+    let bytes = pool.install(|| tile.encode(args.format, &prepared))?;
     let wall = started.elapsed().as_secs_f64();
 
-    film::write_png(&args.output, rect.width, rect.height, &rgb)?;
+    film::write_file(&args.output, &bytes)?;
     if let Some(hdr) = &args.hdr {
-        film::write_exr(hdr, rect.width, rect.height, &tile.pixels)?;
+        film::write_file(hdr, &pool.install(|| tile.encode(Format::Exr, &prepared))?)?;
     }
     if tile.stats.non_finite > 0 {
         eprintln!(
