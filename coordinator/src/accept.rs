@@ -20,10 +20,12 @@
 //! counts once.
 
 use bytes::Bytes;
+use dusk_renderer::film::Format;
 
-use crate::assembly::{Canvas, decode_tile};
+use crate::assembly::Canvas;
 use crate::error::ApiError;
 use crate::objects::keys;
+use crate::pixels::decode;
 use crate::state::{Shared, now};
 use crate::store::{Acceptor, Standing, StoreError, TileReport, UploadTarget};
 
@@ -44,8 +46,8 @@ pub enum TileOutcome {
     AlreadyAccepted,
 }
 
-/// Runs CPU work (PNG decoding and encoding) off the async runtime.
-async fn cpu<T: Send + 'static>(
+/// Runs CPU work (decoding and encoding images) off the async runtime.
+pub(crate) async fn cpu<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
 ) -> Result<T, ApiError> {
     tokio::task::spawn_blocking(f)
@@ -53,13 +55,14 @@ async fn cpu<T: Send + 'static>(
         .map_err(|e| ApiError::internal("decoding or encoding an image", e))?
 }
 
-/// Accepts `png` as task `task`'s tile under lease `epoch`.
+/// Accepts `bytes` (in the job's format) as task `task`'s tile under
+/// lease `epoch`.
 pub async fn accept_tile(
     s: &Shared,
     task: i64,
     epoch: i64,
     report: &TileReport,
-    png: Bytes,
+    bytes: Bytes,
 ) -> Result<TileOutcome, ApiError> {
     let UploadTarget { place, standing } = s.store.upload_target(task, epoch).await?;
     let [_, _, w, h] = place.rect;
@@ -70,9 +73,10 @@ pub async fn accept_tile(
             report.error.pixels
         )));
     }
-    let rgb = {
-        let png = png.clone();
-        cpu(move || decode_tile(&png, w, h)).await?
+    let format = s.formats.get(&*s.store, place.job).await?;
+    let pixels = {
+        let bytes = bytes.clone();
+        cpu(move || decode(format, &bytes, w, h)).await?
     };
     match standing {
         Standing::Live => {}
@@ -80,7 +84,10 @@ pub async fn accept_tile(
         Standing::Stale => return Err(StoreError::Stale { task, epoch }.into()),
     }
     s.objects
-        .put(&keys::tile(place.job, place.frame, task, epoch), png)
+        .put(
+            &keys::tile(place.job, place.frame, task, epoch, format),
+            bytes,
+        )
         .await?;
     let by = Acceptor {
         replica: &s.replica,
@@ -100,7 +107,7 @@ pub async fn accept_tile(
         (place.job, place.frame),
         place.size,
         (task, place.rect),
-        &rgb,
+        &pixels,
         complete,
     );
     Ok(TileOutcome::Accepted {
@@ -115,11 +122,17 @@ pub async fn accept_tile(
 impl FinishFrame {
     /// A frame to finish from its stored tiles (after a restart or on
     /// another replica), using this replica's canvas if it has one.
-    pub fn pending(s: &Shared, job: i64, frame: u32, (width, height): (u32, u32)) -> Self {
+    pub fn pending(
+        s: &Shared,
+        job: i64,
+        frame: u32,
+        format: Format,
+        (width, height): (u32, u32),
+    ) -> Self {
         let canvas = s
             .assembler
             .take(job, frame)
-            .unwrap_or_else(|| Canvas::blank(width, height));
+            .unwrap_or_else(|| Canvas::blank(format, width, height));
         Self { job, frame, canvas }
     }
 
@@ -130,7 +143,7 @@ impl FinishFrame {
     /// written frame never leaves tiles behind.
     pub async fn run(self, s: &Shared) -> Result<(), ApiError> {
         let Self { job, frame, canvas } = self;
-        let key = keys::frame(job, frame);
+        let key = keys::frame(job, frame, canvas.pixels.format());
         let mut legacy = Vec::new();
         if !s.objects.exists(&key).await? {
             let png = assemble(s, job, frame, canvas, &mut legacy).await?;
@@ -157,11 +170,12 @@ async fn assemble(
     mut canvas: Canvas,
     legacy: &mut Vec<String>,
 ) -> Result<Vec<u8>, ApiError> {
+    let format = canvas.pixels.format();
     for tile in s.store.done_tiles(job, frame).await? {
         if canvas.placed.contains(&tile.task) {
             continue;
         }
-        let key = keys::tile(job, frame, tile.task, tile.epoch);
+        let key = keys::tile(job, frame, tile.task, tile.epoch, format);
         let png = match s.objects.get(&key).await? {
             Some(png) => png,
             // Accepted by a coordinator from before tiles were keyed by
@@ -176,8 +190,8 @@ async fn assemble(
             }
         };
         let [_, _, w, h] = tile.rect;
-        let rgb = cpu(move || decode_tile(&png, w, h)).await?;
-        canvas.place(tile.task, tile.rect, &rgb);
+        let pixels = cpu(move || decode(format, &png, w, h)).await?;
+        canvas.place(tile.task, tile.rect, &pixels);
     }
     cpu(move || canvas.encode()).await
 }
@@ -193,7 +207,8 @@ pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiErro
         .claim_pending_frames(&s.replica, now(), starting)
         .await?;
     for p in &pending {
-        FinishFrame::pending(s, p.job, p.frame, p.size)
+        let format = s.formats.get(&*s.store, p.job).await?;
+        FinishFrame::pending(s, p.job, p.frame, format, p.size)
             .run(s)
             .await?;
     }
@@ -247,7 +262,7 @@ mod tests {
         while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
             let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
             s.objects
-                .put(&keys::tile(id, 0, l.task, l.epoch), png.into())
+                .put(&keys::tile(id, 0, l.task, l.epoch, Format::Png), png.into())
                 .await
                 .unwrap();
             let report = TileReport {
@@ -271,7 +286,12 @@ mod tests {
     async fn a_frame_left_unwritten_is_finished_and_its_tiles_deleted() {
         let (s, job) = farm("unwritten").await;
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
-        let png = s.objects.get(&keys::frame(job, 0)).await.unwrap().unwrap();
+        let png = s
+            .objects
+            .get(&keys::frame(job, 0, Format::Png))
+            .await
+            .unwrap()
+            .unwrap();
         let expected = dusk_renderer::film::encode_png(32, 16, &[7; 32 * 16 * 3]).unwrap();
         assert!(png[..] == expected[..]);
         assert!(
@@ -290,7 +310,7 @@ mod tests {
         // The run before stored the frame and deleted the tiles, then died.
         let frame = Bytes::from_static(b"the frame as stored");
         s.objects
-            .put(&keys::frame(job, 0), frame.clone())
+            .put(&keys::frame(job, 0, Format::Png), frame.clone())
             .await
             .unwrap();
         s.objects
@@ -299,7 +319,10 @@ mod tests {
             .unwrap();
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         assert_eq!(
-            s.objects.get(&keys::frame(job, 0)).await.unwrap(),
+            s.objects
+                .get(&keys::frame(job, 0, Format::Png))
+                .await
+                .unwrap(),
             Some(frame)
         );
         assert!(s.store.frame(job, 0).await.unwrap().unwrap().written);

@@ -5,80 +5,57 @@
 //! replica's memory, a cache that saves reading it back. When the frame's
 //! last tile is in, whichever replica accepted it reads the tiles its
 //! canvas lacks (those other replicas accepted, or all of them after a
-//! restart) and encodes the frame with the renderer's own PNG encoder, so
-//! the frame is byte-identical to `dusk-render animate`'s.
+//! restart) and encodes the frame with the renderer's own encoder of the
+//! job's format ([`crate::pixels`]), so the frame is byte-identical to
+//! `dusk-render animate`'s.
 
 use std::collections::{BTreeSet, HashMap};
 use std::sync::Mutex;
 
-use image::{ColorType, ImageFormat};
+use dusk_renderer::film::Format;
 
 use crate::error::ApiError;
+use crate::pixels::Pixels;
 
 /// The most frames in progress one replica keeps canvases of; past it the
 /// least recently touched is dropped (its tiles are read back if this
 /// replica finishes it).
 const MAX_CANVASES: usize = 16;
 
-/// A frame being assembled: 8-bit sRGB, row-major, and which tasks' tiles
+/// A frame being assembled, in its job's format, and which tasks' tiles
 /// it holds.
 #[derive(Debug)]
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
-    pub rgb: Vec<u8>,
+    pub pixels: Pixels,
     pub placed: BTreeSet<i64>,
 }
 
 impl Canvas {
     /// A black canvas.
-    pub fn blank(width: u32, height: u32) -> Self {
+    pub fn blank(format: Format, width: u32, height: u32) -> Self {
         Self {
             width,
             height,
-            rgb: vec![0; width as usize * height as usize * 3],
+            pixels: Pixels::blank(format, width, height),
             placed: BTreeSet::new(),
         }
     }
 
     /// Copies task `task`'s tile to its place (the rect lies inside the
     /// frame: tasks are made from the frame's size).
-    pub fn place(&mut self, task: i64, rect: [u32; 4], rgb: &[u8]) {
-        let [x, y, w, _] = rect.map(|v| v as usize);
-        let row = w * 3;
-        for (i, line) in rgb.chunks_exact(row).enumerate() {
-            let start = ((y + i) * self.width as usize + x) * 3;
-            self.rgb[start..start + row].copy_from_slice(line);
-        }
+    pub fn place(&mut self, task: i64, rect: [u32; 4], tile: &Pixels) {
+        self.pixels.place(self.width, rect, tile);
         self.placed.insert(task);
     }
 
-    /// The frame as PNG bytes.
+    /// The frame encoded in its format.
     pub fn encode(&self) -> Result<Vec<u8>, ApiError> {
-        dusk_renderer::film::encode_png(self.width, self.height, &self.rgb)
+        self.pixels
+            .encode(self.width, self.height)
             .map_err(|e| ApiError::internal("encoding a frame", e))
     }
-}
-
-/// Decodes an uploaded tile, refusing anything but an 8-bit RGB PNG of
-/// exactly `width`×`height`.
-pub fn decode_tile(bytes: &[u8], width: u32, height: u32) -> Result<Vec<u8>, ApiError> {
-    let image = image::load_from_memory_with_format(bytes, ImageFormat::Png)
-        .map_err(|e| ApiError::BadTile(format!("the tile is not a readable PNG: {e}")))?;
-    if (image.width(), image.height()) != (width, height) {
-        return Err(ApiError::BadTile(format!(
-            "the tile is {}×{} but the task's tile is {width}×{height}",
-            image.width(),
-            image.height()
-        )));
-    }
-    if image.color() != ColorType::Rgb8 {
-        return Err(ApiError::BadTile(format!(
-            "the tile is {:?}; tiles are 8-bit RGB",
-            image.color()
-        )));
-    }
-    Ok(image.into_rgb8().into_raw())
 }
 
 /// The canvases of frames in progress on this replica.
@@ -101,7 +78,7 @@ impl Assembler {
         (job, frame): (i64, u32),
         (width, height): (u32, u32),
         (task, rect): (i64, [u32; 4]),
-        rgb: &[u8],
+        tile: &Pixels,
         complete: bool,
     ) -> Option<Canvas> {
         let tick = self
@@ -110,9 +87,9 @@ impl Assembler {
         let mut canvases = self.lock();
         let entry = canvases
             .entry((job, frame))
-            .or_insert_with(|| (tick, Canvas::blank(width, height)));
+            .or_insert_with(|| (tick, Canvas::blank(tile.format(), width, height)));
         entry.0 = tick;
-        entry.1.place(task, rect, rgb);
+        entry.1.place(task, rect, tile);
         if complete {
             return canvases.remove(&(job, frame)).map(|(_, c)| c);
         }
@@ -151,49 +128,40 @@ impl Assembler {
 mod tests {
     use super::*;
 
-    fn png(w: u32, h: u32, fill: u8) -> Vec<u8> {
-        dusk_renderer::film::encode_png(w, h, &vec![fill; (w * h * 3) as usize]).unwrap()
-    }
-
-    #[test]
-    fn tiles_of_the_wrong_size_or_kind_are_refused() {
-        assert_eq!(decode_tile(&png(4, 3, 7), 4, 3).unwrap().len(), 36);
-        assert_eq!(
-            decode_tile(&png(4, 3, 7), 3, 4).unwrap_err().code(),
-            "bad_tile"
-        );
-        assert_eq!(
-            decode_tile(b"not a png", 4, 3).unwrap_err().code(),
-            "bad_tile"
-        );
-        let mut rgba = Vec::new();
-        image::RgbaImage::new(4, 3)
-            .write_to(&mut std::io::Cursor::new(&mut rgba), ImageFormat::Png)
-            .unwrap();
-        assert!(
-            decode_tile(&rgba, 4, 3)
-                .unwrap_err()
-                .to_string()
-                .contains("RGB")
-        );
+    fn rgb(v: &[u8]) -> Pixels {
+        Pixels::Rgb8(v.to_vec())
     }
 
     #[test]
     fn tiles_land_where_they_belong() {
         let a = Assembler::default();
         assert!(
-            a.place((1, 0), (3, 2), (7, [1, 0, 2, 2]), &[9; 12], false)
+            a.place((1, 0), (3, 2), (7, [1, 0, 2, 2]), &rgb(&[9; 12]), false)
                 .is_none()
         );
         let frame = a
-            .place((1, 0), (3, 2), (8, [0, 0, 1, 2]), &[5; 6], true)
+            .place((1, 0), (3, 2), (8, [0, 0, 1, 2]), &rgb(&[5; 6]), true)
             .unwrap();
         assert_eq!(
-            frame.rgb,
-            [5, 5, 5, 9, 9, 9, 9, 9, 9, 5, 5, 5, 9, 9, 9, 9, 9, 9]
+            frame.pixels,
+            rgb(&[5, 5, 5, 9, 9, 9, 9, 9, 9, 5, 5, 5, 9, 9, 9, 9, 9, 9])
         );
         assert_eq!(frame.placed.into_iter().collect::<Vec<_>>(), [7, 8]);
         assert!(a.is_empty());
+    }
+
+    #[test]
+    fn a_canvas_takes_its_first_tiles_format() {
+        let a = Assembler::default();
+        let tile = Pixels::Rgb32F(vec![0.5; 3]);
+        let frame = a
+            .place((1, 0), (1, 1), (7, [0, 0, 1, 1]), &tile, true)
+            .unwrap();
+        assert_eq!(frame.pixels, tile);
+        assert_eq!(
+            frame.encode().unwrap(),
+            dusk_renderer::film::encode_exr(1, 1, &[0.5; 3]).unwrap()
+        );
     }
 
     #[test]
@@ -204,7 +172,7 @@ mod tests {
                 (1, frame),
                 (1, 1),
                 (i64::from(frame), [0, 0, 1, 1]),
-                &[1; 3],
+                &rgb(&[1; 3]),
                 false,
             );
         }

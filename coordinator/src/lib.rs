@@ -7,22 +7,26 @@
 //! folder, or an S3 bucket), so that a crash at any moment loses nothing
 //! accepted. Around them an axum service ([`routes`], documented in
 //! `coordinator/API.md`) takes jobs from clients, hands tasks to workers,
-//! checks and assembles the tiles they upload ([`accept`], [`assembly`])
-//! and serves the frames. [`migrate`] moves an embedded farm onto the
+//! checks and assembles the tiles they upload ([`accept`], [`assembly`],
+//! [`pixels`]) in the job's format ([`formats`]) and serves the frames and
+//! their thumbnails ([`thumbnail`]). [`migrate`] moves an embedded farm onto the
 //! shared services.
 
 pub mod accept;
 pub mod assembly;
 pub mod auth;
 pub mod error;
+pub mod formats;
 pub mod metrics;
 pub mod migrate;
 pub mod objects;
 pub mod order;
+pub mod pixels;
 pub mod routes;
 pub mod server;
 pub mod state;
 pub mod store;
 pub mod submit;
+pub mod thumbnail;
 
 pub use store::{Lease, NewJob, Store, StoreError, TaskState, TileSplit};

@@ -9,6 +9,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use crate::assembly::Assembler;
 use crate::auth::Tokens;
+use crate::formats::FormatCache;
 use crate::metrics::Metrics;
 use crate::objects::Objects;
 use crate::store::{Store, StoreError, WorkerId};
@@ -65,6 +66,8 @@ pub struct Shared {
     /// This replica's name, in acceptance records and assembly claims.
     pub replica: String,
     pub assembler: Assembler,
+    /// Jobs' formats, read once from the store.
+    pub formats: FormatCache,
     pub metrics: Metrics,
     seen: SeenThrottle,
 }
@@ -97,6 +100,7 @@ impl AppState {
             settings,
             replica,
             assembler: Assembler::default(),
+            formats: FormatCache::default(),
             metrics: Metrics::default(),
             seen: SeenThrottle::default(),
         }))

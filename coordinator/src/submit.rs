@@ -6,11 +6,13 @@
 use std::collections::BTreeMap;
 
 use dusk_renderer::anim::FrameList;
+use dusk_renderer::film::Format;
 use dusk_renderer::scene::Scene;
 use serde::Deserialize;
 use serde_json::{Map, Value};
 
 use crate::error::ApiError;
+use crate::formats;
 use crate::objects::{Objects, is_sha256, keys};
 use crate::store::{MAX_TAGS, NewJob, TileSplit, bad_tag};
 
@@ -53,6 +55,8 @@ pub struct JobRequest {
     /// Tags a worker must all have to take the job's tasks.
     #[serde(default)]
     pub requires: Vec<String>,
+    /// The output format: `png` (the default), `png16` or `exr`.
+    pub format: Option<String>,
 }
 
 /// The scene values a job may override (job over scene over defaults).
@@ -191,7 +195,15 @@ pub fn prepare_job(
             limits.max_tasks
         )));
     }
-    let requires = required_tags(&request.requires)?;
+    let format: Format = match &request.format {
+        Some(name) => name
+            .parse()
+            .map_err(|e| ApiError::BadRequest(format!("format: {e}")))?,
+        None => Format::Png,
+    };
+    let mut requires = required_tags(&request.requires)?;
+    requires.extend(formats::requirement(format));
+    requires.sort();
     let job = NewJob {
         requires,
         name,
@@ -416,5 +428,27 @@ mod tests {
         .job;
         assert_eq!(job.frames, vec![(0, 12.0)]);
         assert_eq!(job.split, TileSplit::Frame);
+    }
+
+    #[test]
+    fn the_format_is_kept_as_a_reserved_requirement() {
+        let prepare = |format: Value| {
+            prepare_job(
+                request(json!({"scene": scene(), "requires": ["zz", "a"], "format": format})),
+                &JobLimits::default(),
+                0.0,
+            )
+        };
+        let job = prepare(json!("exr")).unwrap().job;
+        assert_eq!(job.requires, ["a", "format:exr", "zz"]);
+        assert_eq!(formats::of_requires(&job.requires), Format::Exr);
+        assert_eq!(prepare(Value::Null).unwrap().job.requires, ["a", "zz"]);
+        assert_eq!(prepare(json!("png")).unwrap().job.requires, ["a", "zz"]);
+        let e = prepare(json!("tiff")).unwrap_err();
+        assert_eq!(e.code(), "bad_request");
+        assert_eq!(
+            e.to_string(),
+            "format: unknown format \"tiff\": expected png, png16 or exr"
+        );
     }
 }

@@ -43,6 +43,8 @@ pub enum ObjectError {
 
 /// Object keys: one function a kind of object.
 pub mod keys {
+    use dusk_renderer::film::Format;
+
     /// An uploaded asset, by its SHA-256.
     pub fn asset(sha256: &str) -> String {
         format!("assets/{sha256}")
@@ -58,9 +60,10 @@ pub mod keys {
         format!("jobs/{job}/tiles/{frame:04}/")
     }
 
-    /// A tile, as uploaded under lease `epoch`.
-    pub fn tile(job: i64, frame: u32, task: i64, epoch: i64) -> String {
-        format!("{}{task}-{epoch}.png", frame_tiles(job, frame))
+    /// A tile, as uploaded under lease `epoch`, in its job's format.
+    pub fn tile(job: i64, frame: u32, task: i64, epoch: i64, format: Format) -> String {
+        let ext = format.extension();
+        format!("{}{task}-{epoch}.{ext}", frame_tiles(job, frame))
     }
 
     /// A tile as a coordinator from before per-frame tile folders stored
@@ -69,9 +72,17 @@ pub mod keys {
         format!("jobs/{job}/tiles/{task}.png")
     }
 
-    /// An assembled frame.
-    pub fn frame(job: i64, frame: u32) -> String {
-        format!("jobs/{job}/frames/{frame:04}.png")
+    /// An assembled frame, in its job's format.
+    pub fn frame(job: i64, frame: u32, format: Format) -> String {
+        format!("jobs/{job}/frames/{frame:04}.{}", format.extension())
+    }
+
+    /// A frame's thumbnail, `size` pixels on its longest side, of the
+    /// finished frame (`tiles` is `None`) or of its first `tiles`
+    /// accepted tiles (so a partial one is made again as more arrive).
+    pub fn thumbnail(job: i64, frame: u32, size: u32, tiles: Option<u32>) -> String {
+        let of = tiles.map_or_else(|| "full".to_string(), |n| format!("{n}-tiles"));
+        format!("jobs/{job}/thumbnails/{frame:04}-{size}-{of}.png")
     }
 }
 
@@ -203,9 +214,17 @@ mod tests {
 
     #[test]
     fn keys_are_deterministic_and_nested() {
-        assert_eq!(keys::frame(3, 7), "jobs/3/frames/0007.png");
-        assert_eq!(keys::tile(3, 7, 41, 2), "jobs/3/tiles/0007/41-2.png");
-        assert!(keys::tile(3, 7, 41, 2).starts_with(&keys::frame_tiles(3, 7)));
+        use dusk_renderer::film::Format;
+        assert_eq!(keys::frame(3, 7, Format::Png), "jobs/3/frames/0007.png");
+        assert_eq!(keys::frame(3, 7, Format::Exr), "jobs/3/frames/0007.exr");
+        let tile = keys::tile(3, 7, 41, 2, Format::Png);
+        assert_eq!(tile, "jobs/3/tiles/0007/41-2.png");
+        assert!(tile.starts_with(&keys::frame_tiles(3, 7)));
         assert!(keys::frame_tiles(3, 7).starts_with(&keys::job(3)));
+        assert_eq!(
+            keys::thumbnail(3, 7, 256, Some(5)),
+            "jobs/3/thumbnails/0007-256-5-tiles.png"
+        );
+        assert!(keys::thumbnail(3, 7, 256, None).starts_with(&keys::job(3)));
     }
 }

@@ -1,8 +1,9 @@
-//! Jobs: submit, list, inspect, edit, cancel, retry, delete; frames.
+//! Jobs: submit, list, inspect, edit, cancel, retry, delete; frames and
+//! their thumbnails.
 
 use axum::Json;
 use axum::body::Body;
-use axum::extract::{Path, State};
+use axum::extract::{Path, RawQuery, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::IntoResponse;
 use serde::Deserialize;
@@ -11,10 +12,12 @@ use serde_json::{Value, json};
 use super::{body, view};
 use crate::auth::ClientAuth;
 use crate::error::ApiError;
+use crate::formats;
 use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
-use crate::store::{JobRecord, WorkerBuilds};
+use crate::store::{FrameRecord, JobRecord, WorkerBuilds};
 use crate::submit::{JobRequest, prepare_job};
+use crate::thumbnail;
 
 /// The job's full view.
 async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
@@ -173,33 +176,77 @@ pub async fn delete(
     Ok(StatusCode::NO_CONTENT)
 }
 
+/// A job and one of its frames, from the path of a frame route.
+async fn job_frame(
+    state: &AppState,
+    raw_job: &str,
+    raw_frame: &str,
+) -> Result<(JobRecord, FrameRecord), ApiError> {
+    let id: i64 = body::id("job", raw_job)?;
+    let number = raw_frame
+        .strip_suffix(".png")
+        .or_else(|| raw_frame.strip_suffix(".exr"))
+        .unwrap_or(raw_frame);
+    let number: u32 = body::id("frame", number)?;
+    let job = state.store.job(id).await?;
+    let frame = state
+        .store
+        .frame(id, number)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("job {id} has no frame {number}")))?;
+    Ok((job, frame))
+}
+
 pub async fn frame(
     _: ClientAuth,
     State(state): State<AppState>,
     Path((raw_job, raw_frame)): Path<(String, String)>,
 ) -> Result<impl IntoResponse, ApiError> {
-    let id: i64 = body::id("job", &raw_job)?;
-    let number: u32 = body::id("frame", raw_frame.trim_end_matches(".png"))?;
-    state.store.job(id).await?;
-    let record = state
-        .store
-        .frame(id, number)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("job {id} has no frame {number}")))?;
+    let (job, record) = job_frame(&state, &raw_job, &raw_frame).await?;
+    let (id, number) = (job.id, record.frame);
     if !record.written {
         return Err(ApiError::Conflict(format!(
             "frame {number} of job {id} is not finished ({} of {} tiles)",
             record.tiles_done, record.tiles_total
         )));
     }
+    let format = formats::of_requires(&job.requires);
     let bytes = state
         .objects
-        .get(&keys::frame(id, number))
+        .get(&keys::frame(id, number, format))
         .await?
         .ok_or_else(|| {
             ApiError::Internal(format!(
                 "frame {number} of job {id} is missing from the objects"
             ))
         })?;
-    Ok(([(header::CONTENT_TYPE, "image/png")], bytes))
+    Ok(([(header::CONTENT_TYPE, format.content_type())], bytes))
+}
+
+/// The query of a thumbnail request.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThumbnailQuery {
+    size: Option<u32>,
+}
+
+pub async fn thumbnail(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path((raw_job, raw_frame)): Path<(String, String)>,
+    RawQuery(query): RawQuery,
+) -> Result<impl IntoResponse, ApiError> {
+    let query: ThumbnailQuery = serde_urlencoded::from_str(query.as_deref().unwrap_or(""))
+        .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
+    let size = query.size.unwrap_or(thumbnail::DEFAULT_SIZE);
+    if !thumbnail::SIZES.contains(&size) {
+        return Err(ApiError::BadRequest(format!(
+            "size: {size} pixels; thumbnails are {} to {} pixels on their longest side",
+            thumbnail::SIZES.start(),
+            thumbnail::SIZES.end()
+        )));
+    }
+    let (job, frame) = job_frame(&state, &raw_job, &raw_frame).await?;
+    let png = thumbnail::thumbnail(&state, &job, &frame, size).await?;
+    Ok(([(header::CONTENT_TYPE, "image/png")], png))
 }

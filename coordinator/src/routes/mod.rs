@@ -35,6 +35,10 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/resume", post(jobs::resume))
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
+        .route(
+            "/v1/jobs/{id}/frames/{frame}/thumbnail",
+            get(jobs::thumbnail),
+        )
         .route("/v1/jobs/{id}/scene", get(worker::scene))
         .route("/v1/workers", get(workers::list))
         .route("/v1/workers/{name}/drain", post(workers::drain))

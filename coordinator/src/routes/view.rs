@@ -2,6 +2,7 @@
 
 use serde_json::{Value, json};
 
+use crate::formats;
 use crate::store::{FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
@@ -19,13 +20,24 @@ fn warning(record: &JobRecord, workers: &WorkerBuilds, remaining: i64) -> Option
         return None;
     }
     if workers.untagged > 0 {
+        let requires = formats::user_tags(&record.requires);
+        let missing = formats::user_tags(&workers.missing);
+        if missing.is_empty() {
+            // Only the format's reserved tag is lacking.
+            return Some(format!(
+                "no worker that has asked for work in the last minute can write {} tiles: \
+                 {} worker(s) are of a dusk-worker older than output formats; upgrade them",
+                formats::of_requires(&record.requires),
+                workers.untagged
+            ));
+        }
         return Some(format!(
             "no worker that has asked for work in the last minute has every tag this job \
              requires ({}): {} worker(s) lack {}; start workers with --tags {}",
-            record.requires.join(", "),
+            requires.join(", "),
             workers.untagged,
-            workers.missing.join(", "),
-            record.requires.join(",")
+            missing.join(", "),
+            requires.join(",")
         ));
     }
     Some(match (&record.build, workers.other) {
@@ -75,7 +87,8 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
             "other_build": live.workers.other,
             "missing_tags": live.workers.untagged,
         },
-        "requires": record.requires,
+        "requires": formats::user_tags(&record.requires),
+        "format": formats::of_requires(&record.requires).name(),
         "warning": warning(record, &live.workers, remaining),
     });
     if let Some(frames) = frames {
@@ -95,5 +108,6 @@ fn frame(job: i64, f: &FrameRecord) -> Value {
         "cpu_seconds": f.cpu_seconds,
         "rmse": if f.tiles_done == f.tiles_total { f.error.rmse() } else { None },
         "url": format!("/v1/jobs/{job}/frames/{}", f.frame),
+        "thumbnail_url": format!("/v1/jobs/{job}/frames/{}/thumbnail", f.frame),
     })
 }

@@ -17,6 +17,7 @@ use super::body;
 use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
+use crate::formats;
 use crate::state::{AppState, now};
 use crate::store::{Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
 
@@ -51,7 +52,8 @@ struct LeaseRequest {
     #[serde(default)]
     host: Option<String>,
     /// The protocol features the worker understands; unknown ones are
-    /// ignored. `drain`: it obeys a `{"drain": true}` lease answer.
+    /// ignored. `drain`: it obeys a `{"drain": true}` lease answer;
+    /// `formats`: it renders tiles in the lease's `format`.
     #[serde(default)]
     features: Vec<String>,
 }
@@ -100,10 +102,12 @@ pub async fn lease(
             request.features.len()
         )));
     }
+    // Its own tags, and the formats' reserved ones if it writes them all.
+    let tags = formats::worker_tags(&request.tags, &request.features);
     let worker = WorkerId {
         name: &request.worker,
         build: &request.build,
-        tags: &request.tags,
+        tags: &tags,
         host: request.host.as_deref().filter(|h| !h.is_empty()),
         drains: request.features.iter().any(|f| f == "drain"),
     };
@@ -145,6 +149,7 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             return Ok(Some(Json(json!({ "drain": true })).into_response()));
         }
     };
+    let format = state.formats.get(&*state.store, l.job).await?;
     state.metrics.leased(worker.name, worker.build, t);
     tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, "leased");
     Ok(Some(
@@ -156,6 +161,7 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             "rect": l.rect,
             "epoch": l.epoch,
             "lease_seconds": seconds,
+            "format": format,
         }))
         .into_response(),
     ))
@@ -275,8 +281,8 @@ pub async fn upload_tile(
     let query: TileQuery = serde_urlencoded::from_str(query.as_deref().unwrap_or(""))
         .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
     let report = query.report()?;
-    let png = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
-    let finish = match accept_tile(&state, task, query.epoch, &report, png).await? {
+    let tile = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
+    let finish = match accept_tile(&state, task, query.epoch, &report, tile).await? {
         TileOutcome::Accepted { finish } => finish,
         TileOutcome::AlreadyAccepted => {
             tracing::info!(

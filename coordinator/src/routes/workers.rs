@@ -30,7 +30,7 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
         "name": w.name,
         "build": w.build,
         "host": w.host,
-        "tags": w.tags,
+        "tags": crate::formats::user_tags(&w.tags),
         "state": w.state(now, lease_seconds).as_str(),
         "task": task,
         "last_seen": w.heard(lease_seconds),
