@@ -32,7 +32,7 @@ from typing import Any, NoReturn, TextIO
 from . import config
 from ._version import __version__
 from .cli_workers import COMMANDS as WORKER_COMMANDS
-from .client import Client, Job, format_seconds
+from .client import FORMATS, Client, Job, format_seconds
 from .errors import DuskError
 from .models import FrameStatus, JobStatus
 from .scene import dumps
@@ -354,6 +354,12 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "--priority", type=int, default=0, metavar="P", help="higher runs first"
     )
     parser.add_argument(
+        "--format",
+        choices=FORMATS,
+        help="the frames' format: png (8-bit sRGB, the default), png16 (16-bit) "
+        "or exr (linear radiance, 32-bit float; fetched as NNNN.exr)",
+    )
+    parser.add_argument(
         "--requires",
         metavar="TAG,...",
         help="worker pools: the job's tasks go only to workers with every one "
@@ -394,8 +400,27 @@ def _args_fetch(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="output folder"
     )
+    parser.add_argument(
+        "--frames",
+        metavar="LIST",
+        help="only these frames, e.g. 0-509x10 or 3,5-10 (as submit --frames)",
+    )
     _video(parser)
     _quiet(parser)
+
+
+def _args_thumbnail(parser: argparse.ArgumentParser) -> None:
+    _args_job(parser)
+    parser.add_argument("frame", type=int, metavar="FRAME", help="frame number")
+    parser.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT.png", help="where"
+    )
+    parser.add_argument(
+        "--size",
+        type=int,
+        metavar="N",
+        help="pixels on the longest side, 16 to 1024 (default 256)",
+    )
 
 
 def _args_scene(parser: argparse.ArgumentParser) -> None:
@@ -485,6 +510,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         requires=_tags(args.requires),
         times=times,
         time=args.time,
+        format=args.format,
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.
@@ -564,7 +590,11 @@ def cmd_wait(args: argparse.Namespace, ctx: Context) -> int:
 
 def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
     job = Job(ctx.client(), args.job)
-    paths = job.fetch(args.out, progress=not args.quiet)
+    if args.video is not None and args.frames is not None:
+        raise DuskError(
+            None, "bad_request", "--video encodes every finished frame: no --frames"
+        )
+    paths = job.fetch(args.out, progress=not args.quiet, frames=args.frames)
     status = job.last_status
     if status is not None and status.frames_done < status.frames_total:
         total = status.frames_total
@@ -580,6 +610,14 @@ def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
                 None, "no_frames", f"job {job.id} has no finished frames to encode"
             )
         _encode(paths, args.video, args.fps, sys.stdout)
+    return 0
+
+
+def cmd_thumbnail(args: argparse.Namespace, ctx: Context) -> int:
+    png = Job(ctx.client(), args.job).thumbnail(args.frame, args.output, args.size)
+    print(
+        f"thumbnail of frame {args.frame} ({len(png)} bytes) in {args.output.resolve()}"
+    )
     return 0
 
 
@@ -722,9 +760,15 @@ COMMANDS: list[tuple[str, str, Callable[[argparse.ArgumentParser], None], Handle
     ("wait", "wait for a job to finish, with a progress bar", _args_wait, cmd_wait),
     (
         "fetch",
-        "download a job's finished frames as DIR/%%04d.png",
+        "download a job's finished frames as DIR/%%04d.png (.exr for EXR jobs)",
         _args_fetch,
         cmd_fetch,
+    ),
+    (
+        "thumbnail",
+        "a small PNG of a frame, finished or with the tiles in so far",
+        _args_thumbnail,
+        cmd_thumbnail,
     ),
     ("cancel", "stop a job; finished frames stay", _args_job, cmd_cancel),
     (
@@ -786,6 +830,8 @@ def format_status(status: JobStatus) -> str:
         lines.append(f"image    {status.width}x{status.height}, {split}")
     if status.build:
         lines.append(f"build    {printable(status.build)}")
+    if status.format != "png":
+        lines.append(f"format   {printable(status.format)}")
     requires = status.raw.get("requires")
     if isinstance(requires, list) and requires:
         lines.append(f"requires {printable(', '.join(str(t) for t in requires))}")

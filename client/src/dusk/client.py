@@ -16,7 +16,7 @@ import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, Literal, Self, get_args
 from urllib.parse import quote
 
 import requests
@@ -26,6 +26,7 @@ from . import pages
 from .assets import find_assets, upload_missing
 from .config import coordinator_urls, require_token, resolve
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
+from .frames import parse_frames
 from .http import Transport, describe
 from .models import FrameStatus, JobStatus, WorkerStatus
 from .scene import Scene, SceneError
@@ -38,6 +39,10 @@ log = logging.getLogger("dusk")
 
 Frames = str | int | Iterable[int]
 Size = str | tuple[int, int]
+Format = Literal["png", "png16", "exr"]
+"""An output format: 8-bit sRGB PNG (the default), 16-bit PNG, or linear
+32-bit float OpenEXR."""
+FORMATS: tuple[str, ...] = get_args(Format)
 
 
 class Client:
@@ -149,6 +154,7 @@ class Client:
         *,
         times: TimeRange | None = None,
         time: Hours | None = None,
+        format: Format | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -181,7 +187,13 @@ class Client:
         among them. ``time`` (hours, ``17.5`` or ``"17:30"``) renders one
         still at that time of day. Either wins over the same keys in
         ``overrides``; giving both is a DuskError (``bad_times``).
+
+        ``format`` is the frames' format: ``"png"`` (8-bit sRGB after the
+        tone curve, the coordinator's default), ``"png16"`` (16 bits, the
+        same curve) or ``"exr"`` (linear radiance, 32-bit float); another
+        is a DuskError (``bad_request``) before anything is uploaded.
         """
+        check_format(format)
         if times is not None and time is not None:
             raise DuskError(
                 None, "bad_times", "give times (a range) or time (a still), not both"
@@ -239,6 +251,7 @@ class Client:
             overrides=overrides,
             client_token=client_token or secrets.token_hex(16),
             requires=requires,
+            format=format,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         try:
@@ -378,20 +391,32 @@ class Job:
         progress: bool = False,
         video: str | os.PathLike[str] | None = None,
         fps: float = DEFAULT_FPS,
+        frames: Frames | None = None,
     ) -> list[Path]:
-        """Download the finished frames as ``out_dir/%04d.png`` (frame number).
+        """Download the finished frames as ``out_dir/%04d.png`` (frame
+        number), or ``%04d.exr`` for an EXR job.
 
         A file already there is kept, not downloaded again; frames are
         written to a temporary name and renamed, so a file with the final
         name is always complete. Returns the paths of every finished frame,
         in frame order. Unfinished frames are left out (a running job can
-        be fetched again later).
+        be fetched again later). ``frames`` (a list in the renderer's
+        grammar, ``"0-9x3"``, or frame numbers) fetches only those; one the
+        job does not have is a DuskError (``bad_frames``).
 
         With ``video``, the finished frames are then encoded, in frame
         order, into that file at ``fps`` frames a second (H.264, see
-        :func:`dusk.video.encode`).
+        :func:`dusk.video.encode`); not for EXR frames (linear radiance).
         """
         status = self.status()  # first, so a wrong id leaves no empty folder
+        if video is not None and status.format == "exr":
+            raise DuskError(
+                None,
+                "bad_request",
+                f"job {self.id}'s frames are EXR (linear radiance): no video of them; "
+                "submit as png or png16 for a video",
+            )
+        wanted = _selected(status, frames)
         folder = Path(out_dir)
         try:
             folder.mkdir(parents=True, exist_ok=True)
@@ -399,7 +424,12 @@ class Job:
             raise DuskError(
                 None, "io_error", f"cannot create {folder}: {err.strerror or err}"
             ) from err
-        done = [f for f in status.frames or [] if f.done]
+        done = [
+            f
+            for f in status.frames or []
+            if f.done and (wanted is None or f.frame in wanted)
+        ]
+        ext = "exr" if status.format == "exr" else "png"
         paths: list[Path] = []
         bar = tqdm(
             done,
@@ -409,7 +439,7 @@ class Job:
             disable=not progress or not done,
         )
         for frame in bar:
-            dest = folder / f"{frame.frame:04d}.png"
+            dest = folder / f"{frame.frame:04d}.{ext}"
             if not dest.exists():
                 self._download(frame, dest)
             paths.append(dest)
@@ -420,6 +450,34 @@ class Job:
                 )
             encode(paths, video, fps)
         return paths
+
+    def thumbnail(
+        self,
+        frame: int,
+        out: str | os.PathLike[str] | None = None,
+        size: int | None = None,
+    ) -> bytes:
+        """A small 8-bit PNG of a frame, finished or with the tiles in so far
+        (grey where a tile is missing): ``size`` pixels on its longest side
+        (16 to 1024, the coordinator's default 256; never larger than the
+        frame). EXR frames are tone-mapped as the PNG output is. Written to
+        ``out`` too when given. Returns the PNG's bytes."""
+        params = None if size is None else {"size": str(_integer("size", size))}
+        route = f"{self._route}/frames/{_integer('frame', frame)}/thumbnail"
+        response = self.client.http.request("GET", route, params=params, retry=True)
+        png = response.content
+        if out is not None:
+            dest = Path(out)
+            tmp = dest.with_name(f".{dest.name}.{secrets.token_hex(4)}.part")
+            try:
+                tmp.write_bytes(png)
+                os.replace(tmp, dest)
+            except OSError as err:
+                tmp.unlink(missing_ok=True)
+                raise DuskError(
+                    None, "io_error", f"cannot write {dest}: {err.strerror or err}"
+                ) from err
+        return png
 
     def _download(self, frame: FrameStatus, dest: Path) -> None:
         route = frame.url if frame.url and frame.url.startswith("/") else None
@@ -514,6 +572,7 @@ def job_body(
     overrides: Mapping[str, Any] | None = None,
     client_token: str | None = None,
     requires: Sequence[str] | None = None,
+    format: Format | None = None,
 ) -> dict[str, Any]:
     """The ``POST /v1/jobs`` body; optional fields are left out when unset.
 
@@ -545,7 +604,41 @@ def job_body(
         if isinstance(requires, str) or not all(isinstance(t, str) for t in requires):
             raise TypeError("requires must be a sequence of tag strings")
         body["requires"] = list(requires)
+    if format is not None:
+        body["format"] = check_format(format)
     return body
+
+
+def check_format(format: str | None) -> str | None:
+    """``format`` if it is one of :data:`FORMATS` (or ``None``), else a DuskError."""
+    if format is not None and format not in FORMATS:
+        raise DuskError(
+            None,
+            "bad_request",
+            f"format: unknown format {format!r}: expected {', '.join(FORMATS)}",
+        )
+    return format
+
+
+def _selected(status: JobStatus, frames: Frames | None) -> set[int] | None:
+    """The frames a fetch asks for, all of them the job's; ``None``: every one."""
+    if frames is None:
+        return None
+    if isinstance(frames, str):
+        wanted = set(parse_frames(frames))
+    else:
+        wanted = {int(f) for f in ([frames] if isinstance(frames, int) else frames)}
+    have = {f.frame for f in status.frames or []}
+    missing = sorted(wanted - have)
+    if missing:
+        shown = ", ".join(str(f) for f in missing[:5])
+        raise DuskError(
+            None,
+            "bad_frames",
+            f"frames: job {status.id} has no frame {shown}"
+            + (f" (and {len(missing) - 5} more)" if len(missing) > 5 else ""),
+        )
+    return wanted
 
 
 def parse_size(size: Size) -> tuple[int, int]:

@@ -101,6 +101,9 @@ class JobStatus:
     tiles_per_second: float | None = None
     eta_seconds: float | None = None
     frames: list[FrameStatus] | None = None
+    format: str = "png"
+    """The output format: ``png``, ``png16`` or ``exr`` (``png`` from
+    coordinators older than formats)."""
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -135,6 +138,7 @@ class JobStatus:
                 tasks=TaskCounts.from_json(data.get("tasks")),
                 tiles_per_second=_opt_float(data.get("tiles_per_second")),
                 eta_seconds=_opt_float(data.get("eta_seconds")),
+                format=str(data.get("format", "png")),
                 frames=(
                     None
                     if frames is None
