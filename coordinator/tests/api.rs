@@ -754,3 +754,84 @@ fn workers_are_listed_in_pages_and_a_drain_reaches_the_worker() {
     drop(server);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn an_exr_job_goes_only_to_workers_that_write_it_and_its_tiles_are_checked() {
+    use dusk_renderer::film::Format;
+    let dir = temp_dir("exr");
+    let server = Server::start(&dir, Settings::default());
+    let submitted = server.post(
+        "/v1/jobs",
+        &server.client,
+        &json!({
+            "scene": scene_json(),
+            "frames": "2",
+            "overrides": {"width": 40, "height": 28, "aa": 2},
+            "split": {"tile": 16},
+            "format": "exr",
+        }),
+    );
+    assert_eq!(submitted.status(), StatusCode::CREATED);
+    let job: Value = submitted.json().unwrap();
+    let id = job["id"].as_i64().unwrap();
+    assert_eq!(
+        (job["format"].clone(), job["requires"].clone()),
+        (json!("exr"), json!([]))
+    );
+    // A worker without the formats feature (older than formats) gets none.
+    assert!(server.lease("old").is_none());
+    let lease = |worker: &str| {
+        let r = server.post(
+            "/v1/lease",
+            &server.worker,
+            &json!({"worker": worker, "build": dusk_renderer::BUILD, "features": ["formats"]}),
+        );
+        (r.status() == StatusCode::OK).then(|| r.json::<Value>().unwrap())
+    };
+    let scene_text = server
+        .get(&format!("/v1/jobs/{id}/scene"), &server.worker)
+        .text()
+        .unwrap();
+    let scene = Scene::from_json(&scene_text).unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let time = scene.frame_time(2);
+    let mut first = true;
+    while let Some(l) = lease("new") {
+        assert_eq!(l["format"], "exr");
+        let r: Vec<u32> = serde_json::from_value(l["rect"].clone()).unwrap();
+        let tile = prepared
+            .render_tile(time, Rect::new(r[0], r[1], r[2], r[3]), &|_| {})
+            .unwrap();
+        let sums = (tile.error.variance, tile.error.pixels, tile.error.passes);
+        if first {
+            // A PNG for an EXR job, and an EXR with a NaN, are refused.
+            first = false;
+            let png = tile.encode(Format::Png, &prepared).unwrap();
+            let r = server.upload(&l, png, sums);
+            let body: Value = r.json().unwrap();
+            assert_eq!(body["error"]["code"], "bad_tile");
+            let message = body["error"]["message"].as_str().unwrap();
+            assert!(message.contains("is a PNG"), "{message}");
+            let mut nan = tile.clone();
+            nan.pixels[0].x = f32::NAN;
+            let bad = nan.encode(Format::Exr, &prepared).unwrap();
+            assert_eq!(
+                error_code(server.upload(&l, bad, sums)),
+                (StatusCode::BAD_REQUEST, "bad_tile".into())
+            );
+        }
+        let exr = tile.encode(Format::Exr, &prepared).unwrap();
+        assert_eq!(server.upload(&l, exr, sums).status(), StatusCode::OK);
+    }
+    let status = wait_done(&server, id);
+    let frame = server.get(&format!("/v1/jobs/{id}/frames/2"), &server.client);
+    assert_eq!(frame.headers()["content-type"], "image/x-exr");
+    let whole = prepared
+        .render_tile(time, prepared.frame_rect(), &|_| {})
+        .unwrap();
+    let local = whole.encode(Format::Exr, &prepared).unwrap();
+    assert!(frame.bytes().unwrap()[..] == local[..], "the frame differs");
+    assert_eq!(status["frames"][0]["rmse"].as_f64(), whole.error.rmse());
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
