@@ -5,7 +5,10 @@ aee46dd, from before worker tags, and sets the variable), renders a tiled
 job submitted through the current client byte-identical to the current
 `dusk-render animate`, and the job is pinned to the old worker's build.
 Beside it, a current worker with `--tags x` renders a job that requires
-`x`, which the old worker (whose lease requests carry no tags) never takes.
+`x`, which the old worker (whose lease requests carry no tags) never takes,
+and an EXR job, which the old worker (older than formats: no `formats`
+feature) never takes either, even while idle; its frame is byte-identical
+to `dusk-render animate --hdr`.
 
 Without DUSK_OLD_WORKER the test is skipped (`make e2e` has no old build);
 set to a file that is not there, it fails.
@@ -17,6 +20,7 @@ import os
 import re
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -36,6 +40,8 @@ KEYFRAMES = ROOT / "scenes" / "keyframes.json"
 FRAMES, SIZE = "0-9x3", "64x48"
 JOB = ("--frames", FRAMES, "--size", SIZE, "--tile", "32")
 TASKS = 4 * 2 * 2  # frames 0, 3, 6, 9 in 2×2 tiles of 32
+EXR_JOB = ("--frames", "3", "--size", SIZE, "--tile", "32", "--format", "exr")
+EXR_TASKS = 2 * 2
 
 
 def old_worker_binary() -> Path:
@@ -126,12 +132,29 @@ def test_an_old_worker_renders_beside_a_tagged_current_one(tmp_path: Path) -> No
         wait_until("the tagged job to say no worker has x", warned, timeout=60)
         assert coordinator.job(tagged)["tasks"]["done"] == 0
 
+        # An EXR job waits too, even once the old worker is idle: it writes
+        # PNG only, and says so by leaving out the formats feature.
+        exr = submit(coordinator, str(KEYFRAMES), *EXR_JOB, "--name", "exr")
+        wait_until(
+            "the old worker to finish its job",
+            lambda: coordinator.job(untagged)["state"] == "done",
+            timeout=300,
+        )
+        wait_until(
+            "the EXR job to say no worker can write it",
+            lambda: "older than output formats"
+            in (coordinator.job(exr)["warning"] or ""),
+            timeout=60,
+        )
+        time.sleep(3)  # the idle old worker asks again meanwhile
+        assert coordinator.job(exr)["tasks"]["done"] == 0
+
         # A current worker with --tags x joins the same coordinator; it takes
         # the tagged job and none of the old build's.
         new.start()
         new_build = wait_until("the new worker to start", lambda: logged_build(new))
         assert new_build != old_build, "the two releases' renderer builds differ"
-        for job in (untagged, tagged):
+        for job in (untagged, tagged, exr):
             wait_until(
                 f"job {job}",
                 lambda job=job: coordinator.job(job)["state"] == "done",
@@ -145,7 +168,7 @@ def test_an_old_worker_renders_beside_a_tagged_current_one(tmp_path: Path) -> No
         }
         status = dusk(coordinator, "status", str(untagged)).stdout
         assert f"build    {old_build}" in status, status
-        for job in (untagged, tagged):
+        for job in (untagged, tagged, exr):
             dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / f"job{job}"))
         untagged_status, tagged_status = (
             coordinator.job(untagged),
@@ -160,7 +183,9 @@ def test_an_old_worker_renders_beside_a_tagged_current_one(tmp_path: Path) -> No
     assert tagged_status["build"] == new_build
     assert untagged_status["tasks"]["done"] == tagged_status["tasks"]["done"] == TASKS
     assert uploads(old) == [untagged] * TASKS, "the old worker rendered only its job"
-    assert uploads(new) == [tagged] * TASKS, "the new worker rendered only the tagged"
+    assert sorted(uploads(new)) == sorted(
+        [tagged] * TASKS + [exr] * EXR_TASKS
+    ), "the new worker rendered the tagged job and the EXR one"
     assert old.proc is not None and old.proc.returncode == 0, old.log.read_text()
     old_log = old.log.read_text()
     assert " ERROR " not in old_log and " WARN " not in old_log, old_log
@@ -170,3 +195,13 @@ def test_an_old_worker_renders_beside_a_tagged_current_one(tmp_path: Path) -> No
     assert sorted(local) == ["0000.png", "0003.png", "0006.png", "0009.png"]
     assert files(tmp_path / f"job{untagged}") == local
     assert files(tmp_path / f"job{tagged}") == local
+    animate_locally(
+        KEYFRAMES,
+        tmp_path / "hdr",
+        "3",
+        SIZE,
+        "--hdr",
+        str(tmp_path / "hdr" / "%04d.exr"),
+    )
+    fetched = tmp_path / f"job{exr}" / "0003.exr"
+    assert fetched.read_bytes() == (tmp_path / "hdr" / "0003.exr").read_bytes()

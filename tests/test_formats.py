@@ -129,8 +129,9 @@ def test_farm_frames_match_local_renders_in_every_format(tmp_path: Path) -> None
         blocks = full.reshape(16, 2, 24, 2, 3).sum(axis=(1, 3))
         assert got.shape == (16, 24, 3)
         assert (got == (blocks + 2) // 4).all()
-        stored = list((coordinator.data / "jobs" / str(exr)).rglob("*thumbnails/*"))
-        assert [p.name for p in stored] == ["0002-24-full.png"]
+        thumbnails = coordinator.data / "jobs" / str(exr) / "thumbnails"
+        stored = [p.relative_to(thumbnails) for p in thumbnails.rglob("*.png")]
+        assert stored == [Path("0002/24.png")]
         again = coordinator.get(f"/v1/jobs/{exr}/frames/2/thumbnail?size=24")
         assert again.headers["content-type"] == "image/png"
         assert again.content == thumb.read_bytes()

@@ -137,7 +137,8 @@ impl FinishFrame {
     }
 
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
-    /// deletes its tiles, marks it written. Each step can be done again:
+    /// deletes its tiles (and thumbnails of it in progress), marks it
+    /// written. Each step can be done again:
     /// a run that stopped after storing the frame (its tiles perhaps
     /// already gone) finds the frame stored and goes on from there, so a
     /// written frame never leaves tiles behind.
@@ -151,6 +152,11 @@ impl FinishFrame {
         }
         s.objects
             .delete_prefix(&keys::frame_tiles(job, frame))
+            .await?;
+        // Thumbnails of the frame in progress: the finished frame's is
+        // made anew (none is made before the frame is marked written).
+        s.objects
+            .delete_prefix(&keys::partial_thumbnails(job, frame))
             .await?;
         for old in legacy {
             s.objects.delete(&old).await?;

@@ -115,9 +115,41 @@ pub struct AssetUse {
 pub struct PreparedJob {
     pub job: NewJob,
     pub assets: Vec<AssetUse>,
+    pub format: Format,
 }
 
 impl PreparedJob {
+    /// Refuses an EXR job whose largest task could not be uploaded under
+    /// the coordinator's tile limit: float radiance hardly compresses, so
+    /// an EXR tile is about its raw size (12 bytes a pixel), and a job
+    /// that would fail at its first upload is refused now, saying why.
+    pub fn check_tile_bytes(&self, max_tile_bytes: usize) -> Result<(), ApiError> {
+        if self.format != Format::Exr {
+            return Ok(());
+        }
+        let Some([_, _, w, h]) = self
+            .job
+            .split
+            .tiles(self.job.width, self.job.height)
+            .first()
+            .copied()
+        else {
+            return Ok(());
+        };
+        let raw = u64::from(w) * u64::from(h) * Format::Exr.bytes_per_pixel() as u64;
+        // RLE may grow incompressible data slightly; plus headers and offsets.
+        let worst = raw + raw / 64 + (64 << 10);
+        if worst > max_tile_bytes as u64 {
+            return Err(ApiError::TooLarge(format!(
+                "format: an exr task of {w}×{h} pixels is about {} MiB, over the coordinator's \
+                 tile limit of {} MiB; split the frames into smaller tiles (split.tile)",
+                worst >> 20,
+                max_tile_bytes >> 20
+            )));
+        }
+        Ok(())
+    }
+
     /// Checks that every asset the scene uses has been uploaded.
     pub async fn check_assets(&self, objects: &Objects) -> Result<(), ApiError> {
         for a in &self.assets {
@@ -217,7 +249,11 @@ pub fn prepare_job(
         client_token: request.client_token,
         created: now,
     };
-    Ok(PreparedJob { job, assets })
+    Ok(PreparedJob {
+        job,
+        assets,
+        format,
+    })
 }
 
 /// The tags a job requires, checked, sorted, without repeats.
@@ -450,5 +486,23 @@ mod tests {
             e.to_string(),
             "format: unknown format \"tiff\": expected png, png16 or exr"
         );
+    }
+
+    #[test]
+    fn an_exr_job_too_big_to_upload_is_refused() {
+        let job = |split: Value| {
+            prepare_job(
+                request(json!({"scene": scene(), "format": "exr", "split": split,
+                               "overrides": {"width": 2048, "height": 2048}})),
+                &JobLimits::default(),
+                0.0,
+            )
+            .unwrap()
+        };
+        let limit = 32 << 20;
+        let e = job(json!("frame")).check_tile_bytes(limit).unwrap_err();
+        assert_eq!(e.code(), "too_large");
+        assert!(e.to_string().contains("2048×2048"), "{e}");
+        job(json!({"tile": 512})).check_tile_bytes(limit).unwrap();
     }
 }

@@ -4,7 +4,8 @@
 //! A thumbnail is made once and stored as an object, so every replica
 //! serves the same one without making it again: a finished frame's under
 //! one key for good, a partial frame's under a key that counts its
-//! accepted tiles, so it is made again as more arrive (`keys::thumbnail`).
+//! accepted tiles, so it is made again as more arrive (`keys::thumbnail`;
+//! those are deleted when the frame is written).
 //! Pixels are first made 8-bit sRGB as the PNG output makes them: a PNG
 //! frame as it is, a 16-bit one rounded to 8 bits, an EXR one through the
 //! scene's own tone mapper (exposure, filmic curve, sRGB). Tiles not yet
@@ -136,7 +137,6 @@ async fn frame_srgb8(
             continue;
         };
         let [_, _, tw, th] = tile.rect;
-        let tone = tone;
         let part = cpu(move || {
             let pixels = decode(format, &bytes, tw, th)?;
             Ok(Pixels::Rgb8(to_srgb8(&pixels, tone.as_ref())))

@@ -81,8 +81,15 @@ pub mod keys {
     /// finished frame (`tiles` is `None`) or of its first `tiles`
     /// accepted tiles (so a partial one is made again as more arrive).
     pub fn thumbnail(job: i64, frame: u32, size: u32, tiles: Option<u32>) -> String {
-        let of = tiles.map_or_else(|| "full".to_string(), |n| format!("{n}-tiles"));
-        format!("jobs/{job}/thumbnails/{frame:04}-{size}-{of}.png")
+        match tiles {
+            None => format!("jobs/{job}/thumbnails/{frame:04}/{size}.png"),
+            Some(n) => format!("{}{size}-{n}.png", partial_thumbnails(job, frame)),
+        }
+    }
+
+    /// The thumbnails of a frame in progress (deleted once it is written).
+    pub fn partial_thumbnails(job: i64, frame: u32) -> String {
+        format!("jobs/{job}/thumbnails/{frame:04}/partial/")
     }
 }
 
@@ -221,10 +228,11 @@ mod tests {
         assert_eq!(tile, "jobs/3/tiles/0007/41-2.png");
         assert!(tile.starts_with(&keys::frame_tiles(3, 7)));
         assert!(keys::frame_tiles(3, 7).starts_with(&keys::job(3)));
-        assert_eq!(
-            keys::thumbnail(3, 7, 256, Some(5)),
-            "jobs/3/thumbnails/0007-256-5-tiles.png"
-        );
-        assert!(keys::thumbnail(3, 7, 256, None).starts_with(&keys::job(3)));
+        let partial = keys::thumbnail(3, 7, 256, Some(5));
+        assert_eq!(partial, "jobs/3/thumbnails/0007/partial/256-5.png");
+        assert!(partial.starts_with(&keys::partial_thumbnails(3, 7)));
+        let full = keys::thumbnail(3, 7, 256, None);
+        assert_eq!(full, "jobs/3/thumbnails/0007/256.png");
+        assert!(!full.starts_with(&keys::partial_thumbnails(3, 7)));
     }
 }

@@ -52,6 +52,7 @@ pub async fn submit(
     let prepared = tokio::task::spawn_blocking(move || prepare_job(request, &limits, now()))
         .await
         .map_err(|e| ApiError::internal("checking the scene", e))??;
+    prepared.check_tile_bytes(state.settings.bodies.tile)?;
     prepared.check_assets(&state.objects).await?;
     let job = &prepared.job;
     let (id, new) = state.store.create_job(job).await?;
