@@ -346,4 +346,43 @@ mod tests {
         assert!(e.to_string().contains("missing from the objects"), "{e}");
         assert!(!s.store.frame(job, 0).await.unwrap().unwrap().written);
     }
+
+    #[tokio::test]
+    async fn thumbnails_come_from_the_tiles_then_from_the_written_frame() {
+        use crate::thumbnail::thumbnail;
+        let (s, job) = farm("thumbnails").await;
+        let record = s.store.job(job).await.unwrap();
+        let in_progress = s.store.frame(job, 0).await.unwrap().unwrap();
+        let png = thumbnail(&s, &record, &in_progress, 16).await.unwrap();
+        let image = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(image.dimensions(), (16, 8));
+        assert!(image.pixels().all(|p| p.0 == [7, 7, 7]));
+        let partial = keys::thumbnail(job, 0, 16, Some(2));
+        assert_eq!(s.objects.get(&partial).await.unwrap(), Some(png.clone()));
+
+        finish_pending(&s, false).await.unwrap();
+        assert!(s.objects.get(&partial).await.unwrap().is_none(), "deleted");
+        let written = s.store.frame(job, 0).await.unwrap().unwrap();
+        assert_eq!(thumbnail(&s, &record, &written, 16).await.unwrap(), png);
+        let full = keys::thumbnail(job, 0, 16, None);
+        assert!(s.objects.get(&full).await.unwrap().is_some());
+    }
+
+    #[tokio::test]
+    async fn a_thumbnail_missing_tiles_is_grey_there_and_not_kept() {
+        let (s, job) = farm("grey").await;
+        s.objects
+            .delete_prefix(&keys::frame_tiles(job, 0))
+            .await
+            .unwrap();
+        let record = s.store.job(job).await.unwrap();
+        let frame = s.store.frame(job, 0).await.unwrap().unwrap();
+        let png = crate::thumbnail::thumbnail(&s, &record, &frame, 32)
+            .await
+            .unwrap();
+        let image = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert!(image.pixels().all(|p| p.0 == [128, 128, 128]));
+        let key = keys::thumbnail(job, 0, 32, Some(2));
+        assert!(s.objects.get(&key).await.unwrap().is_none());
+    }
 }
