@@ -27,13 +27,15 @@ use crate::error::ApiError;
 use crate::objects::keys;
 use crate::pixels::decode;
 use crate::state::{Shared, now};
-use crate::store::{Acceptor, Standing, StoreError, TileReport, UploadTarget};
+use crate::store::{Acceptor, PendingFrame, Standing, StoreError, TileReport, UploadTarget};
 
 /// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
 pub struct FinishFrame {
     pub job: i64,
     pub frame: u32,
+    /// The frame's generation whose tiles these are.
+    pub generation: i64,
     canvas: Canvas,
 }
 
@@ -85,7 +87,13 @@ pub async fn accept_tile(
     }
     s.objects
         .put(
-            &keys::tile(place.job, place.frame, task, epoch, format),
+            &keys::tile(
+                place.job,
+                place.frame,
+                place.generation,
+                (task, epoch),
+                format,
+            ),
             bytes,
         )
         .await?;
@@ -106,7 +114,7 @@ pub async fn accept_tile(
     let canvas = s.assembler.place(
         (place.job, place.frame),
         place.size,
-        (task, place.rect),
+        (task, epoch, place.rect),
         &pixels,
         complete,
     );
@@ -114,6 +122,7 @@ pub async fn accept_tile(
         finish: canvas.map(|canvas| FinishFrame {
             job: place.job,
             frame: place.frame,
+            generation: place.generation,
             canvas,
         }),
     })
@@ -122,18 +131,18 @@ pub async fn accept_tile(
 impl FinishFrame {
     /// A frame to finish from its stored tiles (after a restart or on
     /// another replica), using this replica's canvas if it has one.
-    pub fn pending(
-        s: &Shared,
-        job: i64,
-        frame: u32,
-        format: Format,
-        (width, height): (u32, u32),
-    ) -> Self {
+    pub fn pending(s: &Shared, p: &PendingFrame, format: Format) -> Self {
+        let (width, height) = p.size;
         let canvas = s
             .assembler
-            .take(job, frame)
+            .take(p.job, p.frame)
             .unwrap_or_else(|| Canvas::blank(format, width, height));
-        Self { job, frame, canvas }
+        Self {
+            job: p.job,
+            frame: p.frame,
+            generation: p.generation,
+            canvas,
+        }
     }
 
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
@@ -143,26 +152,42 @@ impl FinishFrame {
     /// already gone) finds the frame stored and goes on from there, so a
     /// written frame never leaves tiles behind.
     pub async fn run(self, s: &Shared) -> Result<(), ApiError> {
-        let Self { job, frame, canvas } = self;
-        let key = keys::frame(job, frame, canvas.pixels.format());
+        let Self {
+            job,
+            frame,
+            generation,
+            canvas,
+        } = self;
+        let format = canvas.pixels.format();
+        let key = keys::frame(job, frame, generation, format);
         let mut legacy = Vec::new();
         if !s.objects.exists(&key).await? {
-            let png = assemble(s, job, frame, canvas, &mut legacy).await?;
+            let png = assemble(s, (job, frame, generation), canvas, &mut legacy).await?;
             s.objects.put(&key, png.into()).await?;
         }
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, frame))
+            .delete_prefix(&keys::frame_tiles(job, frame, generation))
             .await?;
         // Thumbnails of the frame in progress: the finished frame's is
         // made anew (none is made before the frame is marked written).
         s.objects
-            .delete_prefix(&keys::partial_thumbnails(job, frame))
+            .delete_prefix(&keys::partial_thumbnails(job, frame, generation))
             .await?;
         for old in legacy {
             s.objects.delete(&old).await?;
         }
-        s.store.mark_written(job, frame).await?;
-        tracing::info!(job, frame, "frame written");
+        s.store.mark_written(job, frame, generation).await?;
+        if generation > 0 {
+            // The image of the generation before, no longer served, and
+            // its thumbnails.
+            s.objects
+                .delete(&keys::frame(job, frame, generation - 1, format))
+                .await?;
+            s.objects
+                .delete_prefix(&keys::frame_thumbnails(job, frame, generation - 1))
+                .await?;
+        }
+        tracing::info!(job, frame, generation, "frame written");
         Ok(())
     }
 }
@@ -171,17 +196,16 @@ impl FinishFrame {
 /// objects) and encodes it; `legacy` gets the old-style keys it read.
 async fn assemble(
     s: &Shared,
-    job: i64,
-    frame: u32,
+    (job, frame, generation): (i64, u32, i64),
     mut canvas: Canvas,
     legacy: &mut Vec<String>,
 ) -> Result<Vec<u8>, ApiError> {
     let format = canvas.pixels.format();
     for tile in s.store.done_tiles(job, frame).await? {
-        if canvas.placed.contains(&tile.task) {
+        if canvas.placed.contains(&(tile.task, tile.epoch)) {
             continue;
         }
-        let key = keys::tile(job, frame, tile.task, tile.epoch, format);
+        let key = keys::tile(job, frame, generation, (tile.task, tile.epoch), format);
         let png = match s.objects.get(&key).await? {
             Some(png) => png,
             // Accepted by a coordinator from before tiles were keyed by
@@ -197,7 +221,7 @@ async fn assemble(
         };
         let [_, _, w, h] = tile.rect;
         let pixels = cpu(move || decode(format, &png, w, h)).await?;
-        canvas.place(tile.task, tile.rect, &pixels);
+        canvas.place((tile.task, tile.epoch), tile.rect, &pixels);
     }
     cpu(move || canvas.encode()).await
 }
@@ -214,9 +238,7 @@ pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiErro
         .await?;
     for p in &pending {
         let format = s.formats.get(&*s.store, p.job).await?;
-        FinishFrame::pending(s, p.job, p.frame, format, p.size)
-            .run(s)
-            .await?;
+        FinishFrame::pending(s, p, format).run(s).await?;
     }
     Ok(pending.len())
 }
@@ -268,13 +290,17 @@ mod tests {
         while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
             let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
             s.objects
-                .put(&keys::tile(id, 0, l.task, l.epoch, Format::Png), png.into())
+                .put(
+                    &keys::tile(id, 0, 0, (l.task, l.epoch), Format::Png),
+                    png.into(),
+                )
                 .await
                 .unwrap();
             let report = TileReport {
                 wall_seconds: 0.0,
                 cpu_seconds: 0.0,
                 error: dusk_renderer::ErrorSums::default(),
+                log: None,
             };
             let by = Acceptor {
                 replica: "dead",
@@ -294,7 +320,7 @@ mod tests {
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         let png = s
             .objects
-            .get(&keys::frame(job, 0, Format::Png))
+            .get(&keys::frame(job, 0, 0, Format::Png))
             .await
             .unwrap()
             .unwrap();
@@ -302,7 +328,7 @@ mod tests {
         assert!(png[..] == expected[..]);
         assert!(
             s.objects
-                .list(&keys::frame_tiles(job, 0))
+                .list(&keys::frame_tiles(job, 0, 0))
                 .await
                 .unwrap()
                 .is_empty()
@@ -316,17 +342,17 @@ mod tests {
         // The run before stored the frame and deleted the tiles, then died.
         let frame = Bytes::from_static(b"the frame as stored");
         s.objects
-            .put(&keys::frame(job, 0, Format::Png), frame.clone())
+            .put(&keys::frame(job, 0, 0, Format::Png), frame.clone())
             .await
             .unwrap();
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, 0))
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
             .await
             .unwrap();
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         assert_eq!(
             s.objects
-                .get(&keys::frame(job, 0, Format::Png))
+                .get(&keys::frame(job, 0, 0, Format::Png))
                 .await
                 .unwrap(),
             Some(frame)
@@ -339,7 +365,7 @@ mod tests {
     async fn lost_tiles_of_an_unstored_frame_are_an_error_not_a_black_frame() {
         let (s, job) = farm("lost").await;
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, 0))
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
             .await
             .unwrap();
         let e = finish_pending(&s, false).await.unwrap_err();
@@ -357,14 +383,14 @@ mod tests {
         let image = image::load_from_memory(&png).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (16, 8));
         assert!(image.pixels().all(|p| p.0 == [7, 7, 7]));
-        let partial = keys::thumbnail(job, 0, 16, Some(2));
+        let partial = keys::thumbnail(job, 0, 0, 16, Some(2));
         assert_eq!(s.objects.get(&partial).await.unwrap(), Some(png.clone()));
 
         finish_pending(&s, false).await.unwrap();
         assert!(s.objects.get(&partial).await.unwrap().is_none(), "deleted");
         let written = s.store.frame(job, 0).await.unwrap().unwrap();
         assert_eq!(thumbnail(&s, &record, &written, 16).await.unwrap(), png);
-        let full = keys::thumbnail(job, 0, 16, None);
+        let full = keys::thumbnail(job, 0, 0, 16, None);
         assert!(s.objects.get(&full).await.unwrap().is_some());
     }
 
@@ -372,7 +398,7 @@ mod tests {
     async fn a_thumbnail_missing_tiles_is_grey_there_and_not_kept() {
         let (s, job) = farm("grey").await;
         s.objects
-            .delete_prefix(&keys::frame_tiles(job, 0))
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
             .await
             .unwrap();
         let record = s.store.job(job).await.unwrap();
@@ -382,7 +408,7 @@ mod tests {
             .unwrap();
         let image = image::load_from_memory(&png).unwrap().to_rgb8();
         assert!(image.pixels().all(|p| p.0 == [128, 128, 128]));
-        let key = keys::thumbnail(job, 0, 32, Some(2));
+        let key = keys::thumbnail(job, 0, 0, 32, Some(2));
         assert!(s.objects.get(&key).await.unwrap().is_none());
     }
 }

@@ -22,14 +22,15 @@ use crate::pixels::Pixels;
 /// replica finishes it).
 const MAX_CANVASES: usize = 16;
 
-/// A frame being assembled, in its job's format, and which tasks' tiles
-/// it holds.
+/// A frame being assembled, in its job's format, and which tiles it
+/// holds, by task and lease epoch (a requeued frame's tiles come under new
+/// epochs, so a canvas left from the generation before is painted over).
 #[derive(Debug)]
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
     pub pixels: Pixels,
-    pub placed: BTreeSet<i64>,
+    pub placed: BTreeSet<(i64, i64)>,
 }
 
 impl Canvas {
@@ -43,11 +44,11 @@ impl Canvas {
         }
     }
 
-    /// Copies task `task`'s tile to its place (the rect lies inside the
-    /// frame: tasks are made from the frame's size).
-    pub fn place(&mut self, task: i64, rect: [u32; 4], tile: &Pixels) {
+    /// Copies the tile of `task` under lease `epoch` to its place (the
+    /// rect lies inside the frame: tasks are made from the frame's size).
+    pub fn place(&mut self, (task, epoch): (i64, i64), rect: [u32; 4], tile: &Pixels) {
         self.pixels.place(self.width, rect, tile);
-        self.placed.insert(task);
+        self.placed.insert((task, epoch));
     }
 
     /// The frame encoded in its format.
@@ -70,14 +71,14 @@ impl Assembler {
         self.canvases.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Places task `task`'s tile into its frame's canvas. Returns the
+    /// Places the tile of `task` under lease `epoch` into its frame's canvas. Returns the
     /// canvas, taken out of the cache, when `complete` (the frame's last
     /// tile): the caller fills in what it lacks and writes the frame.
     pub fn place(
         &self,
         (job, frame): (i64, u32),
         (width, height): (u32, u32),
-        (task, rect): (i64, [u32; 4]),
+        (task, epoch, rect): (i64, i64, [u32; 4]),
         tile: &Pixels,
         complete: bool,
     ) -> Option<Canvas> {
@@ -89,7 +90,7 @@ impl Assembler {
             .entry((job, frame))
             .or_insert_with(|| (tick, Canvas::blank(tile.format(), width, height)));
         entry.0 = tick;
-        entry.1.place(task, rect, tile);
+        entry.1.place((task, epoch), rect, tile);
         if complete {
             return canvases.remove(&(job, frame)).map(|(_, c)| c);
         }
@@ -136,17 +137,20 @@ mod tests {
     fn tiles_land_where_they_belong() {
         let a = Assembler::default();
         assert!(
-            a.place((1, 0), (3, 2), (7, [1, 0, 2, 2]), &rgb(&[9; 12]), false)
+            a.place((1, 0), (3, 2), (7, 1, [1, 0, 2, 2]), &rgb(&[9; 12]), false)
                 .is_none()
         );
         let frame = a
-            .place((1, 0), (3, 2), (8, [0, 0, 1, 2]), &rgb(&[5; 6]), true)
+            .place((1, 0), (3, 2), (8, 1, [0, 0, 1, 2]), &rgb(&[5; 6]), true)
             .unwrap();
         assert_eq!(
             frame.pixels,
             rgb(&[5, 5, 5, 9, 9, 9, 9, 9, 9, 5, 5, 5, 9, 9, 9, 9, 9, 9])
         );
-        assert_eq!(frame.placed.into_iter().collect::<Vec<_>>(), [7, 8]);
+        assert_eq!(
+            frame.placed.into_iter().collect::<Vec<_>>(),
+            [(7, 1), (8, 1)]
+        );
         assert!(a.is_empty());
     }
 
@@ -155,7 +159,7 @@ mod tests {
         let a = Assembler::default();
         let tile = Pixels::Rgb32F(vec![0.5; 3]);
         let frame = a
-            .place((1, 0), (1, 1), (7, [0, 0, 1, 1]), &tile, true)
+            .place((1, 0), (1, 1), (7, 1, [0, 0, 1, 1]), &tile, true)
             .unwrap();
         assert_eq!(frame.pixels, tile);
         assert_eq!(
@@ -171,7 +175,7 @@ mod tests {
             a.place(
                 (1, frame),
                 (1, 1),
-                (i64::from(frame), [0, 0, 1, 1]),
+                (i64::from(frame), 1, [0, 0, 1, 1]),
                 &rgb(&[1; 3]),
                 false,
             );

@@ -1,11 +1,13 @@
 //! Thumbnails (`GET /v1/jobs/{id}/frames/{frame}/thumbnail?size=N`): a
 //! small 8-bit sRGB PNG of a frame, finished or with the tiles in so far.
 //!
-//! A thumbnail is made once and stored as an object, so every replica
-//! serves the same one without making it again: a finished frame's under
-//! one key for good, a partial frame's under a key that counts its
-//! accepted tiles, so it is made again as more arrive (`keys::thumbnail`;
-//! those are deleted when the frame is written).
+//! A thumbnail is of the frame's current generation (a requeued frame
+//! shows its new tiles as they come). It is made once and stored as an
+//! object, so every replica serves the same one without making it again:
+//! a finished frame's under one key for good, a partial frame's under a
+//! key that counts its accepted tiles, so it is made again as more arrive
+//! (`keys::thumbnail`; those are deleted when the frame is written, and a
+//! generation's all when the next one is).
 //! Pixels are first made 8-bit sRGB as the PNG output makes them: a PNG
 //! frame as it is, a 16-bit one rounded to 8 bits, an EXR one through the
 //! scene's own tone mapper (exposure, filmic curve, sRGB). Tiles not yet
@@ -88,10 +90,11 @@ pub fn to_srgb8(pixels: &Pixels, tone: Option<&ToneMapper>) -> Vec<u8> {
     }
 }
 
-/// Where a thumbnail is kept, and whether it may be kept for good.
+/// Where a thumbnail of the frame's current generation is kept: for good
+/// once its image is written, else under its count of accepted tiles.
 pub fn key(job: i64, frame: &FrameRecord, size: u32) -> String {
     let tiles = (!frame.written).then_some(frame.tiles_done);
-    keys::thumbnail(job, frame.frame, size, tiles)
+    keys::thumbnail(job, frame.frame, frame.generation, size, tiles)
 }
 
 /// The scene's tone mapper, for EXR frames.
@@ -121,7 +124,7 @@ async fn frame_srgb8(
         Format::Png | Format::Png16 => None,
     };
     if frame.written {
-        let key = keys::frame(job.id, frame.frame, format);
+        let key = keys::frame(job.id, frame.frame, frame.generation, format);
         let bytes = s.objects.get(&key).await?.ok_or_else(|| {
             ApiError::Internal(format!("frame {key} is missing from the objects"))
         })?;
@@ -131,7 +134,8 @@ async fn frame_srgb8(
     let mut rgb = Pixels::Rgb8(vec![MISSING; w as usize * h as usize * 3]);
     let mut whole = true;
     for tile in s.store.done_tiles(job.id, frame.frame).await? {
-        let key = keys::tile(job.id, frame.frame, tile.task, tile.epoch, format);
+        let at = (tile.task, tile.epoch);
+        let key = keys::tile(job.id, frame.frame, frame.generation, at, format);
         let Some(bytes) = s.objects.get(&key).await? else {
             whole = false;
             continue;

@@ -21,6 +21,7 @@ use dusk_renderer::{PrepareError, PreparedScene, Rect, RenderError};
 
 use crate::assets::AssetError;
 use crate::client::TileReport;
+use crate::log;
 
 /// How many jobs' prepared scenes to keep: the one being rendered and the
 /// one before it (a farm interleaves jobs of equal priority).
@@ -107,13 +108,15 @@ pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
     })
 }
 
-/// Renders `rect` of frame `frame` on `pool` and encodes it in `format`.
+/// Renders `rect` of frame `frame` on `pool` and encodes it in `format`,
+/// with the render log `origin` signs.
 pub fn render(
     job: &Job,
     frame: u32,
     rect: Rect,
     format: Format,
     pool: &rayon::ThreadPool,
+    origin: &log::Origin<'_>,
 ) -> Result<Rendered, TaskError> {
     let time = job.scene.frame_time(frame);
     let tile = pool.install(|| job.prepared.render_tile(time, rect, &|_| {}))?;
@@ -124,6 +127,7 @@ pub fn render(
             "samples were NaN or infinite and were written as black (a renderer bug)"
         );
     }
+    let log = log::rendered(origin, frame, time, &tile, &job.prepared.warnings);
     Ok(Rendered {
         bytes,
         format,
@@ -131,6 +135,7 @@ pub fn render(
             wall_seconds: tile.wall_seconds,
             cpu_seconds: tile.cpu_seconds,
             error: tile.error,
+            log: Some(log),
         },
         time,
     })
@@ -196,6 +201,15 @@ mod tests {
             .unwrap()
     }
 
+    fn origin() -> log::Origin<'static> {
+        log::Origin {
+            worker: "w",
+            build: "b",
+            host: None,
+            threads: 2,
+        }
+    }
+
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("dusk-worker-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -206,15 +220,37 @@ mod tests {
     fn a_tile_renders_to_a_png_of_its_size() {
         let dir = temp_dir("render");
         let job = prepare(minimal(16), &dir).unwrap();
-        let whole = render(&job, 0, Rect::new(0, 0, 16, 16), Format::Png, &pool()).unwrap();
+        let whole = render(
+            &job,
+            0,
+            Rect::new(0, 0, 16, 16),
+            Format::Png,
+            &pool(),
+            &origin(),
+        )
+        .unwrap();
         let image = image::load_from_memory(&whole.bytes).unwrap().to_rgb8();
         assert_eq!(image.dimensions(), (16, 16));
         assert_eq!(whole.report.error.pixels, 256);
         assert_eq!(whole.time, job.scene.frame_time(0));
         assert!(whole.report.wall_seconds > 0.0);
+        let log = whole.report.log.as_deref().unwrap();
+        assert!(log.starts_with("w (b, 2 threads)\nframe 0 "), "{log}");
+        assert!(
+            log.contains("tile 16×16 at (0, 0)") && log.contains("rays: 4608 primary"),
+            "{log}"
+        );
 
         // A tile is the same pixels as that part of the whole frame.
-        let part = render(&job, 0, Rect::new(8, 12, 8, 4), Format::Png, &pool()).unwrap();
+        let part = render(
+            &job,
+            0,
+            Rect::new(8, 12, 8, 4),
+            Format::Png,
+            &pool(),
+            &origin(),
+        )
+        .unwrap();
         let part = image::load_from_memory(&part.bytes).unwrap().to_rgb8();
         assert_eq!(part.dimensions(), (8, 4));
         let crop = image::imageops::crop_imm(&image, 8, 12, 8, 4).to_image();
@@ -225,12 +261,12 @@ mod tests {
     fn a_tile_renders_in_its_jobs_format() {
         let job = prepare(minimal(16), &temp_dir("formats")).unwrap();
         let rect = Rect::new(0, 0, 16, 8);
-        let exr = render(&job, 0, rect, Format::Exr, &pool()).unwrap();
+        let exr = render(&job, 0, rect, Format::Exr, &pool(), &origin()).unwrap();
         let hdr =
             image::load_from_memory_with_format(&exr.bytes, image::ImageFormat::OpenExr).unwrap();
         assert_eq!(hdr.color(), image::ColorType::Rgb32F);
         assert_eq!((hdr.width(), hdr.height()), (16, 8));
-        let deep = render(&job, 0, rect, Format::Png16, &pool()).unwrap();
+        let deep = render(&job, 0, rect, Format::Png16, &pool(), &origin()).unwrap();
         let deep = image::load_from_memory(&deep.bytes).unwrap();
         assert_eq!(deep.color(), image::ColorType::Rgb16);
     }
@@ -238,7 +274,15 @@ mod tests {
     #[test]
     fn a_tile_outside_the_frame_is_the_jobs_fault() {
         let job = prepare(minimal(16), &temp_dir("outside")).unwrap();
-        let err = render(&job, 0, Rect::new(8, 8, 16, 16), Format::Png, &pool()).unwrap_err();
+        let err = render(
+            &job,
+            0,
+            Rect::new(8, 8, 16, 16),
+            Format::Png,
+            &pool(),
+            &origin(),
+        )
+        .unwrap_err();
         assert!(matches!(err, TaskError::Render(_)), "{err}");
         assert!(err.to_string().contains("16×16 frame"), "{err}");
     }

@@ -36,6 +36,7 @@ use crate::backoff::Backoff;
 use crate::chain::full_message;
 use crate::client::{Client, ClientError, Lease, LeaseAnswer};
 use crate::heartbeat::Heartbeat;
+use crate::log;
 use crate::render::{self, Job, Rendered, SceneCache, TaskError};
 use crate::shutdown::{Current, Shutdown};
 
@@ -199,7 +200,9 @@ impl Worker {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
-            render::render(&job, lease.frame, rect, lease.format, &self.pool).map_err(Problem::Job)
+            let format = lease.format;
+            render::render(&job, lease.frame, rect, format, &self.pool, &self.origin())
+                .map_err(Problem::Job)
         });
         let worked = match rendered {
             _ if beat.lost() => {
@@ -343,9 +346,12 @@ impl Worker {
         let Rendered {
             bytes,
             format,
-            report,
+            mut report,
             time,
         } = tile;
+        if !lease.logs {
+            report.log = None;
+        }
         let result = retry(
             UPLOAD_ATTEMPTS,
             || false,
@@ -383,19 +389,27 @@ impl Worker {
 
     /// Reports a task that cannot be rendered.
     fn fail(&self, lease: &Lease, message: &str) {
-        let message = cut(message, MAX_MESSAGE);
+        let message = self.without_local_paths(message);
+        let message = cut(&message, MAX_MESSAGE);
         warn!(
             task = lease.task,
             job = lease.job,
             frame = lease.frame,
             "task failed: {message}"
         );
+        let log = lease
+            .logs
+            .then(|| log::failed(&self.origin(), lease.frame, lease.time, message));
         let reported = retry(
             ATTEMPTS,
             || false,
             || {
-                self.client
-                    .fail(lease.task, lease.epoch, &self.name, message)
+                self.client.fail(
+                    lease.task,
+                    lease.epoch,
+                    &self.name,
+                    (message, log.as_deref()),
+                )
             },
         );
         match reported {
@@ -408,6 +422,26 @@ impl Worker {
                 "cannot report the failure ({}); the lease will expire",
                 full_message(&e)
             ),
+        }
+    }
+
+    /// `message` with this machine's asset cache folder left out: a mesh is
+    /// named by its asset (`mesh asset df3e…`), which means the same on
+    /// every worker, never by a path here.
+    fn without_local_paths(&self, message: &str) -> String {
+        let dir = self.assets.dir().display().to_string();
+        message
+            .replace(&format!("{dir}/"), "asset ")
+            .replace(&dir, "the worker's asset cache")
+    }
+
+    /// Who renders, for the render logs.
+    fn origin(&self) -> log::Origin<'_> {
+        log::Origin {
+            worker: &self.name,
+            build: &self.build,
+            host: self.host.as_deref(),
+            threads: self.pool.current_num_threads(),
         }
     }
 

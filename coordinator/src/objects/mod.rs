@@ -55,15 +55,30 @@ pub mod keys {
         format!("jobs/{job}/")
     }
 
-    /// The tiles of a frame in progress.
-    pub fn frame_tiles(job: i64, frame: u32) -> String {
-        format!("jobs/{job}/tiles/{frame:04}/")
+    /// The tiles of a frame in progress, of its `generation` (a requeued
+    /// frame's tiles go in a folder of their own, so a late finish of the
+    /// generation before, which deletes its folder, cannot touch them;
+    /// generation 0 keeps the name it always had).
+    pub fn frame_tiles(job: i64, frame: u32, generation: i64) -> String {
+        match generation {
+            0 => format!("jobs/{job}/tiles/{frame:04}/"),
+            g => format!("jobs/{job}/tiles/{frame:04}-g{g}/"),
+        }
     }
 
     /// A tile, as uploaded under lease `epoch`, in its job's format.
-    pub fn tile(job: i64, frame: u32, task: i64, epoch: i64, format: Format) -> String {
+    pub fn tile(
+        job: i64,
+        frame: u32,
+        generation: i64,
+        (task, epoch): (i64, i64),
+        format: Format,
+    ) -> String {
         let ext = format.extension();
-        format!("{}{task}-{epoch}.{ext}", frame_tiles(job, frame))
+        format!(
+            "{}{task}-{epoch}.{ext}",
+            frame_tiles(job, frame, generation)
+        )
     }
 
     /// A tile as a coordinator from before per-frame tile folders stored
@@ -72,24 +87,49 @@ pub mod keys {
         format!("jobs/{job}/tiles/{task}.png")
     }
 
-    /// An assembled frame, in its job's format.
-    pub fn frame(job: i64, frame: u32, format: Format) -> String {
-        format!("jobs/{job}/frames/{frame:04}.{}", format.extension())
-    }
-
-    /// A frame's thumbnail, `size` pixels on its longest side, of the
-    /// finished frame (`tiles` is `None`) or of its first `tiles`
-    /// accepted tiles (so a partial one is made again as more arrive).
-    pub fn thumbnail(job: i64, frame: u32, size: u32, tiles: Option<u32>) -> String {
-        match tiles {
-            None => format!("jobs/{job}/thumbnails/{frame:04}/{size}.png"),
-            Some(n) => format!("{}{size}-{n}.png", partial_thumbnails(job, frame)),
+    /// An assembled frame of `generation` in its job's format (each
+    /// requeue's image has its own key, so the one before is served until
+    /// the new one is stored).
+    pub fn frame(job: i64, frame: u32, generation: i64, format: Format) -> String {
+        let ext = format.extension();
+        match generation {
+            0 => format!("jobs/{job}/frames/{frame:04}.{ext}"),
+            g => format!("jobs/{job}/frames/{frame:04}-g{g}.{ext}"),
         }
     }
 
-    /// The thumbnails of a frame in progress (deleted once it is written).
-    pub fn partial_thumbnails(job: i64, frame: u32) -> String {
-        format!("jobs/{job}/thumbnails/{frame:04}/partial/")
+    /// The thumbnails of a frame's `generation`.
+    pub fn frame_thumbnails(job: i64, frame: u32, generation: i64) -> String {
+        match generation {
+            0 => format!("jobs/{job}/thumbnails/{frame:04}/"),
+            g => format!("jobs/{job}/thumbnails/{frame:04}-g{g}/"),
+        }
+    }
+
+    /// A thumbnail of a frame's `generation`, `size` pixels on its longest
+    /// side: of the finished image (`tiles` is `None`) or of its first
+    /// `tiles` accepted tiles (so a partial one is made again as more
+    /// arrive).
+    pub fn thumbnail(
+        job: i64,
+        frame: u32,
+        generation: i64,
+        size: u32,
+        tiles: Option<u32>,
+    ) -> String {
+        match tiles {
+            None => format!("{}{size}.png", frame_thumbnails(job, frame, generation)),
+            Some(n) => format!(
+                "{}{size}-{n}.png",
+                partial_thumbnails(job, frame, generation)
+            ),
+        }
+    }
+
+    /// The thumbnails of a frame's generation in progress (deleted once
+    /// its image is written).
+    pub fn partial_thumbnails(job: i64, frame: u32, generation: i64) -> String {
+        format!("{}partial/", frame_thumbnails(job, frame, generation))
     }
 }
 
@@ -221,18 +261,31 @@ mod tests {
 
     #[test]
     fn keys_are_deterministic_and_nested() {
-        use dusk_renderer::film::Format;
-        assert_eq!(keys::frame(3, 7, Format::Png), "jobs/3/frames/0007.png");
-        assert_eq!(keys::frame(3, 7, Format::Exr), "jobs/3/frames/0007.exr");
-        let tile = keys::tile(3, 7, 41, 2, Format::Png);
-        assert_eq!(tile, "jobs/3/tiles/0007/41-2.png");
-        assert!(tile.starts_with(&keys::frame_tiles(3, 7)));
-        assert!(keys::frame_tiles(3, 7).starts_with(&keys::job(3)));
-        let partial = keys::thumbnail(3, 7, 256, Some(5));
+        use dusk_renderer::film::Format::{Exr, Png};
+        assert_eq!(keys::frame(3, 7, 0, Png), "jobs/3/frames/0007.png");
+        assert_eq!(keys::frame(3, 7, 2, Png), "jobs/3/frames/0007-g2.png");
+        assert_eq!(keys::frame(3, 7, 2, Exr), "jobs/3/frames/0007-g2.exr");
+        let tile = |g| keys::tile(3, 7, g, (41, 2), Png);
+        assert_eq!(tile(0), "jobs/3/tiles/0007/41-2.png");
+        assert_eq!(tile(1), "jobs/3/tiles/0007-g1/41-2.png");
+        assert_eq!(
+            keys::tile(3, 7, 0, (41, 2), Exr),
+            "jobs/3/tiles/0007/41-2.exr"
+        );
+        for g in [0, 1] {
+            assert!(tile(g).starts_with(&keys::frame_tiles(3, 7, g)));
+            assert!(keys::frame_tiles(3, 7, g).starts_with(&keys::job(3)));
+        }
+        // One generation's folder is not a prefix of another's.
+        assert!(!keys::frame_tiles(3, 7, 1).starts_with(&keys::frame_tiles(3, 7, 0)));
+        let partial = keys::thumbnail(3, 7, 0, 256, Some(5));
         assert_eq!(partial, "jobs/3/thumbnails/0007/partial/256-5.png");
-        assert!(partial.starts_with(&keys::partial_thumbnails(3, 7)));
-        let full = keys::thumbnail(3, 7, 256, None);
+        assert!(partial.starts_with(&keys::partial_thumbnails(3, 7, 0)));
+        let full = keys::thumbnail(3, 7, 0, 256, None);
         assert_eq!(full, "jobs/3/thumbnails/0007/256.png");
-        assert!(!full.starts_with(&keys::partial_thumbnails(3, 7)));
+        assert!(!full.starts_with(&keys::partial_thumbnails(3, 7, 0)));
+        let next = keys::thumbnail(3, 7, 1, 256, None);
+        assert_eq!(next, "jobs/3/thumbnails/0007-g1/256.png");
+        assert!(keys::thumbnail(3, 7, 0, 256, None).starts_with(&keys::job(3)));
     }
 }

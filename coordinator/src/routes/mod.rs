@@ -1,6 +1,7 @@
 //! The HTTP routes of API v1 (coordinator/API.md), one file per resource.
 
 mod assets;
+mod attempts;
 mod body;
 mod jobs;
 mod page;
@@ -34,11 +35,13 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/pause", post(jobs::pause))
         .route("/v1/jobs/{id}/resume", post(jobs::resume))
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
+        .route("/v1/jobs/{id}/requeue", post(jobs::requeue))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
         .route(
             "/v1/jobs/{id}/frames/{frame}/thumbnail",
             get(jobs::thumbnail),
         )
+        .route("/v1/jobs/{id}/frames/{frame}/attempts", get(attempts::list))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
         .route("/v1/workers", get(workers::list))
         .route("/v1/workers/{name}/drain", post(workers::drain))

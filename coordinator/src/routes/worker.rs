@@ -19,7 +19,9 @@ use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
 use crate::formats;
 use crate::state::{AppState, now};
-use crate::store::{Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag};
+use crate::store::{
+    Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag, capped_log,
+};
 
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
@@ -162,6 +164,9 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             "epoch": l.epoch,
             "lease_seconds": seconds,
             "format": format,
+            // This coordinator keeps render logs: send them with the tile
+            // or the failure.
+            "logs": true,
         }))
         .into_response(),
     ))
@@ -199,7 +204,7 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
-    state.store.release(task, request.epoch).await?;
+    state.store.release(task, request.epoch, now()).await?;
     tracing::info!(task, "task given back");
     Ok(Json(json!({})))
 }
@@ -210,6 +215,10 @@ struct FailRequest {
     epoch: i64,
     worker: String,
     message: String,
+    /// The worker's render log of the attempt (optional: workers from
+    /// before logs send none; only sent when the lease said `logs`).
+    #[serde(default)]
+    log: Option<String>,
 }
 
 pub async fn fail(
@@ -222,9 +231,10 @@ pub async fn fail(
     let task = body::id("task", &raw)?;
     let request: FailRequest = body::json(&headers, raw_body, SMALL).await?;
     let message: String = request.message.chars().take(4000).collect();
+    let log = request.log.as_deref().map(capped_log);
     state
         .store
-        .fail(task, request.epoch, &request.worker, &message)
+        .fail_with_log(task, request.epoch, &request.worker, (&message, log), now())
         .await?;
     state.metrics.failed(&request.worker, now());
     tracing::warn!(task, worker = %request.worker, "task failed: {message}");
@@ -241,6 +251,9 @@ struct TileQuery {
     variance: String,
     pixels: u64,
     passes: u32,
+    /// The worker's render log of the attempt (optional, as for `fail`).
+    #[serde(default)]
+    log: Option<String>,
 }
 
 impl TileQuery {
@@ -265,6 +278,7 @@ impl TileQuery {
                 pixels: self.pixels,
                 passes: self.passes,
             },
+            log: self.log.as_deref().map(|l| capped_log(l).to_owned()),
         })
     }
 }

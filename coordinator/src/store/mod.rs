@@ -49,10 +49,11 @@ mod waiters;
 use async_trait::async_trait;
 
 pub use model::{
-    Acceptance, Accepted, AcceptedBy, Acceptor, CurrentTask, DoneTile, FrameRecord, JobRecord,
-    Lease, Leased, MAX_TAGS, NewJob, Page, PendingFrame, SeenWorker, Standing, TaskCounts,
-    TaskPlace, TaskState, TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds,
-    WorkerId, WorkerRecord, WorkerState, bad_tag,
+    Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, CurrentTask, DoneTile, FrameRecord,
+    JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page, PendingFrame,
+    SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileReport, TileSplit,
+    UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId, WorkerRecord, WorkerState, bad_tag,
+    capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;
@@ -97,6 +98,8 @@ pub enum StoreError {
     NoSuchTask(i64),
     #[error("no worker {0:?} has asked for work")]
     NoSuchWorker(String),
+    #[error("job {job} has no frame {frame}")]
+    NoSuchFrame { job: i64, frame: u32 },
     #[error("job {0} has no frames")]
     EmptyJob(String),
     #[error("job {job} is {state}: {why}")]
@@ -183,8 +186,8 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         now: f64,
         seconds: f64,
     ) -> Result<bool, StoreError>;
-    /// Gives a live lease back without counting a failure.
-    async fn release(&self, task: i64, epoch: i64) -> Result<(), StoreError>;
+    /// Gives a live lease back at `now` without counting a failure.
+    async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError>;
     /// Records a failed attempt; the task is queued again, or after
     /// `max_attempts` it fails and so does its job, with `message`.
     async fn fail(
@@ -193,7 +196,24 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         epoch: i64,
         worker: &str,
         message: &str,
+    ) -> Result<(), StoreError> {
+        let now = crate::state::now();
+        self.fail_with_log(task, epoch, worker, (message, None), now)
+            .await
+    }
+    /// [`Self::fail`] at `now`, keeping the worker's render log of the
+    /// attempt with its message.
+    async fn fail_with_log(
+        &self,
+        task: i64,
+        epoch: i64,
+        worker: &str,
+        report: (&str, Option<&str>),
+        now: f64,
     ) -> Result<(), StoreError>;
+    /// A frame's tasks, in tile order, each with every attempt at it
+    /// (two reads, whatever the frame's tiles and attempts).
+    async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError>;
 
     /// Where a task belongs, whatever its state, and how lease `epoch`
     /// stands on it, without changing it: what an upload reads before it
@@ -227,9 +247,19 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         now: f64,
         own: bool,
     ) -> Result<Vec<PendingFrame>, StoreError>;
-    /// Records that a frame's image is stored; the job is done when its
-    /// last frame is.
-    async fn mark_written(&self, job: i64, frame: u32) -> Result<(), StoreError>;
+    /// Records that generation `generation` of a frame's image is stored
+    /// (nothing, if a requeue has replaced that generation); the job ends
+    /// when no frame is left that can still be done (`done` when all are
+    /// written).
+    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError>;
+    /// Renders `frames` of a job again, in any job state, under a new
+    /// generation each: their tasks are queued afresh (live leases fenced,
+    /// failures and attempt counts forgotten) and the job runs again (a
+    /// paused one stays paused); the frame's image of the generation before
+    /// stays served until the new one is written. How many tasks were
+    /// queued; [`StoreError::NoSuchFrame`] for a frame the job lacks (and
+    /// then nothing changes).
+    async fn requeue(&self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError>;
 
     /// Task counts by state over all jobs, and tasks queued in runnable
     /// jobs (the queue depth).

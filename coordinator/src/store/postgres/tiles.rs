@@ -33,7 +33,10 @@ const ACCEPT: &str = "WITH live AS (
         INSERT INTO acceptances (task_id, epoch, job_id, worker, replica, accepted_at, wall_seconds)
         SELECT live.id, $2, live.job_id, COALESCE(live.worker, ''), $8, $9, $3 FROM live),
     counted AS (
-        UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker)
+        UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker),
+    closed AS (
+        UPDATE attempts a SET outcome = 'done', ended = $9, log = $11
+        FROM live WHERE a.task_id = live.id AND a.epoch = $2 AND a.outcome IS NULL)
     UPDATE frames f SET tiles_done = f.tiles_done + 1,
         wall_seconds = f.wall_seconds + $3, cpu_seconds = f.cpu_seconds + $4,
         variance = (f.variance::numeric + $5::text::numeric)::text,
@@ -56,8 +59,10 @@ impl PostgresStore {
             .prepare_cached(
                 "SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, j.width, j.height,
                     t.epoch = $2 AND t.state = 'leased' AND j.state IN ('queued', 'running', 'paused'),
-                    t.epoch = $2 AND t.state = 'done'
-                 FROM tasks t JOIN jobs j ON j.id = t.job_id WHERE t.id = $1",
+                    t.epoch = $2 AND t.state = 'done', f.generation
+                 FROM tasks t JOIN jobs j ON j.id = t.job_id
+                   JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
+                 WHERE t.id = $1",
             )
             .await?;
         let row = client
@@ -70,6 +75,7 @@ impl PostgresStore {
             frame: u32_of(row.get(2)),
             rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
             size: (u32_of(row.get(7)), u32_of(row.get(8))),
+            generation: row.get(11),
         };
         let standing = match (row.get(9), row.get(10)) {
             (true, _) => Standing::Live,
@@ -119,6 +125,7 @@ impl PostgresStore {
                             &by.replica,
                             &by.now,
                             &claim_expires,
+                            &report.log,
                         ],
                     )
                     .await?;
@@ -199,7 +206,7 @@ impl PostgresStore {
                      UPDATE frames f SET assembly_replica = $1, assembly_expires = $3
                      FROM pending p, jobs j
                      WHERE f.job_id = p.job_id AND f.frame = p.frame AND j.id = f.job_id
-                     RETURNING f.job_id, f.frame, j.width, j.height",
+                     RETURNING f.job_id, f.frame, j.width, j.height, f.generation",
                     &[&replica, &now, &(now + ASSEMBLY_CLAIM_SECONDS), &own],
                 )
                 .await?;
@@ -209,6 +216,7 @@ impl PostgresStore {
                     job: r.get(0),
                     frame: u32_of(r.get(1)),
                     size: (u32_of(r.get(2)), u32_of(r.get(3))),
+                    generation: r.get(4),
                 })
                 .collect();
             pending.sort_unstable_by_key(|p| (p.job, p.frame));
