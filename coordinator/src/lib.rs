@@ -8,8 +8,9 @@
 //! accepted. Around them an axum service ([`routes`], documented in
 //! `coordinator/API.md`) takes jobs from clients, hands tasks to workers,
 //! checks and assembles the tiles they upload ([`accept`], [`assembly`],
-//! [`pixels`]) in the job's format ([`formats`]) and serves the frames and
-//! their thumbnails ([`thumbnail`]). [`migrate`] moves an embedded farm onto the
+//! [`pixels`]) in the job's format ([`formats`]), serves the frames and
+//! their thumbnails ([`thumbnail`]), and notifies a job's end
+//! ([`notify`]). [`migrate`] moves an embedded farm onto the
 //! shared services.
 
 pub mod accept;
@@ -19,6 +20,7 @@ pub mod error;
 pub mod formats;
 pub mod metrics;
 pub mod migrate;
+pub mod notify;
 pub mod objects;
 pub mod order;
 pub mod pixels;

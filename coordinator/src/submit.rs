@@ -57,6 +57,9 @@ pub struct JobRequest {
     pub requires: Vec<String>,
     /// The output format: `png` (the default), `png16` or `exr`.
     pub format: Option<String>,
+    /// Where the job's end is POSTed (`""`: nowhere, even with a farm
+    /// default); checked by the route against the allowlist.
+    pub notify: Option<String>,
 }
 
 /// The scene values a job may override (job over scene over defaults).
@@ -268,6 +271,7 @@ pub fn prepare_job(
         scene: text,
         client_token: request.client_token,
         created: now,
+        notify: request.notify,
     };
     Ok(PreparedJob {
         job,

@@ -34,8 +34,12 @@ from .scenes import load_scene
 from .text import noun, plural, printable
 from .times import Hours, TimeRange, format_time_of_day, still_overrides
 from .video import DEFAULT_FPS, encode
+from .watch import WorkerWatch
 
 log = logging.getLogger("dusk")
+
+#: How often waiting on a job looks whether any worker is connected, seconds.
+WORKER_LOOK_EVERY = 2.0
 
 Frames = str | int | Iterable[int]
 Size = str | tuple[int, int]
@@ -155,6 +159,7 @@ class Client:
         times: TimeRange | None = None,
         time: Hours | None = None,
         format: Format | None = None,
+        notify: str | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -192,6 +197,11 @@ class Client:
         tone curve, the coordinator's default), ``"png16"`` (16 bits, the
         same curve) or ``"exr"`` (linear radiance, 32-bit float); another
         is a DuskError (``bad_request``) before anything is uploaded.
+
+        ``notify`` is a URL the coordinator POSTs a signed event to when
+        the job is done, failed or cancelled (see :func:`verify_signature`);
+        ``""`` sends none even when the farm has a default. The host must
+        be on loopback or on the coordinator's ``--notify-allow`` list.
         """
         check_format(format)
         if times is not None and time is not None:
@@ -252,6 +262,7 @@ class Client:
             client_token=client_token or secrets.token_hex(16),
             requires=requires,
             format=format,
+            notify=notify,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         try:
@@ -294,6 +305,16 @@ class Client:
         """:meth:`workers` one at a time, asking for each page as it is reached."""
         for item in pages.items(self.http, "/v1/workers", "workers", limit=page_size):
             yield WorkerStatus.from_json(item)
+
+    def any_worker_connected(self) -> bool | None:
+        """Whether any worker is connected (listed in a state other than
+        ``offline``); ``None`` if the coordinator cannot say (an older one
+        without ``GET /v1/workers``, or a failed request)."""
+        try:
+            return any(w.state != "offline" for w in self.iter_workers())
+        except DuskError as err:
+            log.debug("listing workers: %s", err)
+            return None
 
     def drain(self, name: str) -> WorkerStatus:
         """Ask a worker to finish its task, take no more and exit; the worker
@@ -342,7 +363,11 @@ class Job:
         return self._update(self.client.http.json("GET", self._route, retry=True))
 
     def wait(
-        self, progress: bool = True, poll: float = 0.25, timeout: float | None = None
+        self,
+        progress: bool = True,
+        poll: float = 0.25,
+        timeout: float | None = None,
+        notices: bool = False,
     ) -> JobStatus:
         """Poll every ``poll`` seconds until the job is finished.
 
@@ -352,9 +377,15 @@ class Job:
         the final status if the job is done; raises :class:`JobFailed` if it
         ended failed or cancelled, and a DuskError with code ``timeout`` if
         ``timeout`` seconds pass first.
+
+        With ``notices`` (as ``dusk wait`` does), it also says on stderr
+        when the farm has no connected worker, once, and again only after
+        one connected in between (:mod:`dusk.watch`).
         """
         deadline = None if timeout is None else time.monotonic() + timeout
         status = self.status()
+        watch = WorkerWatch(self.client.any_worker_connected)
+        next_look = time.monotonic()
         with tqdm(
             total=status.frames_total or None,
             initial=status.frames_done,
@@ -373,6 +404,11 @@ class Job:
                 bar.refresh()
                 if status.finished:
                     break
+                if notices and time.monotonic() >= next_look:
+                    next_look = time.monotonic() + WORKER_LOOK_EVERY
+                    notice = watch.look()
+                    if notice:
+                        bar.write(f"job {self.id}: {notice}", file=sys.stderr)
                 if deadline is not None and time.monotonic() >= deadline:
                     raise DuskError(
                         None,
@@ -594,6 +630,7 @@ def job_body(
     client_token: str | None = None,
     requires: Sequence[str] | None = None,
     format: Format | None = None,
+    notify: str | None = None,
 ) -> dict[str, Any]:
     """The ``POST /v1/jobs`` body; optional fields are left out when unset.
 
@@ -627,6 +664,10 @@ def job_body(
         body["requires"] = list(requires)
     if format is not None:
         body["format"] = check_format(format)
+    if notify is not None:
+        if not isinstance(notify, str):
+            raise TypeError("notify must be a URL string")
+        body["notify"] = notify
     return body
 
 

@@ -3,7 +3,7 @@
 use serde_json::{Value, json};
 
 use crate::formats;
-use crate::store::{FrameRecord, JobRecord, TileSplit, WorkerBuilds};
+use crate::store::{Delivery, FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
 /// and the workers that could take its tasks.
@@ -66,6 +66,7 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "priority": record.priority,
         "state": record.state,
         "error": record.error,
+        "notify": record.notify,
         "build": record.build,
         "created": record.created,
         "width": record.width,
@@ -131,5 +132,22 @@ fn frame(job: i64, job_state: &str, f: &FrameRecord) -> Value {
         "rmse": if f.tiles_done == f.tiles_total { f.error.rmse() } else { None },
         "url": format!("/v1/jobs/{job}/frames/{}", f.frame),
         "thumbnail_url": format!("/v1/jobs/{job}/frames/{}/thumbnail", f.frame),
+    })
+}
+
+/// One delivery of a job's end, as `GET /v1/jobs/{id}/notifications`
+/// shows it.
+pub fn delivery(d: &Delivery) -> Value {
+    json!({
+        "delivery": d.id,
+        "url": d.url,
+        "state": d.end.state,
+        "outcome": d.outcome,
+        "attempts": d.attempts,
+        "next_attempt": d.next_attempt,
+        "last_status": d.last_status,
+        "last_error": d.last_error,
+        "delivered_at": d.delivered_at,
+        "finished_at": d.end.finished_at,
     })
 }

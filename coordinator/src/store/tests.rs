@@ -139,6 +139,7 @@ fn job(frames: u32, split: TileSplit) -> NewJob {
         client_token: None,
         created: 0.0,
         requires: Vec::new(),
+        notify: None,
     }
 }
 
@@ -1301,3 +1302,5 @@ async fn a_requeued_frame_renders_again_under_a_new_generation(db: Db) {
     let done = q.job(k).await.unwrap();
     assert_eq!((done.state.as_str(), done.error), ("done", None));
 }
+
+mod deliveries;

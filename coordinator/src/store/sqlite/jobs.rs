@@ -92,8 +92,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
             params![
                 job.name,
                 job.priority,
@@ -104,7 +104,8 @@ impl SqliteQueue {
                 job.height,
                 job.split.to_column(),
                 job.client_token,
-                super::tags_json(&job.requires)
+                super::tags_json(&job.requires),
+                job.notify
             ],
         )?;
         let id = tx.last_insert_rowid();
@@ -139,7 +140,7 @@ impl SqliteQueue {
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires
+                    requires, notify
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -158,6 +159,7 @@ impl SqliteQueue {
                         frames_total: r.get(10)?,
                         frames_done: r.get(11)?,
                         requires: super::tags_of(&r.get::<_, String>(12)?),
+                        notify: r.get(13)?,
                     })
                 },
             )
@@ -249,6 +251,7 @@ impl SqliteQueue {
              WHERE job_id = ?1 AND state IN ('queued', 'leased')",
             params![job],
         )?;
+        super::deliveries::enqueue(&tx, job)?;
         tx.commit()?;
         Ok(())
     }
@@ -419,8 +422,8 @@ impl SqliteQueue {
              WHERE job_id = ?1 AND frame = ?2 AND generation = ?3",
             params![job, frame, generation],
         )?;
-        if marked > 0 {
-            tx.execute(END_JOB, params![job])?;
+        if marked > 0 && tx.execute(END_JOB, params![job])? > 0 {
+            super::deliveries::enqueue(&tx, job)?;
         }
         tx.commit()?;
         Ok(())
