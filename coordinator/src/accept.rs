@@ -20,10 +20,12 @@
 //! counts once.
 
 use bytes::Bytes;
+use dusk_renderer::film::Format;
 
-use crate::assembly::{Canvas, decode_tile};
+use crate::assembly::Canvas;
 use crate::error::ApiError;
 use crate::objects::keys;
+use crate::pixels::decode;
 use crate::state::{Shared, now};
 use crate::store::{Acceptor, PendingFrame, Standing, StoreError, TileReport, UploadTarget};
 
@@ -46,8 +48,8 @@ pub enum TileOutcome {
     AlreadyAccepted,
 }
 
-/// Runs CPU work (PNG decoding and encoding) off the async runtime.
-async fn cpu<T: Send + 'static>(
+/// Runs CPU work (decoding and encoding images) off the async runtime.
+pub(crate) async fn cpu<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
 ) -> Result<T, ApiError> {
     tokio::task::spawn_blocking(f)
@@ -55,13 +57,14 @@ async fn cpu<T: Send + 'static>(
         .map_err(|e| ApiError::internal("decoding or encoding an image", e))?
 }
 
-/// Accepts `png` as task `task`'s tile under lease `epoch`.
+/// Accepts `bytes` (in the job's format) as task `task`'s tile under
+/// lease `epoch`.
 pub async fn accept_tile(
     s: &Shared,
     task: i64,
     epoch: i64,
     report: &TileReport,
-    png: Bytes,
+    bytes: Bytes,
 ) -> Result<TileOutcome, ApiError> {
     let UploadTarget { place, standing } = s.store.upload_target(task, epoch).await?;
     let [_, _, w, h] = place.rect;
@@ -72,9 +75,10 @@ pub async fn accept_tile(
             report.error.pixels
         )));
     }
-    let rgb = {
-        let png = png.clone();
-        cpu(move || decode_tile(&png, w, h)).await?
+    let format = s.formats.get(&*s.store, place.job).await?;
+    let pixels = {
+        let bytes = bytes.clone();
+        cpu(move || decode(format, &bytes, w, h)).await?
     };
     match standing {
         Standing::Live => {}
@@ -83,8 +87,14 @@ pub async fn accept_tile(
     }
     s.objects
         .put(
-            &keys::tile(place.job, place.frame, place.generation, task, epoch),
-            png,
+            &keys::tile(
+                place.job,
+                place.frame,
+                place.generation,
+                (task, epoch),
+                format,
+            ),
+            bytes,
         )
         .await?;
     let by = Acceptor {
@@ -105,7 +115,7 @@ pub async fn accept_tile(
         (place.job, place.frame),
         place.size,
         (task, epoch, place.rect),
-        &rgb,
+        &pixels,
         complete,
     );
     Ok(TileOutcome::Accepted {
@@ -121,12 +131,12 @@ pub async fn accept_tile(
 impl FinishFrame {
     /// A frame to finish from its stored tiles (after a restart or on
     /// another replica), using this replica's canvas if it has one.
-    pub fn pending(s: &Shared, p: &PendingFrame) -> Self {
+    pub fn pending(s: &Shared, p: &PendingFrame, format: Format) -> Self {
         let (width, height) = p.size;
         let canvas = s
             .assembler
             .take(p.job, p.frame)
-            .unwrap_or_else(|| Canvas::blank(width, height));
+            .unwrap_or_else(|| Canvas::blank(format, width, height));
         Self {
             job: p.job,
             frame: p.frame,
@@ -136,7 +146,8 @@ impl FinishFrame {
     }
 
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
-    /// deletes its tiles, marks it written. Each step can be done again:
+    /// deletes its tiles (and thumbnails of it in progress), marks it
+    /// written. Each step can be done again:
     /// a run that stopped after storing the frame (its tiles perhaps
     /// already gone) finds the frame stored and goes on from there, so a
     /// written frame never leaves tiles behind.
@@ -147,7 +158,8 @@ impl FinishFrame {
             generation,
             canvas,
         } = self;
-        let key = keys::frame(job, frame, generation);
+        let format = canvas.pixels.format();
+        let key = keys::frame(job, frame, generation, format);
         let mut legacy = Vec::new();
         if !s.objects.exists(&key).await? {
             let png = assemble(s, (job, frame, generation), canvas, &mut legacy).await?;
@@ -156,14 +168,23 @@ impl FinishFrame {
         s.objects
             .delete_prefix(&keys::frame_tiles(job, frame, generation))
             .await?;
+        // Thumbnails of the frame in progress: the finished frame's is
+        // made anew (none is made before the frame is marked written).
+        s.objects
+            .delete_prefix(&keys::partial_thumbnails(job, frame, generation))
+            .await?;
         for old in legacy {
             s.objects.delete(&old).await?;
         }
         s.store.mark_written(job, frame, generation).await?;
         if generation > 0 {
-            // The image of the generation before, no longer served.
+            // The image of the generation before, no longer served, and
+            // its thumbnails.
             s.objects
-                .delete(&keys::frame(job, frame, generation - 1))
+                .delete(&keys::frame(job, frame, generation - 1, format))
+                .await?;
+            s.objects
+                .delete_prefix(&keys::frame_thumbnails(job, frame, generation - 1))
                 .await?;
         }
         tracing::info!(job, frame, generation, "frame written");
@@ -179,11 +200,12 @@ async fn assemble(
     mut canvas: Canvas,
     legacy: &mut Vec<String>,
 ) -> Result<Vec<u8>, ApiError> {
+    let format = canvas.pixels.format();
     for tile in s.store.done_tiles(job, frame).await? {
         if canvas.placed.contains(&(tile.task, tile.epoch)) {
             continue;
         }
-        let key = keys::tile(job, frame, generation, tile.task, tile.epoch);
+        let key = keys::tile(job, frame, generation, (tile.task, tile.epoch), format);
         let png = match s.objects.get(&key).await? {
             Some(png) => png,
             // Accepted by a coordinator from before tiles were keyed by
@@ -198,8 +220,8 @@ async fn assemble(
             }
         };
         let [_, _, w, h] = tile.rect;
-        let rgb = cpu(move || decode_tile(&png, w, h)).await?;
-        canvas.place((tile.task, tile.epoch), tile.rect, &rgb);
+        let pixels = cpu(move || decode(format, &png, w, h)).await?;
+        canvas.place((tile.task, tile.epoch), tile.rect, &pixels);
     }
     cpu(move || canvas.encode()).await
 }
@@ -215,7 +237,8 @@ pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiErro
         .claim_pending_frames(&s.replica, now(), starting)
         .await?;
     for p in &pending {
-        FinishFrame::pending(s, p).run(s).await?;
+        let format = s.formats.get(&*s.store, p.job).await?;
+        FinishFrame::pending(s, p, format).run(s).await?;
     }
     Ok(pending.len())
 }
@@ -268,7 +291,10 @@ mod tests {
         while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
             let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
             s.objects
-                .put(&keys::tile(id, 0, 0, l.task, l.epoch), png.into())
+                .put(
+                    &keys::tile(id, 0, 0, (l.task, l.epoch), Format::Png),
+                    png.into(),
+                )
                 .await
                 .unwrap();
             let report = TileReport {
@@ -295,7 +321,7 @@ mod tests {
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         let png = s
             .objects
-            .get(&keys::frame(job, 0, 0))
+            .get(&keys::frame(job, 0, 0, Format::Png))
             .await
             .unwrap()
             .unwrap();
@@ -317,7 +343,7 @@ mod tests {
         // The run before stored the frame and deleted the tiles, then died.
         let frame = Bytes::from_static(b"the frame as stored");
         s.objects
-            .put(&keys::frame(job, 0, 0), frame.clone())
+            .put(&keys::frame(job, 0, 0, Format::Png), frame.clone())
             .await
             .unwrap();
         s.objects
@@ -326,7 +352,10 @@ mod tests {
             .unwrap();
         assert_eq!(finish_pending(&s, false).await.unwrap(), 1);
         assert_eq!(
-            s.objects.get(&keys::frame(job, 0, 0)).await.unwrap(),
+            s.objects
+                .get(&keys::frame(job, 0, 0, Format::Png))
+                .await
+                .unwrap(),
             Some(frame)
         );
         assert!(s.store.frame(job, 0).await.unwrap().unwrap().written);
@@ -343,5 +372,44 @@ mod tests {
         let e = finish_pending(&s, false).await.unwrap_err();
         assert!(e.to_string().contains("missing from the objects"), "{e}");
         assert!(!s.store.frame(job, 0).await.unwrap().unwrap().written);
+    }
+
+    #[tokio::test]
+    async fn thumbnails_come_from_the_tiles_then_from_the_written_frame() {
+        use crate::thumbnail::thumbnail;
+        let (s, job) = farm("thumbnails").await;
+        let record = s.store.job(job).await.unwrap();
+        let in_progress = s.store.frame(job, 0).await.unwrap().unwrap();
+        let png = thumbnail(&s, &record, &in_progress, 16).await.unwrap();
+        let image = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(image.dimensions(), (16, 8));
+        assert!(image.pixels().all(|p| p.0 == [7, 7, 7]));
+        let partial = keys::thumbnail(job, 0, 0, 16, Some(2));
+        assert_eq!(s.objects.get(&partial).await.unwrap(), Some(png.clone()));
+
+        finish_pending(&s, false).await.unwrap();
+        assert!(s.objects.get(&partial).await.unwrap().is_none(), "deleted");
+        let written = s.store.frame(job, 0).await.unwrap().unwrap();
+        assert_eq!(thumbnail(&s, &record, &written, 16).await.unwrap(), png);
+        let full = keys::thumbnail(job, 0, 0, 16, None);
+        assert!(s.objects.get(&full).await.unwrap().is_some());
+    }
+
+    #[tokio::test]
+    async fn a_thumbnail_missing_tiles_is_grey_there_and_not_kept() {
+        let (s, job) = farm("grey").await;
+        s.objects
+            .delete_prefix(&keys::frame_tiles(job, 0, 0))
+            .await
+            .unwrap();
+        let record = s.store.job(job).await.unwrap();
+        let frame = s.store.frame(job, 0).await.unwrap().unwrap();
+        let png = crate::thumbnail::thumbnail(&s, &record, &frame, 32)
+            .await
+            .unwrap();
+        let image = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert!(image.pixels().all(|p| p.0 == [128, 128, 128]));
+        let key = keys::thumbnail(job, 0, 0, 32, Some(2));
+        assert!(s.objects.get(&key).await.unwrap().is_none());
     }
 }

@@ -6,11 +6,13 @@
 use std::collections::BTreeMap;
 
 use dusk_renderer::anim::FrameList;
+use dusk_renderer::film::Format;
 use dusk_renderer::scene::Scene;
 use serde::Deserialize;
 use serde_json::{Map, Value};
 
 use crate::error::ApiError;
+use crate::formats;
 use crate::objects::{Objects, is_sha256, keys};
 use crate::store::{MAX_TAGS, NewJob, TileSplit, bad_tag};
 
@@ -53,6 +55,8 @@ pub struct JobRequest {
     /// Tags a worker must all have to take the job's tasks.
     #[serde(default)]
     pub requires: Vec<String>,
+    /// The output format: `png` (the default), `png16` or `exr`.
+    pub format: Option<String>,
     /// Where the job's end is POSTed (`""`: nowhere, even with a farm
     /// default); checked by the route against the allowlist.
     pub notify: Option<String>,
@@ -114,9 +118,41 @@ pub struct AssetUse {
 pub struct PreparedJob {
     pub job: NewJob,
     pub assets: Vec<AssetUse>,
+    pub format: Format,
 }
 
 impl PreparedJob {
+    /// Refuses an EXR job whose largest task could not be uploaded under
+    /// the coordinator's tile limit: float radiance hardly compresses, so
+    /// an EXR tile is about its raw size (12 bytes a pixel), and a job
+    /// that would fail at its first upload is refused now, saying why.
+    pub fn check_tile_bytes(&self, max_tile_bytes: usize) -> Result<(), ApiError> {
+        if self.format != Format::Exr {
+            return Ok(());
+        }
+        let Some([_, _, w, h]) = self
+            .job
+            .split
+            .tiles(self.job.width, self.job.height)
+            .first()
+            .copied()
+        else {
+            return Ok(());
+        };
+        let raw = u64::from(w) * u64::from(h) * Format::Exr.bytes_per_pixel() as u64;
+        // RLE may grow incompressible data slightly; plus headers and offsets.
+        let worst = raw + raw / 64 + (64 << 10);
+        if worst > max_tile_bytes as u64 {
+            return Err(ApiError::TooLarge(format!(
+                "format: an exr task of {w}×{h} pixels is about {} MiB, over the coordinator's \
+                 tile limit of {} MiB; split the frames into smaller tiles (split.tile)",
+                worst >> 20,
+                max_tile_bytes >> 20
+            )));
+        }
+        Ok(())
+    }
+
     /// Checks that every asset the scene uses has been uploaded.
     pub async fn check_assets(&self, objects: &Objects) -> Result<(), ApiError> {
         for a in &self.assets {
@@ -215,7 +251,15 @@ pub fn prepare_job(
             limits.max_tasks
         )));
     }
-    let requires = required_tags(&request.requires)?;
+    let format: Format = match &request.format {
+        Some(name) => name
+            .parse()
+            .map_err(|e| ApiError::BadRequest(format!("format: {e}")))?,
+        None => Format::Png,
+    };
+    let mut requires = required_tags(&request.requires)?;
+    requires.extend(formats::requirement(format));
+    requires.sort();
     let job = NewJob {
         requires,
         name,
@@ -230,7 +274,11 @@ pub fn prepare_job(
         created: now,
         notify: request.notify,
     };
-    Ok(PreparedJob { job, assets })
+    Ok(PreparedJob {
+        job,
+        assets,
+        format,
+    })
 }
 
 /// The tags a job requires, checked, sorted, without repeats.
@@ -545,5 +593,45 @@ mod tests {
         .job;
         assert_eq!(job.frames, vec![(0, 12.0)]);
         assert_eq!(job.split, TileSplit::Frame);
+    }
+
+    #[test]
+    fn the_format_is_kept_as_a_reserved_requirement() {
+        let prepare = |format: Value| {
+            prepare_job(
+                request(json!({"scene": scene(), "requires": ["zz", "a"], "format": format})),
+                &JobLimits::default(),
+                0.0,
+            )
+        };
+        let job = prepare(json!("exr")).unwrap().job;
+        assert_eq!(job.requires, ["a", "format:exr", "zz"]);
+        assert_eq!(formats::of_requires(&job.requires), Format::Exr);
+        assert_eq!(prepare(Value::Null).unwrap().job.requires, ["a", "zz"]);
+        assert_eq!(prepare(json!("png")).unwrap().job.requires, ["a", "zz"]);
+        let e = prepare(json!("tiff")).unwrap_err();
+        assert_eq!(e.code(), "bad_request");
+        assert_eq!(
+            e.to_string(),
+            "format: unknown format \"tiff\": expected png, png16 or exr"
+        );
+    }
+
+    #[test]
+    fn an_exr_job_too_big_to_upload_is_refused() {
+        let job = |split: Value| {
+            prepare_job(
+                request(json!({"scene": scene(), "format": "exr", "split": split,
+                               "overrides": {"width": 2048, "height": 2048}})),
+                &JobLimits::default(),
+                0.0,
+            )
+            .unwrap()
+        };
+        let limit = 32 << 20;
+        let e = job(json!("frame")).check_tile_bytes(limit).unwrap_err();
+        assert_eq!(e.code(), "too_large");
+        assert!(e.to_string().contains("2048×2048"), "{e}");
+        job(json!({"tile": 512})).check_tile_bytes(limit).unwrap();
     }
 }

@@ -200,7 +200,8 @@ impl Worker {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
-            render::render(&job, lease.frame, rect, &self.pool, &self.origin())
+            let format = lease.format;
+            render::render(&job, lease.frame, rect, format, &self.pool, &self.origin())
                 .map_err(Problem::Job)
         });
         let worked = match rendered {
@@ -343,7 +344,8 @@ impl Worker {
     /// in just before it.
     fn upload(&self, lease: &Lease, rect: Rect, tile: Rendered, started: Instant) {
         let Rendered {
-            png,
+            bytes,
+            format,
             mut report,
             time,
         } = tile;
@@ -355,7 +357,7 @@ impl Worker {
             || false,
             || {
                 self.client
-                    .upload_tile(lease.task, lease.epoch, &report, &png)
+                    .upload_tile(lease.task, lease.epoch, &report, (format, &bytes))
             },
         );
         match result {

@@ -43,6 +43,8 @@ pub enum ObjectError {
 
 /// Object keys: one function a kind of object.
 pub mod keys {
+    use dusk_renderer::film::Format;
+
     /// An uploaded asset, by its SHA-256.
     pub fn asset(sha256: &str) -> String {
         format!("assets/{sha256}")
@@ -64,9 +66,19 @@ pub mod keys {
         }
     }
 
-    /// A tile, as uploaded under lease `epoch`.
-    pub fn tile(job: i64, frame: u32, generation: i64, task: i64, epoch: i64) -> String {
-        format!("{}{task}-{epoch}.png", frame_tiles(job, frame, generation))
+    /// A tile, as uploaded under lease `epoch`, in its job's format.
+    pub fn tile(
+        job: i64,
+        frame: u32,
+        generation: i64,
+        (task, epoch): (i64, i64),
+        format: Format,
+    ) -> String {
+        let ext = format.extension();
+        format!(
+            "{}{task}-{epoch}.{ext}",
+            frame_tiles(job, frame, generation)
+        )
     }
 
     /// A tile as a coordinator from before per-frame tile folders stored
@@ -75,13 +87,49 @@ pub mod keys {
         format!("jobs/{job}/tiles/{task}.png")
     }
 
-    /// An assembled frame of `generation` (each requeue's image has its
-    /// own key, so the one before is served until the new one is stored).
-    pub fn frame(job: i64, frame: u32, generation: i64) -> String {
+    /// An assembled frame of `generation` in its job's format (each
+    /// requeue's image has its own key, so the one before is served until
+    /// the new one is stored).
+    pub fn frame(job: i64, frame: u32, generation: i64, format: Format) -> String {
+        let ext = format.extension();
         match generation {
-            0 => format!("jobs/{job}/frames/{frame:04}.png"),
-            g => format!("jobs/{job}/frames/{frame:04}-g{g}.png"),
+            0 => format!("jobs/{job}/frames/{frame:04}.{ext}"),
+            g => format!("jobs/{job}/frames/{frame:04}-g{g}.{ext}"),
         }
+    }
+
+    /// The thumbnails of a frame's `generation`.
+    pub fn frame_thumbnails(job: i64, frame: u32, generation: i64) -> String {
+        match generation {
+            0 => format!("jobs/{job}/thumbnails/{frame:04}/"),
+            g => format!("jobs/{job}/thumbnails/{frame:04}-g{g}/"),
+        }
+    }
+
+    /// A thumbnail of a frame's `generation`, `size` pixels on its longest
+    /// side: of the finished image (`tiles` is `None`) or of its first
+    /// `tiles` accepted tiles (so a partial one is made again as more
+    /// arrive).
+    pub fn thumbnail(
+        job: i64,
+        frame: u32,
+        generation: i64,
+        size: u32,
+        tiles: Option<u32>,
+    ) -> String {
+        match tiles {
+            None => format!("{}{size}.png", frame_thumbnails(job, frame, generation)),
+            Some(n) => format!(
+                "{}{size}-{n}.png",
+                partial_thumbnails(job, frame, generation)
+            ),
+        }
+    }
+
+    /// The thumbnails of a frame's generation in progress (deleted once
+    /// its image is written).
+    pub fn partial_thumbnails(job: i64, frame: u32, generation: i64) -> String {
+        format!("{}partial/", frame_thumbnails(job, frame, generation))
     }
 }
 
@@ -213,15 +261,31 @@ mod tests {
 
     #[test]
     fn keys_are_deterministic_and_nested() {
-        assert_eq!(keys::frame(3, 7, 0), "jobs/3/frames/0007.png");
-        assert_eq!(keys::frame(3, 7, 2), "jobs/3/frames/0007-g2.png");
-        assert_eq!(keys::tile(3, 7, 0, 41, 2), "jobs/3/tiles/0007/41-2.png");
-        assert_eq!(keys::tile(3, 7, 1, 41, 2), "jobs/3/tiles/0007-g1/41-2.png");
+        use dusk_renderer::film::Format::{Exr, Png};
+        assert_eq!(keys::frame(3, 7, 0, Png), "jobs/3/frames/0007.png");
+        assert_eq!(keys::frame(3, 7, 2, Png), "jobs/3/frames/0007-g2.png");
+        assert_eq!(keys::frame(3, 7, 2, Exr), "jobs/3/frames/0007-g2.exr");
+        let tile = |g| keys::tile(3, 7, g, (41, 2), Png);
+        assert_eq!(tile(0), "jobs/3/tiles/0007/41-2.png");
+        assert_eq!(tile(1), "jobs/3/tiles/0007-g1/41-2.png");
+        assert_eq!(
+            keys::tile(3, 7, 0, (41, 2), Exr),
+            "jobs/3/tiles/0007/41-2.exr"
+        );
         for g in [0, 1] {
-            assert!(keys::tile(3, 7, g, 41, 2).starts_with(&keys::frame_tiles(3, 7, g)));
+            assert!(tile(g).starts_with(&keys::frame_tiles(3, 7, g)));
             assert!(keys::frame_tiles(3, 7, g).starts_with(&keys::job(3)));
         }
         // One generation's folder is not a prefix of another's.
         assert!(!keys::frame_tiles(3, 7, 1).starts_with(&keys::frame_tiles(3, 7, 0)));
+        let partial = keys::thumbnail(3, 7, 0, 256, Some(5));
+        assert_eq!(partial, "jobs/3/thumbnails/0007/partial/256-5.png");
+        assert!(partial.starts_with(&keys::partial_thumbnails(3, 7, 0)));
+        let full = keys::thumbnail(3, 7, 0, 256, None);
+        assert_eq!(full, "jobs/3/thumbnails/0007/256.png");
+        assert!(!full.starts_with(&keys::partial_thumbnails(3, 7, 0)));
+        let next = keys::thumbnail(3, 7, 1, 256, None);
+        assert_eq!(next, "jobs/3/thumbnails/0007-g1/256.png");
+        assert!(keys::thumbnail(3, 7, 0, 256, None).starts_with(&keys::job(3)));
     }
 }

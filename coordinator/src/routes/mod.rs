@@ -38,6 +38,10 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/requeue", post(jobs::requeue))
         .route("/v1/jobs/{id}/notifications", get(jobs::notifications))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
+        .route(
+            "/v1/jobs/{id}/frames/{frame}/thumbnail",
+            get(jobs::thumbnail),
+        )
         .route("/v1/jobs/{id}/frames/{frame}/attempts", get(attempts::list))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
         .route("/v1/workers", get(workers::list))
