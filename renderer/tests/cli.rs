@@ -126,7 +126,17 @@ fn bad_input_gets_one_clear_error() {
     .unwrap();
     let out = dir.join("x.png");
     let minimal = scenes_dir().join("minimal.json");
-    let cases: [(&[&str], &str); 5] = [
+    let jpg = dir.join("x.jpg");
+    let keyframes = scenes_dir().join("keyframes.json");
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &[path(&minimal), "-o", path(&jpg)],
+            "--format png writes .png files; name it .png",
+        ),
+        (
+            &["animate", path(&keyframes), "--out", "f/%04d.gif"],
+            "--format png writes .png files",
+        ),
         (
             &[path(&bad), "-o", path(&out)],
             "root.children[0].mat: unknown material \"glas\"",
@@ -158,6 +168,7 @@ fn bad_input_gets_one_clear_error() {
         let run = dusk_render(args);
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "errors are one line: {stderr}");
         assert!(
             stderr.contains(expect),
             "{args:?}: expected {expect:?} in {stderr}"

@@ -2,14 +2,14 @@
 //! frame number) in the `--format`, and with `--hdr` an OpenEXR beside
 //! each, under one progress bar.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use dusk_renderer::anim::FrameList;
 use dusk_renderer::film::{self, Format};
 
 use crate::args::AnimateArgs;
-use crate::render::{CliError, load_scene, prepare, progress_bar, thread_pool};
+use crate::render::{CliError, check_extension, load_scene, prepare, progress_bar, thread_pool};
 
 pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
     let scene = load_scene(&args.scene, &args.sets, args.size, args.aa)?;
@@ -25,13 +25,16 @@ pub fn run(args: &AnimateArgs) -> Result<(), CliError> {
         Some(list) => FrameList::parse(list, animation.num_frames)?,
         None => FrameList((0..animation.num_frames).collect()),
     };
-    for pattern in std::iter::once(&args.out).chain(&args.hdr) {
+    let patterns = std::iter::once((&args.out, args.format))
+        .chain(args.hdr.iter().map(|hdr| (hdr, Format::Exr)));
+    for (pattern, format) in patterns {
         if !pattern.contains('%') {
             return Err(CliError::Animation {
                 file: PathBuf::from(pattern),
                 message: "the output pattern needs the frame number as %d or %0Nd".into(),
             });
         }
+        check_extension(Path::new(pattern), format)?;
     }
     let pool = thread_pool(args.threads)?;
     let started = Instant::now();

@@ -40,9 +40,18 @@ pub enum CliError {
     Frames(#[from] dusk_renderer::anim::FrameListError),
     #[error("{}: {message}", file.display())]
     Animation { file: PathBuf, message: String },
+    #[error(
+        "{}: --format {format} writes .{extension} files; name it .{extension} \
+         (dusk-render writes PNG, 16-bit PNG with --format png16, or OpenEXR with --format exr)",
+        file.display()
+    )]
+    Extension {
+        file: PathBuf,
+        format: &'static str,
+        extension: &'static str,
+    },
 }
 
-/// Loads a scene with the command line's overrides applied and checked.
 /// A scene error prefixed with its file, unless it already names it (a
 /// file that cannot be read).
 fn scene_message(file: &Path, source: &SceneError) -> String {
@@ -52,6 +61,21 @@ fn scene_message(file: &Path, source: &SceneError) -> String {
     }
 }
 
+/// Checks that `file` is named for the `format` it will hold: `-o x.jpg`
+/// must not quietly write PNG bytes.
+pub fn check_extension(file: &Path, format: Format) -> Result<(), CliError> {
+    let extension = file.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if extension.eq_ignore_ascii_case(format.extension()) {
+        return Ok(());
+    }
+    Err(CliError::Extension {
+        file: file.to_path_buf(),
+        format: format.name(),
+        extension: format.extension(),
+    })
+}
+
+/// Loads a scene with the command line's overrides applied and checked.
 pub fn load_scene(
     file: &Path,
     sets: &[String],
@@ -97,6 +121,10 @@ pub fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
 }
 
 pub fn run(args: &RenderArgs) -> Result<(), CliError> {
+    check_extension(&args.output, args.format)?;
+    if let Some(hdr) = &args.hdr {
+        check_extension(hdr, Format::Exr)?;
+    }
     let scene = load_scene(&args.scene, &args.sets, args.size, args.aa)?;
     let time = args.time.unwrap_or_else(|| scene.default_time());
 
