@@ -212,3 +212,18 @@ def test_dusk_submit_video_needs_out(
     scene.write_text('{"root": {}}')
     assert cli.main(["submit", str(scene), "--video", str(tmp_path / "v.mp4")]) == 1
     assert "--video needs --out DIR" in capsys.readouterr().err
+
+
+def test_a_video_named_for_another_format_is_refused_before_any_work(
+    frames: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(DuskError, match=r"name it \.mp4, \.mkv or \.mov \(not \.gif\)"):
+        video.encode(frames, tmp_path / "v.gif")
+    # The CLI refuses before it submits or waits for anything.
+    scene = tmp_path / "s.json"
+    scene.write_text("{}")
+    code = cli.main(
+        ["submit", str(scene), "--out", str(tmp_path / "o"), "--video", "x.gif"]
+    )
+    assert code == 1
+    assert "the video is H.264" in capsys.readouterr().err

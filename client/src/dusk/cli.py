@@ -40,7 +40,7 @@ from .scene import dumps
 from .scenes import load_scene, rebase_meshes
 from .text import noun, plural, printable
 from .times import TimeRange, format_time_of_day
-from .video import DEFAULT_FPS, encode
+from .video import DEFAULT_FPS, check_video_name, encode
 
 #: The exit status after a closed pipe: 128 + SIGPIPE, what a shell reports
 #: for a program that SIGPIPE ended.
@@ -504,6 +504,8 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         raise DuskError(
             None, "bad_request", "--video needs --out DIR, the folder for the frames"
         )
+    if args.video is not None:
+        check_video_name(args.video)
     times = _time_range(args)
     job = ctx.client().submit(
         args.scene,
@@ -603,6 +605,8 @@ def cmd_fetch(args: argparse.Namespace, ctx: Context) -> int:
         raise DuskError(
             None, "bad_request", "--video encodes every finished frame: no --frames"
         )
+    if args.video is not None:
+        check_video_name(args.video)
     paths = job.fetch(args.out, progress=not args.quiet, frames=args.frames)
     status = job.last_status
     if status is not None and status.frames_done < status.frames_total:

@@ -91,6 +91,7 @@ def encode(
     ffmpeg or a failing one is a DuskError (codes ``no_ffmpeg``,
     ``ffmpeg_failed``, the latter with ffmpeg's last line of errors).
     """
+    check_video_name(out)
     if isinstance(frames, (str, os.PathLike)):
         source = Path(frames)
         paths = frame_files(source)
@@ -182,3 +183,22 @@ def _link(target: Path, link: Path) -> None:
         link.symlink_to(target)
     except OSError:
         shutil.copyfile(target, link)
+
+
+#: The containers an H.264 video is written in, by file suffix.
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
+
+
+def check_video_name(out: str | os.PathLike[str]) -> None:
+    """Refuse a video name whose suffix is not an H.264 container (``x.gif``
+    would fail in ffmpeg after the whole job, or quietly be something else)."""
+    suffix = Path(out).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise DuskError(
+            None,
+            "bad_request",
+            f"--video {out}: the video is H.264, so name it "
+            + ", ".join(VIDEO_SUFFIXES[:-1])
+            + f" or {VIDEO_SUFFIXES[-1]}"
+            + (f" (not {suffix})" if suffix else ""),
+        )
