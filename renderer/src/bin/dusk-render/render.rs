@@ -75,6 +75,28 @@ pub fn check_extension(file: &Path, format: Format) -> Result<(), CliError> {
     })
 }
 
+/// What a `--size` of another aspect ratio than the scene's does to the
+/// view, if it differs by more than 1%: the camera keeps its vertical field
+/// of view, so a wider frame shows more at the sides and a narrower one
+/// crops them.
+pub fn aspect_note(scene: (u32, u32), size: (u32, u32)) -> Option<String> {
+    let ratio = |(w, h): (u32, u32)| f64::from(w) / f64::from(h.max(1));
+    let (from, to) = (ratio(scene), ratio(size));
+    if (to / from - 1.0).abs() <= 0.01 {
+        return None;
+    }
+    let (shape, effect) = if to > from {
+        ("wider", "the view widens at the sides")
+    } else {
+        ("narrower", "the sides are cropped")
+    };
+    Some(format!(
+        "--size {}x{} ({to:.2}:1) is {shape} than the scene's {}x{} ({from:.2}:1): \
+         the vertical field of view is kept, so {effect}",
+        size.0, size.1, scene.0, scene.1
+    ))
+}
+
 /// Loads a scene with the command line's overrides applied and checked.
 pub fn load_scene(
     file: &Path,
@@ -84,6 +106,12 @@ pub fn load_scene(
 ) -> Result<Scene, CliError> {
     let mut scene = crate::overrides::load_with(file, sets)?;
     if let Some(size) = size {
+        if let Some(note) = aspect_note(
+            (scene.render.width, scene.render.height),
+            (size.width, size.height),
+        ) {
+            eprintln!("dusk-render: note: {note}");
+        }
         scene.render.width = size.width;
         scene.render.height = size.height;
     }
@@ -204,4 +232,25 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         s.sky,
         s.fog
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::aspect_note;
+
+    #[test]
+    fn a_size_of_another_shape_says_what_it_does_to_the_view() {
+        assert_eq!(aspect_note((256, 256), (512, 512)), None);
+        assert_eq!(aspect_note((1024, 1024), (1023, 1024)), None, "within 1%");
+        let wide = aspect_note((256, 256), (64, 16)).unwrap();
+        assert!(
+            wide.contains("wider than the scene's 256x256") && wide.contains("widens"),
+            "{wide}"
+        );
+        let narrow = aspect_note((320, 240), (100, 100)).unwrap();
+        assert!(
+            narrow.contains("narrower") && narrow.contains("cropped"),
+            "{narrow}"
+        );
+    }
 }
