@@ -177,6 +177,10 @@ fn bad_input_gets_one_clear_error() {
     }
     let run = dusk_render(&[path(&bad), "-o", path(&out), "--size", "12"]);
     assert_eq!(run.status.code(), Some(2), "usage errors exit 2");
+    let run = dusk_render(&["animat", path(&keyframes), "-o", "f/%04d.png"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("did you mean \"animate\"?"), "{stderr}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

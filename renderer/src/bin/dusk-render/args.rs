@@ -61,12 +61,47 @@ pub fn with_default_subcommand(args: impl IntoIterator<Item = OsString>) -> Vec<
     args
 }
 
+/// The subcommand the first argument was probably meant as, when it is
+/// none, is no file, looks like no path and is within two edits of one
+/// (`animat` → `animate`): without this, it would be taken as a scene.
+pub fn mistyped_subcommand(args: &[OsString]) -> Option<&'static str> {
+    let first = args.get(1)?.to_str()?;
+    let looks_like_a_path = first.contains(['.', '/']) || first.starts_with('-');
+    if SUBCOMMANDS.contains(&first) || looks_like_a_path || std::path::Path::new(first).exists() {
+        return None;
+    }
+    SUBCOMMANDS
+        .iter()
+        .map(|&name| (edit_distance(first, name), name))
+        .filter(|&(d, _)| d <= 2)
+        .min()
+        .map(|(_, name)| name)
+}
+
+/// Levenshtein distance, by characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// The scene file (JSON; see scenes/README.md).
     pub scene: PathBuf,
     /// Where to write the frame, in the --format.
-    #[arg(short, long)]
+    #[arg(short, long, visible_alias = "out")]
     pub output: PathBuf,
     /// The output's format: png (8-bit sRGB after the tone curve), png16
     /// (16-bit, the same curve) or exr (linear radiance, 32-bit float).
@@ -102,7 +137,7 @@ pub struct RenderArgs {
 #[derive(Debug, Args)]
 pub struct SkyArgs {
     /// Where to write the OpenEXR map; the PNG goes beside it.
-    #[arg(short, long)]
+    #[arg(short, long, visible_alias = "out")]
     pub output: PathBuf,
     /// Time of day in hours [default: the scene's sky.timeOfDay, else 12].
     #[arg(long)]
@@ -148,7 +183,7 @@ pub struct AnimateArgs {
     pub scene: PathBuf,
     /// Output file pattern with the frame number as %d or %0Nd, e.g.
     /// out/%04d.png.
-    #[arg(long, value_name = "PATTERN")]
+    #[arg(short = 'o', long, visible_alias = "output", value_name = "PATTERN")]
     pub out: String,
     /// The frames' format: png, png16 or exr (as `render --format`).
     #[arg(long, value_name = "FORMAT", default_value = "png")]

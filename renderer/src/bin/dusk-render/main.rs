@@ -7,7 +7,7 @@
 //! dusk-render sky -o SKY.exr [--time T] [--size WxH] [--scene SCENE.json]
 //! dusk-render sky-convergence [--csv OUT.csv] [--reference-steps N]
 //! dusk-render fog-convergence [--csv OUT.csv] [--reference-steps N]
-//! dusk-render animate SCENE.json --out DIR/%04d.png [--format png|png16|exr]
+//! dusk-render animate SCENE.json -o/--out DIR/%04d.png [--format png|png16|exr]
 //!             [--hdr DIR/%04d.exr] [--frames LIST] [--size WxH] [--aa N]
 //! dusk-render explain SCENE.json
 //! dusk-render convergence SCENE.json [--size WxH] [--csv OUT.csv]
@@ -49,7 +49,16 @@ fn explain(args: &args::ExplainArgs) -> Result<(), render::CliError> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse_from(args::with_default_subcommand(std::env::args_os()));
+    let given: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if let Some(meant) = args::mistyped_subcommand(&given) {
+        let typed = given[1].to_string_lossy();
+        eprintln!(
+            "dusk-render: error: unknown command {typed:?}: did you mean {meant:?}? \
+             (a scene is a file such as scene.json)"
+        );
+        return ExitCode::from(2);
+    }
+    let cli = Cli::parse_from(args::with_default_subcommand(given));
     let result = match cli.command {
         Command::Render(args) => render::run(&args),
         Command::Sky(args) => sky::run(&args),
