@@ -140,10 +140,20 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
         wait_until(
             "the job", lambda: coordinator.job(job)["state"] == "done", timeout=300
         )
-        log = (coordinator.data / "coordinator.log").read_text()
-        assert (
-            "leases expired" in log
-        ), "the killed worker's task went back to the queue"
+        # The killed worker's lease lapsed and its task went back to the
+        # queue (whichever sweep found it: the periodic one, or a lease
+        # request's), and was rendered by the other worker.
+        frames = [f["frame"] for f in coordinator.job(job)["frames"]]
+        tries = [
+            [(a["worker"], a["outcome"]) for a in t["attempts"]]
+            for f in frames
+            for t in coordinator.get(f"/v1/jobs/{job}/frames/{f}/attempts").json()[
+                "tasks"
+            ]
+        ]
+        lapsed = [t for t in tries if ("w0", "lapsed") in t]
+        assert len(lapsed) == 1, tries
+        assert lapsed[0][-1] == ("w1", "done"), lapsed
         dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
     finally:
         for w in workers:
