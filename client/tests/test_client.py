@@ -94,6 +94,27 @@ def test_submit_a_dict_without_meshes_sends_only_what_is_set(
     assert body["frames"] == "0,4,8"
 
 
+def test_a_size_of_another_shape_is_noted(
+    client: dusk.Client,
+    mock: responses.RequestsMock,
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(3))
+    scene = {"root": {}, "render": {"width": 320, "height": 240}}
+    with caplog.at_level("WARNING", logger="dusk"):
+        client.submit(scene, size="640x480")
+        assert not caplog.records, "the same shape says nothing"
+        client.submit(scene, size="200x200")
+    (record,) = caplog.records
+    assert record.getMessage() == (
+        "--size 200x200 (1.00:1) is narrower than the scene's 320x240 (1.33:1): "
+        "the vertical field of view is kept, so the sides are cropped"
+    )
+    assert dusk.client.aspect_note(scene, (64, 16)) is not None
+    assert "widens" in (dusk.client.aspect_note(scene, (64, 16)) or "")
+    assert dusk.client.aspect_note({"root": {}}, (64, 16)) is None
+
+
 def test_submit_with_a_missing_mesh_uploads_nothing(
     client: dusk.Client, scene_file: Path, mock: responses.RequestsMock
 ) -> None:

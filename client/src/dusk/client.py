@@ -240,6 +240,11 @@ class Client:
             overrides = {**(overrides or {}), **still}
             note = f"time {format_time_of_day(still['startTimeOfDay'])}: 1 frame"
 
+        if size is not None:
+            aspect = aspect_note(scene_json, parse_size(size))
+            if aspect:
+                log.warning("%s", aspect)
+
         assets = find_assets(scene_json, folder)
         for asset in upload_missing(self.http, assets):
             log.info(
@@ -707,6 +712,35 @@ def _selected(status: JobStatus, frames: Frames | None) -> set[int] | None:
             + (f" (and {len(missing) - 5} more)" if len(missing) > 5 else ""),
         )
     return wanted
+
+
+def aspect_note(scene: Mapping[str, Any], size: tuple[int, int]) -> str | None:
+    """What a size of another aspect ratio than the scene's ``render`` size
+    does to the view, if they differ by more than 1% (as ``dusk-render``
+    says it): the camera keeps its vertical field of view, so a wider frame
+    shows more at the sides and a narrower one crops them."""
+    render = scene.get("render")
+    if not isinstance(render, Mapping):
+        return None
+    width, height = render.get("width"), render.get("height")
+    if (
+        not (isinstance(width, int) and isinstance(height, int))
+        or min(width, height) < 1
+    ):
+        return None
+    was, now = width / height, size[0] / max(size[1], 1)
+    if abs(now / was - 1.0) <= 0.01:
+        return None
+    shape, effect = (
+        ("wider", "the view widens at the sides")
+        if now > was
+        else ("narrower", "the sides are cropped")
+    )
+    return (
+        f"--size {size[0]}x{size[1]} ({now:.2f}:1) is {shape} than the scene's "
+        f"{width}x{height} ({was:.2f}:1): the vertical field of view is kept, "
+        f"so {effect}"
+    )
 
 
 def parse_size(size: Size) -> tuple[int, int]:
