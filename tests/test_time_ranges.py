@@ -29,7 +29,7 @@ from farm import (
 )
 
 KEYFRAMES = ROOT / "scenes" / "keyframes.json"
-SIZE = "48x32"
+SIZE = "48x36"  # the scene's 4:3, so no aspect note
 # The coordinator's frame limit, lowered so that a range can exceed it.
 MAX_FRAMES = 10
 
