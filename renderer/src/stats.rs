@@ -31,6 +31,23 @@ impl RayStats {
     pub fn total_rays(&self) -> u64 {
         self.primary + self.shadow + self.reflected + self.refracted + self.glossy
     }
+
+    /// The counts on one line, as `dusk-render` and the workers' render
+    /// logs print them.
+    pub fn summary(&self) -> String {
+        format!(
+            "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
+            self.primary,
+            self.lens,
+            self.shadow,
+            self.reflected,
+            self.refracted,
+            self.glossy,
+            self.total_rays(),
+            self.sky,
+            self.fog
+        )
+    }
 }
 
 impl AddAssign for RayStats {

@@ -6,7 +6,7 @@
 
 use std::fmt::Write;
 
-use dusk_renderer::{RayStats, Rect, Tile};
+use dusk_renderer::{Rect, Tile};
 
 /// The longest log sent, bytes (the coordinator keeps up to 8 KiB).
 pub const MAX_LOG: usize = 4000;
@@ -55,7 +55,7 @@ pub fn rendered(
         tile.wall_seconds,
         tile.cpu_seconds,
         tile.prepare_seconds,
-        rays(&tile.stats)
+        tile.stats.summary()
     );
     match tile.error.rmse() {
         Some(rmse) => {
@@ -86,21 +86,6 @@ pub fn failed(origin: &Origin<'_>, frame: u32, time: f64, message: &str) -> Stri
         "{}\nframe {frame} (time of day {time:.4})\nfailed: {message}",
         origin.line()
     ))
-}
-
-fn rays(s: &RayStats) -> String {
-    format!(
-        "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
-        s.primary,
-        s.lens,
-        s.shadow,
-        s.reflected,
-        s.refracted,
-        s.glossy,
-        s.total_rays(),
-        s.sky,
-        s.fog
-    )
 }
 
 fn capped(mut log: String) -> String {

@@ -11,19 +11,13 @@ import argparse
 import json
 import time
 from collections.abc import Callable
-from typing import Protocol
 
-from .client import Client, format_seconds
+from .client import format_seconds
+from .commands import Commands, HasClient
 from .errors import DuskError
 from .models import Attempt, FrameAttempts, TaskAttempts
 from .text import plural, printable
 from .times import format_time_of_day
-
-
-class HasClient(Protocol):
-    """What the commands need of the CLI's context."""
-
-    def client(self) -> Client: ...
 
 
 def _non_negative(what: str) -> Callable[[str], int]:
@@ -129,14 +123,7 @@ def _attempt(a: Attempt) -> list[str]:
 
 
 #: name, help, arguments, handler, as :data:`dusk.cli.COMMANDS` takes them.
-COMMANDS: list[
-    tuple[
-        str,
-        str,
-        Callable[[argparse.ArgumentParser], None],
-        Callable[[argparse.Namespace, HasClient], int],
-    ]
-] = [
+COMMANDS: Commands = [
     (
         "log",
         "a frame's tiles: every attempt, its worker, outcome and render log",

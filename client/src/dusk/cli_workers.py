@@ -10,17 +10,12 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections.abc import Callable, Sequence
-from typing import Protocol
+from collections.abc import Sequence
 
-from .client import Client, format_seconds
+from .client import format_seconds
+from .commands import Commands, HasClient
 from .models import WorkerStatus
-
-
-class HasClient(Protocol):
-    """What the commands need of the CLI's context."""
-
-    def client(self) -> Client: ...
+from .text import printable
 
 
 def _args_workers(parser: argparse.ArgumentParser) -> None:
@@ -112,23 +107,8 @@ def _ago(now: float, then: float | None, *, suffix: str) -> str:
     return format_seconds(max(0.0, now - then)) + suffix
 
 
-def printable(text: str) -> str:
-    """``text`` with control characters escaped (``\\x1b``), never raw."""
-    return "".join(
-        c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
-        for c in text
-    )
-
-
 #: name, help, arguments, handler, as :data:`dusk.cli.COMMANDS` takes them.
-COMMANDS: list[
-    tuple[
-        str,
-        str,
-        Callable[[argparse.ArgumentParser], None],
-        Callable[[argparse.Namespace, HasClient], int],
-    ]
-] = [
+COMMANDS: Commands = [
     (
         "workers",
         "every worker the farm has seen: state, task, tiles, seconds per tile",

@@ -51,11 +51,11 @@ use async_trait::async_trait;
 
 pub use delivery::{AttemptResult, Delivery, JobEnd, Next};
 pub use model::{
-    Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, CurrentTask, DoneTile, FrameRecord,
-    JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page, PendingFrame,
-    SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileReport, TileSplit,
-    UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId, WorkerRecord, WorkerState, bad_tag,
-    capped_log,
+    Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, AttemptRow, CurrentTask, DoneTile,
+    FrameRecord, JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page,
+    PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileReport,
+    TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId, WorkerRecord,
+    WorkerState, bad_tag, capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use sqlite::SqliteStore;

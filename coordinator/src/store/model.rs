@@ -441,6 +441,50 @@ pub struct AttemptRecord {
     pub log: Option<String>,
 }
 
+/// An `attempts` row as read, before its outcome is settled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttemptRow {
+    pub task: i64,
+    pub epoch: i64,
+    pub worker: String,
+    pub started: f64,
+    pub ended: Option<f64>,
+    pub outcome: Option<String>,
+    pub message: Option<String>,
+    pub log: Option<String>,
+}
+
+impl TaskHistory {
+    /// A frame's histories from its tasks in tile order, each with the
+    /// epoch of its live lease if it has one, and the frame's attempt rows
+    /// (what both stores read): indexes set, attempts given to their task
+    /// in epoch order, outcomes settled.
+    pub fn gather(tasks: Vec<(TaskHistory, Option<i64>)>, mut rows: Vec<AttemptRow>) -> Vec<Self> {
+        rows.sort_by_key(|r| (r.task, r.epoch));
+        tasks
+            .into_iter()
+            .enumerate()
+            .map(|(index, (mut history, live_epoch))| {
+                history.index = index;
+                history.attempts = rows
+                    .iter()
+                    .filter(|r| r.task == history.task)
+                    .map(|r| AttemptRecord {
+                        epoch: r.epoch,
+                        worker: r.worker.clone(),
+                        started: r.started,
+                        ended: r.ended,
+                        outcome: Outcome::of(r.outcome.as_deref(), live_epoch == Some(r.epoch)),
+                        message: r.message.clone(),
+                        log: r.log.clone(),
+                    })
+                    .collect();
+                history
+            })
+            .collect()
+    }
+}
+
 /// A task of a frame with every attempt at it, oldest first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskHistory {

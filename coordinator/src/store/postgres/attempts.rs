@@ -5,7 +5,7 @@
 use deadpool_postgres::Transaction;
 
 use super::{PostgresStore, u32_of};
-use crate::store::{AttemptRecord, Outcome, StoreError, TaskHistory};
+use crate::store::{AttemptRow, StoreError, TaskHistory};
 
 /// Closes the open attempt of lease (`task`, `epoch`) with `outcome`.
 pub(super) async fn close_attempt(
@@ -50,43 +50,40 @@ impl PostgresStore {
         let rows = client
             .query(
                 "SELECT task_id, epoch, worker, started, ended, outcome, message, log
-                 FROM attempts WHERE job_id = $1 AND frame = $2 ORDER BY task_id, epoch",
+                 FROM attempts WHERE job_id = $1 AND frame = $2",
                 &[&job, &frame],
             )
             .await?;
-        Ok(tasks
+        let tasks = tasks
             .iter()
-            .enumerate()
-            .map(|(index, t)| {
-                let task: i64 = t.get(0);
+            .map(|t| {
                 let state: String = t.get(5);
                 let live_epoch = (state == "leased").then(|| t.get::<_, i64>(8));
-                let attempts = rows
-                    .iter()
-                    .filter(|a| a.get::<_, i64>(0) == task)
-                    .map(|a| {
-                        let epoch: i64 = a.get(1);
-                        AttemptRecord {
-                            epoch,
-                            worker: a.get(2),
-                            started: a.get(3),
-                            ended: a.get(4),
-                            outcome: Outcome::of(a.get(5), live_epoch == Some(epoch)),
-                            message: a.get(6),
-                            log: a.get(7),
-                        }
-                    })
-                    .collect();
-                TaskHistory {
-                    task,
-                    index,
+                let history = TaskHistory {
+                    task: t.get(0),
+                    index: 0,
                     rect: [1, 2, 3, 4].map(|i| u32_of(t.get(i))),
                     state,
                     failures: t.get(6),
                     last_error: t.get(7),
-                    attempts,
-                }
+                    attempts: Vec::new(),
+                };
+                (history, live_epoch)
             })
-            .collect())
+            .collect();
+        let rows = rows
+            .iter()
+            .map(|a| AttemptRow {
+                task: a.get(0),
+                epoch: a.get(1),
+                worker: a.get(2),
+                started: a.get(3),
+                ended: a.get(4),
+                outcome: a.get(5),
+                message: a.get(6),
+                log: a.get(7),
+            })
+            .collect();
+        Ok(TaskHistory::gather(tasks, rows))
     }
 }

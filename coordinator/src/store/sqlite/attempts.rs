@@ -4,7 +4,7 @@
 use rusqlite::{Transaction, params};
 
 use super::SqliteQueue;
-use crate::store::{AttemptRecord, Outcome, StoreError, TaskHistory};
+use crate::store::{AttemptRow, StoreError, TaskHistory};
 
 /// Opens the attempt of a lease just granted.
 pub(super) fn open(
@@ -71,12 +71,11 @@ impl SqliteQueue {
             "SELECT id, x, y, w, h, state, attempts, last_error, epoch FROM tasks
              WHERE job_id = ?1 AND frame = ?2 ORDER BY y, x",
         )?;
-        let mut live = Vec::new();
-        let mut histories: Vec<TaskHistory> = tasks
+        let tasks = tasks
             .query_map(params![job, frame], |r| {
                 let state: String = r.get(5)?;
-                live.push((state == "leased").then_some(r.get::<_, i64>(8)?));
-                Ok(TaskHistory {
+                let live_epoch = (state == "leased").then_some(r.get::<_, i64>(8)?);
+                let history = TaskHistory {
                     task: r.get(0)?,
                     index: 0,
                     rect: [r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?],
@@ -84,46 +83,28 @@ impl SqliteQueue {
                     failures: r.get(6)?,
                     last_error: r.get(7)?,
                     attempts: Vec::new(),
-                })
+                };
+                Ok((history, live_epoch))
             })?
             .collect::<Result<_, _>>()?;
         let mut rows = self.db.prepare(
             "SELECT task_id, epoch, worker, started, ended, outcome, message, log FROM attempts
-             WHERE job_id = ?1 AND frame = ?2 ORDER BY task_id, epoch",
+             WHERE job_id = ?1 AND frame = ?2",
         )?;
-        let attempts = rows
+        let rows = rows
             .query_map(params![job, frame], |r| {
-                Ok((
-                    r.get::<_, i64>(0)?,
-                    r.get::<_, i64>(1)?,
-                    r.get::<_, String>(2)?,
-                    r.get::<_, f64>(3)?,
-                    r.get::<_, Option<f64>>(4)?,
-                    r.get::<_, Option<String>>(5)?,
-                    r.get::<_, Option<String>>(6)?,
-                    r.get::<_, Option<String>>(7)?,
-                ))
+                Ok(AttemptRow {
+                    task: r.get(0)?,
+                    epoch: r.get(1)?,
+                    worker: r.get(2)?,
+                    started: r.get(3)?,
+                    ended: r.get(4)?,
+                    outcome: r.get(5)?,
+                    message: r.get(6)?,
+                    log: r.get(7)?,
+                })
             })?
-            .collect::<Result<Vec<_>, _>>()?;
-        for (i, h) in histories.iter_mut().enumerate() {
-            h.index = i;
-            let live_epoch = live[i];
-            h.attempts = attempts
-                .iter()
-                .filter(|a| a.0 == h.task)
-                .map(
-                    |(_, epoch, worker, started, ended, outcome, message, log)| AttemptRecord {
-                        epoch: *epoch,
-                        worker: worker.clone(),
-                        started: *started,
-                        ended: *ended,
-                        outcome: Outcome::of(outcome.as_deref(), live_epoch == Some(*epoch)),
-                        message: message.clone(),
-                        log: log.clone(),
-                    },
-                )
-                .collect();
-        }
-        Ok(histories)
+            .collect::<Result<_, _>>()?;
+        Ok(TaskHistory::gather(tasks, rows))
     }
 }

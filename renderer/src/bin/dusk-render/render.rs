@@ -220,18 +220,7 @@ fn print_summary(args: &RenderArgs, rect: Rect, threads: usize, wall: f64, s: &R
         threads,
         s.total_rays() as f64 / wall / 1e6
     );
-    out!(
-        "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
-        s.primary,
-        s.lens,
-        s.shadow,
-        s.reflected,
-        s.refracted,
-        s.glossy,
-        s.total_rays(),
-        s.sky,
-        s.fog
-    );
+    out!("{}", s.summary());
 }
 
 #[cfg(test)]
