@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import time
 from pathlib import Path
 from typing import Any
 
@@ -257,17 +258,20 @@ def test_progress_into_a_log_redraws_at_most_once_a_second(
     mock: responses.RequestsMock,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    # Twenty polls within about half a second, stderr not a terminal: the
-    # bar is drawn when it starts and when the job ends, not at each poll.
-    for done in range(20):
+    # Thirty polls over about three seconds, frames moving at each, stderr
+    # not a terminal: about one redraw a second, plus the first and the
+    # last (twice a second before, when tqdm's own redraws came on top).
+    for done in range(30):
         mock.get(
             f"{URL}/v1/jobs/7", json=job_json(state="running", frames_done=done % 3)
         )
     mock.get(f"{URL}/v1/jobs/7", json=job_json(state="done", frames_done=3))
-    dusk.Job(client, 7).wait(progress=True, poll=0.02)
+    started = time.monotonic()
+    dusk.Job(client, 7).wait(progress=True, poll=0.1)
+    elapsed = time.monotonic() - started
     err = capsys.readouterr().err
     draws = err.count("job 7:")
-    assert 1 <= draws <= 4, err
+    assert 1 <= draws <= elapsed + 3.5, (draws, elapsed, err)
 
 
 def test_wait_on_a_failed_job_raises(

@@ -403,7 +403,8 @@ class Job:
             file=sys.stderr,
             disable=not progress,
             dynamic_ncols=True,
-            mininterval=redraw_every(),
+            # Redraws are this loop's alone (below): update() never draws.
+            mininterval=math.inf,
         ) as bar:
             drawn = -math.inf
             while True:
