@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -62,7 +62,7 @@ build:
 test-bins:
 	$(CARGO) build --profile test --workspace --bins --locked
 
-test: tools postgres lint manifests unit scenes-check client-tests e2e
+test: tools postgres chromium lint manifests unit scenes-check client-tests e2e
 
 # The real services the tests run against (no mocks): an S3-compatible
 # object store (s3s-fs, built from crates.io into the project-local .tools/;
@@ -82,6 +82,15 @@ postgres:
 	@if $(SERVICES) pg-bindir >/dev/null; then :; else \
 		echo "no PostgreSQL server binaries (initdb) found: installing Debian's postgresql"; \
 		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y postgresql; \
+	fi
+
+# Debian's Chromium for the dashboard's browser tests (tests/test_dashboard.py,
+# driven by Playwright through executable_path: no browser is downloaded),
+# only where no chromium is found.
+chromium:
+	@if command -v chromium >/dev/null; then :; else \
+		echo "no chromium found: installing Debian's chromium"; \
+		apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; \
 	fi
 
 PYTHON_SOURCES := client tests scenes deploy renderer/benches coordinator/benches
@@ -112,8 +121,15 @@ client-tests: venv
 # since some kill and restart them; DUSK_REQUIRE_SERVICES=1 makes a missing
 # server a failure instead of a skip. The tests marked infra (PostgreSQL
 # restarted, S3 down, under a running farm of replicas) run in test-infra.
-e2e: venv test-bins tools postgres
+e2e: venv test-bins tools postgres chromium
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m "not infra" tests
+
+# Screenshots of every dashboard page, light and dark, from a real render of
+# sample scenes on a local farm (tests/dashboard_shots.py), into
+# docs/dashboard/ (committed, linked from README.md). Not in make test,
+# which never writes into the tree.
+dashboard-shots: venv test-bins chromium
+	DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) tests/dashboard_shots.py --out docs/dashboard
 
 test-infra: venv test-bins tools postgres
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q -m infra tests
