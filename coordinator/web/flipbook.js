@@ -30,7 +30,9 @@ export class Flipbook {
     this.jobId = job.id;
     this.onPick = onPick;
     this.size = Math.max(16, Math.min(512, Math.max(job.width || 256, job.height || 256)));
-    this.aspect = `${job.width || 4} / ${job.height || 3}`;
+    this.width = job.width || 4;
+    this.height = job.height || 3;
+    this.aspect = `${this.width} / ${this.height}`;
     this.frames = []; // finished frames, in frame order
     this.index = 0;
     this.playing = false;
@@ -246,30 +248,40 @@ export class Flipbook {
     for (const li of this.strip.children) li.classList.toggle("current", Number(li.dataset.frame) === f.frame);
   }
 
+  /** Adds the strip's new frames in place (kept items keep their images). */
   renderStrip() {
-    replace(
-      this.strip,
-      this.frames.map((f, i) =>
+    const old = new Map([...this.strip.children].map((li) => [li.dataset.key, li]));
+    const items = this.frames.map((f) => {
+      const key = `${f.frame}:${f.generation}`;
+      const kept = old.get(key);
+      if (kept) return kept;
+      return h(
+        "li",
+        { dataset: { frame: f.frame, key } },
         h(
-          "li",
-          { dataset: { frame: f.frame } },
-          h(
-            "button",
-            {
-              type: "button",
-              class: "strip-frame",
-              "aria-label": `Frame ${f.frame} at ${timeOfDay(f.time)}`,
-              onclick: () => {
-                this.go(i, { user: true });
-                this.onPick(f.frame);
-              },
+          "button",
+          {
+            type: "button",
+            class: "strip-frame",
+            "aria-label": `Frame ${f.frame} at ${timeOfDay(f.time)}`,
+            onclick: () => {
+              this.go(
+                this.frames.findIndex((x) => x.frame === f.frame),
+                { user: true },
+              );
+              this.onPick(f.frame);
             },
-            h("img", { src: thumb(f, STRIP), alt: "", loading: "lazy", width: STRIP, style: `aspect-ratio: ${this.aspect}` }),
-            h("span", {}, `${f.frame} · ${timeOfDay(f.time)}`),
-          ),
+          },
+          h("img", { src: thumb(f, STRIP), alt: "", loading: "lazy", width: STRIP, height: Math.round((STRIP * this.height) / this.width) }),
+          h("span", {}, `${f.frame} · ${timeOfDay(f.time)}`),
         ),
-      ),
-    );
+      );
+    });
+    // Insert or move each item into place, without detaching the others.
+    items.forEach((li, i) => {
+      if (this.strip.children[i] !== li) this.strip.insertBefore(li, this.strip.children[i] || null);
+    });
+    while (this.strip.children.length > items.length) this.strip.lastElementChild.remove();
   }
 
   destroy() {
