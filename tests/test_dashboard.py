@@ -188,7 +188,7 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     expect(page.get_by_text("No jobs yet")).to_be_visible()
     page.evaluate("window.__noReload = true")
 
-    job = farm.submit("--frames", "0-19x5", "--aa", "6", "--name", "live-tiles")
+    job = farm.submit("--frames", "0-19x10", "--aa", "12", "--name", "live-tiles")
     row = page.locator(f"tr[data-job='{job}']")
     expect(row).to_contain_text("live-tiles")
     expect(row).to_contain_text("queued")
@@ -229,10 +229,10 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     expect(detail).to_contain_text("done")
     expect(detail.get_by_text("Render log")).to_be_visible()
 
-    # The flipbook shows finished frames: all four once the job is done.
+    # The flipbook shows finished frames: both once the job is done.
     wait_until("the job to finish", lambda: farm.job(job)["state"] == "done", 60)
     strip = page.get_by_role("list", name="Finished frames")
-    expect(strip.get_by_role("listitem")).to_have_count(4)
+    expect(strip.get_by_role("listitem")).to_have_count(2)
     frames = {f["frame"]: f for f in farm.job(job)["frames"]}
     player = page.get_by_role("group", name=re.compile("Flipbook of job"))
     caption = page.locator(".player-caption")
@@ -241,12 +241,14 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     expect(caption).to_contain_text("Frame 0")
     expect(caption).to_contain_text(time_of_day(frames[0]["time"]))
     page.keyboard.press("ArrowRight")
-    expect(caption).to_contain_text("Frame 5")
-    expect(caption).to_contain_text(time_of_day(frames[5]["time"]))
+    expect(caption).to_contain_text("Frame 10")
+    expect(caption).to_contain_text(time_of_day(frames[10]["time"]))
+    page.keyboard.press("Home")
+    expect(caption).to_contain_text("Frame 0")
     page.keyboard.press("End")
-    expect(caption).to_contain_text("Frame 15")
+    expect(caption).to_contain_text("Frame 10")
     image = page.locator(".player-image")
-    expect(image).to_have_attribute("src", re.compile(f"/v1/jobs/{job}/frames/15/"))
+    expect(image).to_have_attribute("src", re.compile(f"/v1/jobs/{job}/frames/10/"))
     page.wait_for_function(
         "() => { const i = document.querySelector('.player-image');"
         " return i.complete && i.naturalWidth > 0; }"
@@ -255,7 +257,7 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     page.keyboard.press("Home")
     page.keyboard.press(" ")
     expect(page.get_by_role("button", name="Pause", exact=True)).to_be_visible()
-    expect(caption).to_contain_text("Frame 15")
+    expect(caption).to_contain_text("Frame 10")
     expect(page.get_by_role("button", name="Play", exact=True)).to_be_visible()
 
 

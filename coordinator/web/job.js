@@ -164,7 +164,7 @@ export function mount(root, { params, events, navigate }) {
   }
 
   function renderCharts() {
-    const frames = (job.frames || []).filter((f) => f.state === "done" || f.wall_seconds > 0);
+    const frames = (job.frames || []).filter((f) => f.state === "done");
     const wall = frames.map((f) => [f.frame, f.wall_seconds || null]);
     const cpu = frames.map((f) => [f.frame, f.cpu_seconds || null]);
     const rmse = frames.map((f) => [f.frame, f.rmse ?? null]);
