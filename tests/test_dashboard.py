@@ -11,6 +11,7 @@ one rather than in a single burst.
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 from collections.abc import Iterator
@@ -377,3 +378,39 @@ def test_pages_are_accessible_and_errors_are_shown(
     page.goto("/jobs/999999")
     expect(page.get_by_role("alert")).to_contain_text("No such job")
     expect(page.get_by_role("alert")).to_contain_text("999999")
+
+
+def test_jobs_are_filtered_and_paged(farm: Farm, signed_in: Page) -> None:
+    page = signed_in
+    scene = json.loads((ROOT / "scenes" / "minimal.json").read_text())
+    ids = []
+    for i in range(26):
+        r = farm.api(
+            "POST",
+            "/v1/jobs",
+            json={"scene": scene, "name": f"{'alpha' if i % 2 else 'beta'}-{i}"},
+        )
+        assert r.status_code == 201, r.text
+        ids.append(r.json()["id"])
+    assert farm.api("POST", f"/v1/jobs/{ids[3]}/pause").status_code == 200
+    page.goto("/jobs")
+    rows = page.locator("tr.job-row")
+    expect(rows).to_have_count(25)  # a page of 25, newest first
+    expect(rows.first).to_have_attribute("data-job", str(ids[-1]))
+    page.get_by_role("button", name="Older").click()
+    expect(rows).to_have_count(1)
+    expect(rows.first).to_have_attribute("data-job", str(ids[0]))
+    page.get_by_role("button", name="Newer").click()
+    expect(rows).to_have_count(25)
+
+    page.get_by_label("State", exact=True).select_option("paused")
+    expect(rows).to_have_count(1)
+    expect(rows.first).to_have_attribute("data-job", str(ids[3]))
+    page.get_by_label("State", exact=True).select_option("")
+    page.get_by_label("Name", exact=True).fill("ALPHA-2")
+    expect(page).to_have_url(re.compile(r"/jobs\?name=ALPHA-2$"))
+    # alpha-21, alpha-23, alpha-25 (case-insensitive substring)
+    expect(rows).to_have_count(3)
+    page.reload()  # the filters live in the URL
+    expect(page.get_by_label("Name", exact=True)).to_have_value("ALPHA-2")
+    expect(rows).to_have_count(3)

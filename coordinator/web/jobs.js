@@ -12,7 +12,7 @@ import { badge, dateTime, duration, errorBox, h, loading, note, number, replace,
 const PAGE = 25;
 const STATES = ["queued", "running", "paused", "done", "failed", "cancelled"];
 
-export function mount(root, { query: initial, events, navigate }) {
+export function mount(root, { query: initial, events }) {
   document.title = "Jobs · dusk";
   const state = { state: initial.get("state") || "", name: initial.get("name") || "" };
   let cursors = [null]; // cursors[i]: the `after` of page i
