@@ -60,6 +60,8 @@ pub struct JobRequest {
     /// Where the job's end is POSTed (`""`: nowhere, even with a farm
     /// default); checked by the route against the allowlist.
     pub notify: Option<String>,
+    /// Who submits it (`user@host` from the client), shown to people.
+    pub submitted_by: Option<String>,
 }
 
 /// The scene values a job may override (job over scene over defaults).
@@ -199,6 +201,13 @@ pub fn prepare_job(
             "name: longer than 200 characters".into(),
         ));
     }
+    if let Some(by) = &request.submitted_by
+        && (by.chars().count() > 200 || by.chars().any(char::is_control))
+    {
+        return Err(ApiError::BadRequest(
+            "submitted_by: at most 200 characters, none of them control characters".into(),
+        ));
+    }
     if let Some(token) = &request.client_token
         && (token.is_empty() || token.len() > 128)
     {
@@ -273,6 +282,7 @@ pub fn prepare_job(
         client_token: request.client_token,
         created: now,
         notify: request.notify,
+        submitted_by: request.submitted_by.filter(|by| !by.is_empty()),
     };
     Ok(PreparedJob {
         job,

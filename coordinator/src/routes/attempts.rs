@@ -58,5 +58,8 @@ fn attempt(number: usize, a: &AttemptRecord) -> Value {
         "outcome": a.outcome.as_str(),
         "message": a.message,
         "log": a.log,
+        "wall_seconds": a.cost.map(|c| c.wall_seconds),
+        "cpu_seconds": a.cost.map(|c| c.cpu_seconds),
+        "rmse": a.cost.and_then(|c| c.rmse),
     })
 }

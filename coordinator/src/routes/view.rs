@@ -69,6 +69,7 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "notify": record.notify,
         "build": record.build,
         "created": record.created,
+        "submitted_by": record.submitted_by,
         "width": record.width,
         "height": record.height,
         "split": split,

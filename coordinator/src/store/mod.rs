@@ -40,9 +40,11 @@
 //! Schemas are versioned ([`schema`]) and migrated on start.
 
 pub mod delivery;
+pub mod events;
 mod model;
 pub(crate) mod postgres;
 pub mod schema;
+pub mod session;
 pub mod snapshot;
 mod sqlite;
 mod waiters;
@@ -50,14 +52,16 @@ mod waiters;
 use async_trait::async_trait;
 
 pub use delivery::{AttemptResult, Delivery, JobEnd, Next};
+pub use events::{Event, EventPage, EventWindow, NewEvent};
 pub use model::{
     Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, AttemptRow, CurrentTask, DoneTile,
     FrameRecord, JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page,
-    PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileReport,
-    TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId, WorkerRecord,
-    WorkerState, bad_tag, capped_log,
+    PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileCost,
+    TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId,
+    WorkerRecord, WorkerState, bad_tag, capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
+pub use session::Session;
 pub use sqlite::SqliteStore;
 pub use waiters::Waiters;
 
@@ -314,6 +318,27 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     ) -> Result<bool, StoreError>;
     /// A job's deliveries, oldest first.
     async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError>;
+
+    /// Stores a dashboard sign-in session.
+    async fn create_session(&self, session: &Session) -> Result<(), StoreError>;
+    /// The session whose cookie hashes to `id`, if it is live at `now`.
+    async fn session(&self, id: &str, now: f64) -> Result<Option<Session>, StoreError>;
+    /// Ends a session (nothing, if there is none).
+    async fn delete_session(&self, id: &str) -> Result<(), StoreError>;
+
+    /// Appends `events` to the event log, in order, in one transaction,
+    /// and wakes the event streams of every replica ([`Self::event_signal`]).
+    async fn publish(&self, events: &[NewEvent], now: f64) -> Result<(), StoreError>;
+    /// Up to `limit` events with ids above `after`, oldest first, and
+    /// whether some of those were pruned.
+    async fn events_after(&self, after: i64, limit: usize) -> Result<EventPage, StoreError>;
+    /// The id of the newest event ever published (0 if none was).
+    async fn last_event(&self) -> Result<i64, StoreError>;
+    /// Deletes the events outside `window` and the sessions expired at
+    /// `now`. Safe when every replica runs it at once.
+    async fn prune_live(&self, window: EventWindow, now: f64) -> Result<(), StoreError>;
+    /// Notified whenever events are published, on any replica.
+    fn event_signal(&self) -> &tokio::sync::Notify;
 
     /// Every row of every job (for `migrate`).
     async fn export(&self) -> Result<snapshot::Snapshot, StoreError>;

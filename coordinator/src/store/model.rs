@@ -96,6 +96,9 @@ pub struct NewJob {
     pub requires: Vec<String>,
     /// Where the job's end is POSTed (checked against the allowlist).
     pub notify: Option<String>,
+    /// Who submitted it, as the submission says (`user@host` from the
+    /// client), for people to read; not an identity.
+    pub submitted_by: Option<String>,
 }
 
 /// Task counts by state.
@@ -155,6 +158,7 @@ pub struct JobRecord {
     pub requires: Vec<String>,
     /// Where the job's end is POSTed.
     pub notify: Option<String>,
+    pub submitted_by: Option<String>,
 }
 
 /// One frame of a job.
@@ -439,6 +443,39 @@ pub struct AttemptRecord {
     pub message: Option<String>,
     /// The worker's render log, if it sent one.
     pub log: Option<String>,
+    /// What a `done` attempt measured (the heat map's colours).
+    pub cost: Option<TileCost>,
+}
+
+/// What rendering a tile took and how noisy it came out, as its worker
+/// reported.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TileCost {
+    pub wall_seconds: f64,
+    pub cpu_seconds: f64,
+    /// The tile's estimated RMSE, if its sampling gives one.
+    pub rmse: Option<f64>,
+}
+
+impl TileCost {
+    /// The cost a tile report gives.
+    pub fn of(report: &TileReport) -> Self {
+        Self {
+            wall_seconds: report.wall_seconds,
+            cpu_seconds: report.cpu_seconds,
+            rmse: report.error.rmse(),
+        }
+    }
+
+    /// From the row's `wall_seconds`, `cpu_seconds` and `rmse` (none when
+    /// the attempt recorded no cost).
+    pub fn from_columns(wall: Option<f64>, cpu: Option<f64>, rmse: Option<f64>) -> Option<Self> {
+        Some(Self {
+            wall_seconds: wall?,
+            cpu_seconds: cpu.unwrap_or(0.0),
+            rmse,
+        })
+    }
 }
 
 /// An `attempts` row as read, before its outcome is settled.
@@ -452,6 +489,7 @@ pub struct AttemptRow {
     pub outcome: Option<String>,
     pub message: Option<String>,
     pub log: Option<String>,
+    pub cost: Option<TileCost>,
 }
 
 impl TaskHistory {
@@ -477,6 +515,7 @@ impl TaskHistory {
                         outcome: Outcome::of(r.outcome.as_deref(), live_epoch == Some(r.epoch)),
                         message: r.message.clone(),
                         log: r.log.clone(),
+                        cost: r.cost,
                     })
                     .collect();
                 history

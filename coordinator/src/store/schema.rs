@@ -64,6 +64,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0006_notifications.sql"),
         postgres: include_str!("postgres/migrations/0006_notifications.sql"),
     },
+    Migration {
+        version: 7,
+        compatible_from: 6,
+        sqlite: include_str!("sqlite/migrations/0007_dashboard.sql"),
+        postgres: include_str!("postgres/migrations/0007_dashboard.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -141,6 +141,7 @@ fn job(frames: u32, split: TileSplit) -> NewJob {
         created: 0.0,
         requires: Vec::new(),
         notify: None,
+        submitted_by: Some("ann@host".into()),
     }
 }
 
@@ -1345,3 +1346,4 @@ async fn jobs_are_listed_newest_first_in_pages_with_their_rates(db: Db) {
 }
 
 mod deliveries;
+mod live;

@@ -5,7 +5,7 @@
 use deadpool_postgres::Transaction;
 
 use super::{PostgresStore, u32_of};
-use crate::store::{AttemptRow, StoreError, TaskHistory};
+use crate::store::{AttemptRow, StoreError, TaskHistory, TileCost};
 
 /// Closes the open attempt of lease (`task`, `epoch`) with `outcome`.
 pub(super) async fn close_attempt(
@@ -49,7 +49,8 @@ impl PostgresStore {
             .await?;
         let rows = client
             .query(
-                "SELECT task_id, epoch, worker, started, ended, outcome, message, log
+                "SELECT task_id, epoch, worker, started, ended, outcome, message, log,
+                    wall_seconds, cpu_seconds, rmse
                  FROM attempts WHERE job_id = $1 AND frame = $2",
                 &[&job, &frame],
             )
@@ -82,6 +83,7 @@ impl PostgresStore {
                 outcome: a.get(5),
                 message: a.get(6),
                 log: a.get(7),
+                cost: TileCost::from_columns(a.get(8), a.get(9), a.get(10)),
             })
             .collect();
         Ok(TaskHistory::gather(tasks, rows))

@@ -15,7 +15,7 @@ const CHUNK: usize = 20_000;
 
 const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify";
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify, submitted_by";
 
 fn job_from_row(r: &Row) -> JobRecord {
     JobRecord {
@@ -34,6 +34,7 @@ fn job_from_row(r: &Row) -> JobRecord {
         frames_done: r.get(11),
         requires: r.get(12),
         notify: r.get(13),
+        submitted_by: r.get(14),
     }
 }
 
@@ -107,8 +108,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, submitted_by)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -121,6 +122,7 @@ impl PostgresStore {
                         &job.client_token,
                         &job.requires,
                         &job.notify,
+                        &job.submitted_by,
                     ],
                 )
                 .await?

@@ -1,5 +1,6 @@
 //! The LISTEN connection: freed tasks announced by any replica wake this
-//! replica's waiters.
+//! replica's waiters, and events published by any replica wake its event
+//! streams.
 //!
 //! A notification sent while the connection is down is lost, so after
 //! every (re)connect the waiters are woken to look for themselves, and
@@ -13,17 +14,29 @@ use futures_util::StreamExt;
 use tokio_postgres::{AsyncMessage, NoTls};
 
 use super::CHANNEL;
+use super::events::EVENTS_CHANNEL;
 use crate::store::Waiters;
+
+/// Whom a notification wakes.
+struct Woken {
+    waiters: Arc<Waiters>,
+    published: Arc<tokio::sync::Notify>,
+}
 
 /// Waiters woken after a reconnect (any that were waiting look again).
 const WAKE_ON_CONNECT: usize = 1024;
 
 /// Listens until the task is aborted (the store is dropped).
-pub async fn run(config: tokio_postgres::Config, waiters: Arc<Waiters>) {
+pub async fn run(
+    config: tokio_postgres::Config,
+    waiters: Arc<Waiters>,
+    published: Arc<tokio::sync::Notify>,
+) {
+    let woken = Woken { waiters, published };
     let mut pause = Duration::from_millis(500);
     loop {
         let started = std::time::Instant::now();
-        match listen_once(&config, &waiters).await {
+        match listen_once(&config, &woken).await {
             Ok(()) => tracing::warn!("postgres LISTEN connection closed; reconnecting"),
             Err(e) => tracing::warn!("postgres LISTEN connection: {e}; reconnecting"),
         }
@@ -35,10 +48,11 @@ pub async fn run(config: tokio_postgres::Config, waiters: Arc<Waiters>) {
     }
 }
 
-/// One connection's life: LISTEN, then wake waiters per notification.
+/// One connection's life: LISTEN, then wake waiters or streams per
+/// notification.
 async fn listen_once(
     config: &tokio_postgres::Config,
-    waiters: &Waiters,
+    woken: &Woken,
 ) -> Result<(), tokio_postgres::Error> {
     let (client, mut connection) = config.connect(NoTls).await?;
     let (sender, mut messages) = tokio::sync::mpsc::unbounded_channel();
@@ -51,11 +65,18 @@ async fn listen_once(
         }
     });
     let result = async {
-        client.batch_execute(&format!("LISTEN {CHANNEL}")).await?;
-        waiters.wake(WAKE_ON_CONNECT);
+        client
+            .batch_execute(&format!("LISTEN {CHANNEL}; LISTEN {EVENTS_CHANNEL}"))
+            .await?;
+        woken.waiters.wake(WAKE_ON_CONNECT);
+        woken.published.notify_waiters();
         while let Some(message) = messages.recv().await {
             if let AsyncMessage::Notification(n) = message? {
-                waiters.wake(n.payload().parse().unwrap_or(1));
+                if n.channel() == EVENTS_CHANNEL {
+                    woken.published.notify_waiters();
+                } else {
+                    woken.waiters.wake(n.payload().parse().unwrap_or(1));
+                }
             }
         }
         Ok(())

@@ -26,9 +26,11 @@
 
 mod attempts;
 mod deliveries;
+mod events;
 mod jobs;
 mod leases;
 mod listen;
+mod sessions;
 mod snapshot;
 mod tiles;
 mod workers;
@@ -42,9 +44,10 @@ use tokio_postgres::error::SqlState;
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, FrameRecord, JobRecord,
-    Leased, NewJob, Page, PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskHistory,
-    TileReport, UploadTarget, Waiters, WorkerId, WorkerRecord,
+    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, EventPage, EventWindow,
+    FrameRecord, JobRecord, Leased, NewEvent, NewJob, Page, PendingFrame, SeenWorker, Session,
+    Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters, WorkerId,
+    WorkerRecord,
 };
 
 const STORE: &str = "postgres";
@@ -151,6 +154,8 @@ pub(super) use transaction;
 pub struct PostgresStore {
     pool: Pool,
     waiters: std::sync::Arc<Waiters>,
+    /// Notified by the LISTEN connection when any replica publishes.
+    published: std::sync::Arc<tokio::sync::Notify>,
     listener: tokio::task::JoinHandle<()>,
 }
 
@@ -216,10 +221,12 @@ impl PostgresStore {
         };
         migrate(&pool).await.map_err(unreachable)?;
         let waiters = std::sync::Arc::new(Waiters::default());
-        let listener = tokio::spawn(listen::run(config, waiters.clone()));
+        let published = std::sync::Arc::new(tokio::sync::Notify::new());
+        let listener = tokio::spawn(listen::run(config, waiters.clone(), published.clone()));
         Ok(Self {
             pool,
             waiters,
+            published,
             listener,
         })
     }
@@ -501,6 +508,38 @@ impl Store for PostgresStore {
 
     async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError> {
         self.deliveries(job).await
+    }
+
+    async fn create_session(&self, session: &Session) -> Result<(), StoreError> {
+        self.create_session(session).await
+    }
+
+    async fn session(&self, id: &str, now: f64) -> Result<Option<Session>, StoreError> {
+        self.session(id, now).await
+    }
+
+    async fn delete_session(&self, id: &str) -> Result<(), StoreError> {
+        self.delete_session(id).await
+    }
+
+    async fn publish(&self, events: &[NewEvent], now: f64) -> Result<(), StoreError> {
+        self.publish(events, now).await
+    }
+
+    async fn events_after(&self, after: i64, limit: usize) -> Result<EventPage, StoreError> {
+        self.events_after(after, limit).await
+    }
+
+    async fn last_event(&self) -> Result<i64, StoreError> {
+        self.last_event().await
+    }
+
+    async fn prune_live(&self, window: EventWindow, now: f64) -> Result<(), StoreError> {
+        self.prune_live(window, now).await
+    }
+
+    fn event_signal(&self) -> &tokio::sync::Notify {
+        &self.published
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

@@ -35,7 +35,8 @@ const ACCEPT: &str = "WITH live AS (
     counted AS (
         UPDATE workers w SET tiles_done = w.tiles_done + 1 FROM live WHERE w.name = live.worker),
     closed AS (
-        UPDATE attempts a SET outcome = 'done', ended = $9, log = $11
+        UPDATE attempts a SET outcome = 'done', ended = $9, log = $11,
+            wall_seconds = $3, cpu_seconds = $4, rmse = $12
         FROM live WHERE a.task_id = live.id AND a.epoch = $2 AND a.outcome IS NULL)
     UPDATE frames f SET tiles_done = f.tiles_done + 1,
         wall_seconds = f.wall_seconds + $3, cpu_seconds = f.cpu_seconds + $4,
@@ -126,6 +127,7 @@ impl PostgresStore {
                             &by.now,
                             &claim_expires,
                             &report.log,
+                            &report.error.rmse(),
                         ],
                     )
                     .await?;

@@ -4,7 +4,7 @@
 use rusqlite::{Transaction, params};
 
 use super::SqliteQueue;
-use crate::store::{AttemptRow, StoreError, TaskHistory};
+use crate::store::{AttemptRow, StoreError, TaskHistory, TileCost};
 
 /// Opens the attempt of a lease just granted.
 pub(super) fn open(
@@ -34,6 +34,32 @@ pub(super) fn close(
         "UPDATE attempts SET outcome = ?3, ended = ?4, message = ?5, log = ?6
          WHERE task_id = ?1 AND epoch = ?2 AND outcome IS NULL",
         params![task, epoch, outcome, now, message, log],
+    )?;
+    Ok(())
+}
+
+/// Closes the open attempt of lease (`task`, `epoch`) as `done`, with its
+/// render log and what it cost.
+pub(super) fn close_done(
+    tx: &Transaction<'_>,
+    (task, epoch): (i64, i64),
+    now: f64,
+    log: Option<&str>,
+    cost: TileCost,
+) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE attempts SET outcome = 'done', ended = ?3, log = ?4,
+            wall_seconds = ?5, cpu_seconds = ?6, rmse = ?7
+         WHERE task_id = ?1 AND epoch = ?2 AND outcome IS NULL",
+        params![
+            task,
+            epoch,
+            now,
+            log,
+            cost.wall_seconds,
+            cost.cpu_seconds,
+            cost.rmse
+        ],
     )?;
     Ok(())
 }
@@ -88,8 +114,9 @@ impl SqliteQueue {
             })?
             .collect::<Result<_, _>>()?;
         let mut rows = self.db.prepare(
-            "SELECT task_id, epoch, worker, started, ended, outcome, message, log FROM attempts
-             WHERE job_id = ?1 AND frame = ?2",
+            "SELECT task_id, epoch, worker, started, ended, outcome, message, log,
+                    wall_seconds, cpu_seconds, rmse
+             FROM attempts WHERE job_id = ?1 AND frame = ?2",
         )?;
         let rows = rows
             .query_map(params![job, frame], |r| {
@@ -102,6 +129,7 @@ impl SqliteQueue {
                     outcome: r.get(5)?,
                     message: r.get(6)?,
                     log: r.get(7)?,
+                    cost: TileCost::from_columns(r.get(8)?, r.get(9)?, r.get(10)?),
                 })
             })?
             .collect::<Result<_, _>>()?;

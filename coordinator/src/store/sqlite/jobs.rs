@@ -92,8 +92,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, submitted_by)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
             params![
                 job.name,
                 job.priority,
@@ -105,7 +105,8 @@ impl SqliteQueue {
                 job.split.to_column(),
                 job.client_token,
                 super::tags_json(&job.requires),
-                job.notify
+                job.notify,
+                job.submitted_by
             ],
         )?;
         let id = tx.last_insert_rowid();
@@ -140,7 +141,7 @@ impl SqliteQueue {
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires, notify
+                    requires, notify, submitted_by
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -160,6 +161,7 @@ impl SqliteQueue {
                         frames_done: r.get(11)?,
                         requires: super::tags_of(&r.get::<_, String>(12)?),
                         notify: r.get(13)?,
+                        submitted_by: r.get(14)?,
                     })
                 },
             )

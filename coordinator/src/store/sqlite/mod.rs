@@ -10,8 +10,10 @@
 
 mod attempts;
 mod deliveries;
+mod events;
 mod jobs;
 mod leases;
+mod sessions;
 mod snapshot;
 mod tiles;
 mod workers;
@@ -24,9 +26,10 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 
 use super::schema::{self, VERSION_TABLE};
 use super::{
-    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, FrameRecord, JobRecord,
-    Leased, NewJob, Page, PendingFrame, SeenWorker, Store, StoreError, TaskCounts, TaskHistory,
-    TileReport, UploadTarget, Waiters, WorkerId, WorkerRecord,
+    Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, EventPage, EventWindow,
+    FrameRecord, JobRecord, Leased, NewEvent, NewJob, Page, PendingFrame, SeenWorker, Session,
+    Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters, WorkerId,
+    WorkerRecord,
 };
 
 const STORE: &str = "sqlite";
@@ -214,6 +217,8 @@ impl OwnedWorker {
 pub struct SqliteStore {
     queue: Arc<Mutex<SqliteQueue>>,
     waiters: Arc<Waiters>,
+    /// One coordinator: publishing wakes its own streams.
+    published: Arc<tokio::sync::Notify>,
 }
 
 impl SqliteStore {
@@ -239,6 +244,7 @@ impl SqliteStore {
         Self {
             queue: Arc::new(Mutex::new(queue)),
             waiters: Arc::default(),
+            published: Arc::default(),
         }
     }
 
@@ -544,6 +550,44 @@ impl Store for SqliteStore {
 
     async fn deliveries(&self, job: i64) -> Result<Vec<Delivery>, StoreError> {
         self.run(move |q| q.deliveries(job)).await
+    }
+
+    async fn create_session(&self, session: &Session) -> Result<(), StoreError> {
+        let session = session.clone();
+        self.run(move |q| q.create_session(&session)).await
+    }
+
+    async fn session(&self, id: &str, now: f64) -> Result<Option<Session>, StoreError> {
+        let id = id.to_owned();
+        self.run(move |q| q.session(&id, now)).await
+    }
+
+    async fn delete_session(&self, id: &str) -> Result<(), StoreError> {
+        let id = id.to_owned();
+        self.run(move |q| q.delete_session(&id)).await
+    }
+
+    async fn publish(&self, events: &[NewEvent], now: f64) -> Result<(), StoreError> {
+        let events = events.to_vec();
+        self.run(move |q| q.publish(&events, now)).await?;
+        self.published.notify_waiters();
+        Ok(())
+    }
+
+    async fn events_after(&self, after: i64, limit: usize) -> Result<EventPage, StoreError> {
+        self.run(move |q| q.events_after(after, limit)).await
+    }
+
+    async fn last_event(&self) -> Result<i64, StoreError> {
+        self.run(|q| q.last_event()).await
+    }
+
+    async fn prune_live(&self, window: EventWindow, now: f64) -> Result<(), StoreError> {
+        self.run(move |q| q.prune_live(window, now)).await
+    }
+
+    fn event_signal(&self) -> &tokio::sync::Notify {
+        &self.published
     }
 
     async fn export(&self) -> Result<crate::store::snapshot::Snapshot, StoreError> {

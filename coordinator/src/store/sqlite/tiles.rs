@@ -7,7 +7,7 @@ use rusqlite::{OptionalExtension, TransactionBehavior, params};
 use super::{SqliteQueue, attempts};
 use crate::store::{
     ASSEMBLY_CLAIM_SECONDS, Acceptance, Accepted, AcceptedBy, Acceptor, DoneTile, RECENT_SECONDS,
-    Standing, StoreError, TaskPlace, TileReport, UploadTarget,
+    Standing, StoreError, TaskPlace, TileCost, TileReport, UploadTarget,
 };
 
 /// A task's place from a row of `id, job_id, frame, x, y, w, h, width,
@@ -142,12 +142,12 @@ impl SqliteQueue {
             "UPDATE workers SET tiles_done = tiles_done + 1 WHERE name = ?1",
             params![worker],
         )?;
-        attempts::close(
+        attempts::close_done(
             &tx,
             (task, epoch),
-            "done",
             by.now,
-            (None, report.log.as_deref()),
+            report.log.as_deref(),
+            TileCost::of(report),
         )?;
         let (variance, pixels, passes, done, total): (String, u64, u32, u32, u32) = tx.query_row(
             "SELECT variance, pixels, passes, tiles_done, tiles_total FROM frames WHERE job_id = ?1 AND frame = ?2",
