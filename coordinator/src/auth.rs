@@ -4,6 +4,11 @@
 //! token may only lease, render and upload, so a machine that runs workers
 //! cannot read or cancel anyone's jobs. For a local farm both are created
 //! on first start in the data folder, readable by their owner only.
+//!
+//! A dashboard session ([`crate::session`]) stands for the client token:
+//! a request without an `Authorization` header may carry the session
+//! cookie instead, and then any change it asks for must carry the
+//! session's CSRF token.
 
 use std::io::Write;
 use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
@@ -14,6 +19,7 @@ use axum::http::header::AUTHORIZATION;
 use axum::http::request::Parts;
 
 use crate::error::ApiError;
+use crate::session;
 use crate::state::AppState;
 
 /// Who a request is from.
@@ -43,7 +49,8 @@ impl Tokens {
     }
 }
 
-fn same(a: &str, b: &str) -> bool {
+/// Whether two secrets are equal, in time independent of where they differ.
+pub fn same(a: &str, b: &str) -> bool {
     a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |d, (x, y)| d | (x ^ y)) == 0
 }
 
@@ -80,13 +87,7 @@ pub fn load_or_create(file: &Path) -> std::io::Result<String> {
     }
 }
 
-fn role_of(parts: &Parts, state: &AppState) -> Result<Role, ApiError> {
-    let header = parts
-        .headers
-        .get(AUTHORIZATION)
-        .ok_or(ApiError::Unauthorized(
-            "missing Authorization: Bearer token",
-        ))?;
+fn role_of_bearer(header: &axum::http::HeaderValue, state: &AppState) -> Result<Role, ApiError> {
     let token = header
         .to_str()
         .ok()
@@ -98,6 +99,38 @@ fn role_of(parts: &Parts, state: &AppState) -> Result<Role, ApiError> {
         .tokens
         .role(token.trim())
         .ok_or(ApiError::Unauthorized("unknown token"))
+}
+
+/// The role of a request: its bearer token's, or the client's for a live
+/// session cookie (checking the CSRF token of a change).
+async fn role_of(parts: &Parts, state: &AppState) -> Result<Role, ApiError> {
+    if let Some(header) = parts.headers.get(AUTHORIZATION) {
+        return role_of_bearer(header, state);
+    }
+    let Some(cookie) = session::cookie_of(&parts.headers) else {
+        return Err(ApiError::Unauthorized(
+            "missing Authorization: Bearer token (or a dashboard session)",
+        ));
+    };
+    let live = state
+        .store
+        .session(&session::id_of(cookie), crate::state::now())
+        .await?
+        .ok_or(ApiError::Unauthorized(
+            "the dashboard session has expired or ended: sign in again",
+        ))?;
+    if !parts.method.is_safe() {
+        let given = parts
+            .headers
+            .get(session::CSRF_HEADER)
+            .and_then(|v| v.to_str().ok());
+        if !session::csrf_matches(&live, given) {
+            return Err(ApiError::Forbidden(
+                "a change made with the dashboard session needs its X-Dusk-CSRF header",
+            ));
+        }
+    }
+    Ok(Role::Client)
 }
 
 /// A request with the client token.
@@ -115,7 +148,7 @@ pub struct AnyAuth;
 impl FromRequestParts<AppState> for ClientAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        match role_of(parts, state)? {
+        match role_of(parts, state).await? {
             Role::Client => Ok(Self),
             Role::Worker => Err(ApiError::Forbidden(
                 "this route needs the client token; the worker token cannot use it",
@@ -127,7 +160,7 @@ impl FromRequestParts<AppState> for ClientAuth {
 impl FromRequestParts<AppState> for WorkerAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        match role_of(parts, state)? {
+        match role_of(parts, state).await? {
             Role::Worker => Ok(Self),
             Role::Client => Err(ApiError::Forbidden(
                 "this route is for workers and needs the worker token",
@@ -139,7 +172,7 @@ impl FromRequestParts<AppState> for WorkerAuth {
 impl FromRequestParts<AppState> for AnyAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        role_of(parts, state).map(|_| Self)
+        role_of(parts, state).await.map(|_| Self)
     }
 }
 

@@ -11,7 +11,8 @@
 //! [`pixels`]) in the job's format ([`formats`]), serves the frames and
 //! their thumbnails ([`thumbnail`]), and notifies a job's end
 //! ([`notify`]). [`migrate`] moves an embedded farm onto the
-//! shared services.
+//! shared services. It also serves the web dashboard ([`web`]), signed in
+//! by [`session`], with a live stream of the farm's [`events`].
 
 pub mod accept;
 pub mod assembly;
@@ -26,9 +27,11 @@ pub mod order;
 pub mod pixels;
 pub mod routes;
 pub mod server;
+pub mod session;
 pub mod state;
 pub mod store;
 pub mod submit;
 pub mod thumbnail;
+pub mod web;
 
 pub use store::{Lease, NewJob, Store, StoreError, TaskState, TileSplit};

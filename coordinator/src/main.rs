@@ -156,6 +156,15 @@ struct Serve {
     max_tasks: usize,
     #[command(flatten)]
     notify: NotifyFlags,
+    /// Serve the dashboard's files from this folder, read at each request,
+    /// instead of the ones built into the binary (for working on the page).
+    #[arg(long, env = "DUSK_WEB_DIR", value_name = "DIR")]
+    web_dir: Option<PathBuf>,
+    /// Most dashboard event streams (`GET /v1/events`) this replica serves
+    /// at once; past it a stream is refused with 503.
+    #[arg(long, value_name = "N", default_value_t = 256,
+          value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    max_event_streams: u64,
 }
 
 /// Job-end notifications (coordinator/API.md, "Notifications").
@@ -235,6 +244,7 @@ impl Serve {
         if !(self.lease_seconds.is_finite() && self.lease_seconds > 0.0) {
             return Err("--lease-seconds must be a positive number".into());
         }
+        let secure_cookies = self.tls_cert.is_some();
         Ok(Config {
             s3: self.s3.options(),
             data,
@@ -264,6 +274,9 @@ impl Serve {
                 },
                 database_pool: self.database_pool as usize,
                 notify: self.notify.settings()?,
+                web_dir: self.web_dir,
+                secure_cookies,
+                max_event_streams: self.max_event_streams as usize,
             },
         })
     }

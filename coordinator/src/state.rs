@@ -15,6 +15,7 @@ use crate::notify::NotifySettings;
 use crate::objects::Objects;
 use crate::store::{Store, StoreError, WorkerId};
 use crate::submit::JobLimits;
+use crate::web::WebFiles;
 
 /// Size limits of request bodies, bytes.
 #[derive(Debug, Clone, Copy)]
@@ -44,6 +45,13 @@ pub struct Settings {
     pub database_pool: usize,
     /// Job-end notifications: default URL, allowlist, retries.
     pub notify: NotifySettings,
+    /// Serve the dashboard's files from this folder instead of the
+    /// binary's own (`--web-dir`, for working on the page).
+    pub web_dir: Option<PathBuf>,
+    /// Mark the session cookie `Secure` (set when serving HTTPS).
+    pub secure_cookies: bool,
+    /// Event streams this replica serves at once (`--max-event-streams`).
+    pub max_event_streams: usize,
 }
 
 impl Default for Settings {
@@ -54,6 +62,9 @@ impl Default for Settings {
             jobs: JobLimits::default(),
             database_pool: crate::store::DEFAULT_POOL,
             notify: NotifySettings::default(),
+            web_dir: None,
+            secure_cookies: false,
+            max_event_streams: 256,
         }
     }
 }
@@ -73,6 +84,8 @@ pub struct Shared {
     /// Jobs' formats, read once from the store.
     pub formats: FormatCache,
     pub metrics: Metrics,
+    /// The dashboard's files.
+    pub web: WebFiles,
     seen: SeenThrottle,
 }
 
@@ -96,7 +109,9 @@ impl AppState {
         settings: Settings,
         replica: String,
     ) -> Self {
+        let web = WebFiles::new(settings.web_dir.clone());
         Self(Arc::new(Shared {
+            web,
             store,
             objects,
             data,

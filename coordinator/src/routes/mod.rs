@@ -5,15 +5,20 @@ mod attempts;
 mod body;
 mod jobs;
 mod page;
+mod session;
 mod view;
 mod worker;
 mod workers;
 
 use axum::Router;
+use axum::extract::{Path as AxumPath, State};
+use axum::http::{Method, Uri};
+use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 
 use crate::error::ApiError;
 use crate::state::AppState;
+use crate::web;
 
 /// The whole API.
 pub fn router(state: AppState) -> Router {
@@ -52,8 +57,38 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/tasks/{task}/fail", post(worker::fail))
         .route("/v1/tasks/{task}/release", post(worker::release))
         .route("/metrics", get(worker::metrics))
-        .fallback(|| async { ApiError::NotFound("no such route (the API is under /v1)".into()) })
+        .route(
+            "/v1/session",
+            post(session::sign_in)
+                .get(session::show)
+                .delete(session::sign_out),
+        )
+        .route("/", get(page))
+        .route("/assets/{hash}/{*file}", get(asset))
+        .fallback(fallback)
         .with_state(state)
+}
+
+/// The dashboard, at `/`.
+async fn page(State(state): State<AppState>) -> Response {
+    state.web.index()
+}
+
+/// One of the dashboard's files.
+async fn asset(
+    State(state): State<AppState>,
+    AxumPath((hash, file)): AxumPath<(String, String)>,
+) -> Response {
+    state.web.asset(&hash, &file)
+}
+
+/// Unknown API paths are JSON 404s; any other `GET` is one of the page's
+/// own routes, which the page itself shows.
+async fn fallback(State(state): State<AppState>, method: Method, uri: Uri) -> Response {
+    if !web::is_api_path(uri.path()) && (method == Method::GET || method == Method::HEAD) {
+        return state.web.index();
+    }
+    ApiError::NotFound("no such route (the API is under /v1)".into()).into_response()
 }
 
 async fn health() -> axum::Json<serde_json::Value> {

@@ -1,0 +1,89 @@
+//! Signing the dashboard in and out (`/v1/session`).
+
+use axum::Json;
+use axum::body::Body;
+use axum::extract::State;
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use serde_json::json;
+
+use super::body;
+use crate::auth::{ClientAuth, Role};
+use crate::error::ApiError;
+use crate::session;
+use crate::state::{AppState, now};
+use crate::store::Session;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SignIn {
+    token: String,
+}
+
+fn answer(s: &Session) -> serde_json::Value {
+    json!({ "role": "client", "csrf": s.csrf, "expires": s.expires })
+}
+
+/// `POST /v1/session {"token": …}`: the client token starts a session.
+pub async fn sign_in(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    raw_body: Body,
+) -> Result<Response, ApiError> {
+    let body: SignIn = body::json(&headers, raw_body, 4 << 10).await?;
+    match state.tokens.role(body.token.trim()) {
+        Some(Role::Client) => {}
+        Some(Role::Worker) => {
+            return Err(ApiError::Forbidden(
+                "the worker token cannot sign in: use the client token",
+            ));
+        }
+        None => return Err(ApiError::Unauthorized("unknown token")),
+    }
+    let t = now();
+    let (cookie, session) = session::start(t);
+    state.store.create_session(&session).await?;
+    let secure = state.settings.secure_cookies;
+    Ok((
+        [(
+            header::SET_COOKIE,
+            session::set_cookie(&cookie, session.expires - t, secure),
+        )],
+        Json(answer(&session)),
+    )
+        .into_response())
+}
+
+/// `GET /v1/session`: the live session's CSRF token and expiry.
+pub async fn show(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let cookie = session::cookie_of(&headers).ok_or(ApiError::Unauthorized("not signed in"))?;
+    let live = state
+        .store
+        .session(&session::id_of(cookie), now())
+        .await?
+        .ok_or(ApiError::Unauthorized(
+            "the dashboard session has expired or ended: sign in again",
+        ))?;
+    Ok(Json(answer(&live)))
+}
+
+/// `DELETE /v1/session`: ends the session and clears the cookie.
+pub async fn sign_out(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    if let Some(cookie) = session::cookie_of(&headers) {
+        state.store.delete_session(&session::id_of(cookie)).await?;
+    }
+    let secure = state.settings.secure_cookies;
+    Ok((
+        StatusCode::NO_CONTENT,
+        [(header::SET_COOKIE, session::clear_cookie(secure))],
+    )
+        .into_response())
+}

@@ -1,0 +1,1 @@
+// the dashboard's entry point (coordinator/web)
