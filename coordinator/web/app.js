@@ -1,3 +1,4 @@
+<<<<<<< HEAD
 // The dashboard's shell: decides between the sign-in form and the app (GET
 // /v1/session on load), owns the live event stream, and routes the
 // client-side paths (/, /jobs, /jobs/<id>, /jobs/<id>/frames/<n>, /workers)
@@ -163,3 +164,6 @@ async function start() {
 }
 
 start();
+=======
+// the dashboard's entry point (coordinator/web)
+>>>>>>> main
