@@ -194,8 +194,7 @@ export class HeatMap {
       } else if (t.state === "failed") {
         text = "✕";
       }
-      if (fill) rect.setAttribute("style", `fill: ${fill}`);
-      else rect.removeAttribute("style");
+      rect.style.fill = fill || "";
       label.textContent = text;
       const desc = this.describe(t);
       tip.textContent = desc;

@@ -1,6 +1,7 @@
 // Small DOM and formatting helpers every page shares. Elements are built
 // with `h()` from text, never from HTML strings, so a job or worker name
-// cannot inject markup; errors are shown with `errorBox()`, so a failed
+// cannot inject markup (and nothing needs the inline scripts or styles the
+// coordinator's Content-Security-Policy forbids); errors are shown with `errorBox()`, so a failed
 // request leaves a message where the panel would have been, never a blank.
 
 /** `h("a", {href: "/jobs", class: "x", onclick: f}, "text", child)`. */
@@ -11,6 +12,11 @@ export function h(tag, attrs = {}, ...children) {
     if (value === null || value === undefined || value === false) continue;
     if (key.startsWith("on") && typeof value === "function") {
       node.addEventListener(key.slice(2), value);
+    } else if (key === "style") {
+      // Through the CSSOM: the coordinator's Content-Security-Policy
+      // (style-src 'self') refuses style attributes written as markup.
+      if (typeof value === "string") node.style.cssText = value;
+      else Object.assign(node.style, value);
     } else if (key === "dataset") {
       Object.assign(node.dataset, value);
     } else if (key === "value" && !ns) {
