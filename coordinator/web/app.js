@@ -1,4 +1,3 @@
-<<<<<<< HEAD
 // The dashboard's shell: decides between the sign-in form and the app (GET
 // /v1/session on load), owns the live event stream, and routes the
 // client-side paths (/, /jobs, /jobs/<id>, /jobs/<id>/frames/<n>, /workers)
@@ -164,6 +163,3 @@ async function start() {
 }
 
 start();
-=======
-// the dashboard's entry point (coordinator/web)
->>>>>>> main
