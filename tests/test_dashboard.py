@@ -12,6 +12,7 @@ one rather than in a single burst.
 from __future__ import annotations
 
 import json
+import re
 import signal
 import time
 from collections.abc import Iterator
@@ -29,6 +30,7 @@ KEYFRAMES = ROOT / "scenes" / "keyframes.json"
 SMALL = ("--size", "160x120", "--tile", "40")
 TILES_A_FRAME = 12
 TIMEOUT_MS = 20_000
+expect.set_options(timeout=TIMEOUT_MS)
 
 
 class Farm:
@@ -103,6 +105,7 @@ def log(context: BrowserContext) -> Iterator[PageLog]:
     not allow went wrong on the page."""
     page = context.new_page()
     page_log = PageLog(page)
+
     yield page_log
     problems = list(page_log.problems)
     assert not problems, "the page logged problems:\n" + "\n".join(problems)
