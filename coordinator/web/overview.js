@@ -61,7 +61,7 @@ export function mount(root, { events }) {
     const farm = { jobs: {}, tasks: { queued: 0, leased: 0 }, workers: {}, tiles_per_minute: [], recent_frames: [] };
     for (const j of jobs.jobs) {
       farm.jobs[j.state] = (farm.jobs[j.state] || 0) + 1;
-      if (j.state === "queued" || j.state === "running") farm.tasks.queued += j.tasks.queued;
+      farm.tasks.queued += j.tasks.queued;
       farm.tasks.leased += j.tasks.leased;
     }
     for (const w of workers.workers) farm.workers[w.state] = (farm.workers[w.state] || 0) + 1;
@@ -84,10 +84,17 @@ export function mount(root, { events }) {
     const t = farm.tasks || {};
     replace(
       cards,
-      card("Queue", [["tasks queued", t.queued], ["tasks rendering", t.leased]], t.queued ?? 0),
+      card(
+        "Queue",
+        t.runnable !== undefined
+          ? [["tasks queued, runnable", t.runnable], ["queued in paused jobs", Math.max(0, (t.queued || 0) - t.runnable)], ["tasks rendering", t.leased]]
+          : [["tasks queued", t.queued], ["tasks rendering", t.leased]],
+        t.runnable ?? t.queued ?? 0,
+      ),
       card("Jobs", JOB_STATES.map((s) => [s, j[s] || 0, `state-${s}`]), (j.running || 0) + (j.queued || 0) + (j.paused || 0)),
       card("Workers", WORKER_STATES.filter((s) => s !== "drained" || w[s]).map((s) => [s, w[s] || 0, `state-${s}`]), (w.rendering || 0) + (w.idle || 0) + (w.draining || 0)),
     );
+    cards.querySelector(".card:nth-child(1) .big").after(h("p", { class: "help" }, "tasks waiting for a worker"));
     cards.querySelector(".card:nth-child(2) .big").after(h("p", { class: "help" }, "active (running, queued or paused)"));
     cards.querySelector(".card:nth-child(3) .big").after(h("p", { class: "help" }, "online"));
   }
