@@ -24,10 +24,13 @@ use dusk_renderer::film::Format;
 
 use crate::assembly::Canvas;
 use crate::error::ApiError;
+use crate::events;
 use crate::objects::keys;
 use crate::pixels::decode;
 use crate::state::{Shared, now};
-use crate::store::{Acceptor, PendingFrame, Standing, StoreError, TileReport, UploadTarget};
+use crate::store::{
+    Acceptor, PendingFrame, Standing, StoreError, TileCost, TileReport, UploadTarget,
+};
 
 /// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
@@ -110,6 +113,17 @@ pub async fn accept_tile(
         Err(e) => return Err(e.into()),
     };
     s.metrics.tile(&accepted.worker, by.now);
+    let at = events::TileAt {
+        job: place.job,
+        frame: place.frame,
+        task,
+        epoch,
+        rect: place.rect,
+    };
+    s.events.publish_all([
+        events::tile(&at, "done", &accepted.worker, Some(TileCost::of(report))),
+        events::log(&at, &accepted.worker, "done", None),
+    ]);
     let complete = accepted.accepted.frame_complete;
     let canvas = s.assembler.place(
         (place.job, place.frame),
@@ -176,7 +190,15 @@ impl FinishFrame {
         for old in legacy {
             s.objects.delete(&old).await?;
         }
-        s.store.mark_written(job, frame, generation).await?;
+        let written = s.store.mark_written(job, frame, generation).await?;
+        if written.marked {
+            s.events.publish(events::frame(job, frame, generation));
+        }
+        if written.job_ended {
+            let state = s.store.job(job).await.ok().map(|r| r.state);
+            s.events
+                .publish(events::job(job, "ended", state.as_deref()));
+        }
         if generation > 0 {
             // The image of the generation before, no longer served, and
             // its thumbnails.

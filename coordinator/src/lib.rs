@@ -18,6 +18,7 @@ pub mod accept;
 pub mod assembly;
 pub mod auth;
 pub mod error;
+pub mod events;
 pub mod formats;
 pub mod metrics;
 pub mod migrate;

@@ -188,6 +188,7 @@ pub async fn run(config: Config) -> Result<(), StartError> {
     );
     tokio::spawn(sweep(state.clone()));
     tokio::spawn(crate::notify::run(state.clone()));
+    tokio::spawn(crate::events::hub::run(state.clone()));
     let app = router(state);
     match tls {
         None => axum::serve(listener, app)
@@ -209,6 +210,9 @@ pub async fn run(config: Config) -> Result<(), StartError> {
 /// How often the sweep looks for frames whose assembly claim lapsed.
 const FINISH_EVERY: u32 = 5;
 
+/// How often the sweep prunes the event log and expired sessions.
+const PRUNE_EVERY: u32 = 60;
+
 /// Every second, returns expired leases to the queue (so status and
 /// metrics are current even when no worker asks for work); every few
 /// seconds, finishes frames no replica is storing. Every replica runs it;
@@ -220,8 +224,20 @@ async fn sweep(state: AppState) {
         tick.tick().await;
         match state.store.expire(now()).await {
             Ok(0) => {}
-            Ok(n) => tracing::info!(tasks = n, "leases expired; tasks queued again"),
+            Ok(n) => {
+                tracing::info!(tasks = n, "leases expired; tasks queued again");
+                // Which tiles lapsed is not said: pages reload.
+                state.events.publish(crate::events::resync("leases lapsed"));
+            }
             Err(e) => tracing::error!("expiring leases: {e}"),
+        }
+        if round % PRUNE_EVERY == 0
+            && let Err(e) = state
+                .store
+                .prune_live(crate::store::EventWindow::default(), now())
+                .await
+        {
+            tracing::warn!("pruning dashboard events and sessions: {e}");
         }
         if round % FINISH_EVERY == 0 {
             match finish_pending(&state, false).await {

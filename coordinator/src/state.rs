@@ -9,6 +9,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use crate::assembly::Assembler;
 use crate::auth::Tokens;
+use crate::events::Hub;
 use crate::formats::FormatCache;
 use crate::metrics::Metrics;
 use crate::notify::NotifySettings;
@@ -86,6 +87,8 @@ pub struct Shared {
     pub metrics: Metrics,
     /// The dashboard's files.
     pub web: WebFiles,
+    /// The live events this replica publishes and streams.
+    pub events: Hub,
     seen: SeenThrottle,
 }
 
@@ -110,8 +113,10 @@ impl AppState {
         replica: String,
     ) -> Self {
         let web = WebFiles::new(settings.web_dir.clone());
+        let events = Hub::new(settings.max_event_streams);
         Self(Arc::new(Shared {
             web,
+            events,
             store,
             objects,
             data,
@@ -131,8 +136,14 @@ impl Shared {
     /// every [`SEEN_EVERY`] seconds a worker from this replica (a store
     /// write per lease request would double the commits of a lease).
     pub async fn worker_seen(&self, worker: WorkerId<'_>, now: f64) -> Result<(), StoreError> {
-        if self.seen.due(worker, now) {
-            self.store.worker_seen(worker, now).await?;
+        match self.seen.due(worker, now) {
+            Seen::Recently => {}
+            Seen::Due => self.store.worker_seen(worker, now).await?,
+            Seen::Anew => {
+                self.store.worker_seen(worker, now).await?;
+                self.events
+                    .publish(crate::events::worker(worker.name, "seen"));
+            }
         }
         Ok(())
     }
@@ -148,6 +159,18 @@ impl Shared {
 /// well inside the minute "workers seen" is measured over.
 pub const SEEN_EVERY: f64 = 10.0;
 
+/// Whether a lease request is worth recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Seen {
+    /// Recorded moments ago.
+    Recently,
+    /// Due to be recorded again.
+    Due,
+    /// Not heard from by this replica for a minute, or with another
+    /// build: recorded, and the dashboard told.
+    Anew,
+}
+
 /// When each worker was last recorded as seen, and with which build.
 #[derive(Debug, Default)]
 struct SeenThrottle {
@@ -160,18 +183,24 @@ impl SeenThrottle {
         last.remove(worker);
     }
 
-    fn due(&self, worker: WorkerId<'_>, now: f64) -> bool {
+    fn due(&self, worker: WorkerId<'_>, now: f64) -> Seen {
         let mut last = self.last.lock().unwrap_or_else(|p| p.into_inner());
         if last.len() > 100_000 {
             last.clear();
         }
-        match last.get(worker.name) {
-            Some((at, build)) if now - at < SEEN_EVERY && build == worker.build => false,
-            _ => {
-                last.insert(worker.name.to_string(), (now, worker.build.to_string()));
-                true
+        let seen = match last.get(worker.name) {
+            Some((at, build)) if now - at < SEEN_EVERY && build == worker.build => {
+                return Seen::Recently;
             }
-        }
+            Some((at, build))
+                if now - at < crate::store::RECENT_SECONDS && build == worker.build =>
+            {
+                Seen::Due
+            }
+            _ => Seen::Anew,
+        };
+        last.insert(worker.name.to_string(), (now, worker.build.to_string()));
+        seen
     }
 }
 

@@ -13,10 +13,11 @@ use super::page::PageRequest;
 use super::{body, view};
 use crate::auth::ClientAuth;
 use crate::error::ApiError;
+use crate::events;
 use crate::formats;
 use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
-use crate::store::{FrameRecord, JobRecord, WorkerBuilds};
+use crate::store::{FrameRecord, JobRecord, StoreError, WorkerBuilds};
 use crate::submit::{JobRequest, parse_frame_list, prepare_job};
 use crate::thumbnail;
 
@@ -62,6 +63,9 @@ pub async fn submit(
     let job = &prepared.job;
     let (id, new) = state.store.create_job(job).await?;
     if new {
+        state
+            .events
+            .publish(events::job(id, "submitted", Some("queued")));
         tracing::info!(
             job = id,
             name = %job.name,
@@ -160,7 +164,55 @@ pub async fn edit(
         .store
         .update(id, edit.priority, edit.name.as_deref())
         .await?;
-    Ok(Json(job_view(&state, id).await?))
+    changed(&state, id, "edited").await
+}
+
+/// A change of a job's state, as a route asks for it.
+#[derive(Debug, Clone, Copy)]
+enum Change {
+    Cancel,
+    Pause,
+    Resume,
+    Retry,
+}
+
+impl Change {
+    async fn apply(self, s: &Shared, id: i64) -> Result<(), StoreError> {
+        match self {
+            Self::Cancel => s.store.cancel(id).await,
+            Self::Pause => s.store.pause(id).await,
+            Self::Resume => s.store.resume(id).await,
+            Self::Retry => s.store.retry(id).await,
+        }
+    }
+
+    /// What the dashboard's event says happened.
+    fn done(self) -> &'static str {
+        match self {
+            Self::Cancel => "cancelled",
+            Self::Pause => "paused",
+            Self::Resume => "resumed",
+            Self::Retry => "retried",
+        }
+    }
+}
+
+/// Applies `change` to the job at `raw`, logs it, tells the dashboard,
+/// and answers with the job.
+async fn change_job(state: &AppState, raw: &str, change: Change) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", raw)?;
+    change.apply(state, id).await?;
+    tracing::info!(job = id, "job {}", change.done());
+    changed(state, id, change.done()).await
+}
+
+/// The job's view after `change`, which the dashboard is told of.
+async fn changed(state: &AppState, id: i64, change: &str) -> Result<Json<Value>, ApiError> {
+    let view = job_view(state, id).await?;
+    state
+        .events
+        .publish(events::job(id, change, view["state"].as_str()));
+    Ok(Json(view))
 }
 
 pub async fn cancel(
@@ -168,10 +220,7 @@ pub async fn cancel(
     State(state): State<AppState>,
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    let id = body::id("job", &raw)?;
-    state.store.cancel(id).await?;
-    tracing::info!(job = id, "job cancelled");
-    Ok(Json(job_view(&state, id).await?))
+    change_job(&state, &raw, Change::Cancel).await
 }
 
 pub async fn pause(
@@ -179,10 +228,7 @@ pub async fn pause(
     State(state): State<AppState>,
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    let id = body::id("job", &raw)?;
-    state.store.pause(id).await?;
-    tracing::info!(job = id, "job paused");
-    Ok(Json(job_view(&state, id).await?))
+    change_job(&state, &raw, Change::Pause).await
 }
 
 pub async fn resume(
@@ -190,10 +236,7 @@ pub async fn resume(
     State(state): State<AppState>,
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    let id = body::id("job", &raw)?;
-    state.store.resume(id).await?;
-    tracing::info!(job = id, "job resumed");
-    Ok(Json(job_view(&state, id).await?))
+    change_job(&state, &raw, Change::Resume).await
 }
 
 pub async fn retry(
@@ -201,10 +244,7 @@ pub async fn retry(
     State(state): State<AppState>,
     Path(raw): Path<String>,
 ) -> Result<Json<Value>, ApiError> {
-    let id = body::id("job", &raw)?;
-    state.store.retry(id).await?;
-    tracing::info!(job = id, "job queued again");
-    Ok(Json(job_view(&state, id).await?))
+    change_job(&state, &raw, Change::Retry).await
 }
 
 #[derive(Debug, Deserialize)]
@@ -231,6 +271,9 @@ pub async fn requeue(
     let queued = state.store.requeue(id, &frames, now()).await?;
     tracing::info!(job = id, frames = ?frames, tasks = queued, "frames queued again");
     let record = state.store.job(id).await.unwrap_or(record);
+    state
+        .events
+        .publish(events::job(id, "requeued", Some(&record.state)));
     let live = live(&state, &record).await?;
     let warning = requeue_warning(&record, &live.workers);
     Ok(Json(json!({
@@ -267,6 +310,7 @@ pub async fn delete(
     state.assembler.forget(id);
     state.objects.delete_prefix(&keys::job(id)).await?;
     tracing::info!(job = id, "job deleted");
+    state.events.publish(events::job(id, "deleted", None));
     Ok(StatusCode::NO_CONTENT)
 }
 

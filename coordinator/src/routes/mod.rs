@@ -63,6 +63,7 @@ pub fn router(state: AppState) -> Router {
                 .get(session::show)
                 .delete(session::sign_out),
         )
+        .route("/v1/events", get(crate::events::stream::events))
         .route("/", get(page))
         .route("/assets/{hash}/{*file}", get(asset))
         .fallback(fallback)

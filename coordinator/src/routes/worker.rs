@@ -17,6 +17,7 @@ use super::body;
 use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::ApiError;
+use crate::events;
 use crate::formats;
 use crate::state::{AppState, now};
 use crate::store::{
@@ -147,12 +148,23 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             // shown as the drained, exited worker).
             state.forget_seen(worker.name);
             state.metrics.asked(worker.name, worker.build, t);
+            state.events.publish(events::worker(worker.name, "drained"));
             tracing::info!(worker = %worker.name, "worker drained: told to exit");
             return Ok(Some(Json(json!({ "drain": true })).into_response()));
         }
     };
     let format = state.formats.get(&*state.store, l.job).await?;
     state.metrics.leased(worker.name, worker.build, t);
+    let at = events::TileAt {
+        job: l.job,
+        frame: l.frame,
+        task: l.task,
+        epoch: l.epoch,
+        rect: l.rect,
+    };
+    state
+        .events
+        .publish(events::tile(&at, "rendering", worker.name, None));
     tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, "leased");
     Ok(Some(
         Json(json!({
@@ -204,8 +216,13 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
+    let at = tile_at(&state, task, request.epoch).await?;
     state.store.release(task, request.epoch, now()).await?;
     tracing::info!(task, "task given back");
+    state.events.publish_all([
+        events::tile(&at, "pending", "", None),
+        events::log(&at, "", "released", None),
+    ]);
     Ok(Json(json!({})))
 }
 
@@ -232,12 +249,27 @@ pub async fn fail(
     let request: FailRequest = body::json(&headers, raw_body, SMALL).await?;
     let message: String = request.message.chars().take(4000).collect();
     let log = request.log.as_deref().map(capped_log);
+    let at = tile_at(&state, task, request.epoch).await?;
     state
         .store
         .fail_with_log(task, request.epoch, &request.worker, (&message, log), now())
         .await?;
     state.metrics.failed(&request.worker, now());
     tracing::warn!(task, worker = %request.worker, "task failed: {message}");
+    // The task goes back to the queue, or it failed for good and with it
+    // its job.
+    let job_state = state.store.job(at.job).await.ok().map(|r| r.state);
+    let failed_for_good = job_state.as_deref() == Some("failed");
+    let tile_state = if failed_for_good { "failed" } else { "pending" };
+    state.events.publish_all([
+        events::tile(&at, tile_state, &request.worker, None),
+        events::log(&at, &request.worker, "failed", Some(&message)),
+    ]);
+    if failed_for_good {
+        state
+            .events
+            .publish(events::job(at.job, "ended", job_state.as_deref()));
+    }
     Ok(Json(json!({})))
 }
 
@@ -281,6 +313,18 @@ impl TileQuery {
             log: self.log.as_deref().map(|l| capped_log(l).to_owned()),
         })
     }
+}
+
+/// Where lease (`task`, `epoch`) renders, for its events.
+async fn tile_at(state: &AppState, task: i64, epoch: i64) -> Result<events::TileAt, ApiError> {
+    let place = state.store.upload_target(task, epoch).await?.place;
+    Ok(events::TileAt {
+        job: place.job,
+        frame: place.frame,
+        task,
+        epoch,
+        rect: place.rect,
+    })
 }
 
 pub async fn upload_tile(

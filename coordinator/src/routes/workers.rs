@@ -84,6 +84,7 @@ pub async fn drain(
     }
     state.store.request_drain(&name, t).await?;
     tracing::info!(worker = %name, "worker asked to drain");
+    state.events.publish(crate::events::worker(&name, "drain"));
     let record = state.store.worker(&name, t).await?.ok_or_else(unknown)?;
     Ok(Json(view(&record, t, lease_seconds)))
 }

@@ -62,6 +62,16 @@ pub use model::{
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use session::Session;
+
+/// What [`Store::mark_written`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Written {
+    /// The frame's generation was marked written (not already, and not
+    /// replaced by a requeue).
+    pub marked: bool,
+    /// Marking it ended the job.
+    pub job_ended: bool,
+}
 pub use sqlite::SqliteStore;
 pub use waiters::Waiters;
 
@@ -257,8 +267,14 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// Records that generation `generation` of a frame's image is stored
     /// (nothing, if a requeue has replaced that generation); the job ends
     /// when no frame is left that can still be done (`done` when all are
-    /// written).
-    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError>;
+    /// written). Says whether this call marked the frame and whether it
+    /// ended the job.
+    async fn mark_written(
+        &self,
+        job: i64,
+        frame: u32,
+        generation: i64,
+    ) -> Result<Written, StoreError>;
     /// Renders `frames` of a job again, in any job state, under a new
     /// generation each: their tasks are queued afresh (live leases fenced,
     /// failures and attempt counts forgotten) and the job runs again (a

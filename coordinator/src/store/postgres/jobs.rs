@@ -8,7 +8,7 @@ use tokio_postgres::Row;
 use super::attempts::CLOSE_CANCELLED;
 use super::{PostgresStore, announce, transaction, u32_of};
 use crate::order::preview_order;
-use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileSplit};
+use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileSplit, Written};
 
 /// Rows a single insert statement carries.
 const CHUNK: usize = 20_000;
@@ -396,7 +396,7 @@ impl PostgresStore {
         job: i64,
         frame: u32,
         generation: i64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<Written, StoreError> {
         transaction!(self, |tx| {
             // The job's row is locked first, so that two replicas writing
             // its last two frames at once cannot both miss the other's.
@@ -407,10 +407,13 @@ impl PostgresStore {
                      WHERE job_id = $1 AND frame = $2 AND generation = $3",
                     &[&job, &i64::from(frame), &generation],
                 )
-                .await?;
-            if marked > 0 && tx.execute(END_JOB, &[&job]).await? > 0 {
+                .await?
+                > 0;
+            let job_ended = marked && tx.execute(END_JOB, &[&job]).await? > 0;
+            if job_ended {
                 super::deliveries::enqueue(&tx, job).await?;
             }
+            Written { marked, job_ended }
         })
     }
 

@@ -47,7 +47,7 @@ use super::{
     Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, EventPage, EventWindow,
     FrameRecord, JobRecord, Leased, NewEvent, NewJob, Page, PendingFrame, SeenWorker, Session,
     Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters, WorkerId,
-    WorkerRecord,
+    WorkerRecord, Written,
 };
 
 const STORE: &str = "postgres";
@@ -439,7 +439,12 @@ impl Store for PostgresStore {
         self.claim_pending_frames(replica, now, own).await
     }
 
-    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError> {
+    async fn mark_written(
+        &self,
+        job: i64,
+        frame: u32,
+        generation: i64,
+    ) -> Result<Written, StoreError> {
         self.mark_written(job, frame, generation).await
     }
 

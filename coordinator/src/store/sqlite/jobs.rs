@@ -7,7 +7,7 @@ use rusqlite::{Connection, OptionalExtension, Params, TransactionBehavior, param
 use super::{SqliteQueue, attempts};
 use crate::order::preview_order;
 use crate::store::{
-    FrameRecord, JobRecord, NewJob, PendingFrame, StoreError, TaskCounts, TileSplit,
+    FrameRecord, JobRecord, NewJob, PendingFrame, StoreError, TaskCounts, TileSplit, Written,
 };
 
 /// Task counts by state from a query of `state, COUNT(*)` rows.
@@ -424,7 +424,7 @@ impl SqliteQueue {
         job: i64,
         frame: u32,
         generation: i64,
-    ) -> Result<(), StoreError> {
+    ) -> Result<Written, StoreError> {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -432,12 +432,13 @@ impl SqliteQueue {
             "UPDATE frames SET written = 1, written_generation = ?3, assembly_expires = NULL
              WHERE job_id = ?1 AND frame = ?2 AND generation = ?3",
             params![job, frame, generation],
-        )?;
-        if marked > 0 && tx.execute(END_JOB, params![job])? > 0 {
+        )? > 0;
+        let job_ended = marked && tx.execute(END_JOB, params![job])? > 0;
+        if job_ended {
             super::deliveries::enqueue(&tx, job)?;
         }
         tx.commit()?;
-        Ok(())
+        Ok(Written { marked, job_ended })
     }
 
     /// Renders frames of a job again, in any state: each frame's tasks are

@@ -29,7 +29,7 @@ use super::{
     Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, EventPage, EventWindow,
     FrameRecord, JobRecord, Leased, NewEvent, NewJob, Page, PendingFrame, SeenWorker, Session,
     Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters, WorkerId,
-    WorkerRecord,
+    WorkerRecord, Written,
 };
 
 const STORE: &str = "sqlite";
@@ -464,7 +464,12 @@ impl Store for SqliteStore {
             .await
     }
 
-    async fn mark_written(&self, job: i64, frame: u32, generation: i64) -> Result<(), StoreError> {
+    async fn mark_written(
+        &self,
+        job: i64,
+        frame: u32,
+        generation: i64,
+    ) -> Result<Written, StoreError> {
         self.run(move |q| q.mark_written(job, frame, generation))
             .await
     }
