@@ -105,7 +105,6 @@ def log(context: BrowserContext) -> Iterator[PageLog]:
     not allow went wrong on the page."""
     page = context.new_page()
     page_log = PageLog(page)
-
     yield page_log
     problems = list(page_log.problems)
     assert not problems, "the page logged problems:\n" + "\n".join(problems)
