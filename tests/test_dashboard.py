@@ -310,11 +310,13 @@ def test_a_coordinator_restart_is_survived(
     log.allow("requestfailed", r"/v1/events")
     log.allow("console", r"ERR_(CONNECTION_REFUSED|INCOMPLETE_CHUNKED).*/v1/events")
     page = signed_in
-    first = farm.submit("--frames", "0", "--name", "before-restart")
     page.goto("/jobs")
-    expect(page.locator(f"tr[data-job='{first}']")).to_be_visible()
     expect(page.locator("#live")).to_have_text("live")
     page.evaluate("window.__noReload = true")
+    # Seen through the stream, so the page's EventSource has an event id
+    # and reconnects with Last-Event-ID: the replay is what catches up.
+    first = farm.submit("--frames", "0", "--name", "before-restart")
+    expect(page.locator(f"tr[data-job='{first}']")).to_be_visible()
 
     farm.coordinator.kill(signal.SIGKILL)
     expect(page.locator("#live")).to_have_text("reconnecting…")

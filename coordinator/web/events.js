@@ -6,6 +6,11 @@
 //   restart, or through another replica). When it gives up (an HTTP error
 //   answer closes the stream for good) we open a new one with a backoff; a
 //   new EventSource has no Last-Event-ID, so the pages are told to resync.
+//   So they are when a stream that never had an event id reconnects (it
+//   starts again at the log's end), and when the first stream opens: a
+//   stream starts at the log's end, so what changed between the page's
+//   snapshot and the stream's start is only caught by a snapshot taken
+//   after it.
 // - A `resync` event (the server could not replay the gap) makes every
 //   page reload its snapshot.
 // - Tile events come in bursts: events are queued and handed to the
@@ -24,7 +29,7 @@ export class Events {
     this.backoff = 1000;
     this.retryTimer = null;
     this.status = "connecting";
-    this.needResync = false;
+    this.needResync = true; // the first stream's open
     this.lastId = null;
     this.checkSession = async () => true;
   }
@@ -44,6 +49,8 @@ export class Events {
 
   start() {
     if (this.source) return;
+    this.needResync = true;
+    this.lastId = null;
     this.open();
   }
 
@@ -82,7 +89,9 @@ export class Events {
     source.addEventListener("error", () => {
       if (this.source !== source) return;
       if (source.readyState === EventSource.CONNECTING) {
-        // The browser reconnects by itself, with Last-Event-ID.
+        // The browser reconnects by itself, with Last-Event-ID, if the
+        // stream ever had one.
+        if (this.lastId === null) this.needResync = true;
         this.setStatus("reconnecting");
         return;
       }
