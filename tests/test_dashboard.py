@@ -211,7 +211,7 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
             const n = svg.querySelectorAll('.tile-done').length;
             const seen = window.__doneCounts;
             if (seen[seen.length - 1] !== n) seen.push(n);
-          }).observe(svg, {subtree: true, attributes: true, attributeFilter: ['class']});
+          }).observe(svg, {subtree: true, childList: true, attributes: true, attributeFilter: ['class']});
         }""")
     farm.start_worker("w1")
     wait_until(
@@ -221,7 +221,7 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     )
     counts = page.evaluate("window.__doneCounts")
     between = [n for n in counts if 0 < n < TILES_A_FRAME]
-    assert len(between) >= 3, f"tiles did not fill in one by one: {counts}"
+    assert len(between) >= TILES_A_FRAME // 2, f"tiles did not fill in: {counts}"
     assert counts == sorted(counts), counts
     assert page.evaluate("window.__noReload") is True
 

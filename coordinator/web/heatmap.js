@@ -101,10 +101,24 @@ export class HeatMap {
     replace(this.status);
     this.generation = answer.generation;
     this.frameState = answer.state;
-    this.tiles = answer.tasks.map(tileFromTask);
+    const tiles = answer.tasks.map(tileFromTask);
+    const layout = (list) => list.map((t) => `${t.task}:${t.rect.join(",")}`).join(";");
+    const same = this.cells && frame === this.shownFrame && answer.generation === this.shownGeneration && layout(tiles) === layout(this.tiles);
+    if (same) {
+      // A snapshot read before a tile event that has been applied since
+      // must not take a finished tile back.
+      tiles.forEach((t, i) => {
+        if (this.tiles[i].state === "done" && t.state !== "done") tiles[i] = this.tiles[i];
+      });
+    }
+    this.shownFrame = frame;
+    this.shownGeneration = answer.generation;
+    this.tiles = tiles;
     const firstRowY = this.tiles.length ? this.tiles[0].rect[1] : 0;
     this.columns = Math.max(1, this.tiles.filter((t) => t.rect[1] === firstRowY).length);
-    this.build();
+    // The same tiles (a refresh): recolour them in place, keeping focus.
+    if (same) this.draw();
+    else this.build();
     if (this.selected !== null) this.refreshDetail();
   }
 
@@ -118,8 +132,10 @@ export class HeatMap {
     let changed = false;
     for (const e of events) {
       if (e.job !== this.job.id || e.frame !== this.frame) continue;
-      const t = this.tiles[e.tile];
-      if (!t || (e.task !== undefined && t.task !== e.task)) {
+      // The tile by its task (every event names it), else by its index.
+      const i = e.task !== undefined ? this.tiles.findIndex((x) => x.task === e.task) : (e.tile ?? -1);
+      const t = this.tiles[i];
+      if (!t) {
         this.refetch(); // a tile we do not know: the frame was requeued, or not loaded yet
         continue;
       }
@@ -134,7 +150,7 @@ export class HeatMap {
       if (e.state === "pending") t.worker = null;
       if (e.state === "failed") t.failures += 1;
       changed = true;
-      if (this.selected === e.tile) this.refreshDetail();
+      if (this.selected === i) this.refreshDetail();
     }
     if (changed) this.draw();
   }

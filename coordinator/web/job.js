@@ -99,9 +99,8 @@ export function mount(root, { params, events, navigate }) {
     // A missed event must not leave the heat map stale: reload it when the
     // frame's state in the summary differs from the tiles shown.
     const shown = (job.frames || []).find((f) => f.frame === heatmap.frame);
-    if (shown && heatmap.frameState && shown.state !== heatmap.frameState && shown.state !== "pending") {
-      heatmap.load(heatmap.frame, { quiet: true });
-    }
+    const stale = shown && ((shown.state === "done" && !heatmap.complete()) || (heatmap.generation !== undefined && shown.generation !== heatmap.generation));
+    if (stale) heatmap.load(heatmap.frame, { quiet: true });
     flipbook.setFrames(job.frames || []);
     if (pinnedFrame !== null) flipbook.showFrame(pinnedFrame);
     renderFrameSelect();
