@@ -23,7 +23,8 @@ import pytest
 import requests
 from axe_playwright_python.sync_playwright import Axe
 from browser import PageLog, launch, sign_in
-from farm import ROOT, Coordinator, Worker, submit, wait_until
+from farm import ROOT, Coordinator, Worker, submit
+from farm import wait_until as wait_for
 from playwright.sync_api import Browser, BrowserContext, Page, expect, sync_playwright
 
 KEYFRAMES = ROOT / "scenes" / "keyframes.json"
@@ -121,6 +122,11 @@ def signed_in(context: BrowserContext, farm: Farm, page: Page) -> Page:
     does), before it has loaded anything."""
     sign_in(context.request, farm.url, farm.coordinator.token("client"))
     return page
+
+
+def wait_until(what: str, ready: Any, timeout: float = 20.0) -> Any:
+    """farm.wait_until, with a timeout in the scale of this file's jobs."""
+    return wait_for(what, ready, timeout=timeout)
 
 
 def time_of_day(hours: float) -> str:
