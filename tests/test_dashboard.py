@@ -231,12 +231,18 @@ def test_a_submitted_job_appears_and_its_tiles_fill_in(
     assert counts == sorted(counts), counts
     assert page.evaluate("window.__noReload") is True
 
-    # A finished tile shows its attempts and render log.
+    # A finished tile shows its attempts and render log, by mouse or keyboard.
     page.locator(".heatmap .tile").first.click()
     detail = page.locator(".tile-detail")
+    expect(detail).to_contain_text("Tile 0 of frame 0")
     expect(detail).to_contain_text("Attempt 1")
-    expect(detail).to_contain_text("done")
-    expect(detail.get_by_text("Render log")).to_be_visible()
+    expect(detail).to_contain_text("done by w1")
+    detail.get_by_text("Render log").click()
+    expect(detail.locator("pre.log")).to_contain_text("frame 0")
+    page.locator(".heatmap .tile").first.focus()
+    page.keyboard.press("ArrowRight")
+    page.keyboard.press("Enter")
+    expect(detail).to_contain_text("Tile 1 of frame 0")
 
     # The flipbook shows finished frames: both once the job is done.
     wait_until("the job to finish", lambda: farm.job(job)["state"] == "done", 60)
@@ -424,3 +430,17 @@ def test_jobs_are_filtered_and_paged(farm: Farm, signed_in: Page) -> None:
     page.reload()  # the filters live in the URL
     expect(page.get_by_label("Name", exact=True)).to_have_value("ALPHA-2")
     expect(rows).to_have_count(3)
+
+
+def test_a_worker_is_drained_from_the_page(farm: Farm, signed_in: Page) -> None:
+    page = signed_in
+    worker = farm.start_worker("w1")
+    page.goto("/workers")
+    row = page.locator("tr[data-worker='w1']")
+    expect(row).to_contain_text("idle")
+    row.get_by_role("button", name="Drain w1").click()
+    assert worker.proc is not None
+    worker.proc.wait(timeout=20)  # it heard the drain and exited
+    expect(row).to_contain_text("offline")
+    expect(row).to_contain_text("drained")
+    expect(row.get_by_role("button", name="Drain w1")).to_have_count(0)
