@@ -165,6 +165,11 @@ struct Serve {
     #[arg(long, value_name = "N", default_value_t = 256,
           value_parser = clap::value_parser!(u64).range(1..=100_000))]
     max_event_streams: u64,
+    /// How long dashboard events are kept for a page that reconnects to
+    /// replay, seconds (at most 50,000 events are kept); a page away for
+    /// longer reloads instead.
+    #[arg(long, value_name = "SECONDS", default_value_t = 3600.0)]
+    events_keep_seconds: f64,
 }
 
 /// Job-end notifications (coordinator/API.md, "Notifications").
@@ -277,6 +282,10 @@ impl Serve {
                 web_dir: self.web_dir,
                 secure_cookies,
                 max_event_streams: self.max_event_streams as usize,
+                event_window: dusk_coordinator::store::EventWindow {
+                    seconds: self.events_keep_seconds.max(1.0),
+                    ..Default::default()
+                },
             },
         })
     }

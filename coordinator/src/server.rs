@@ -189,16 +189,21 @@ pub async fn run(config: Config) -> Result<(), StartError> {
     tokio::spawn(sweep(state.clone()));
     tokio::spawn(crate::notify::run(state.clone()));
     tokio::spawn(crate::events::hub::run(state.clone()));
+    let events = state.clone();
+    let stopping = async move {
+        shutdown_signal().await;
+        events.events.close();
+    };
     let app = router(state);
     match tls {
         None => axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown_signal())
+            .with_graceful_shutdown(stopping)
             .await
             .map_err(StartError::Serve)?,
         Some(tls) => {
             let listener = tls::TlsListener::new(listener, tls).map_err(StartError::Serve)?;
             axum::serve(listener, app)
-                .with_graceful_shutdown(shutdown_signal())
+                .with_graceful_shutdown(stopping)
                 .await
                 .map_err(StartError::Serve)?;
         }
@@ -211,7 +216,7 @@ pub async fn run(config: Config) -> Result<(), StartError> {
 const FINISH_EVERY: u32 = 5;
 
 /// How often the sweep prunes the event log and expired sessions.
-const PRUNE_EVERY: u32 = 60;
+const PRUNE_EVERY: u32 = 10;
 
 /// Every second, returns expired leases to the queue (so status and
 /// metrics are current even when no worker asks for work); every few
@@ -234,7 +239,7 @@ async fn sweep(state: AppState) {
         if round % PRUNE_EVERY == 0
             && let Err(e) = state
                 .store
-                .prune_live(crate::store::EventWindow::default(), now())
+                .prune_live(state.settings.event_window, now())
                 .await
         {
             tracing::warn!("pruning dashboard events and sessions: {e}");

@@ -14,7 +14,7 @@ use crate::formats::FormatCache;
 use crate::metrics::Metrics;
 use crate::notify::NotifySettings;
 use crate::objects::Objects;
-use crate::store::{Store, StoreError, WorkerId};
+use crate::store::{EventWindow, Store, StoreError, WorkerId};
 use crate::submit::JobLimits;
 use crate::web::WebFiles;
 
@@ -53,6 +53,8 @@ pub struct Settings {
     pub secure_cookies: bool,
     /// Event streams this replica serves at once (`--max-event-streams`).
     pub max_event_streams: usize,
+    /// How much of the event log is kept for replays.
+    pub event_window: EventWindow,
 }
 
 impl Default for Settings {
@@ -66,6 +68,7 @@ impl Default for Settings {
             web_dir: None,
             secure_cookies: false,
             max_event_streams: 256,
+            event_window: EventWindow::default(),
         }
     }
 }

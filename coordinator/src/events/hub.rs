@@ -45,6 +45,9 @@ pub struct Hub {
     live: broadcast::Sender<Arc<Event>>,
     streams: Arc<Semaphore>,
     max_streams: usize,
+    /// Set when the replica shuts down: streams end, so that a graceful
+    /// shutdown does not wait on them.
+    closing: tokio::sync::watch::Sender<bool>,
 }
 
 impl Hub {
@@ -59,6 +62,7 @@ impl Hub {
             live,
             streams: Arc::new(Semaphore::new(max_streams)),
             max_streams,
+            closing: tokio::sync::watch::channel(false).0,
         }
     }
 
@@ -84,6 +88,19 @@ impl Hub {
     /// A place for one more stream, if the cap allows.
     pub fn stream_permit(&self) -> Option<OwnedSemaphorePermit> {
         self.streams.clone().try_acquire_owned().ok()
+    }
+
+    /// Ends every stream (the replica is shutting down).
+    pub fn close(&self) {
+        self.closing.send_replace(true);
+    }
+
+    /// Resolves when the replica shuts down.
+    pub fn closing(&self) -> impl std::future::Future<Output = ()> + Send + 'static {
+        let mut closing = self.closing.subscribe();
+        async move {
+            let _ = closing.wait_for(|closed| *closed).await;
+        }
     }
 
     /// The cap on streams.

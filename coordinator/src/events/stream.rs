@@ -6,6 +6,8 @@
 //! again whenever it fell behind it. When the gap is older than the log's
 //! window, it sends `resync` and goes on from the end. Keep-alive comments
 //! go out every [`KEEP_ALIVE`], well inside any proxy's idle timeout.
+//! Streams end when the replica shuts down, so a graceful shutdown is not
+//! held up by open pages (which reconnect to another replica).
 //! Responses are never compressed (nothing in the stack compresses).
 
 use std::convert::Infallible;
@@ -23,8 +25,10 @@ use crate::error::ApiError;
 use crate::state::AppState;
 use crate::store::{Event, StoreError};
 
-/// How often an idle stream sends a comment.
-pub const KEEP_ALIVE: Duration = Duration::from_secs(15);
+/// How often an idle stream sends a comment: inside any proxy's idle
+/// timeout, and how soon a stream whose client went away is noticed (and
+/// its place under the cap freed).
+pub const KEEP_ALIVE: Duration = Duration::from_secs(5);
 /// What a browser waits before reconnecting.
 const RETRY: Duration = Duration::from_secs(2);
 /// Events a stream reads from the store at once when replaying.
@@ -98,6 +102,8 @@ async fn follow(
         return;
     }
     let mut last = start;
+    let closing = state.events.closing();
+    tokio::pin!(closing);
     let result = async {
         replay(&state, &mut last, &tx).await?;
         loop {
@@ -114,6 +120,7 @@ async fn follow(
                     Err(broadcast::error::RecvError::Closed) => return Ok(()),
                 },
                 () = tx.closed() => return Err(Stop::Gone),
+                () = &mut closing => return Ok(()),
             }
         }
     }
