@@ -223,6 +223,7 @@ def test_a_job_streams_its_tiles_frames_and_end_and_replays_after_an_id(
         )
     finally:
         worker.kill(signal.SIGTERM)
+    assert "@" in coordinator.job(job)["submitted_by"], "the client says who"
     events = [e for e in stream.events if e.data.get("job", job) == job]
     ids = [e.id for e in stream.events]
     assert ids == sorted(ids) and len(set(ids)) == len(ids), ids

@@ -90,9 +90,46 @@ def test_submit_a_dict_without_meshes_sends_only_what_is_set(
     client.submit(scene, frames=[0, 4, 8])
     assert len(mock.calls) == 1
     body = posted(mock.calls[0])
-    assert set(body) == {"scene", "assets", "frames", "priority", "client_token"}
+    assert set(body) == {
+        "scene",
+        "assets",
+        "frames",
+        "priority",
+        "client_token",
+        "submitted_by",
+    }
     assert body["assets"] == {}
     assert body["frames"] == "0,4,8"
+    assert body["submitted_by"] == dusk.client.default_submitter()
+    assert "@" in body["submitted_by"]
+
+
+def test_the_submitter_is_named_or_left_out(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(3))
+    scene = {"root": {}}
+    client.submit(scene, submitted_by="ann@studio")
+    client.submit(scene, submitted_by="")
+    assert posted(mock.calls[0])["submitted_by"] == "ann@studio"
+    assert "submitted_by" not in posted(mock.calls[1])
+
+
+def test_a_coordinator_older_than_submitters_gets_the_job_without_one(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    old = {
+        "error": {
+            "code": "bad_request",
+            "message": "body: unknown field `submitted_by`, expected one of `scene`",
+        }
+    }
+    mock.post(f"{URL}/v1/jobs", status=400, json=old)
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(3))
+    job = client.submit({"root": {}})
+    assert job.id == 3
+    assert "submitted_by" in posted(mock.calls[0])
+    assert "submitted_by" not in posted(mock.calls[1])
 
 
 def test_a_size_of_another_shape_is_noted(

@@ -374,6 +374,12 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "be on loopback or on the coordinator's --notify-allow list",
     )
     parser.add_argument(
+        "--submitted-by",
+        metavar="NAME",
+        help="who the dashboard shows as the submitter [default: user@host]; "
+        "'' for none",
+    )
+    parser.add_argument(
         "--client-token",
         metavar="TOKEN",
         help="idempotency key: submitting again with the same token returns "
@@ -522,6 +528,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         time=args.time,
         format=args.format,
         notify=args.notify,
+        submitted_by=args.submitted_by,
     )
     # The id first, so that it is known even if waiting fails; everything
     # after goes to stderr and the id stays the last line of stdout.

@@ -12,7 +12,9 @@ from __future__ import annotations
 import logging
 import math
 import os
+import getpass
 import secrets
+import socket
 import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -161,6 +163,7 @@ class Client:
         time: Hours | None = None,
         format: Format | None = None,
         notify: str | None = None,
+        submitted_by: str | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -203,6 +206,10 @@ class Client:
         the job is done, failed or cancelled (see :func:`verify_signature`);
         ``""`` sends none even when the farm has a default. The host must
         be on loopback or on the coordinator's ``--notify-allow`` list.
+
+        ``submitted_by`` is who the farm's dashboard shows as the job's
+        submitter: ``user@host`` of this process by default; ``""`` for
+        none. It is a label for people, not an identity.
         """
         check_format(format)
         if times is not None and time is not None:
@@ -269,12 +276,11 @@ class Client:
             requires=requires,
             format=format,
             notify=notify,
+            submitted_by=default_submitter() if submitted_by is None else submitted_by,
         )
         # 201 for a new job; 200 when a retry's token matched the first try's.
         try:
-            data = self.http.json(
-                "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
-            )
+            data = self._post_job(body)
         except DuskError as err:
             if note is None or err.code not in ("too_large", "bad_frames"):
                 raise
@@ -282,6 +288,22 @@ class Client:
             raise DuskError(err.status, err.code, f"{err.message} ({note})") from err
         status = JobStatus.from_json(data)
         return Job(self, status.id, status)
+
+    def _post_job(self, body: dict[str, Any]) -> Any:
+        """POSTs a job; again without ``submitted_by`` to a coordinator
+        older than it (which refuses fields it does not know)."""
+        try:
+            return self.http.json(
+                "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
+            )
+        except DuskError as err:
+            older = err.code == "bad_request" and "submitted_by" in err.message
+            if not older or "submitted_by" not in body:
+                raise
+            body = {k: v for k, v in body.items() if k != "submitted_by"}
+            return self.http.json(
+                "POST", "/v1/jobs", json=body, expect=(200, 201), retry=True
+            )
 
     def job(self, job_id: int) -> Job:
         """A handle on an existing job, fetched now (a DuskError if there is none)."""
@@ -627,6 +649,15 @@ def _scene_json(scene: Scene) -> dict[str, Any]:
         raise DuskError(None, "bad_scene", f"scene: {err}") from err
 
 
+def default_submitter() -> str:
+    """``user@host`` of this process, as far as the system says."""
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):
+        user = "unknown"
+    return f"{user}@{socket.gethostname() or 'localhost'}"
+
+
 def job_body(
     scene: Mapping[str, Any],
     *,
@@ -643,6 +674,7 @@ def job_body(
     requires: Sequence[str] | None = None,
     format: Format | None = None,
     notify: str | None = None,
+    submitted_by: str | None = None,
 ) -> dict[str, Any]:
     """The ``POST /v1/jobs`` body; optional fields are left out when unset.
 
@@ -680,6 +712,8 @@ def job_body(
         if not isinstance(notify, str):
             raise TypeError("notify must be a URL string")
         body["notify"] = notify
+    if submitted_by:
+        body["submitted_by"] = submitted_by
     return body
 
 

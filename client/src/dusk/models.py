@@ -111,6 +111,8 @@ class JobStatus:
     format: str = "png"
     """The output format: ``png``, ``png16`` or ``exr`` (``png`` from
     coordinators older than formats)."""
+    submitted_by: str | None = None
+    """Who submitted it, as the submission said (``user@host``)."""
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -146,6 +148,7 @@ class JobStatus:
                 tiles_per_second=_opt_float(data.get("tiles_per_second")),
                 eta_seconds=_opt_float(data.get("eta_seconds")),
                 format=str(data.get("format", "png")),
+                submitted_by=data.get("submitted_by"),
                 frames=(
                     None
                     if frames is None
