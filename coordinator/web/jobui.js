@@ -154,6 +154,7 @@ export function actions(job, onDone) {
 /** The job's duration: the API's duration_seconds, else from its times. */
 export function jobDuration(job) {
   if (Number.isFinite(job.duration_seconds)) return job.duration_seconds;
+  if ("started" in job && !job.started) return null; // not leased from yet
   const start = job.started ?? job.created;
   if (!start) return null;
   const end = job.ended ?? (["done", "failed", "cancelled"].includes(job.state) ? null : Date.now() / 1000);
