@@ -444,3 +444,31 @@ def test_a_worker_is_drained_from_the_page(farm: Farm, signed_in: Page) -> None:
     expect(row).to_contain_text("offline")
     expect(row).to_contain_text("drained")
     expect(row.get_by_role("button", name="Drain w1")).to_have_count(0)
+
+
+def test_requeue_and_delete_ask_first(farm: Farm, signed_in: Page) -> None:
+    page = signed_in
+    farm.start_worker("w1")
+    job = farm.submit("--frames", "0,10", "--name", "second-thoughts", "--wait")
+    page.goto("/jobs")
+    actions = page.get_by_role("group", name=f"Actions for job {job} (second-thoughts)")
+
+    actions.get_by_role("button", name="Requeue").click()
+    dialog = page.get_by_role("dialog")
+    dialog.get_by_label("Frames").fill("10")
+    dialog.get_by_role("button", name="Requeue").click()
+    expect(dialog).to_have_count(0)
+    wait_until(
+        "frame 10 requeued",
+        lambda: {f["frame"]: f["generation"] for f in farm.job(job)["frames"]}
+        == {0: 0, 10: 1},
+    )
+
+    actions.get_by_role("button", name="Delete").click()
+    page.get_by_role("dialog").get_by_role("button", name="Cancel").click()
+    expect(page.get_by_role("dialog")).to_have_count(0)
+    assert farm.api("GET", f"/v1/jobs/{job}").status_code == 200
+    actions.get_by_role("button", name="Delete").click()
+    page.get_by_role("dialog").get_by_role("button", name="Delete").click()
+    expect(page.locator(f"tr[data-job='{job}']")).to_have_count(0)
+    assert farm.api("GET", f"/v1/jobs/{job}").status_code == 404
