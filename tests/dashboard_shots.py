@@ -70,7 +70,7 @@ def shoot(coordinator: Coordinator, out: Path) -> None:
     # A larger job at work while the pages are taken, and one waiting.
     busy = job(
         str(SCENES / "keyframes.json"),
-        *("--frames", "0-19x2", "--size", "320x240", "--tile", "80", "--aa", "4"),
+        *("--frames", "0-19", "--size", "384x288", "--tile", "96", "--aa", "8"),
         *("--name", "keyframes final", "--priority", "5"),
     )
     waiting = job(str(SCENES / "glossy.json"), "--size", "256x192", "--name", "glossy")
@@ -98,7 +98,7 @@ def shoot(coordinator: Coordinator, out: Path) -> None:
             page.screenshot(path=str(out / f"signin-{scheme}.png"))
             sign_in(context.request, coordinator.url, coordinator.token("client"))
 
-            take(page, "/", ".recent img", out / f"overview-{scheme}.png")
+            take(page, "/", ".cards .card", out / f"overview-{scheme}.png")
             take(page, "/jobs", f"tr[data-job='{busy}']", out / f"jobs-{scheme}.png")
             take(
                 page,

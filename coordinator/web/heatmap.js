@@ -176,7 +176,7 @@ export class HeatMap {
       const [x, y, tw, th] = t.rect;
       const g = h("g", { class: "tile", role: "button", tabindex: i === this.focusIndex ? 0 : -1, dataset: { tile: i } });
       const rect = h("rect", { x, y, width: tw, height: th });
-      const label = h("text", { x: x + tw / 2, y: y + th / 2, "text-anchor": "middle", "dominant-baseline": "central", style: `font-size: ${Math.max(6, Math.min(tw, th) / 6)}px` });
+      const label = h("text", { x: x + tw / 2, y: y + th / 2, "text-anchor": "middle", "dominant-baseline": "central" });
       const tip = h("title");
       g.append(rect, label, tip);
       g.addEventListener("click", () => this.choose(i));
@@ -212,6 +212,10 @@ export class HeatMap {
       }
       rect.style.fill = fill || "";
       label.textContent = text;
+      // As large as fits the tile: a fifth of its height, or its width
+      // across the worker's name (about 0.6 em a character).
+      const [, , tw, th] = t.rect;
+      label.style.fontSize = `${Math.max(4, Math.min(th / 5, tw / (0.62 * Math.max(4, text.length + 2))))}px`;
       const desc = this.describe(t);
       tip.textContent = desc;
       g.setAttribute("aria-label", desc);
