@@ -245,7 +245,17 @@ export class Flipbook {
       h("span", { class: "caption-time", title: "time of day" }, timeOfDay(f.time)),
       h("span", { class: "caption-count" }, `${this.index + 1} of ${n} finished`),
     );
-    for (const li of this.strip.children) li.classList.toggle("current", Number(li.dataset.frame) === f.frame);
+    for (const li of this.strip.children) {
+      const current = Number(li.dataset.frame) === f.frame;
+      li.classList.toggle("current", current);
+      // Keep the current frame in sight in the strip (sideways only).
+      if (current) {
+        const left = li.offsetLeft; // .strip is positioned: its offsetParent
+        if (left < this.strip.scrollLeft || left + li.offsetWidth > this.strip.scrollLeft + this.strip.clientWidth) {
+          this.strip.scrollLeft = left - (this.strip.clientWidth - li.offsetWidth) / 2;
+        }
+      }
+    }
   }
 
   /** Adds the strip's new frames in place (kept items keep their images). */

@@ -127,8 +127,12 @@ export function mount(root, { params, events, navigate }) {
         fact("Submitted by", job.submitted_by || "–"),
         fact("Submitted", dateTime(job.created)),
         fact("Duration", duration(jobDuration(job))),
-        fact("Build", job.build || "not leased yet"),
-        job.requires && job.requires.length ? fact("Requires", job.requires.join(", ")) : null,
+      ),
+      h(
+        "p",
+        { class: "help build-line" },
+        job.build ? `Rendered by ${job.build}` : "No worker has leased from it yet",
+        job.requires && job.requires.length ? ` · requires ${job.requires.join(", ")}` : "",
       ),
       actions(job, (updated, action) => {
         if (action === "delete") navigate("/jobs");
