@@ -8,7 +8,7 @@
 //! ```sh
 //! cargo bench -p dusk-coordinator --bench load -- [--workers 32] [--tasks 4000]
 //!     [--database postgres://USER@HOST:PORT/DB] [--objects s3://BUCKET[/PREFIX]]
-//!     [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--json]
+//!     [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]
 //! ```
 //!
 //! The coordinator is served in-process: each replica is
@@ -39,6 +39,9 @@
 //!   unless `--objects` says otherwise); simulated worker `w` talks to
 //!   replica `w mod N`. Needs `--database postgres://…`.
 //!
+//! - Each replica writes and follows the dashboard's event log as a served
+//!   one does (`events::hub::run`); `--no-events` leaves that out, to
+//!   measure what the events cost.
 //! - `--watch NAME=PID`: also count the CPU time of that process and its
 //!   children (PostgreSQL's postmaster, the S3 server), beside the
 //!   coordinator's and the simulated workers' own (which run on a tokio
@@ -71,13 +74,15 @@ struct Options {
     pg_set: Vec<String>,
     /// Other processes whose CPU time to count: `NAME=PID`.
     watch: Vec<(String, u32)>,
+    /// Run no event writer or reader (their cost, by difference).
+    no_events: bool,
     json: bool,
 }
 
 fn usage(message: &str) -> ! {
     eprintln!(
         "load: {message}\nusage: load [--workers N] [--tasks N] [--database URL] [--objects URL] \
-         [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--json]"
+         [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]"
     );
     std::process::exit(2);
 }
@@ -92,6 +97,7 @@ impl Options {
             replicas: 1,
             pg_set: Vec::new(),
             watch: Vec::new(),
+            no_events: false,
             json: false,
         };
         let mut args = std::env::args().skip(1);
@@ -124,6 +130,7 @@ impl Options {
                         }));
                 }
                 "--json" => o.json = true,
+                "--no-events" => o.no_events = true,
                 // What cargo bench passes to every bench.
                 "--bench" => {}
                 other => usage(&format!("unknown argument {other:?}")),
@@ -296,12 +303,16 @@ struct Replica {
     url: String,
     stop: tokio::sync::oneshot::Sender<()>,
     serving: tokio::task::JoinHandle<()>,
+    /// The event log's writer and reader, unless `--no-events`.
+    events: Option<tokio::task::JoinHandle<()>>,
 }
 
-async fn start(configs: &[Config]) -> Vec<Replica> {
+async fn start(configs: &[Config], events: bool) -> Vec<Replica> {
     let mut replicas = Vec::new();
     for config in configs {
         let state = open(config).await.unwrap();
+        let events =
+            events.then(|| tokio::spawn(dusk_coordinator::events::hub::run(state.clone())));
         let listener = tokio::net::TcpListener::bind(config.listen).await.unwrap();
         let url = format!("http://{}", listener.local_addr().unwrap());
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
@@ -319,6 +330,7 @@ async fn start(configs: &[Config]) -> Vec<Replica> {
             url,
             stop,
             serving,
+            events,
         });
     }
     replicas
@@ -328,6 +340,9 @@ async fn start(configs: &[Config]) -> Vec<Replica> {
 async fn stop(replicas: Vec<Replica>) {
     for r in replicas {
         let _ = r.stop.send(());
+        if let Some(events) = &r.events {
+            events.abort();
+        }
         let serving = r.serving;
         if tokio::time::timeout(Duration::from_secs(10), serving)
             .await
@@ -514,7 +529,7 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         .collect();
 
     // Submit, then close and open again, so the count starts here.
-    let replicas = start(&configs).await;
+    let replicas = start(&configs, !o.no_events).await;
     let read = |f: &str| {
         std::fs::read_to_string(base.join(f))
             .unwrap()
@@ -551,7 +566,7 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         Some(f) => Some(f.stats().await),
         None => None,
     };
-    let replicas = start(&configs).await;
+    let replicas = start(&configs, !o.no_events).await;
     let urls: Vec<String> = replicas.iter().map(|r| r.url.clone()).collect();
 
     let tile = dusk_renderer::film::encode_png(16, 16, &[40; 16 * 16 * 3]).unwrap();

@@ -110,6 +110,7 @@ if [[ $shared -eq 0 ]]; then
     urls=("http://$address")
     coordinator_pids=("${pids[0]}")
     echo "farm: coordinator at http://$address (data in $data, logs in $data/logs)" >&2
+    echo "farm: dashboard at http://$address/ (sign in with the client token in $data/client.token)" >&2
 else
     # The services print KEY=VALUE lines once both are up, then serve
     # until SIGTERM.

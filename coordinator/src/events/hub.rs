@@ -109,7 +109,8 @@ impl Hub {
     }
 }
 
-/// Runs the writer and the reader of `state`'s hub until the process ends.
+/// Runs the writer and the reader of `state`'s hub until the process ends
+/// (or this future is dropped).
 pub async fn run(state: AppState) {
     let pending = state
         .events
@@ -117,10 +118,12 @@ pub async fn run(state: AppState) {
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .take();
-    if let Some(pending) = pending {
-        tokio::spawn(write(state.clone(), pending));
-    }
-    read(state).await;
+    let writer = async {
+        if let Some(pending) = pending {
+            write(state.clone(), pending).await;
+        }
+    };
+    tokio::join!(writer, read(state.clone()));
 }
 
 /// Appends queued events to the log in batches.
