@@ -98,7 +98,7 @@ def shoot(coordinator: Coordinator, out: Path) -> None:
             page.screenshot(path=str(out / f"signin-{scheme}.png"))
             sign_in(context.request, coordinator.url, coordinator.token("client"))
 
-            take(page, "/", ".cards .card", out / f"overview-{scheme}.png")
+            take(page, "/", ".recent img", out / f"overview-{scheme}.png", full=True)
             take(page, "/jobs", f"tr[data-job='{busy}']", out / f"jobs-{scheme}.png")
             take(
                 page,

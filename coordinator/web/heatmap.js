@@ -87,18 +87,19 @@ export class HeatMap {
       replace(this.detail, h("p", { class: "help" }, "Choose a tile (click, or arrow keys and Enter) to see its attempts and logs."));
     }
     this.frame = frame;
-    replace(this.title, `Tiles of frame ${frame}`);
     if (!quiet) replace(this.status, loading("Loading tiles…"));
     let answer;
     try {
       answer = await api(`/v1/jobs/${this.job.id}/frames/${frame}/attempts`);
     } catch (e) {
       if (token !== this.loadToken) return;
+      replace(this.title, `Tiles of frame ${frame}`);
       replace(this.status, errorBox(e, `The tiles of frame ${frame} could not be loaded`));
       return;
     }
     if (token !== this.loadToken) return;
     replace(this.status);
+    replace(this.title, `Tiles of frame ${frame}`);
     this.generation = answer.generation;
     this.frameState = answer.state;
     const tiles = answer.tasks.map(tileFromTask);
@@ -212,10 +213,10 @@ export class HeatMap {
       }
       rect.style.fill = fill || "";
       label.textContent = text;
-      // As large as fits the tile: a fifth of its height, or its width
+      // As large as fits the tile: a seventh of its height, or its width
       // across the worker's name (about 0.6 em a character).
       const [, , tw, th] = t.rect;
-      label.style.fontSize = `${Math.max(4, Math.min(th / 5, tw / (0.62 * Math.max(4, text.length + 2))))}px`;
+      label.style.fontSize = `${Math.max(4, Math.min(th / 7, tw / (0.62 * Math.max(4, text.length + 3))))}px`;
       const desc = this.describe(t);
       tip.textContent = desc;
       g.setAttribute("aria-label", desc);

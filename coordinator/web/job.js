@@ -337,8 +337,11 @@ export function mount(root, { params, events, navigate }) {
     if (!mine) return;
     if (heatmap) {
       const want = heatFrame();
-      if (want !== heatmap.frame) heatmap.load(want);
-      else heatmap.apply(tiles);
+      if (want !== heatmap.frame) {
+        // Following the render to another frame: swap the tiles quietly.
+        heatmap.load(want, { quiet: true });
+        frameSelect.value = String(want);
+      } else heatmap.apply(tiles);
     }
     refreshJob();
   });
