@@ -12,6 +12,7 @@ one rather than in a single burst.
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import time
@@ -78,7 +79,10 @@ def browser() -> Iterator[Browser]:
         try:
             b = launch(p)
         except FileNotFoundError as e:
-            pytest.fail(str(e), pytrace=False)
+            # As for the other services (conftest.py): make test requires it.
+            if os.environ.get("DUSK_REQUIRE_SERVICES") == "1":
+                pytest.fail(f"{e} (DUSK_REQUIRE_SERVICES=1)", pytrace=False)
+            pytest.skip(str(e))
         yield b
         b.close()
 
