@@ -239,8 +239,7 @@ def test_a_job_streams_its_tiles_frames_and_end_and_replays_after_an_id(
     assert all(len(d["rect"]) == 4 for d in done)
     frames = sorted(e.data["frame"] for e in events if e.kind == "frame")
     assert frames == [0, 1]
-    logs = [e for e in events if e.kind == "log"]
-    assert len(logs) == 8 and all(e.data["outcome"] == "done" for e in logs)
+    assert not [e for e in events if e.kind == "log"], "done tiles say so themselves"
     ended = [e for e in events if e.kind == "job" and e.data["change"] == "ended"]
     assert [e.data["state"] for e in ended] == ["done"]
     assert any(
@@ -336,6 +335,7 @@ def test_streams_are_capped_and_a_closed_one_frees_its_place(tmp_path: Path) -> 
         assert "--max-event-streams" in refused.json()["error"]["message"]
         # Ordinary requests are not capped by streams.
         assert c.get("/v1/jobs").status_code == 200
+        assert "dusk_event_streams 1\n" in c.get("/metrics").text
         one.close()
 
         def reopened() -> bool:

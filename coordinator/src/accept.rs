@@ -120,10 +120,13 @@ pub async fn accept_tile(
         epoch,
         rect: place.rect,
     };
-    s.events.publish_all([
-        events::tile(&at, "done", &accepted.worker, Some(TileCost::of(report))),
-        events::log(&at, &accepted.worker, "done", None),
-    ]);
+    // A `done` tile event also says its attempt ended: no `log` event.
+    s.events.publish(events::tile(
+        &at,
+        "done",
+        &accepted.worker,
+        Some(TileCost::of(report)),
+    ));
     let complete = accepted.accepted.frame_complete;
     let canvas = s.assembler.place(
         (place.job, place.frame),

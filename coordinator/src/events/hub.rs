@@ -10,7 +10,7 @@
 //! on believing a state it missed.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast, mpsc};
@@ -42,6 +42,8 @@ pub struct Hub {
     pending: std::sync::Mutex<Option<mpsc::Receiver<NewEvent>>>,
     /// Events were dropped since the last write: publish a `resync`.
     dropped: AtomicBool,
+    /// Events dropped since the replica started.
+    dropped_total: AtomicU64,
     live: broadcast::Sender<Arc<Event>>,
     streams: Arc<Semaphore>,
     max_streams: usize,
@@ -59,6 +61,7 @@ impl Hub {
             queue,
             pending: std::sync::Mutex::new(Some(pending)),
             dropped: AtomicBool::new(false),
+            dropped_total: AtomicU64::new(0),
             live,
             streams: Arc::new(Semaphore::new(max_streams)),
             max_streams,
@@ -70,6 +73,7 @@ impl Hub {
     pub fn publish(&self, event: NewEvent) {
         if self.queue.try_send(event).is_err() {
             self.dropped.store(true, Ordering::Relaxed);
+            self.dropped_total.fetch_add(1, Ordering::Relaxed);
         }
     }
 
@@ -101,6 +105,19 @@ impl Hub {
         async move {
             let _ = closing.wait_for(|closed| *closed).await;
         }
+    }
+
+    /// This hub's Prometheus lines: streams open, events dropped.
+    pub fn metrics(&self) -> String {
+        let open = self.max_streams - self.streams.available_permits();
+        format!(
+            "# HELP dusk_event_streams Dashboard event streams this replica serves now.\n\
+             # TYPE dusk_event_streams gauge\ndusk_event_streams {open}\n\
+             # HELP dusk_events_dropped_total Dashboard events this replica dropped \
+             (queue full or the store refusing writes; pages were told to resync).\n\
+             # TYPE dusk_events_dropped_total counter\ndusk_events_dropped_total {}\n",
+            self.dropped_total.load(Ordering::Relaxed)
+        )
     }
 
     /// The cap on streams.
@@ -142,6 +159,10 @@ async fn write(state: AppState, mut pending: mpsc::Receiver<NewEvent>) {
         }
         if !append(&state, &batch).await {
             state.events.dropped.store(true, Ordering::Relaxed);
+            state
+                .events
+                .dropped_total
+                .fetch_add(batch.len() as u64, Ordering::Relaxed);
         }
     }
 }

@@ -34,7 +34,8 @@ pub enum Kind {
     Frame,
     /// A worker appeared, was asked to drain, or drained.
     Worker,
-    /// A task attempt ended (its log is the attempts route's).
+    /// A task attempt ended other than `done` (a `done` tile event says
+    /// that one); its log is the attempts route's.
     Log,
     /// The page must reload what it shows.
     Resync,

@@ -379,6 +379,7 @@ pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Respon
         .iter()
         .map(|&st| (st.as_str(), counts.get(st)))
         .collect();
-    let text = state.metrics.render(now(), &tasks, depth, &jobs);
+    let mut text = state.metrics.render(now(), &tasks, depth, &jobs);
+    text.push_str(&state.events.metrics());
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }
