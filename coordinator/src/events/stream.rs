@@ -97,7 +97,12 @@ async fn follow(
     tx: mpsc::Sender<SseEvent>,
     _permit: OwnedSemaphorePermit,
 ) {
-    let hello = SseEvent::default().comment("dusk events").retry(RETRY);
+    // The id tells a browser where it stands before any event comes, so
+    // that even a reconnect then replays what it missed.
+    let hello = SseEvent::default()
+        .id(start.to_string())
+        .comment("dusk events")
+        .retry(RETRY);
     if tx.send(hello).await.is_err() {
         return;
     }

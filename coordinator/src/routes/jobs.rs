@@ -368,6 +368,11 @@ pub async fn frame(
 #[serde(deny_unknown_fields)]
 struct ThumbnailQuery {
     size: Option<u32>,
+    /// Which generation the asker expects (the view's `thumbnail_url`
+    /// names it, so a requeued frame's new image has a new URL); the
+    /// newest written is served whatever it says.
+    #[allow(dead_code)]
+    generation: Option<i64>,
 }
 
 pub async fn thumbnail(

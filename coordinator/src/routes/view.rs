@@ -132,7 +132,13 @@ fn frame(job: i64, job_state: &str, f: &FrameRecord) -> Value {
         "cpu_seconds": f.cpu_seconds,
         "rmse": if f.tiles_done == f.tiles_total { f.error.rmse() } else { None },
         "url": format!("/v1/jobs/{job}/frames/{}", f.frame),
-        "thumbnail_url": format!("/v1/jobs/{job}/frames/{}/thumbnail", f.frame),
+        // The generation shown: a requeued frame's new image gets a new
+        // URL, so no browser shows the old one from its cache.
+        "thumbnail_url": format!(
+            "/v1/jobs/{job}/frames/{}/thumbnail?generation={}",
+            f.frame,
+            f.written_generation.unwrap_or(f.generation)
+        ),
     })
 }
 
