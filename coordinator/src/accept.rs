@@ -279,6 +279,7 @@ mod tests {
             created: 0.0,
             requires: Vec::new(),
             notify: None,
+            overrides: None,
         };
         let (id, _) = s.store.create_job(&job).await.unwrap();
         let worker = WorkerId {

@@ -24,6 +24,7 @@ pub mod notify;
 pub mod objects;
 pub mod order;
 pub mod pixels;
+pub mod plan;
 pub mod routes;
 pub mod server;
 pub mod state;

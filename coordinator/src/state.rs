@@ -74,6 +74,8 @@ pub struct Shared {
     pub formats: FormatCache,
     pub metrics: Metrics,
     seen: SeenThrottle,
+    /// Jobs' render plans, computed once (`GET /v1/jobs/{id}/plan`).
+    pub plans: crate::plan::PlanCache,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -107,6 +109,7 @@ impl AppState {
             formats: FormatCache::default(),
             metrics: Metrics::default(),
             seen: SeenThrottle::default(),
+            plans: crate::plan::PlanCache::default(),
         }))
     }
 }

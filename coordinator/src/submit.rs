@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use dusk_renderer::anim::FrameList;
 use dusk_renderer::film::Format;
 use dusk_renderer::scene::Scene;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::error::ApiError;
@@ -62,16 +62,24 @@ pub struct JobRequest {
     pub notify: Option<String>,
 }
 
-/// The scene values a job may override (job over scene over defaults).
-#[derive(Debug, Default, Deserialize)]
+/// The scene values a job may override (job over scene over defaults);
+/// the ones given are kept with the job, as they were given.
+#[derive(Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, rename_all = "camelCase")]
 pub struct Overrides {
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub height: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub aa: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub glossy_samples: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub start_time_of_day: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub time_increment: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub num_frames: Option<u32>,
 }
 
@@ -273,6 +281,7 @@ pub fn prepare_job(
         client_token: request.client_token,
         created: now,
         notify: request.notify,
+        overrides: serde_json::to_string(&request.overrides).ok(),
     };
     Ok(PreparedJob {
         job,

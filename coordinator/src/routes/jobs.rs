@@ -1,6 +1,8 @@
 //! Jobs: submit, list, inspect, edit, cancel, retry, delete; frames and
 //! their thumbnails.
 
+use std::collections::HashMap;
+
 use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, RawQuery, State};
@@ -16,6 +18,7 @@ use crate::error::ApiError;
 use crate::formats;
 use crate::objects::keys;
 use crate::state::{AppState, Shared, now};
+use crate::store::dashboard::{JOB_STATES, JobFilter};
 use crate::store::{FrameRecord, JobRecord, WorkerBuilds};
 use crate::submit::{JobRequest, parse_frame_list, prepare_job};
 use crate::thumbnail;
@@ -102,10 +105,11 @@ pub async fn list(
     State(state): State<AppState>,
     RawQuery(query): RawQuery,
 ) -> Result<Json<Value>, ApiError> {
-    let request = PageRequest::parse(query.as_deref())?;
+    let (request, extra) = PageRequest::parse_with(query.as_deref(), &["state", "name"])?;
+    let filter = job_filter(extra)?;
     let records = state
         .store
-        .jobs(request.after_id()?, request.limit + 1)
+        .jobs_where(&filter, request.after_id()?, request.limit + 1)
         .await?;
     let (records, next) = request.finish(records, |r| r.id.to_string());
     let t = now();
@@ -124,6 +128,27 @@ pub async fn list(
         })
         .collect();
     Ok(Json(json!({ "jobs": jobs, "next": next })))
+}
+
+/// The filters of a job list: `state` (one of the job states, exactly)
+/// and `name` (a substring, ASCII letters without case).
+fn job_filter(mut extra: HashMap<String, String>) -> Result<JobFilter, ApiError> {
+    let state = extra.remove("state").filter(|s| !s.is_empty());
+    if let Some(state) = &state
+        && !JOB_STATES.contains(&state.as_str())
+    {
+        return Err(ApiError::BadRequest(format!(
+            "state: {state:?} is not a job state (one of {})",
+            JOB_STATES.join(", ")
+        )));
+    }
+    let name = extra.remove("name").filter(|n| !n.is_empty());
+    if name.as_ref().is_some_and(|n| n.chars().count() > 200) {
+        return Err(ApiError::BadRequest(
+            "name: longer than 200 characters (no job name is longer)".into(),
+        ));
+    }
+    Ok(JobFilter { state, name })
 }
 
 pub async fn show(
@@ -265,6 +290,7 @@ pub async fn delete(
     let id = body::id("job", &raw)?;
     state.store.delete(id).await?;
     state.assembler.forget(id);
+    state.plans.forget(id);
     state.objects.delete_prefix(&keys::job(id)).await?;
     tracing::info!(job = id, "job deleted");
     Ok(StatusCode::NO_CONTENT)

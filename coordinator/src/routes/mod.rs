@@ -3,8 +3,11 @@
 mod assets;
 mod attempts;
 mod body;
+mod farm;
 mod jobs;
 mod page;
+mod plan;
+mod timeline;
 mod view;
 mod worker;
 mod workers;
@@ -44,6 +47,9 @@ pub fn router(state: AppState) -> Router {
         )
         .route("/v1/jobs/{id}/frames/{frame}/attempts", get(attempts::list))
         .route("/v1/jobs/{id}/scene", get(worker::scene))
+        .route("/v1/jobs/{id}/plan", get(plan::show))
+        .route("/v1/jobs/{id}/timeline", get(timeline::show))
+        .route("/v1/farm", get(farm::show))
         .route("/v1/workers", get(workers::list))
         .route("/v1/workers/{name}/drain", post(workers::drain))
         .route("/v1/lease", post(worker::lease))

@@ -9,6 +9,8 @@
 //! (the cursor holds all the state). Cursors are opaque to clients (hex of
 //! the key's bytes): they must pass them back as they got them.
 
+use std::collections::HashMap;
+
 use serde::Deserialize;
 
 use crate::error::ApiError;
@@ -53,6 +55,30 @@ impl PageRequest {
             })?),
         };
         Ok(Self { limit, after })
+    }
+
+    /// Like [`Self::parse`], also taking the list's own parameters
+    /// `names` (its filters) out of the query, each at most once.
+    pub fn parse_with(
+        query: Option<&str>,
+        names: &[&str],
+    ) -> Result<(Self, HashMap<String, String>), ApiError> {
+        let pairs: Vec<(String, String)> = serde_urlencoded::from_str(query.unwrap_or(""))
+            .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
+        let mut own = HashMap::new();
+        let mut rest = Vec::new();
+        for (key, value) in pairs {
+            if names.contains(&key.as_str()) {
+                if own.insert(key.clone(), value).is_some() {
+                    return Err(ApiError::BadRequest(format!("{key}: given twice")));
+                }
+            } else {
+                rest.push((key, value));
+            }
+        }
+        let rest = serde_urlencoded::to_string(&rest)
+            .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
+        Ok((Self::parse(Some(&rest))?, own))
     }
 
     /// Splits the `limit + 1` items a store was asked for into the page

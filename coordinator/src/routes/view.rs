@@ -69,6 +69,9 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "notify": record.notify,
         "build": record.build,
         "created": record.created,
+        "started": record.started,
+        "ended": record.ended,
+        "duration_seconds": duration(record, crate::state::now()),
         "width": record.width,
         "height": record.height,
         "split": split,
@@ -99,6 +102,14 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
             .collect();
     }
     view
+}
+
+/// How long a job has run: from its first lease to its end, or to `now`
+/// while it can still run; `None` before its first lease.
+pub fn duration(record: &JobRecord, now: f64) -> Option<f64> {
+    record
+        .started
+        .map(|started| (record.ended.unwrap_or(now) - started).max(0.0))
 }
 
 /// A frame's state: `done` (its image of this generation is stored),

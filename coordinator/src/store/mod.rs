@@ -39,6 +39,7 @@
 //!
 //! Schemas are versioned ([`schema`]) and migrated on start.
 
+pub mod dashboard;
 pub mod delivery;
 mod model;
 pub(crate) mod postgres;
@@ -134,7 +135,10 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn job(&self, job: i64) -> Result<JobRecord, StoreError>;
     /// Up to `limit` jobs, newest first, of ids below `before` (all when
     /// `None`): one page of `GET /v1/jobs`, in a fixed number of reads.
-    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError>;
+    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
+        self.jobs_where(&dashboard::JobFilter::default(), before, limit)
+            .await
+    }
     /// A job's frames in frame order.
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError>;
     /// One frame of a job, if the job has it.
@@ -323,6 +327,29 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         &self,
         snapshot: &snapshot::Snapshot,
     ) -> Result<snapshot::ImportCounts, StoreError>;
+
+    // The dashboard's reads ([`dashboard`]).
+
+    /// [`Self::jobs`] of the jobs that match `filter`.
+    async fn jobs_where(
+        &self,
+        filter: &dashboard::JobFilter,
+        before: Option<i64>,
+        limit: usize,
+    ) -> Result<Vec<JobRecord>, StoreError>;
+    /// The overrides a job was submitted with, a JSON object (`None` for
+    /// a job submitted before schema 8 kept them).
+    async fn overrides(&self, job: i64) -> Result<Option<String>, StoreError>;
+    /// A job's frames in frame order, each with its dispatch position,
+    /// first lease and finish: one read, whatever the frame count.
+    async fn timeline(&self, job: i64) -> Result<Vec<dashboard::FrameTimes>, StoreError>;
+    /// The farm at `now` (workers' states by `lease_seconds`): a fixed
+    /// number of reads over index ranges and the workers' table.
+    async fn farm(
+        &self,
+        now: f64,
+        lease_seconds: f64,
+    ) -> Result<dashboard::FarmOverview, StoreError>;
 }
 
 /// The tile rate from `n` acceptances, the first at `first`.

@@ -96,6 +96,9 @@ pub struct NewJob {
     pub requires: Vec<String>,
     /// Where the job's end is POSTed (checked against the allowlist).
     pub notify: Option<String>,
+    /// The overrides it was submitted with, a JSON object (kept for
+    /// `GET /v1/jobs/{id}/plan`).
+    pub overrides: Option<String>,
 }
 
 /// Task counts by state.
@@ -155,6 +158,10 @@ pub struct JobRecord {
     pub requires: Vec<String>,
     /// Where the job's end is POSTed.
     pub notify: Option<String>,
+    /// Its first lease, and when it was last done, failed or cancelled
+    /// (`None` while it can still run).
+    pub started: Option<f64>,
+    pub ended: Option<f64>,
 }
 
 /// One frame of a job.
@@ -314,16 +321,35 @@ impl WorkerRecord {
     /// told to drain and not heard from since, is offline; else idle (or
     /// draining while a drain waits for its next lease request).
     pub fn state(&self, now: f64, lease_seconds: f64) -> WorkerState {
-        if self.task.is_none() {
-            let exited = self.drained.is_some_and(|d| d >= self.last_seen);
-            if exited || now - self.heard(lease_seconds) > lease_seconds {
-                return WorkerState::Offline;
+        WorkerState::of(
+            self.last_seen,
+            (self.drain_requested, self.drained),
+            self.task.map(|t| t.lease_expires),
+            (now, lease_seconds),
+        )
+    }
+}
+
+impl WorkerState {
+    /// [`WorkerRecord::state`] from the fields it reads: the last lease
+    /// request, when a drain was asked and delivered, the expiry of the
+    /// live lease held (if any), and the time with the lease period.
+    pub fn of(
+        last_seen: f64,
+        (drain_requested, drained): (Option<f64>, Option<f64>),
+        lease_expires: Option<f64>,
+        (now, lease_seconds): (f64, f64),
+    ) -> Self {
+        if lease_expires.is_none() {
+            let exited = drained.is_some_and(|d| d >= last_seen);
+            if exited || now - last_seen > lease_seconds {
+                return Self::Offline;
             }
         }
-        match (self.drain_requested, self.task) {
-            (Some(_), _) => WorkerState::Draining,
-            (None, Some(_)) => WorkerState::Rendering,
-            (None, None) => WorkerState::Idle,
+        match (drain_requested, lease_expires) {
+            (Some(_), _) => Self::Draining,
+            (None, Some(_)) => Self::Rendering,
+            (None, None) => Self::Idle,
         }
     }
 }

@@ -64,6 +64,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0006_notifications.sql"),
         postgres: include_str!("postgres/migrations/0006_notifications.sql"),
     },
+    Migration {
+        version: 8,
+        compatible_from: 7,
+        sqlite: include_str!("sqlite/migrations/0008_dashboard_times.sql"),
+        postgres: include_str!("postgres/migrations/0008_dashboard_times.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

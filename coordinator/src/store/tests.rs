@@ -141,6 +141,7 @@ fn job(frames: u32, split: TileSplit) -> NewJob {
         created: 0.0,
         requires: Vec::new(),
         notify: None,
+        overrides: None,
     }
 }
 

@@ -13,11 +13,13 @@ use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileS
 /// Rows a single insert statement carries.
 const CHUNK: usize = 20_000;
 
-const JOB_COLUMNS: &str = "id, name, priority, state, error, created, width, height, tile, build,
+pub(super) const JOB_COLUMNS: &str =
+    "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify";
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify,
+    started, ended";
 
-fn job_from_row(r: &Row) -> JobRecord {
+pub(super) fn job_from_row(r: &Row) -> JobRecord {
     JobRecord {
         id: r.get(0),
         name: r.get(1),
@@ -34,14 +36,16 @@ fn job_from_row(r: &Row) -> JobRecord {
         frames_done: r.get(11),
         requires: r.get(12),
         notify: r.get(13),
+        started: r.get(14),
+        ended: r.get(15),
     }
 }
 
-const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
+pub(super) const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
     generation, written_generation,
     EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = frames.job_id AND t.frame = frames.frame AND t.state = 'failed')";
 
-fn frame_from_row(r: &Row) -> FrameRecord {
+pub(super) fn frame_from_row(r: &Row) -> FrameRecord {
     let variance: String = r.get(7);
     FrameRecord {
         frame: u32_of(r.get(0)),
@@ -71,7 +75,9 @@ const CANCEL_TASKS: &str =
 
 /// A paused job `$1` runs again: `running` if a worker started it (its
 /// build is pinned), else `queued`.
-const RESUME: &str = "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END WHERE id = $1";
+const RESUME: &str =
+    "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END,
+    ended = NULL WHERE id = $1";
 
 /// Ends job `$1` once no frame is left that can still be done: `done`
 /// when every frame is written, else (frames requeued in a failed or
@@ -107,8 +113,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, overrides)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -121,6 +127,7 @@ impl PostgresStore {
                         &job.client_token,
                         &job.requires,
                         &job.notify,
+                        &job.overrides,
                     ],
                 )
                 .await?
@@ -185,40 +192,6 @@ impl PostgresStore {
             record.tasks.add(r.get(0), r.get(1));
         }
         Ok(record)
-    }
-
-    pub(super) async fn jobs(
-        &self,
-        before: Option<i64>,
-        limit: usize,
-    ) -> Result<Vec<JobRecord>, StoreError> {
-        let client = self.pool.get().await?;
-        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
-        let mut records: Vec<JobRecord> = client
-            .query(
-                &format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id < $1 ORDER BY id DESC LIMIT $2"),
-                &[&before.unwrap_or(i64::MAX), &limit],
-            )
-            .await?
-            .iter()
-            .map(job_from_row)
-            .collect();
-        let index: std::collections::HashMap<i64, usize> =
-            records.iter().enumerate().map(|(i, r)| (r.id, i)).collect();
-        let ids: Vec<i64> = records.iter().map(|r| r.id).collect();
-        for r in client
-            .query(
-                "SELECT job_id, state, COUNT(*) FROM tasks WHERE job_id = ANY($1)
-                 GROUP BY job_id, state",
-                &[&ids],
-            )
-            .await?
-        {
-            if let Some(&i) = index.get(&r.get::<_, i64>(0)) {
-                records[i].tasks.add(r.get(1), r.get(2));
-            }
-        }
-        Ok(records)
     }
 
     pub(super) async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
@@ -300,10 +273,13 @@ impl PostgresStore {
                     why: "only a queued, running or paused job can be cancelled",
                 });
             }
-            tx.execute("UPDATE jobs SET state = 'cancelled' WHERE id = $1", &[&job])
-                .await?;
-            tx.execute(CLOSE_CANCELLED, &[&job, &crate::state::now()])
-                .await?;
+            let now = crate::state::now();
+            tx.execute(
+                "UPDATE jobs SET state = 'cancelled', ended = $2 WHERE id = $1",
+                &[&job, &now],
+            )
+            .await?;
+            tx.execute(CLOSE_CANCELLED, &[&job, &now]).await?;
             tx.execute(CANCEL_TASKS, &[&job]).await?;
             super::deliveries::enqueue(&tx, job).await?;
         })
@@ -367,7 +343,7 @@ impl PostgresStore {
             tx.execute("DELETE FROM failures WHERE job_id = $1", &[&job])
                 .await?;
             tx.execute(
-                "UPDATE jobs SET state = 'running', error = NULL WHERE id = $1",
+                "UPDATE jobs SET state = 'running', error = NULL, ended = NULL WHERE id = $1",
                 &[&job],
             )
             .await?;
@@ -399,14 +375,19 @@ impl PostgresStore {
             // The job's row is locked first, so that two replicas writing
             // its last two frames at once cannot both miss the other's.
             Self::locked_state(&tx, job).await?;
+            // The wall clock's time, as a delivery's: this method takes none.
+            let now = crate::state::now();
             let marked = tx
                 .execute(
-                    "UPDATE frames SET written = true, written_generation = $3, assembly_expires = NULL
+                    "UPDATE frames SET written = true, written_generation = $3, assembly_expires = NULL,
+                        written_at = $4
                      WHERE job_id = $1 AND frame = $2 AND generation = $3",
-                    &[&job, &i64::from(frame), &generation],
+                    &[&job, &i64::from(frame), &generation, &now],
                 )
                 .await?;
             if marked > 0 && tx.execute(END_JOB, &[&job]).await? > 0 {
+                tx.execute("UPDATE jobs SET ended = $2 WHERE id = $1", &[&job, &now])
+                    .await?;
                 super::deliveries::enqueue(&tx, job).await?;
             }
         })
@@ -428,7 +409,7 @@ impl PostgresStore {
                         "UPDATE frames SET generation = generation + 1, tiles_done = 0,
                             wall_seconds = 0, cpu_seconds = 0, variance = '0', pixels = 0,
                             passes = 0, written = false, assembly_replica = NULL,
-                            assembly_expires = NULL
+                            assembly_expires = NULL, written_at = NULL
                          WHERE job_id = $1 AND frame = $2",
                         &[&job, &number],
                     )

@@ -148,9 +148,9 @@ impl PostgresStore {
             let started = tx
                     .query_opt(
                         "UPDATE jobs SET state = CASE WHEN state = 'queued' THEN 'running' ELSE state END,
-                            build = COALESCE(build, $2)
+                            build = COALESCE(build, $2), started = COALESCE(started, $3)
                          WHERE id = $1 AND state IN ('queued', 'running') RETURNING build",
-                        &[&lease.job, &worker.build],
+                        &[&lease.job, &worker.build, &now],
                     )
                     .await?;
             let build: Option<String> = started.and_then(|r| r.get(0));
@@ -333,10 +333,11 @@ impl PostgresStore {
             .await?;
             if failed {
                 tx.execute(
-                    "UPDATE jobs SET state = 'failed', error = $2 WHERE id = $1",
+                    "UPDATE jobs SET state = 'failed', error = $2, ended = $3 WHERE id = $1",
                     &[
                         &job,
                         &format!("frame {frame} failed {attempts} times: {message}"),
+                        &now,
                     ],
                 )
                 .await?;

@@ -25,6 +25,7 @@
 //! `max_connections` (100 by default) besides other clients.
 
 mod attempts;
+mod dashboard;
 mod deliveries;
 mod jobs;
 mod leases;
@@ -310,10 +311,6 @@ impl Store for PostgresStore {
         self.job(job).await
     }
 
-    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
-        self.jobs(before, limit).await
-    }
-
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
         self.frames(job).await
     }
@@ -512,6 +509,34 @@ impl Store for PostgresStore {
         snapshot: &crate::store::snapshot::Snapshot,
     ) -> Result<crate::store::snapshot::ImportCounts, StoreError> {
         self.import(snapshot).await
+    }
+
+    async fn jobs_where(
+        &self,
+        filter: &crate::store::dashboard::JobFilter,
+        before: Option<i64>,
+        limit: usize,
+    ) -> Result<Vec<JobRecord>, StoreError> {
+        PostgresStore::jobs_where(self, filter, before, limit).await
+    }
+
+    async fn overrides(&self, job: i64) -> Result<Option<String>, StoreError> {
+        PostgresStore::overrides(self, job).await
+    }
+
+    async fn timeline(
+        &self,
+        job: i64,
+    ) -> Result<Vec<crate::store::dashboard::FrameTimes>, StoreError> {
+        PostgresStore::timeline(self, job).await
+    }
+
+    async fn farm(
+        &self,
+        now: f64,
+        lease_seconds: f64,
+    ) -> Result<crate::store::dashboard::FarmOverview, StoreError> {
+        PostgresStore::farm(self, now, lease_seconds).await
     }
 }
 

@@ -26,11 +26,11 @@ pub(super) fn task_counts(
     Ok(counts)
 }
 
-const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
+pub(super) const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
     generation, written_generation,
     EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = frames.job_id AND t.frame = frames.frame AND t.state = 'failed')";
 
-fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
+pub(super) fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
     let variance: String = r.get(7)?;
     Ok(FrameRecord {
         frame: r.get(0)?,
@@ -92,8 +92,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, overrides)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
             params![
                 job.name,
                 job.priority,
@@ -105,7 +105,8 @@ impl SqliteQueue {
                 job.split.to_column(),
                 job.client_token,
                 super::tags_json(&job.requires),
-                job.notify
+                job.notify,
+                job.overrides
             ],
         )?;
         let id = tx.last_insert_rowid();
@@ -140,7 +141,7 @@ impl SqliteQueue {
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires, notify
+                    requires, notify, started, ended
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -160,6 +161,8 @@ impl SqliteQueue {
                         frames_done: r.get(11)?,
                         requires: super::tags_of(&r.get::<_, String>(12)?),
                         notify: r.get(13)?,
+                        started: r.get(14)?,
+                        ended: r.get(15)?,
                     })
                 },
             )
@@ -171,24 +174,6 @@ impl SqliteQueue {
             params![job],
         )?;
         Ok(record)
-    }
-
-    /// Every job, newest first.
-    pub fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
-        let ids: Vec<i64> = {
-            let mut q = self
-                .db
-                .prepare("SELECT id FROM jobs WHERE id < ?1 ORDER BY id DESC LIMIT ?2")?;
-            q.query_map(
-                params![
-                    before.unwrap_or(i64::MAX),
-                    i64::try_from(limit).unwrap_or(i64::MAX)
-                ],
-                |r| r.get(0),
-            )?
-            .collect::<Result<_, _>>()?
-        };
-        ids.into_iter().map(|id| self.job(id)).collect()
     }
 
     /// A job's frames in frame order.
@@ -253,7 +238,9 @@ impl SqliteQueue {
             "'cancelled'",
             "only a queued, running or paused job can be cancelled",
         )?;
-        attempts::close_cancelled(&tx, job, crate::state::now())?;
+        let now = crate::state::now();
+        attempts::close_cancelled(&tx, job, now)?;
+        super::dashboard::ended(&tx, job, now)?;
         tx.execute(
             "UPDATE tasks SET state = 'cancelled', worker = NULL, lease_expires = NULL,
                 epoch = CASE WHEN state = 'leased' THEN epoch + 1 ELSE epoch END
@@ -349,7 +336,7 @@ impl SqliteQueue {
         )?;
         tx.execute("DELETE FROM failures WHERE job_id = ?1", params![job])?;
         tx.execute(
-            "UPDATE jobs SET state = 'running', error = NULL WHERE id = ?1",
+            "UPDATE jobs SET state = 'running', error = NULL, ended = NULL WHERE id = ?1",
             params![job],
         )?;
         tx.commit()?;
@@ -426,12 +413,16 @@ impl SqliteQueue {
         let tx = self
             .db
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        // The wall clock's time, as a delivery's: this method takes none.
+        let now = crate::state::now();
         let marked = tx.execute(
-            "UPDATE frames SET written = 1, written_generation = ?3, assembly_expires = NULL
+            "UPDATE frames SET written = 1, written_generation = ?3, assembly_expires = NULL,
+                written_at = ?4
              WHERE job_id = ?1 AND frame = ?2 AND generation = ?3",
-            params![job, frame, generation],
+            params![job, frame, generation, now],
         )?;
         if marked > 0 && tx.execute(END_JOB, params![job])? > 0 {
+            super::dashboard::ended(&tx, job, now)?;
             super::deliveries::enqueue(&tx, job)?;
         }
         tx.commit()?;
@@ -457,7 +448,7 @@ impl SqliteQueue {
             let found = tx.execute(
                 "UPDATE frames SET generation = generation + 1, tiles_done = 0, wall_seconds = 0,
                     cpu_seconds = 0, variance = '0', pixels = 0, passes = 0, written = 0,
-                    assembly_replica = NULL, assembly_expires = NULL
+                    assembly_replica = NULL, assembly_expires = NULL, written_at = NULL
                  WHERE job_id = ?1 AND frame = ?2",
                 params![job, frame],
             )?;
@@ -482,7 +473,8 @@ impl SqliteQueue {
         }
         if state != "paused" {
             tx.execute(
-                "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END
+                "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END,
+                    ended = NULL
                  WHERE id = ?1",
                 params![job],
             )?;

@@ -86,9 +86,9 @@ impl SqliteQueue {
             )?;
             tx.execute(
                 "UPDATE jobs SET state = CASE state WHEN 'queued' THEN 'running' ELSE state END,
-                    build = COALESCE(build, ?2)
+                    build = COALESCE(build, ?2), started = COALESCE(started, ?3)
                  WHERE id = ?1",
-                params![lease.job, worker.build],
+                params![lease.job, worker.build, now],
             )?;
         }
         tx.commit()?;
@@ -203,6 +203,7 @@ impl SqliteQueue {
                     format!("frame {frame} failed {attempts} times: {message}")
                 ],
             )?;
+            super::dashboard::ended(&tx, job, now)?;
             super::deliveries::enqueue(&tx, job)?;
         }
         tx.commit()?;

@@ -9,6 +9,7 @@
 //! the assembly claims its last run left, and finishes those frames itself.
 
 mod attempts;
+mod dashboard;
 mod deliveries;
 mod jobs;
 mod leases;
@@ -304,10 +305,6 @@ impl Store for SqliteStore {
         self.run(move |q| q.job(job)).await
     }
 
-    async fn jobs(&self, before: Option<i64>, limit: usize) -> Result<Vec<JobRecord>, StoreError> {
-        self.run(move |q| q.jobs(before, limit)).await
-    }
-
     async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
         self.run(move |q| q.frames(job)).await
     }
@@ -556,5 +553,35 @@ impl Store for SqliteStore {
     ) -> Result<crate::store::snapshot::ImportCounts, StoreError> {
         let snapshot = snapshot.clone();
         self.run(move |q| q.import(&snapshot)).await
+    }
+
+    async fn jobs_where(
+        &self,
+        filter: &crate::store::dashboard::JobFilter,
+        before: Option<i64>,
+        limit: usize,
+    ) -> Result<Vec<JobRecord>, StoreError> {
+        let filter = filter.clone();
+        self.run(move |q| q.jobs_where(&filter, before, limit))
+            .await
+    }
+
+    async fn overrides(&self, job: i64) -> Result<Option<String>, StoreError> {
+        self.run(move |q| q.overrides(job)).await
+    }
+
+    async fn timeline(
+        &self,
+        job: i64,
+    ) -> Result<Vec<crate::store::dashboard::FrameTimes>, StoreError> {
+        self.run(move |q| q.timeline(job)).await
+    }
+
+    async fn farm(
+        &self,
+        now: f64,
+        lease_seconds: f64,
+    ) -> Result<crate::store::dashboard::FarmOverview, StoreError> {
+        self.run(move |q| q.farm(now, lease_seconds)).await
     }
 }
