@@ -65,6 +65,12 @@ pub const MIGRATIONS: &[Migration] = &[
         postgres: include_str!("postgres/migrations/0006_notifications.sql"),
     },
     Migration {
+        version: 7,
+        compatible_from: 6,
+        sqlite: include_str!("sqlite/migrations/0007_dashboard.sql"),
+        postgres: include_str!("postgres/migrations/0007_dashboard.sql"),
+    },
+    Migration {
         version: 8,
         compatible_from: 7,
         sqlite: include_str!("sqlite/migrations/0008_dashboard_times.sql"),

@@ -16,7 +16,7 @@ const CHUNK: usize = 20_000;
 pub(super) const JOB_COLUMNS: &str =
     "id, name, priority, state, error, created, width, height, tile, build,
     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify,
+    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify, submitted_by,
     started, ended";
 
 pub(super) fn job_from_row(r: &Row) -> JobRecord {
@@ -36,8 +36,9 @@ pub(super) fn job_from_row(r: &Row) -> JobRecord {
         frames_done: r.get(11),
         requires: r.get(12),
         notify: r.get(13),
-        started: r.get(14),
-        ended: r.get(15),
+        submitted_by: r.get(14),
+        started: r.get(15),
+        ended: r.get(16),
     }
 }
 
@@ -113,8 +114,8 @@ impl PostgresStore {
             }
             let id: i64 = tx
                 .query_one(
-                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, overrides)
-                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING id",
+                    "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, submitted_by, overrides)
+                     VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) RETURNING id",
                     &[
                         &job.name,
                         &job.priority,
@@ -127,6 +128,7 @@ impl PostgresStore {
                         &job.client_token,
                         &job.requires,
                         &job.notify,
+                        &job.submitted_by,
                         &job.overrides,
                     ],
                 )

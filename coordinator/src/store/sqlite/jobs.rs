@@ -92,8 +92,8 @@ impl SqliteQueue {
             }
         }
         tx.execute(
-            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, overrides)
-             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+            "INSERT INTO jobs (name, priority, state, max_attempts, created, scene, width, height, tile, client_token, requires, notify, submitted_by, overrides)
+             VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
             params![
                 job.name,
                 job.priority,
@@ -106,6 +106,7 @@ impl SqliteQueue {
                 job.client_token,
                 super::tags_json(&job.requires),
                 job.notify,
+                job.submitted_by,
                 job.overrides
             ],
         )?;
@@ -141,7 +142,7 @@ impl SqliteQueue {
                 "SELECT id, name, priority, state, error, created, width, height, tile, build,
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
                     (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires, notify, started, ended
+                    requires, notify, submitted_by, started, ended
                  FROM jobs WHERE id = ?1",
                 params![job],
                 |r| {
@@ -161,8 +162,9 @@ impl SqliteQueue {
                         frames_done: r.get(11)?,
                         requires: super::tags_of(&r.get::<_, String>(12)?),
                         notify: r.get(13)?,
-                        started: r.get(14)?,
-                        ended: r.get(15)?,
+                        submitted_by: r.get(14)?,
+                        started: r.get(15)?,
+                        ended: r.get(16)?,
                     })
                 },
             )
