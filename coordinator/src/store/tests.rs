@@ -1346,5 +1346,6 @@ async fn jobs_are_listed_newest_first_in_pages_with_their_rates(db: Db) {
     }
 }
 
+mod dashboard;
 mod deliveries;
 mod live;
