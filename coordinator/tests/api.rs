@@ -866,3 +866,171 @@ fn an_exr_job_goes_only_to_workers_that_write_it_and_its_tiles_are_checked() {
     drop(server);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn the_dashboard_reads_a_job_s_plan_timeline_and_the_farm() {
+    let dir = temp_dir("dashboard");
+    let server = Server::start(&dir, Settings::default());
+    let c = &server.client;
+    let submitted = server.post(
+        "/v1/jobs",
+        c,
+        &json!({
+            "scene": scene_json(),
+            "frames": "0-4",
+            "overrides": {"width": 24, "height": 16, "aa": 1},
+            "split": {"tile": 16},
+            "name": "Keyframes at dusk",
+        }),
+    );
+    assert_eq!(submitted.status(), StatusCode::CREATED);
+    let job: Value = submitted.json().unwrap();
+    let id = job["id"].as_i64().unwrap();
+    assert_eq!(
+        (&job["started"], &job["ended"], &job["duration_seconds"]),
+        (&Value::Null, &Value::Null, &Value::Null)
+    );
+    let other: Value = server
+        .post(
+            "/v1/jobs",
+            c,
+            &json!({"scene": scene_json(), "frames": "0", "name": "other"}),
+        )
+        .json()
+        .unwrap();
+    server.post(&format!("/v1/jobs/{}/pause", other["id"]), c, &json!({}));
+
+    // The plan is what `dusk-render explain` prints for the effective scene.
+    let scene_text = server
+        .get(&format!("/v1/jobs/{id}/scene"), &server.worker)
+        .text()
+        .unwrap();
+    let scene = Scene::from_json(&scene_text).unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let plan: Value = server
+        .get(&format!("/v1/jobs/{id}/plan"), c)
+        .json()
+        .unwrap();
+    assert_eq!(plan["job"], id);
+    assert_eq!(
+        plan["plan"],
+        dusk_renderer::RenderPlan::of(&prepared).to_string()
+    );
+    assert_eq!(
+        plan["overrides"],
+        json!({"width": 24, "height": 16, "aa": 1})
+    );
+
+    let mut order = Vec::new();
+    while let Some(lease) = server.lease("w1") {
+        let frame = lease["frame"].as_u64().unwrap() as u32;
+        if order.last() != Some(&frame) {
+            order.push(frame);
+        }
+        let (png, sums) = render(&prepared, scene.frame_time(frame), &lease["rect"]);
+        assert_eq!(server.upload(&lease, png, sums).status(), StatusCode::OK);
+    }
+    let status = wait_done(&server, id);
+    let (started, ended) = (
+        status["started"].as_f64().unwrap(),
+        status["ended"].as_f64().unwrap(),
+    );
+    assert!(ended >= started);
+    assert_eq!(status["duration_seconds"].as_f64(), Some(ended - started));
+
+    let timeline: Value = server
+        .get(&format!("/v1/jobs/{id}/timeline"), c)
+        .json()
+        .unwrap();
+    assert_eq!(timeline["job"], id);
+    let frames = timeline["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 5);
+    for (f, entry) in frames.iter().enumerate() {
+        assert_eq!(entry["frame"], f);
+        let dispatch = entry["dispatch"].as_u64().unwrap() as usize;
+        assert_eq!(order[dispatch], f as u32, "dispatch {dispatch}");
+        assert_eq!(entry["state"], "done");
+        assert_eq!(entry["time"].as_f64(), Some(scene.frame_time(f as u32)));
+        let (leased, finished) = (
+            entry["first_leased"].as_f64().unwrap(),
+            entry["finished"].as_f64().unwrap(),
+        );
+        assert!(started <= leased && leased <= finished && finished <= ended + 1e-6);
+        assert!(entry["wall_seconds"].as_f64().unwrap() > 0.0);
+        assert!(entry["cpu_seconds"].as_f64().unwrap() > 0.0);
+        assert!(entry["rmse"].is_number(), "{entry}");
+    }
+
+    // Filters, with paging.
+    let names = |query: &str| -> Vec<Value> {
+        let page: Value = server.get(&format!("/v1/jobs?{query}"), c).json().unwrap();
+        page["jobs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|j| j["name"].clone())
+            .collect()
+    };
+    assert_eq!(names("state=done"), ["Keyframes at dusk"]);
+    assert_eq!(names("state=paused"), ["other"]);
+    assert_eq!(names("name=AT%20DUSK"), ["Keyframes at dusk"]);
+    assert_eq!(names("name=e"), ["other", "Keyframes at dusk"]);
+    let first: Value = server.get("/v1/jobs?name=e&limit=1", c).json().unwrap();
+    let next = first["next"].as_str().unwrap();
+    assert_eq!(
+        names(&format!("name=e&limit=1&after={next}")),
+        ["Keyframes at dusk"]
+    );
+    let r = server.get("/v1/jobs?state=finished", c);
+    assert_eq!(r.status(), StatusCode::BAD_REQUEST);
+    let body: Value = r.json().unwrap();
+    let message = body["error"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("\"finished\"") && message.contains("queued, running, paused"),
+        "{message}"
+    );
+    assert_eq!(
+        error_code(server.get("/v1/jobs?state=done&state=failed", c)),
+        (StatusCode::BAD_REQUEST, "bad_request".into())
+    );
+
+    // The farm at a glance.
+    let farm: Value = server.get("/v1/farm", c).json().unwrap();
+    assert_eq!(farm["jobs"]["done"], 1);
+    assert_eq!(farm["jobs"]["paused"], 1);
+    assert_eq!(farm["jobs"]["failed"], 0);
+    assert_eq!(farm["tasks"]["queued"], 1);
+    assert_eq!(farm["tasks"]["runnable"], 0);
+    assert_eq!(farm["tasks"]["leased"], 0);
+    assert_eq!(
+        farm["workers"]["idle"].as_i64().unwrap() + farm["workers"]["offline"].as_i64().unwrap(),
+        1
+    );
+    let minutes = farm["tiles_per_minute"].as_array().unwrap();
+    assert_eq!(minutes.len(), 60);
+    let tiles: i64 = minutes.iter().map(|m| m[1].as_i64().unwrap()).sum();
+    assert_eq!(tiles, 5 * 2);
+    let recent = farm["recent_frames"].as_array().unwrap();
+    assert_eq!(recent.len(), 5);
+    assert_eq!(recent[0]["frame"], order[4]);
+    assert_eq!(recent[0]["name"], "Keyframes at dusk");
+    assert_eq!(
+        recent[0]["thumbnail_url"],
+        format!("/v1/jobs/{id}/frames/{}/thumbnail", order[4])
+    );
+    // Client routes: a worker token is refused; an unknown job is 404.
+    assert_eq!(
+        server.get("/v1/farm", &server.worker).status(),
+        StatusCode::FORBIDDEN
+    );
+    assert_eq!(
+        error_code(server.get("/v1/jobs/999/plan", c)),
+        (StatusCode::NOT_FOUND, "not_found".into())
+    );
+    assert_eq!(
+        error_code(server.get("/v1/jobs/999/timeline", c)),
+        (StatusCode::NOT_FOUND, "not_found".into())
+    );
+    drop(server);
+    std::fs::remove_dir_all(dir).unwrap();
+}
