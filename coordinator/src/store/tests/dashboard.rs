@@ -268,3 +268,53 @@ async fn the_farm_overview_counts_jobs_tasks_workers_tiles_and_recent_frames(db:
     );
     assert!(farm.recent_frames[0].finished >= farm.recent_frames[1].finished);
 }
+
+/// What a filtered page costs on a farm of 10,000 jobs with 20 KB scenes
+/// (`cargo test -p dusk-coordinator --lib measure_job_filters -- --ignored
+/// --nocapture`; PostgreSQL when `DUSK_TEST_POSTGRES` is set).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "a measurement, not a test"]
+async fn measure_job_filters() {
+    let mut dbs = vec![sqlite_db()];
+    if let Some(pg) = postgres_db().await {
+        dbs.push(pg);
+    }
+    for db in dbs {
+        let q = db.open().await;
+        let q = &*q;
+        let scene = format!("{{\"pad\": \"{}\"}}", "x".repeat(20_000));
+        for i in 0..10_000 {
+            let name = if i == 17 {
+                "the rare one".to_string()
+            } else {
+                format!("shot {i}")
+            };
+            let id = create(
+                q,
+                &NewJob {
+                    name,
+                    scene: scene.clone(),
+                    ..job(1, TileSplit::Frame)
+                },
+            )
+            .await;
+            if i % 1000 == 3 {
+                q.pause(id).await.unwrap();
+            }
+        }
+        for (label, state, name) in [
+            ("no filter", None, None),
+            ("state=paused (10 of 10,000)", Some("paused"), None),
+            ("name=rare (1 of 10,000)", None, Some("RARE")),
+            ("name=shot (all)", None, Some("shot")),
+        ] {
+            let started = std::time::Instant::now();
+            let n = ids(q, (state, name), None, 101).await.len();
+            println!(
+                "{} {label}: {n} jobs in {:.1} ms",
+                q.kind(),
+                started.elapsed().as_secs_f64() * 1e3
+            );
+        }
+    }
+}

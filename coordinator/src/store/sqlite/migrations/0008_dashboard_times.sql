@@ -7,8 +7,10 @@
 -- lease, end, write and submit. Rows from before are filled in from what
 -- the farm recorded: the first attempt, the last attempt end, acceptance
 -- or delivery of an ended job, and a written frame's last acceptance. The
--- indexes serve the job list's state filter and the farm overview's tiles
--- a minute and recently finished frames, each a bounded range read.
+-- indexes serve the job list's filters (a range of jobs of one state; the
+-- names, newest first, without reading the rows with their scenes) and the
+-- farm overview's tiles a minute and recently finished frames, each a
+-- bounded range read.
 -- Additive only, so binaries of schema 7 still run on it (a job one of
 -- them starts or ends shows no start or end).
 ALTER TABLE jobs ADD COLUMN started REAL;
@@ -28,5 +30,6 @@ UPDATE frames SET written_at = (SELECT MAX(a.accepted_at)
         WHERE t.job_id = frames.job_id AND t.frame = frames.frame)
     WHERE written = 1;
 CREATE INDEX jobs_by_state ON jobs(state, id);
+CREATE INDEX jobs_by_id_name ON jobs(id, name);
 CREATE INDEX frames_by_written_at ON frames(written_at) WHERE written_at IS NOT NULL;
 CREATE INDEX acceptances_by_time ON acceptances(accepted_at);
