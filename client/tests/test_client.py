@@ -234,6 +234,92 @@ def test_jobs_lists_handles(client: dusk.Client, mock: responses.RequestsMock) -
     assert jobs[0].last_status.tile is None
 
 
+def test_jobs_sends_its_filters_with_every_page(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    first = job_json(9, state="done", started=10.0, ended=25.5, duration_seconds=15.5)
+    first.pop("frames")
+    second = job_json(4, state="done")
+    second.pop("frames")
+    match = responses.matchers.query_param_matcher
+    mock.get(
+        f"{URL}/v1/jobs",
+        json={"jobs": [first], "next": "39"},
+        match=[match({"state": "done", "name": "city"})],
+    )
+    mock.get(
+        f"{URL}/v1/jobs",
+        json={"jobs": [second], "next": None},
+        match=[match({"state": "done", "name": "city", "after": "39"})],
+    )
+    jobs = client.jobs(state="done", name="city")
+    assert [j.id for j in jobs] == [9, 4]
+    status = jobs[0].last_status
+    assert status is not None
+    assert (status.started, status.ended, status.duration_seconds) == (
+        10.0,
+        25.5,
+        15.5,
+    )
+    assert jobs[1].last_status is not None and jobs[1].last_status.started is None
+
+
+def test_plan_timeline_and_farm(
+    client: dusk.Client, mock: responses.RequestsMock
+) -> None:
+    mock.get(
+        f"{URL}/v1/jobs/7/plan",
+        json={"job": 7, "plan": "anti-aliasing: off\n", "overrides": {"aa": 1}},
+    )
+    mock.get(
+        f"{URL}/v1/jobs/7/timeline",
+        json={
+            "job": 7,
+            "frames": [
+                {
+                    "frame": 0,
+                    "time": 16.0,
+                    "dispatch": 0,
+                    "first_leased": 5.0,
+                    "finished": 9.0,
+                    "wall_seconds": 1.5,
+                    "cpu_seconds": 3.0,
+                    "rmse": 0.01,
+                    "state": "done",
+                },
+                {
+                    "frame": 1,
+                    "time": 16.5,
+                    "dispatch": 1,
+                    "first_leased": None,
+                    "finished": None,
+                    "wall_seconds": 0,
+                    "cpu_seconds": 0,
+                    "rmse": None,
+                    "state": "pending",
+                },
+            ],
+        },
+    )
+    mock.get(f"{URL}/v1/farm", json={"jobs": {"running": 1}, "tiles_per_minute": []})
+    job = dusk.Job(client, 7)
+    plan = job.plan()
+    assert (plan.job, plan.plan, plan.overrides) == (
+        7,
+        "anti-aliasing: off\n",
+        {"aa": 1},
+    )
+    timeline = job.timeline()
+    assert [(t.frame, t.dispatch, t.finished, t.state) for t in timeline] == [
+        (0, 0, 9.0, "done"),
+        (1, 1, None, "pending"),
+    ]
+    assert client.farm()["jobs"] == {"running": 1}
+    mock.get(f"{URL}/v1/jobs/8/plan", json={"job": 8})
+    with pytest.raises(DuskError, match="plan this client cannot read"):
+        dusk.Job(client, 8).plan()
+
+
 def running_then(final: dict[str, Any], mock: responses.RequestsMock) -> None:
     mock.get(f"{URL}/v1/jobs/7", json=job_json(state="queued", frames_done=0))
     mock.get(f"{URL}/v1/jobs/7", json=job_json(state="running", frames_done=2))

@@ -7,7 +7,15 @@ from ._version import __version__
 from .assets import Asset, find_assets, mesh_paths
 from .client import Client, Job
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
-from .models import FrameStatus, JobStatus, TaskCounts, WorkerStatus, WorkerTask
+from .models import (
+    FrameStatus,
+    JobPlan,
+    JobStatus,
+    TaskCounts,
+    TimelineFrame,
+    WorkerStatus,
+    WorkerTask,
+)
 from .times import TimeRange
 from .webhooks import verify_signature
 
@@ -19,9 +27,11 @@ __all__ = [
     "FrameStatus",
     "Job",
     "JobFailed",
+    "JobPlan",
     "JobStatus",
     "TaskCounts",
     "TimeRange",
+    "TimelineFrame",
     "WorkerStatus",
     "WorkerTask",
     "__version__",

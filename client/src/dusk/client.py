@@ -29,7 +29,15 @@ from .config import coordinator_urls, require_token, resolve
 from .errors import CoordinatorUnreachable, DuskError, JobFailed
 from .frames import parse_frames
 from .http import Transport, describe
-from .models import FrameAttempts, FrameStatus, JobStatus, WorkerStatus
+from .models import (
+    FrameAttempts,
+    FrameStatus,
+    JobPlan,
+    JobStatus,
+    TimelineFrame,
+    WorkerStatus,
+    timeline_from_json,
+)
 from .scene import Scene, SceneError
 from .scenes import load_scene
 from .text import noun, plural, printable
@@ -289,17 +297,44 @@ class Client:
         job.status()
         return job
 
-    def jobs(self, *, page_size: int | None = None) -> list[Job]:
+    def jobs(
+        self,
+        *,
+        page_size: int | None = None,
+        state: str | None = None,
+        name: str | None = None,
+    ) -> list[Job]:
         """Every job, newest first, following the list's pages (``page_size``
         jobs a request; the coordinator's default when ``None``); their
-        ``last_status`` has no ``frames``."""
-        return list(self.iter_jobs(page_size=page_size))
+        ``last_status`` has no ``frames``. ``state`` keeps the jobs in that
+        state (``queued``, ``running``, ``paused``, ``done``, ``failed`` or
+        ``cancelled``), ``name`` those whose name contains it (ASCII letters
+        without case)."""
+        return list(self.iter_jobs(page_size=page_size, state=state, name=name))
 
-    def iter_jobs(self, *, page_size: int | None = None) -> Iterator[Job]:
+    def iter_jobs(
+        self,
+        *,
+        page_size: int | None = None,
+        state: str | None = None,
+        name: str | None = None,
+    ) -> Iterator[Job]:
         """:meth:`jobs` one at a time, asking for each page as it is reached."""
-        for item in pages.items(self.http, "/v1/jobs", "jobs", limit=page_size):
+        filters = {k: v for k, v in (("state", state), ("name", name)) if v is not None}
+        for item in pages.items(
+            self.http, "/v1/jobs", "jobs", limit=page_size, filters=filters
+        ):
             status = JobStatus.from_json(item)
             yield Job(self, status.id, status)
+
+    def farm(self) -> dict[str, Any]:
+        """The farm at a glance (``GET /v1/farm``): jobs, tasks and workers
+        by state, tiles accepted each minute of the last hour, and the frames
+        finished last (coordinator/API.md, "Farm")."""
+        answer = self.http.json("GET", "/v1/farm", retry=True)
+        if not isinstance(answer, dict):
+            raise DuskError(None, "bad_response", "farm: the answer is not an object")
+        return answer
 
     def workers(self, *, page_size: int | None = None) -> list[WorkerStatus]:
         """Every worker the farm has seen, by name, following the list's
@@ -580,6 +615,20 @@ class Job:
         end, outcome, failure message and render log."""
         return FrameAttempts.from_json(
             self.client.http.json("GET", f"{self._route}/frames/{frame}/attempts")
+        )
+
+    def plan(self) -> JobPlan:
+        """What ``dusk-render explain`` says of the job's effective scene,
+        with the overrides it was submitted with."""
+        return JobPlan.from_json(
+            self.client.http.json("GET", f"{self._route}/plan", retry=True)
+        )
+
+    def timeline(self) -> list[TimelineFrame]:
+        """The job's frames in frame order, each with its place in the
+        preview-first dispatch order, first lease, finish, cost and error."""
+        return timeline_from_json(
+            self.client.http.json("GET", f"{self._route}/timeline", retry=True)
         )
 
     def requeue(self, frames: Frames) -> dict[str, Any]:

@@ -111,6 +111,13 @@ class JobStatus:
     format: str = "png"
     """The output format: ``png``, ``png16`` or ``exr`` (``png`` from
     coordinators older than formats)."""
+    started: float | None = None
+    """The job's first lease (``None`` before, and from coordinators
+    older than schema 8)."""
+    ended: float | None = None
+    """When it was done, failed or cancelled (``None`` while it can run)."""
+    duration_seconds: float | None = None
+    """``ended`` (or now) minus ``started``."""
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -146,6 +153,9 @@ class JobStatus:
                 tiles_per_second=_opt_float(data.get("tiles_per_second")),
                 eta_seconds=_opt_float(data.get("eta_seconds")),
                 format=str(data.get("format", "png")),
+                started=_opt_float(data.get("started")),
+                ended=_opt_float(data.get("ended")),
+                duration_seconds=_opt_float(data.get("duration_seconds")),
                 frames=(
                     None
                     if frames is None
@@ -351,3 +361,75 @@ class FrameAttempts:
                 "bad_response",
                 f"the coordinator sent attempts this client cannot read: {err!r}",
             ) from err
+
+
+@dataclass(frozen=True)
+class JobPlan:
+    """What ``dusk-render explain`` says of a job's effective scene
+    (``GET /v1/jobs/{id}/plan``), with the overrides it was submitted with
+    (``None`` from a coordinator that did not keep them)."""
+
+    job: int
+    plan: str
+    overrides: Mapping[str, Any] | None
+
+    @classmethod
+    def from_json(cls, data: Any) -> JobPlan:
+        """Parse the answer; a shape the client cannot use is a DuskError."""
+        try:
+            overrides = data.get("overrides")
+            return cls(
+                job=int(data["job"]),
+                plan=str(data["plan"]),
+                overrides=dict(overrides) if isinstance(overrides, Mapping) else None,
+            )
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise DuskError(
+                None,
+                "bad_response",
+                f"the coordinator sent a plan this client cannot read: {err!r}",
+            ) from err
+
+
+@dataclass(frozen=True)
+class TimelineFrame:
+    """One frame of a job's timeline (``GET /v1/jobs/{id}/timeline``):
+    its place in the preview-first dispatch order (from 0), its first
+    lease and finish (unix seconds, ``None`` before), cost and error."""
+
+    frame: int
+    time: float | None
+    dispatch: int
+    first_leased: float | None
+    finished: float | None
+    wall_seconds: float | None
+    cpu_seconds: float | None
+    rmse: float | None
+    state: str
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> TimelineFrame:
+        return cls(
+            frame=int(data["frame"]),
+            time=_opt_float(data.get("time")),
+            dispatch=int(data["dispatch"]),
+            first_leased=_opt_float(data.get("first_leased")),
+            finished=_opt_float(data.get("finished")),
+            wall_seconds=_opt_float(data.get("wall_seconds")),
+            cpu_seconds=_opt_float(data.get("cpu_seconds")),
+            rmse=_opt_float(data.get("rmse")),
+            state=str(data["state"]),
+        )
+
+
+def timeline_from_json(data: Any) -> list[TimelineFrame]:
+    """A timeline answer's frames in frame order; a shape the client cannot
+    use is a DuskError."""
+    try:
+        return [TimelineFrame.from_json(f) for f in data["frames"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise DuskError(
+            None,
+            "bad_response",
+            f"the coordinator sent a timeline this client cannot read: {err!r}",
+        ) from err

@@ -10,7 +10,7 @@ one page.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 from .errors import DuskError
@@ -18,12 +18,18 @@ from .http import Transport
 
 
 def items(
-    http: Transport, path: str, key: str, *, limit: int | None = None
+    http: Transport,
+    path: str,
+    key: str,
+    *,
+    limit: int | None = None,
+    filters: Mapping[str, str] | None = None,
 ) -> Iterator[Any]:
     """Every item of the list at ``path`` (under ``key``), page by page;
     ``limit`` is the page size to ask for (the coordinator's default if
-    ``None``)."""
-    params: dict[str, str] = {}
+    ``None``); ``filters`` are the list's own parameters, sent with every
+    page."""
+    params: dict[str, str] = dict(filters or {})
     if limit is not None:
         params["limit"] = str(int(limit))
     seen: set[str] = set()
