@@ -188,16 +188,22 @@ pub async fn run(config: Config) -> Result<(), StartError> {
     );
     tokio::spawn(sweep(state.clone()));
     tokio::spawn(crate::notify::run(state.clone()));
+    tokio::spawn(crate::events::hub::run(state.clone()));
+    let events = state.clone();
+    let stopping = async move {
+        shutdown_signal().await;
+        events.events.close();
+    };
     let app = router(state);
     match tls {
         None => axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown_signal())
+            .with_graceful_shutdown(stopping)
             .await
             .map_err(StartError::Serve)?,
         Some(tls) => {
             let listener = tls::TlsListener::new(listener, tls).map_err(StartError::Serve)?;
             axum::serve(listener, app)
-                .with_graceful_shutdown(shutdown_signal())
+                .with_graceful_shutdown(stopping)
                 .await
                 .map_err(StartError::Serve)?;
         }
@@ -208,6 +214,9 @@ pub async fn run(config: Config) -> Result<(), StartError> {
 
 /// How often the sweep looks for frames whose assembly claim lapsed.
 const FINISH_EVERY: u32 = 5;
+
+/// How often the sweep prunes the event log and expired sessions.
+const PRUNE_EVERY: u32 = 10;
 
 /// Every second, returns expired leases to the queue (so status and
 /// metrics are current even when no worker asks for work); every few
@@ -220,8 +229,20 @@ async fn sweep(state: AppState) {
         tick.tick().await;
         match state.store.expire(now()).await {
             Ok(0) => {}
-            Ok(n) => tracing::info!(tasks = n, "leases expired; tasks queued again"),
+            Ok(n) => {
+                tracing::info!(tasks = n, "leases expired; tasks queued again");
+                // Which tiles lapsed is not said: pages reload.
+                state.events.publish(crate::events::resync("leases lapsed"));
+            }
             Err(e) => tracing::error!("expiring leases: {e}"),
+        }
+        if round % PRUNE_EVERY == 0
+            && let Err(e) = state
+                .store
+                .prune_live(state.settings.event_window, now())
+                .await
+        {
+            tracing::warn!("pruning dashboard events and sessions: {e}");
         }
         if round % FINISH_EVERY == 0 {
             match finish_pending(&state, false).await {

@@ -111,6 +111,8 @@ class JobStatus:
     format: str = "png"
     """The output format: ``png``, ``png16`` or ``exr`` (``png`` from
     coordinators older than formats)."""
+    submitted_by: str | None = None
+    """Who submitted it, as the submission said (``user@host``)."""
     started: float | None = None
     """The job's first lease (``None`` before, and from coordinators
     older than schema 8)."""
@@ -153,6 +155,7 @@ class JobStatus:
                 tiles_per_second=_opt_float(data.get("tiles_per_second")),
                 eta_seconds=_opt_float(data.get("eta_seconds")),
                 format=str(data.get("format", "png")),
+                submitted_by=data.get("submitted_by"),
                 started=_opt_float(data.get("started")),
                 ended=_opt_float(data.get("ended")),
                 duration_seconds=_opt_float(data.get("duration_seconds")),
