@@ -131,15 +131,27 @@ impl PostgresStore {
             .iter()
             .map(|r| (r.get(0), r.get(1)))
             .collect();
-        let tasks = client
-            .query_one(
-                "SELECT (SELECT COUNT(*) FROM tasks WHERE state = 'queued'),
-                    (SELECT COUNT(*) FROM tasks WHERE state = 'leased'),
-                    (SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
-                     WHERE t.state = 'queued' AND j.state IN ('queued', 'running'))",
+        // Queued tasks by their job's state: one pass over the queued
+        // range of `tasks_by_state` (state, job_id), jobs joined per job.
+        let (mut queued, mut runnable) = (0, 0);
+        for r in client
+            .query(
+                "SELECT j.state, c.n FROM (SELECT job_id, COUNT(*) AS n FROM tasks
+                    WHERE state = 'queued' GROUP BY job_id) c JOIN jobs j ON j.id = c.job_id",
                 &[],
             )
-            .await?;
+            .await?
+        {
+            let (state, n): (String, i64) = (r.get(0), r.get(1));
+            queued += n;
+            if state == "queued" || state == "running" {
+                runnable += n;
+            }
+        }
+        let leased: i64 = client
+            .query_one("SELECT COUNT(*) FROM tasks WHERE state = 'leased'", &[])
+            .await?
+            .get(0);
         let lease_of: std::collections::HashMap<String, f64> = client
             .query(
                 "SELECT worker, MAX(lease_expires) FROM tasks
@@ -198,9 +210,9 @@ impl PostgresStore {
             .collect();
         Ok(FarmOverview {
             jobs: job_counts(jobs),
-            queued: tasks.get(0),
-            leased: tasks.get(1),
-            runnable: tasks.get(2),
+            queued,
+            leased,
+            runnable,
             workers,
             tiles_per_minute: tiles_per_minute(first, &minutes),
             recent_frames,

@@ -102,13 +102,27 @@ impl SqliteQueue {
             .prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?
             .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
             .collect::<Result<_, _>>()?;
-        let (queued, leased, runnable) = db.query_row(
-            "SELECT (SELECT COUNT(*) FROM tasks WHERE state = 'queued'),
-                (SELECT COUNT(*) FROM tasks WHERE state = 'leased'),
-                (SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
-                 WHERE t.state = 'queued' AND j.state IN ('queued', 'running'))",
+        // Queued tasks by their job's state: one pass over the queued
+        // range of `tasks_by_state` (state, job_id), jobs joined per job.
+        let (mut queued, mut runnable) = (0, 0);
+        {
+            let mut q = db.prepare(
+                "SELECT j.state, c.n FROM (SELECT job_id, COUNT(*) AS n FROM tasks
+                    WHERE state = 'queued' GROUP BY job_id) c JOIN jobs j ON j.id = c.job_id",
+            )?;
+            let mut rows = q.query([])?;
+            while let Some(r) = rows.next()? {
+                let (state, n): (String, i64) = (r.get(0)?, r.get(1)?);
+                queued += n;
+                if state == "queued" || state == "running" {
+                    runnable += n;
+                }
+            }
+        }
+        let leased: i64 = db.query_row(
+            "SELECT COUNT(*) FROM tasks WHERE state = 'leased'",
             [],
-            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+            |r| r.get(0),
         )?;
         let leases: Vec<(String, f64)> = db
             .prepare(

@@ -269,7 +269,8 @@ async fn the_farm_overview_counts_jobs_tasks_workers_tiles_and_recent_frames(db:
     assert!(farm.recent_frames[0].finished >= farm.recent_frames[1].finished);
 }
 
-/// What a filtered page costs on a farm of 10,000 jobs with 20 KB scenes
+/// What a filtered page costs on a farm of 10,000 jobs with 20 KB scenes,
+/// and the farm overview and a timeline beside a job of 200,000 tasks
 /// (`cargo test -p dusk-coordinator --lib measure_job_filters -- --ignored
 /// --nocapture`; PostgreSQL when `DUSK_TEST_POSTGRES` is set).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -316,5 +317,30 @@ async fn measure_job_filters() {
                 started.elapsed().as_secs_f64() * 1e3
             );
         }
+        // A queued job of 2,000 frames of 100 tiles (200,000 tasks).
+        let big = create(
+            q,
+            &NewJob {
+                width: 1000,
+                height: 1000,
+                ..job(2000, TileSplit::Tiles(100))
+            },
+        )
+        .await;
+        let started = std::time::Instant::now();
+        let farm = q.farm(now(), 30.0).await.unwrap();
+        println!(
+            "{} farm overview ({} tasks queued): {:.1} ms",
+            q.kind(),
+            farm.queued,
+            started.elapsed().as_secs_f64() * 1e3
+        );
+        let started = std::time::Instant::now();
+        let frames = q.timeline(big).await.unwrap().len();
+        println!(
+            "{} timeline of {frames} frames of 100 tiles: {:.1} ms",
+            q.kind(),
+            started.elapsed().as_secs_f64() * 1e3
+        );
     }
 }
