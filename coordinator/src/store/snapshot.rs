@@ -19,6 +19,10 @@ pub struct JobRow {
     pub build: Option<String>,
     pub client_token: Option<String>,
     pub requires: Vec<String>,
+    /// Schema 8: first lease, end, the submission's overrides.
+    pub started: Option<f64>,
+    pub ended: Option<f64>,
+    pub overrides: Option<String>,
 }
 
 /// A `frames` row.
@@ -39,6 +43,8 @@ pub struct FrameRow {
     pub assembly_expires: Option<f64>,
     pub generation: i64,
     pub written_generation: Option<i64>,
+    /// Schema 8: when the current generation's image was stored.
+    pub written_at: Option<f64>,
 }
 
 /// A `tasks` row.

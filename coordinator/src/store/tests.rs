@@ -795,9 +795,22 @@ async fn a_snapshot_copies_into_another_store_exactly(db: Db) {
     let open_lease = lease(src, "v", 0.0, 1e9).await.unwrap();
     let gone = create(src, &job(1, TileSplit::Frame)).await;
     src.delete(gone).await.unwrap();
-    let b = create(src, &job(3, TileSplit::Frame)).await;
+    let b = create(
+        src,
+        &NewJob {
+            overrides: Some(r#"{"aa":1}"#.into()),
+            priority: 1,
+            ..job(3, TileSplit::Frame)
+        },
+    )
+    .await;
+    let written = lease(src, "w", 0.0, 10.0).await.unwrap();
+    assert_eq!(written.job, b);
+    complete(src, written.task, written.epoch).await.unwrap();
+    src.mark_written(b, written.frame, 0).await.unwrap();
     let snapshot = src.export().await.unwrap();
     assert_eq!(snapshot.jobs.len(), 2);
+    assert!(snapshot.frames.iter().any(|f| f.written_at.is_some()));
 
     let target = db.open().await;
     let counts = target.import(&snapshot).await.unwrap();
@@ -823,6 +836,11 @@ async fn a_snapshot_copies_into_another_store_exactly(db: Db) {
     assert!(next > gone, "{next} > {gone}");
     let r = target.job(a).await.unwrap();
     assert_eq!((r.tasks.done, r.frames_total), (2, 2));
+    assert_eq!(r.started, Some(0.0), "the dashboard's times are copied");
+    assert_eq!(
+        target.overrides(b).await.unwrap().as_deref(),
+        Some(r#"{"aa":1}"#)
+    );
 }
 
 async fn tiles_accepted_at_once_complete_their_frame_once(db: Db) {

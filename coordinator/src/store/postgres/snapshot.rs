@@ -14,7 +14,8 @@ impl PostgresStore {
         let client = self.pool.get().await?;
         let jobs = client
             .query(
-                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires
+                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires,
+                    started, ended, overrides
                  FROM jobs ORDER BY id",
                 &[],
             )
@@ -35,13 +36,16 @@ impl PostgresStore {
                 build: r.get(11),
                 client_token: r.get(12),
                 requires: r.get(13),
+                started: r.get(14),
+                ended: r.get(15),
+                overrides: r.get(16),
             })
             .collect();
         let frames = client
             .query(
                 "SELECT job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance,
                     pixels, passes, written, assembly_replica, assembly_expires, generation,
-                    written_generation
+                    written_generation, written_at
                  FROM frames ORDER BY job_id, frame",
                 &[],
             )
@@ -63,6 +67,7 @@ impl PostgresStore {
                 assembly_expires: r.get(12),
                 generation: r.get(13),
                 written_generation: r.get(14),
+                written_at: r.get(15),
             })
             .collect();
         let tasks = client
@@ -153,9 +158,11 @@ impl PostgresStore {
         let is_new: BTreeSet<i64> = new.iter().map(|j| j.id).collect();
         for j in &new {
             tx.execute(
-                "INSERT INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires)
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)",
-                &[&j.id, &j.name, &j.priority, &j.state, &j.error, &j.max_attempts, &j.created, &j.scene, &j.width, &j.height, &j.tile, &j.build, &j.client_token, &j.requires],
+                "INSERT INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires,
+                    started, ended, overrides)
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17)",
+                &[&j.id, &j.name, &j.priority, &j.state, &j.error, &j.max_attempts, &j.created, &j.scene, &j.width, &j.height, &j.tile, &j.build, &j.client_token, &j.requires,
+                    &j.started, &j.ended, &j.overrides],
             )
             .await?;
         }
@@ -176,16 +183,17 @@ impl PostgresStore {
             let expires: Vec<Option<f64>> = chunk.iter().map(|r| r.assembly_expires).collect();
             let written_generation: Vec<Option<i64>> =
                 chunk.iter().map(|r| r.written_generation).collect();
+            let written_at: Vec<Option<f64>> = chunk.iter().map(|r| r.written_at).collect();
             tx.execute(
-                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation)
+                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation, written_at)
                  SELECT * FROM UNNEST($1::BIGINT[], $2::BIGINT[], $3::FLOAT8[], $4::BIGINT[], $5::BIGINT[], $6::FLOAT8[], $7::FLOAT8[],
                                       $8::TEXT[], $9::BIGINT[], $10::BIGINT[], $11::BOOL[], $12::TEXT[], $13::FLOAT8[],
-                                      $14::BIGINT[], $15::BIGINT[])",
+                                      $14::BIGINT[], $15::BIGINT[], $16::FLOAT8[])",
                 &[
                     &col(|r| r.job_id), &col(|r| r.frame), &floats(|r| r.time), &col(|r| r.tiles_total),
                     &col(|r| r.tiles_done), &floats(|r| r.wall_seconds), &floats(|r| r.cpu_seconds),
                     &variance, &col(|r| r.pixels), &col(|r| r.passes), &written, &replica, &expires,
-                    &col(|r| r.generation), &written_generation,
+                    &col(|r| r.generation), &written_generation, &written_at,
                 ],
             )
             .await?;

@@ -13,7 +13,8 @@ impl SqliteQueue {
         let db = &self.db;
         let jobs = db
             .prepare(
-                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires
+                "SELECT id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires,
+                    started, ended, overrides
                  FROM jobs ORDER BY id",
             )?
             .query_map([], |r| {
@@ -32,6 +33,9 @@ impl SqliteQueue {
                     build: r.get(11)?,
                     client_token: r.get(12)?,
                     requires: super::tags_of(&r.get::<_, String>(13)?),
+                    started: r.get(14)?,
+                    ended: r.get(15)?,
+                    overrides: r.get(16)?,
                 })
             })?
             .collect::<Result<_, _>>()?;
@@ -39,7 +43,7 @@ impl SqliteQueue {
             .prepare(
                 "SELECT job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance,
                     pixels, passes, written, assembly_replica, assembly_expires, generation,
-                    written_generation
+                    written_generation, written_at
                  FROM frames ORDER BY job_id, frame",
             )?
             .query_map([], |r| {
@@ -59,6 +63,7 @@ impl SqliteQueue {
                     assembly_expires: r.get(12)?,
                     generation: r.get(13)?,
                     written_generation: r.get(14)?,
+                    written_at: r.get(15)?,
                 })
             })?
             .collect::<Result<_, _>>()?;
@@ -136,9 +141,11 @@ impl SqliteQueue {
         let mut new = std::collections::BTreeSet::new();
         for j in &s.jobs {
             let inserted = tx.execute(
-                "INSERT OR IGNORE INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)",
-                params![j.id, j.name, j.priority, j.state, j.error, j.max_attempts, j.created, j.scene, j.width, j.height, j.tile, j.build, j.client_token, super::tags_json(&j.requires)],
+                "INSERT OR IGNORE INTO jobs (id, name, priority, state, error, max_attempts, created, scene, width, height, tile, build, client_token, requires,
+                    started, ended, overrides)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17)",
+                params![j.id, j.name, j.priority, j.state, j.error, j.max_attempts, j.created, j.scene, j.width, j.height, j.tile, j.build, j.client_token, super::tags_json(&j.requires),
+                    j.started, j.ended, j.overrides],
             )?;
             if inserted == 1 {
                 new.insert(j.id);
@@ -149,9 +156,9 @@ impl SqliteQueue {
         }
         for f in s.frames.iter().filter(|f| new.contains(&f.job_id)) {
             tx.execute(
-                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
-                params![f.job_id, f.frame, f.time, f.tiles_total, f.tiles_done, f.wall_seconds, f.cpu_seconds, f.variance, f.pixels, f.passes, f.written, f.assembly_replica, f.assembly_expires, f.generation, f.written_generation],
+                "INSERT INTO frames (job_id, frame, time, tiles_total, tiles_done, wall_seconds, cpu_seconds, variance, pixels, passes, written, assembly_replica, assembly_expires, generation, written_generation, written_at)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)",
+                params![f.job_id, f.frame, f.time, f.tiles_total, f.tiles_done, f.wall_seconds, f.cpu_seconds, f.variance, f.pixels, f.passes, f.written, f.assembly_replica, f.assembly_expires, f.generation, f.written_generation, f.written_at],
             )?;
         }
         for t in s.tasks.iter().filter(|t| new.contains(&t.job_id)) {
