@@ -305,6 +305,7 @@ mod tests {
             requires: Vec::new(),
             notify: None,
             submitted_by: None,
+            overrides: None,
         };
         let (id, _) = s.store.create_job(&job).await.unwrap();
         let worker = WorkerId {

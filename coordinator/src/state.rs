@@ -93,6 +93,8 @@ pub struct Shared {
     /// The live events this replica publishes and streams.
     pub events: Hub,
     seen: SeenThrottle,
+    /// Jobs' render plans, computed once (`GET /v1/jobs/{id}/plan`).
+    pub plans: crate::plan::PlanCache,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -130,6 +132,7 @@ impl AppState {
             formats: FormatCache::default(),
             metrics: Metrics::default(),
             seen: SeenThrottle::default(),
+            plans: crate::plan::PlanCache::default(),
         }))
     }
 }

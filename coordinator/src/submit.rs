@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use dusk_renderer::anim::FrameList;
 use dusk_renderer::film::Format;
 use dusk_renderer::scene::Scene;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::error::ApiError;
@@ -64,16 +64,24 @@ pub struct JobRequest {
     pub submitted_by: Option<String>,
 }
 
-/// The scene values a job may override (job over scene over defaults).
-#[derive(Debug, Default, Deserialize)]
+/// The scene values a job may override (job over scene over defaults);
+/// the ones given are kept with the job, as they were given.
+#[derive(Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, rename_all = "camelCase")]
 pub struct Overrides {
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub height: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub aa: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub glossy_samples: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub start_time_of_day: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub time_increment: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub num_frames: Option<u32>,
 }
 
@@ -283,6 +291,7 @@ pub fn prepare_job(
         created: now,
         notify: request.notify,
         submitted_by: request.submitted_by.filter(|by| !by.is_empty()),
+        overrides: serde_json::to_string(&request.overrides).ok(),
     };
     Ok(PreparedJob {
         job,

@@ -70,6 +70,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0007_dashboard.sql"),
         postgres: include_str!("postgres/migrations/0007_dashboard.sql"),
     },
+    Migration {
+        version: 8,
+        compatible_from: 7,
+        sqlite: include_str!("sqlite/migrations/0008_dashboard_times.sql"),
+        postgres: include_str!("postgres/migrations/0008_dashboard_times.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.
