@@ -31,7 +31,10 @@ pub async fn show(_: ClientAuth, State(state): State<AppState>) -> Result<Json<V
                 "name": f.name,
                 "frame": f.frame,
                 "finished": f.finished,
-                "thumbnail_url": format!("/v1/jobs/{}/frames/{}/thumbnail", f.job, f.frame),
+                "thumbnail_url": format!(
+                    "/v1/jobs/{}/frames/{}/thumbnail?generation={}",
+                    f.job, f.frame, f.generation
+                ),
             })
         })
         .collect();

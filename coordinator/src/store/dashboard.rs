@@ -124,6 +124,8 @@ pub struct RecentFrame {
     pub name: String,
     pub frame: u32,
     pub finished: f64,
+    /// The generation whose image was stored.
+    pub generation: i64,
 }
 
 /// The farm at a glance.

@@ -194,7 +194,7 @@ impl PostgresStore {
             .collect();
         let recent_frames = client
             .query(
-                "SELECT f.job_id, j.name, f.frame, f.written_at
+                "SELECT f.job_id, j.name, f.frame, f.written_at, COALESCE(f.written_generation, 0)
                  FROM frames f JOIN jobs j ON j.id = f.job_id
                  WHERE f.written_at IS NOT NULL ORDER BY f.written_at DESC LIMIT $1",
                 &[&(RECENT_FRAMES as i64)],
@@ -206,6 +206,7 @@ impl PostgresStore {
                 name: r.get(1),
                 frame: u32_of(r.get(2)),
                 finished: r.get(3),
+                generation: r.get(4),
             })
             .collect();
         Ok(FarmOverview {

@@ -160,7 +160,7 @@ impl SqliteQueue {
             .collect::<Result<_, _>>()?;
         let recent_frames = db
             .prepare(
-                "SELECT f.job_id, j.name, f.frame, f.written_at
+                "SELECT f.job_id, j.name, f.frame, f.written_at, COALESCE(f.written_generation, 0)
                  FROM frames f JOIN jobs j ON j.id = f.job_id
                  WHERE f.written_at IS NOT NULL ORDER BY f.written_at DESC LIMIT ?1",
             )?
@@ -170,6 +170,7 @@ impl SqliteQueue {
                     name: r.get(1)?,
                     frame: r.get(2)?,
                     finished: r.get(3)?,
+                    generation: r.get(4)?,
                 })
             })?
             .collect::<Result<_, _>>()?;
