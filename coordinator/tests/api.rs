@@ -1016,7 +1016,7 @@ fn the_dashboard_reads_a_job_s_plan_timeline_and_the_farm() {
     assert_eq!(recent[0]["name"], "Keyframes at dusk");
     assert_eq!(
         recent[0]["thumbnail_url"],
-        format!("/v1/jobs/{id}/frames/{}/thumbnail", order[4])
+        format!("/v1/jobs/{id}/frames/{}/thumbnail?generation=0", order[4])
     );
     // Client routes: a worker token is refused; an unknown job is 404.
     assert_eq!(
