@@ -194,6 +194,32 @@ impl Metrics {
     }
 }
 
+/// The dashboard's event streams: how many this replica serves now, and
+/// the events it dropped.
+pub fn render_events(open: usize, dropped: u64) -> String {
+    let mut out = String::new();
+    for (name, kind, help, value) in [
+        (
+            "dusk_event_streams",
+            "gauge",
+            "Dashboard event streams this replica serves now.",
+            open as u64,
+        ),
+        (
+            "dusk_events_dropped_total",
+            "counter",
+            "Dashboard events this replica dropped (queue full or the store refusing writes; pages were told to resync).",
+            dropped,
+        ),
+    ] {
+        let _ = writeln!(
+            out,
+            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

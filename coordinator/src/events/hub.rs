@@ -110,14 +110,7 @@ impl Hub {
     /// This hub's Prometheus lines: streams open, events dropped.
     pub fn metrics(&self) -> String {
         let open = self.max_streams - self.streams.available_permits();
-        format!(
-            "# HELP dusk_event_streams Dashboard event streams this replica serves now.\n\
-             # TYPE dusk_event_streams gauge\ndusk_event_streams {open}\n\
-             # HELP dusk_events_dropped_total Dashboard events this replica dropped \
-             (queue full or the store refusing writes; pages were told to resync).\n\
-             # TYPE dusk_events_dropped_total counter\ndusk_events_dropped_total {}\n",
-            self.dropped_total.load(Ordering::Relaxed)
-        )
+        crate::metrics::render_events(open, self.dropped_total.load(Ordering::Relaxed))
     }
 
     /// The cap on streams.
