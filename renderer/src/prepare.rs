@@ -15,12 +15,12 @@ use crate::accel::Bvh;
 use crate::anim::keyframe_fraction;
 use crate::camera::Camera;
 use crate::film::ToneMapper;
-use crate::geometry::{Ray, Shape, Transform};
+use crate::geometry::{Aabb, Ray, Shape, Transform};
 use crate::mesh::{MeshError, TriangleMesh, parse_obj};
 pub(crate) use crate::primitive::SpawnedFrom;
 use crate::primitive::{Geometry, Primitive};
 use crate::scene::{Background, Material, Node, NodeKind, Scene};
-use crate::sky::SkyModel;
+use crate::sky::{FogExtent, SkyModel};
 
 /// A material in the form the shader uses.
 #[derive(Debug, Clone, Copy)]
@@ -269,6 +269,27 @@ impl PreparedScene {
         flat.node(&nodes.root, "root", DAffine3::IDENTITY, 0)
             .expect("meshes were loaded when the scene was prepared");
         Arc::new(SceneGeometry::new(flat.prims))
+    }
+
+    /// The part of the atmosphere a frame's fog paths can reach, for its
+    /// aerial-perspective table: origins up to the top of the frame's
+    /// finite geometry and the camera, paths as long as the diagonal of
+    /// both (in metres of air, times `fog_scale`), with a margin for the
+    /// lens. Infinite shapes do not count; paths to them beyond the reach
+    /// are marched.
+    pub(crate) fn fog_extent(&self, geometry: &SceneGeometry, fog_scale: f64) -> FogExtent {
+        let eye = self.camera.position();
+        let bounds = geometry
+            .prims
+            .iter()
+            .map(Primitive::bounds)
+            .filter(|b| b.min.is_finite() && b.max.is_finite())
+            .fold(Aabb::new(eye, eye), Aabb::union);
+        let margin = 1.01;
+        FogExtent {
+            top: f64::from(bounds.max.y.max(0.0)) * margin + 1.0,
+            reach: f64::from(bounds.extent().length()) * fog_scale * margin + 1.0,
+        }
     }
 
     /// What a ray leaving the scene in direction `dir` sees.

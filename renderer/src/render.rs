@@ -142,13 +142,15 @@ impl PreparedScene {
             return Err(RenderError::BadTime(time));
         }
         let started = Instant::now();
+        let geometry = self.geometry_at(time);
+        let sky = self.sky.as_ref().map(|sky| {
+            let extent = self.fog_extent(&geometry, sky.fog_scale);
+            sky.frame(time, f64::from(self.camera.position().y), extent)
+        });
         let frame = Frame {
             scene: self,
-            geometry: self.geometry_at(time),
-            sky: self
-                .sky
-                .as_ref()
-                .map(|sky| sky.at(time, f64::from(self.camera.position().y))),
+            geometry,
+            sky,
         };
         let prepare_seconds = started.elapsed().as_secs_f64();
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];

@@ -359,6 +359,23 @@ pub struct SkySettings {
     /// Metres of air per scene unit along fog paths.
     #[serde(default = "defaults::fog_scale")]
     pub fog_scale: f64,
+    /// How the `table` method finds the fog: from the per-frame
+    /// aerial-perspective table, or by marching every path.
+    #[serde(default)]
+    pub fog_method: FogMethod,
+}
+
+/// How fog is evaluated under the `table` sky method (the `seed` and
+/// `reference` methods always march their own way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum FogMethod {
+    /// Looked up in a per-frame aerial-perspective table (ACCURACY.md,
+    /// "Fog").
+    #[default]
+    Table,
+    /// Marched along every path (`fogSamples` steps), as before the table.
+    March,
 }
 
 /// The user parameters of Hable's piecewise power curve (2017).

@@ -14,6 +14,8 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use super::FOG_SAMPLES;
+use super::aerial::{AerialTable, FogExtent};
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
 use super::integrate::{Method, Scatter, scatter};
 use super::study::{SUN_ELEVATIONS, sun_at};
@@ -91,6 +93,36 @@ pub fn evaluate(atm: &Atmosphere, method: Method, paths: &[Path]) -> (Fogs, f64)
     (fogs, start.elapsed().as_secs_f64() * 1e9 / n)
 }
 
+/// The study's paths looked up in an aerial-perspective table built per
+/// sun for the paths' extent (150 m, 100 km), marched where the table
+/// defers as a frame's fog does: the fogs, the mean
+/// nanoseconds per lookup (calling thread), and the mean seconds a table
+/// took to build (on the current rayon pool).
+pub fn evaluate_table(atm: &Atmosphere, paths: &[Path]) -> (Fogs, f64, f64) {
+    let extent = FogExtent {
+        top: paths.iter().map(|q| q.h).fold(0.0, f64::max),
+        reach: paths.iter().map(|q| q.length).fold(0.0, f64::max),
+    };
+    let (mut fogs, mut lookup, mut build) = (Vec::new(), 0.0, 0.0);
+    for &e in &SUN_ELEVATIONS {
+        let sun = sun_at(e);
+        let started = Instant::now();
+        let table = AerialTable::build(atm, sun, extent);
+        build += started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        let one = |q: &Path| {
+            table.fog(q.p, q.h, q.dir, q.length).unwrap_or_else(|| {
+                let march = Method::Table { view: FOG_SAMPLES };
+                scatter(atm, march, q.p, q.h, q.dir, q.length, sun)
+            })
+        };
+        fogs.push(paths.iter().map(one).collect());
+        lookup += started.elapsed().as_secs_f64();
+    }
+    let n = SUN_ELEVATIONS.len() as f64;
+    (fogs, lookup * 1e9 / (n * paths.len() as f64), build / n)
+}
+
 /// The converged fogs, on the current rayon pool.
 pub fn reference(atm: &Atmosphere, steps: u32, paths: &[Path]) -> Fogs {
     run(atm, Method::Reference { view: steps }, paths, true)
@@ -151,7 +183,6 @@ pub fn errors(got: &Fogs, truth: &Fogs) -> FogErrors {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sky::FOG_SAMPLES;
 
     #[test]
     fn the_default_fog_steps_stay_close_to_converged() {
@@ -186,5 +217,70 @@ mod tests {
                 .any(|q| q.dir.y < 0.0 && q.length * -q.dir.y > q.h + 1e-9),
             "no path runs under the ground"
         );
+    }
+}
+#[cfg(test)]
+mod debug_worst {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn worst_table_paths() {
+        let atm = Atmosphere::new(1.0, 0.76, 20.0);
+        let paths = paths();
+        let truth = reference(&atm, 2048, &paths);
+        let (fogs, ns, build) = evaluate_table(&atm, &paths);
+        eprintln!(
+            "{:?} {ns:.0} ns {:.1} ms",
+            errors(&fogs, &truth),
+            build * 1e3
+        );
+        let mut rows = Vec::new();
+        for (si, (g, t)) in fogs.iter().zip(&truth).enumerate() {
+            let floor = t.iter().map(|s| luminance(s.inscatter)).fold(0.0, f64::max) * 1e-6;
+            for (k, (a, b)) in g.iter().zip(t).enumerate() {
+                let r = luminance(b.inscatter);
+                if r <= floor {
+                    continue;
+                }
+                rows.push((
+                    (luminance(a.inscatter) - r).abs() / r,
+                    SUN_ELEVATIONS[si],
+                    k,
+                    r / (floor * 1e6),
+                ));
+            }
+        }
+        rows.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut groups = std::collections::BTreeMap::new();
+        for (e, sun, k, _) in &rows {
+            if *sun <= 0.0 {
+                let g = groups
+                    .entry((
+                        *sun as i64,
+                        paths[*k].length as i64,
+                        (paths[*k].dir.y.asin().to_degrees() * 10.0) as i64,
+                    ))
+                    .or_insert((0, 0));
+                g.0 += 1;
+                if *e > 2.3e-3 {
+                    g.1 += 1;
+                }
+            }
+        }
+        for (k, v) in groups {
+            if v.1 > 0 {
+                eprintln!("{k:?} {v:?}");
+            }
+        }
+        for (e, sun, k, share) in rows.iter().take(25) {
+            let q = paths[*k];
+            eprintln!(
+                "{e:.3e} sun {sun} h {} elev {:.2} az {:.0} len {} share {share:.2e}",
+                q.h,
+                q.dir.y.asin().to_degrees(),
+                q.dir.x.atan2(-q.dir.z).to_degrees(),
+                q.length
+            );
+        }
     }
 }

@@ -49,7 +49,7 @@ pub struct Scatter {
 }
 
 impl Scatter {
-    const NONE: Scatter = Scatter {
+    pub(crate) const NONE: Scatter = Scatter {
         inscatter: DVec3::ZERO,
         transmittance: DVec3::ONE,
     };
@@ -229,7 +229,7 @@ fn graded_march(
 /// the planet, {x : x·s < 0, |x − (x·s)s| < R}.
 /// (Returned as an iterator over a fixed array: this runs for every sky and
 /// fog evaluation, and a `Vec` here cost 3% of a frame in allocations.)
-fn lit_pieces(
+pub(super) fn lit_pieces(
     p: DVec3,
     d: DVec3,
     start: f64,

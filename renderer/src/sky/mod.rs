@@ -12,6 +12,7 @@
 //! (the sun's direction and light). A scene without `sky` builds neither
 //! and never calls into this module.
 
+mod aerial;
 mod atmosphere;
 pub mod fog_study;
 mod integrate;
@@ -23,6 +24,7 @@ mod view_table;
 
 use glam::{DVec3, Vec3};
 
+pub use aerial::{AerialTable, FogExtent};
 pub use atmosphere::{Atmosphere, PLANET_RADIUS, TOP_RADIUS};
 pub use integrate::{Method, Scatter, ScatterSums, scatter, scatter_sums};
 pub use phase::{cornette_shanks, rayleigh};
@@ -31,7 +33,7 @@ pub use transmittance::{TransmittanceTable, optical_depth_to_top, optical_depth_
 
 pub use view_table::SkyViewTable;
 
-use crate::scene::{SkyMethod, SkySettings, SunLightModel};
+use crate::scene::{FogMethod, SkyMethod, SkySettings, SunLightModel};
 
 /// Default view steps of the fog integral with the `table` method: fog
 /// paths are short and nearly level, and 16 graded steps keep its
@@ -47,6 +49,9 @@ pub struct SkyModel {
     pub method: Method,
     /// The fog integral's method: the same with fewer view steps.
     pub fog_method: Method,
+    /// Look fog up in a per-frame aerial-perspective table (the `table`
+    /// method's default), marching only what the table defers.
+    pub fog_table: bool,
     /// Look the sky up in a per-frame table instead of integrating it per
     /// ray (fog is always integrated).
     pub sky_view: bool,
@@ -90,6 +95,7 @@ impl SkyModel {
             atmosphere: Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity),
             method,
             fog_method,
+            fog_table: matches!(method, Method::Table { .. }) && s.fog_method == FogMethod::Table,
             sky_view: s.sky_view,
             sun_disc: s.sun_disc,
             sun_light: s.sun_light,
@@ -98,8 +104,20 @@ impl SkyModel {
         }
     }
 
+    /// The sky of a frame: [`SkyModel::at`], with the fog's
+    /// aerial-perspective table built for the frame's `extent` if the
+    /// model has fog and uses the table.
+    pub fn frame(&self, time_of_day: f64, eye_altitude: f64, extent: FogExtent) -> FrameSky {
+        let mut sky = self.at(time_of_day, eye_altitude);
+        if self.fog && self.fog_table {
+            let table = AerialTable::build(&self.atmosphere, sky.sun, extent);
+            sky.aerial = Some(std::sync::Arc::new(table));
+        }
+        sky
+    }
+
     /// The sky at a frame time, for an eye at `eye_altitude` metres (the
-    /// altitude the sky-view table is built for).
+    /// altitude the sky-view table is built for); fog is marched.
     pub fn at(&self, time_of_day: f64, eye_altitude: f64) -> FrameSky {
         let sun = sun_direction(time_of_day);
         let eye = eye_altitude.max(0.0);
@@ -132,6 +150,7 @@ impl SkyModel {
             sun,
             sun_light: light.as_vec3(),
             view,
+            aerial: None,
             toward_sun,
         }
     }
@@ -147,6 +166,8 @@ pub struct FrameSky {
     pub sun_light: Vec3,
     /// The sky-view table, if the model uses one.
     pub view: Option<std::sync::Arc<SkyViewTable>>,
+    /// The fog's aerial-perspective table, if the frame has one.
+    pub aerial: Option<std::sync::Arc<AerialTable>>,
     /// Transmittance from the eye toward the sun (for the sun's disc).
     toward_sun: DVec3,
 }
@@ -188,19 +209,16 @@ impl FrameSky {
 
     /// Aerial perspective over the first `t` scene units of a ray: the
     /// colour `surface` seen at that distance becomes
-    /// surface · T(0, t) + inscatter(0, t).
+    /// surface · T(0, t) + inscatter(0, t), from the frame's
+    /// aerial-perspective table where it holds the path, else marched.
     pub fn fog(&self, origin: Vec3, dir: Vec3, t: f32, surface: Vec3) -> Vec3 {
         let (p, h) = Self::locate(origin);
-        let distance = f64::from(t) * self.model.fog_scale;
-        let s = scatter(
-            &self.model.atmosphere,
-            self.model.fog_method,
-            p,
-            h,
-            dir.as_dvec3(),
-            distance,
-            self.sun,
-        );
+        let (d, distance) = (dir.as_dvec3(), f64::from(t) * self.model.fog_scale);
+        let looked_up = self.aerial.as_ref().and_then(|table| table.fog(p, h, d, distance));
+        let s = looked_up.unwrap_or_else(|| {
+            let atm = &self.model.atmosphere;
+            scatter(atm, self.model.fog_method, p, h, d, distance, self.sun)
+        });
         finite(surface.as_dvec3() * s.transmittance + s.inscatter)
     }
 }

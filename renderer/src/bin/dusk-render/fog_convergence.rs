@@ -53,6 +53,12 @@ pub fn run(args: &FogConvergenceArgs) -> Result<(), CliError> {
         let (fogs, ns) = fog_study::evaluate(&atm, Method::Table { view: steps }, &paths);
         row("table", steps, ns, fog_study::errors(&fogs, &truth));
     }
+    let (fogs, ns, build) = pool.install(|| fog_study::evaluate_table(&atm, &paths));
+    eprintln!(
+        "aerial-perspective table: {:.1} ms to build per sun",
+        build * 1e3
+    );
+    row("aerial table", 0, ns, fog_study::errors(&fogs, &truth));
     row("reference/2", args.reference_steps / 2, f64::NAN, check);
     if let Some(dir) = args.csv.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| write_error(&args.csv, source))?;
