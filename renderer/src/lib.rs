@@ -10,7 +10,9 @@
 //!    structure),
 //! 3. [`PreparedScene::render_tile`] for any rectangle of a frame at a time,
 //!    as often as needed and on any machine: a pixel depends only on the
-//!    scene, its time, its settings and its position,
+//!    scene, its time, its settings and its position (or
+//!    [`PreparedScene::frame`] once per frame, then
+//!    [`PreparedFrame::render_tile`] for each of its tiles),
 //! 4. [`film`] to tone-map the linear result and write PNG or EXR.
 
 pub mod accel;
@@ -45,5 +47,5 @@ pub const BUILD: &str = concat!(
 pub use estimate::ErrorSums;
 pub use plan::RenderPlan;
 pub use prepare::{PrepareError, PreparedScene};
-pub use render::{Rect, RenderError, Tile};
+pub use render::{PreparedFrame, Rect, RenderError, Tile};
 pub use stats::RayStats;

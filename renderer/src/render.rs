@@ -5,16 +5,25 @@
 //! samples are summed in a fixed order, and threads only decide which rows
 //! are computed when. So a frame rendered whole and one assembled from any
 //! tiling are byte-identical.
+//!
+//! A frame's time-dependent state (animated instances placed and their
+//! top-level BVH, the sky's tables for that sun) can cost as much as a
+//! small tile, so it is built once by [`PreparedScene::frame`] and shared
+//! by all the tiles rendered from the [`PreparedFrame`]; since it depends
+//! only on the scene and the time, a tile is the same whichever frame
+//! value it was rendered from.
 
 use glam::Vec3;
 use rayon::prelude::*;
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::estimate::ErrorSums;
-use crate::prepare::PreparedScene;
+use crate::prepare::{PreparedScene, SceneGeometry};
 use crate::sampler::SampleKey;
 use crate::scene::MAX_PASSES;
+use crate::sky::FrameSky;
 use crate::stats::RayStats;
 use crate::trace::{Frame, PathState};
 
@@ -55,7 +64,10 @@ pub struct Tile {
     /// Seconds of computing summed over threads (rows' render times).
     pub cpu_seconds: f64,
     /// Of the wall time, seconds spent preparing the frame's time-dependent
-    /// state (placing animated instances, the sun) before any pixel.
+    /// state (placing animated instances, the sky and its sun) for this
+    /// tile: the whole cost with [`PreparedScene::render_tile`], 0 for a
+    /// tile of a [`PreparedFrame`] made earlier (the cost was the frame's:
+    /// [`PreparedFrame::prepare_seconds`]).
     pub prepare_seconds: f64,
 }
 
@@ -109,15 +121,47 @@ impl PreparedScene {
         Rect::new(0, 0, self.width, self.height)
     }
 
+    /// Prepares the frame at `time` (hours of the day): everything that
+    /// depends on the time but not on the pixel, built once for all of the
+    /// frame's tiles. This is the one place that per-frame state is built.
+    pub fn frame(&self, time: f64) -> Result<PreparedFrame, RenderError> {
+        if !time.is_finite() {
+            return Err(RenderError::BadTime(time));
+        }
+        let started = Instant::now();
+        let geometry = self.geometry_at(time);
+        let sky = self
+            .sky
+            .as_ref()
+            .map(|sky| Arc::new(sky.at(time, f64::from(self.camera.position().y))));
+        Ok(PreparedFrame {
+            time,
+            geometry,
+            sky,
+            prepare_seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
     /// Renders `rect` of the frame at `time` (hours of the day) on the
-    /// current rayon pool. `progress` is called with a pixel count as rows
-    /// finish, from any thread.
+    /// current rayon pool, preparing the frame for this tile alone (see
+    /// [`PreparedScene::frame`] to share that work between tiles). The
+    /// tile's `prepare_seconds` is what preparing the frame took, and its
+    /// `wall_seconds` include it. `progress` is called with a pixel count
+    /// as rows finish, from any thread.
     pub fn render_tile(
         &self,
         time: f64,
         rect: Rect,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Tile, RenderError> {
+        self.check_rect(rect)?;
+        let frame = self.frame(time)?;
+        let tile = frame.render_tile(self, rect, progress)?;
+        Ok(tile.with_preparation(frame.prepare_seconds))
+    }
+
+    /// An error unless `rect` is a non-empty part of the frame.
+    fn check_rect(&self, rect: Rect) -> Result<(), RenderError> {
         let inside = rect.width > 0
             && rect.height > 0
             && rect
@@ -128,35 +172,75 @@ impl PreparedScene {
                 .y
                 .checked_add(rect.height)
                 .is_some_and(|b| b <= self.height);
-        if !inside {
-            return Err(RenderError::TileOutside {
+        if inside {
+            Ok(())
+        } else {
+            Err(RenderError::TileOutside {
                 x: rect.x,
                 y: rect.y,
                 width: rect.width,
                 height: rect.height,
                 frame_width: self.width,
                 frame_height: self.height,
-            });
+            })
         }
-        if !time.is_finite() {
-            return Err(RenderError::BadTime(time));
-        }
+    }
+}
+
+/// A frame of a prepared scene at one time, made ready for any number of
+/// its tiles: the geometry at that time (for an animated scene, every
+/// instance placed and a new top-level BVH) and the sky of that time (its
+/// sun and tables). Rendering a tile of it repeats none of that work, and
+/// gives the same bytes as [`PreparedScene::render_tile`] at its time.
+///
+/// It holds no reference to its scene, so that it can be kept beside it
+/// (the farm's worker keeps the frames it is rendering); the scene is
+/// passed to [`PreparedFrame::render_tile`] and must be the one that made
+/// it.
+#[derive(Debug, Clone)]
+pub struct PreparedFrame {
+    time: f64,
+    geometry: Arc<SceneGeometry>,
+    sky: Option<Arc<FrameSky>>,
+    prepare_seconds: f64,
+}
+
+impl PreparedFrame {
+    /// The frame's time, hours of the day.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Wall-clock seconds it took to prepare.
+    pub fn prepare_seconds(&self) -> f64 {
+        self.prepare_seconds
+    }
+
+    /// Renders `rect` of this frame of `scene` (the scene that made it) on
+    /// the current rayon pool. The tile's `prepare_seconds` is 0 and its
+    /// `wall_seconds` are the pixels' alone: the frame was prepared before.
+    /// `progress` is called with a pixel count as rows finish, from any
+    /// thread.
+    pub fn render_tile(
+        &self,
+        scene: &PreparedScene,
+        rect: Rect,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Tile, RenderError> {
+        scene.check_rect(rect)?;
         let started = Instant::now();
         let frame = Frame {
-            scene: self,
-            geometry: self.geometry_at(time),
-            sky: self
-                .sky
-                .as_ref()
-                .map(|sky| sky.at(time, f64::from(self.camera.position().y))),
+            scene,
+            geometry: Arc::clone(&self.geometry),
+            sky: self.sky.clone(),
         };
-        let prepare_seconds = started.elapsed().as_secs_f64();
+        let time = self.time;
         let mut pixels = vec![Vec3::ZERO; rect.pixel_count()];
         let empty = || {
             (
                 RayStats::default(),
                 ErrorSums {
-                    passes: self.passes,
+                    passes: scene.passes,
                     ..Default::default()
                 },
                 0.0f64,
@@ -185,8 +269,19 @@ impl PreparedScene {
             error,
             wall_seconds: started.elapsed().as_secs_f64(),
             cpu_seconds,
-            prepare_seconds,
+            prepare_seconds: 0.0,
         })
+    }
+}
+
+impl Tile {
+    /// The tile as rendered with `seconds` of frame preparation of its
+    /// own: they are added to its wall time and reported as its
+    /// `prepare_seconds`.
+    pub fn with_preparation(mut self, seconds: f64) -> Self {
+        self.wall_seconds += seconds;
+        self.prepare_seconds = seconds;
+        self
     }
 }
 
@@ -271,5 +366,114 @@ impl Frame<'_> {
             }
         }
         sum / per_pass as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{self, Scene};
+
+    /// The gallery's keyframed scene (animated instances, sky with fog and
+    /// its sky-view table) small enough to render whole in a unit test.
+    fn animated() -> (Scene, PreparedScene) {
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenes/gallery_keyframes.json");
+        let mut scene = scene::load(&file).unwrap();
+        scene.render.width = 24;
+        scene.render.height = 16;
+        scene.sky.as_mut().unwrap().sky_view = true;
+        scene.validate().unwrap();
+        let prepared = PreparedScene::new(&scene).unwrap();
+        (scene, prepared)
+    }
+
+    /// The tiles of a 3×2 tiling of the frame, in no particular order.
+    fn tiling(scene: &PreparedScene) -> Vec<Rect> {
+        let (w, h) = (scene.width / 3, scene.height / 2);
+        (0..2)
+            .flat_map(|j| (0..3).map(move |i| Rect::new(i * w, j * h, w, h)))
+            .rev()
+            .collect()
+    }
+
+    #[test]
+    fn a_tile_of_a_reused_frame_equals_one_rendered_on_its_own() {
+        let (scene, prepared) = animated();
+        let time = scene.frame_time(7);
+        let frame = prepared.frame(time).unwrap();
+        assert_eq!(frame.time(), time);
+        let rect = Rect::new(5, 3, 11, 9);
+        // The frame serves other tiles first, then this one.
+        frame
+            .render_tile(&prepared, Rect::new(0, 0, 4, 4), &|_| {})
+            .unwrap();
+        let reused = frame.render_tile(&prepared, rect, &|_| {}).unwrap();
+        let alone = prepared.render_tile(time, rect, &|_| {}).unwrap();
+        assert_eq!(reused.to_rgb8(&prepared), alone.to_rgb8(&prepared));
+        let bits = |t: &Tile| {
+            t.pixels
+                .iter()
+                .map(|p| p.to_array().map(f32::to_bits))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&reused), bits(&alone));
+        assert_eq!(reused.stats, alone.stats);
+        assert_eq!(
+            reused.prepare_seconds, 0.0,
+            "a reused frame costs the tile nothing"
+        );
+        assert!(alone.prepare_seconds > 0.0 && alone.wall_seconds >= alone.prepare_seconds);
+    }
+
+    #[test]
+    fn a_frame_assembled_from_one_prepared_frame_equals_the_whole_render() {
+        let (scene, prepared) = animated();
+        let time = scene.frame_time(12);
+        let whole = prepared
+            .render_tile(time, prepared.frame_rect(), &|_| {})
+            .unwrap();
+        let frame = prepared.frame(time).unwrap();
+        let mut assembled = vec![Vec3::NAN; prepared.frame_rect().pixel_count()];
+        for rect in tiling(&prepared) {
+            let tile = frame.render_tile(&prepared, rect, &|_| {}).unwrap();
+            for (row, line) in tile.pixels.chunks(rect.width as usize).enumerate() {
+                let start = (rect.y as usize + row) * prepared.width as usize + rect.x as usize;
+                assembled[start..start + line.len()].copy_from_slice(line);
+            }
+        }
+        let bits = |p: &[Vec3]| {
+            p.iter()
+                .map(|v| v.to_array().map(f32::to_bits))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&assembled), bits(&whole.pixels));
+    }
+
+    #[test]
+    fn frames_at_other_times_differ() {
+        // Guards the tests above against a scene whose frames are all alike.
+        let (scene, prepared) = animated();
+        let rect = prepared.frame_rect();
+        let at = |frame| {
+            let f = prepared.frame(scene.frame_time(frame)).unwrap();
+            f.render_tile(&prepared, rect, &|_| {}).unwrap().pixels
+        };
+        assert_ne!(at(0), at(19));
+    }
+
+    #[test]
+    fn a_bad_time_or_rect_is_refused() {
+        let (_, prepared) = animated();
+        assert!(matches!(
+            prepared.frame(f64::INFINITY),
+            Err(RenderError::BadTime(_))
+        ));
+        let frame = prepared.frame(17.0).unwrap();
+        let outside = Rect::new(20, 0, 8, 8);
+        assert!(matches!(
+            frame.render_tile(&prepared, outside, &|_| {}),
+            Err(RenderError::TileOutside { .. })
+        ));
     }
 }

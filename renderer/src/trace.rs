@@ -91,13 +91,14 @@ const REFLECTED: u32 = 0;
 const REFRACTED: u32 = 1;
 
 /// One frame of a prepared scene: the scene plus what depends on the
-/// frame's time (the sky and its sun).
+/// frame's time (the sky and its sun), shared with the
+/// [`crate::render::PreparedFrame`] it was taken from.
 #[derive(Debug)]
 pub(crate) struct Frame<'a> {
     pub scene: &'a PreparedScene,
     /// The geometry at the frame's time.
     pub geometry: Arc<SceneGeometry>,
-    pub sky: Option<FrameSky>,
+    pub sky: Option<Arc<FrameSky>>,
 }
 
 impl Frame<'_> {
