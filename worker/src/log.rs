@@ -33,12 +33,14 @@ impl Origin<'_> {
     }
 }
 
-/// The log of a rendered tile of `frame`.
+/// The log of a rendered tile of `frame`, whose time-dependent state was
+/// prepared for an earlier tile if `reused`.
 pub fn rendered(
     origin: &Origin<'_>,
     frame: u32,
     time: f64,
     tile: &Tile,
+    reused: bool,
     warnings: &[String],
 ) -> String {
     let mut log = origin.line();
@@ -48,13 +50,17 @@ pub fn rendered(
         width,
         height,
     } = tile.rect;
+    let preparing = if reused {
+        "frame prepared for an earlier tile".to_string()
+    } else {
+        format!("{:.3} s preparing the frame", tile.prepare_seconds)
+    };
     let _ = write!(
         log,
         "\nframe {frame} (time of day {time:.4}), tile {width}×{height} at ({x}, {y})\
-         \nrendered in {:.3} s ({:.3} s of CPU, {:.3} s preparing the frame)\n{}",
+         \nrendered in {:.3} s ({:.3} s of CPU, {preparing})\n{}",
         tile.wall_seconds,
         tile.cpu_seconds,
-        tile.prepare_seconds,
         tile.stats.summary()
     );
     match tile.error.rmse() {

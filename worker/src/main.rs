@@ -16,6 +16,7 @@ mod backoff;
 mod chain;
 mod client;
 mod failover;
+mod frames;
 mod heartbeat;
 mod log;
 mod render;
@@ -33,6 +34,7 @@ use args::{Args, ArgsError};
 use assets::{AssetCache, AssetError};
 use chain::full_message;
 use client::{BuildError, Client};
+use frames::{CACHED_FRAMES, FrameCache};
 use render::{CACHED_JOBS, SceneCache};
 use shutdown::Shutdown;
 use tls::{CaError, load_ca_file};
@@ -120,6 +122,7 @@ fn run(args: &Args) -> Result<(), StartError> {
         pool,
         assets,
         scenes: SceneCache::new(CACHED_JOBS),
+        frames: FrameCache::new(CACHED_FRAMES),
         shutdown,
     };
     worker.run()?;

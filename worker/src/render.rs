@@ -5,11 +5,12 @@
 //! A job is usually split into many tiles and frames that arrive one after
 //! another, and [`PreparedScene::new`] (meshes parsed, BVHs built) can take
 //! longer than a tile, so the last few jobs' prepared scenes are kept in a
-//! [`SceneCache`]. Rendering goes through the same library calls as
-//! `dusk-render`: the scene's own `frame_time`, `render_tile` on this
-//! worker's thread pool, and the one fixed encoder of each format
-//! ([`Format::encode`]), so the farm's frames are byte-identical to local
-//! renders.
+//! [`SceneCache`] (and their frames' time-dependent state in a
+//! [`crate::frames::FrameCache`]). Rendering goes through the same library
+//! calls as `dusk-render`: the scene's own `frame_time`, a prepared frame's
+//! `render_tile` on this worker's thread pool, and the one fixed encoder of
+//! each format ([`Format::encode`]), so the farm's frames are
+//! byte-identical to local renders.
 
 use std::collections::{HashSet, VecDeque};
 use std::path::Path;
@@ -21,6 +22,7 @@ use dusk_renderer::{PrepareError, PreparedScene, Rect, RenderError};
 
 use crate::assets::AssetError;
 use crate::client::TileReport;
+use crate::frames::Held;
 use crate::log;
 
 /// How many jobs' prepared scenes to keep: the one being rendered and the
@@ -68,6 +70,10 @@ pub struct Rendered {
     pub report: TileReport,
     /// The frame time it was rendered at.
     pub time: f64,
+    /// Seconds this tile spent preparing its frame (0 if reused).
+    pub prepare_seconds: f64,
+    /// Whether its frame was prepared for an earlier tile.
+    pub frame_reused: bool,
 }
 
 /// Parses and validates a job's scene as the coordinator sent it.
@@ -108,18 +114,22 @@ pub fn prepare(mut scene: Scene, asset_dir: &Path) -> Result<Job, TaskError> {
     })
 }
 
-/// Renders `rect` of frame `frame` on `pool` and encodes it in `format`,
-/// with the render log `origin` signs.
+/// Renders `rect` of frame `frame` of `job` on `pool` from its prepared
+/// frame `held` (see [`crate::frames`]) and encodes it in `format`, with
+/// the render log `origin` signs. The tile's wall and preparation seconds
+/// include the frame's preparation only if it was prepared for this tile.
 pub fn render(
     job: &Job,
+    held: &Held,
     frame: u32,
     rect: Rect,
     format: Format,
     pool: &rayon::ThreadPool,
     origin: &log::Origin<'_>,
 ) -> Result<Rendered, TaskError> {
-    let time = job.scene.frame_time(frame);
-    let tile = pool.install(|| job.prepared.render_tile(time, rect, &|_| {}))?;
+    let time = held.frame.time();
+    let tile = pool.install(|| held.frame.render_tile(&job.prepared, rect, &|_| {}))?;
+    let tile = tile.with_preparation(held.built_seconds.unwrap_or(0.0));
     let bytes = pool.install(|| tile.encode(format, &job.prepared))?;
     if tile.stats.non_finite > 0 {
         tracing::warn!(
@@ -127,7 +137,8 @@ pub fn render(
             "samples were NaN or infinite and were written as black (a renderer bug)"
         );
     }
-    let log = log::rendered(origin, frame, time, &tile, &job.prepared.warnings);
+    let reused = held.built_seconds.is_none();
+    let log = log::rendered(origin, frame, time, &tile, reused, &job.prepared.warnings);
     Ok(Rendered {
         bytes,
         format,
@@ -138,6 +149,8 @@ pub fn render(
             log: Some(log),
         },
         time,
+        prepare_seconds: tile.prepare_seconds,
+        frame_reused: reused,
     })
 }
 
@@ -166,11 +179,14 @@ impl SceneCache {
     }
 
     /// Keeps a job's prepared scene, dropping the least recently used one
-    /// beyond the capacity.
-    pub fn insert(&mut self, job: u64, prepared: Arc<Job>) {
+    /// beyond the capacity; returns the ids of the jobs dropped.
+    pub fn insert(&mut self, job: u64, prepared: Arc<Job>) -> Vec<u64> {
         self.entries.retain(|(id, _)| *id != job);
         self.entries.push_front((job, prepared));
-        self.entries.truncate(self.capacity);
+        let dropped = self
+            .entries
+            .split_off(self.capacity.min(self.entries.len()));
+        dropped.into_iter().map(|(id, _)| id).collect()
     }
 }
 
@@ -181,6 +197,7 @@ mod tests {
     use super::*;
     use crate::assets::{AssetCache, sha256_hex};
     use crate::chain::full_message;
+    use crate::frames::FrameCache;
 
     fn minimal(size: u32) -> Scene {
         let text = std::fs::read_to_string(
@@ -210,6 +227,12 @@ mod tests {
         }
     }
 
+    /// Frame `frame` of `job`, prepared for one tile.
+    fn held(job: &Job, frame: u32) -> Held {
+        let time = job.scene.frame_time(frame);
+        FrameCache::new(1).get(0, job, time, &pool()).unwrap()
+    }
+
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("dusk-worker-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -222,6 +245,7 @@ mod tests {
         let job = prepare(minimal(16), &dir).unwrap();
         let whole = render(
             &job,
+            &held(&job, 0),
             0,
             Rect::new(0, 0, 16, 16),
             Format::Png,
@@ -244,6 +268,7 @@ mod tests {
         // A tile is the same pixels as that part of the whole frame.
         let part = render(
             &job,
+            &held(&job, 0),
             0,
             Rect::new(8, 12, 8, 4),
             Format::Png,
@@ -258,15 +283,62 @@ mod tests {
     }
 
     #[test]
+    fn a_tile_of_a_kept_frame_is_the_tile_of_a_fresh_one() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/gallery_keyframes.json");
+        let mut scene = parse(&std::fs::read_to_string(file).unwrap()).unwrap();
+        scene.render.width = 24;
+        scene.render.height = 16;
+        scene.validate().unwrap();
+        let job = prepare(scene, &temp_dir("kept")).unwrap();
+        let time = job.scene.frame_time(5);
+        let (rect, pool) = (Rect::new(3, 2, 13, 11), pool());
+        let mut cache = FrameCache::new(2);
+        let tile = |cache: &mut FrameCache| {
+            let held = cache.get(7, &job, time, &pool).unwrap();
+            render(&job, &held, 5, rect, Format::Exr, &pool, &origin()).unwrap()
+        };
+        let built = tile(&mut cache);
+        let kept = tile(&mut cache);
+        assert_eq!(cache.builds(), 1);
+        assert!(!built.frame_reused && kept.frame_reused);
+        assert_eq!(kept.prepare_seconds, 0.0);
+        assert_eq!(built.bytes, kept.bytes);
+        let fresh = render(&job, &held(&job, 5), 5, rect, Format::Exr, &pool, &origin()).unwrap();
+        assert_eq!(fresh.bytes, kept.bytes);
+        let log = kept.report.log.unwrap();
+        assert!(log.contains("frame prepared for an earlier tile"), "{log}");
+        let log = built.report.log.unwrap();
+        assert!(log.contains("s preparing the frame"), "{log}");
+    }
+
+    #[test]
     fn a_tile_renders_in_its_jobs_format() {
         let job = prepare(minimal(16), &temp_dir("formats")).unwrap();
         let rect = Rect::new(0, 0, 16, 8);
-        let exr = render(&job, 0, rect, Format::Exr, &pool(), &origin()).unwrap();
+        let exr = render(
+            &job,
+            &held(&job, 0),
+            0,
+            rect,
+            Format::Exr,
+            &pool(),
+            &origin(),
+        )
+        .unwrap();
         let hdr =
             image::load_from_memory_with_format(&exr.bytes, image::ImageFormat::OpenExr).unwrap();
         assert_eq!(hdr.color(), image::ColorType::Rgb32F);
         assert_eq!((hdr.width(), hdr.height()), (16, 8));
-        let deep = render(&job, 0, rect, Format::Png16, &pool(), &origin()).unwrap();
+        let deep = render(
+            &job,
+            &held(&job, 0),
+            0,
+            rect,
+            Format::Png16,
+            &pool(),
+            &origin(),
+        )
+        .unwrap();
         let deep = image::load_from_memory(&deep.bytes).unwrap();
         assert_eq!(deep.color(), image::ColorType::Rgb16);
     }
@@ -276,6 +348,7 @@ mod tests {
         let job = prepare(minimal(16), &temp_dir("outside")).unwrap();
         let err = render(
             &job,
+            &held(&job, 0),
             0,
             Rect::new(8, 8, 16, 16),
             Format::Png,
@@ -330,10 +403,10 @@ mod tests {
     fn the_cache_keeps_the_most_recent_jobs() {
         let job = || Arc::new(prepare(minimal(16), Path::new(".")).unwrap());
         let mut cache = SceneCache::new(2);
-        cache.insert(1, job());
-        cache.insert(2, job());
+        assert!(cache.insert(1, job()).is_empty());
+        assert!(cache.insert(2, job()).is_empty());
         assert!(cache.get(1).is_some()); // 1 is now the most recent
-        cache.insert(3, job());
+        assert_eq!(cache.insert(3, job()), [2]);
         assert!(cache.get(2).is_none(), "least recently used is dropped");
         assert!(cache.get(1).is_some() && cache.get(3).is_some());
     }

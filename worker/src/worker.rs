@@ -35,6 +35,7 @@ use crate::assets::{AssetCache, AssetError};
 use crate::backoff::Backoff;
 use crate::chain::full_message;
 use crate::client::{Client, ClientError, Lease, LeaseAnswer};
+use crate::frames::FrameCache;
 use crate::heartbeat::Heartbeat;
 use crate::log;
 use crate::render::{self, Job, Rendered, SceneCache, TaskError};
@@ -88,6 +89,7 @@ pub struct Worker {
     pub pool: rayon::ThreadPool,
     pub assets: AssetCache,
     pub scenes: SceneCache,
+    pub frames: FrameCache,
     pub shutdown: Shutdown,
 }
 
@@ -200,9 +202,7 @@ impl Worker {
             if beat.lost() {
                 return Err(Problem::Lost);
             }
-            let format = lease.format;
-            render::render(&job, lease.frame, rect, format, &self.pool, &self.origin())
-                .map_err(Problem::Job)
+            self.render(&job, lease, rect)
         });
         let worked = match rendered {
             _ if beat.lost() => {
@@ -235,6 +235,28 @@ impl Worker {
         drop(beat);
         self.shutdown.set_current(None);
         worked
+    }
+
+    /// Renders the leased tile of `job`, from its frame's prepared state
+    /// if an earlier tile left it.
+    fn render(&mut self, job: &Job, lease: &Lease, rect: Rect) -> Result<Rendered, Problem> {
+        let time = job.scene.frame_time(lease.frame);
+        let held = self
+            .frames
+            .get(lease.job, job, time, &self.pool)
+            .map_err(|e| Problem::Job(e.into()))?;
+        if let Some(seconds) = held.built_seconds {
+            debug!(
+                job = lease.job,
+                frame = lease.frame,
+                seconds = format_args!("{seconds:.3}"),
+                kept = self.frames.len(),
+                "frame prepared"
+            );
+        }
+        let (frame, format) = (lease.frame, lease.format);
+        render::render(job, &held, frame, rect, format, &self.pool, &self.origin())
+            .map_err(Problem::Job)
     }
 
     /// The job's prepared scene: kept from an earlier task, or fetched
@@ -297,7 +319,9 @@ impl Worker {
             "scene prepared"
         );
         let prepared = Arc::new(prepared);
-        self.scenes.insert(job, Arc::clone(&prepared));
+        for dropped in self.scenes.insert(job, Arc::clone(&prepared)) {
+            self.frames.forget_job(dropped);
+        }
         Ok(prepared)
     }
 
@@ -348,6 +372,8 @@ impl Worker {
             format,
             mut report,
             time,
+            prepare_seconds,
+            frame_reused,
         } = tile;
         if !lease.logs {
             report.log = None;
@@ -369,6 +395,8 @@ impl Worker {
                 time = format_args!("{time:.4}"),
                 render_seconds = format_args!("{:.3}", report.wall_seconds),
                 cpu_seconds = format_args!("{:.3}", report.cpu_seconds),
+                prepare_seconds = format_args!("{prepare_seconds:.3}"),
+                frame_reused,
                 seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
                 frame_done = accepted.frame_done,
                 already_accepted = accepted.already_accepted,
