@@ -50,7 +50,7 @@ pub struct Held {
 pub struct FrameCache {
     capacity: usize,
     entries: VecDeque<(Key, Arc<PreparedFrame>)>,
-    /// Frames prepared so far (for tests and the log).
+    /// Frames prepared so far (for the log and tests).
     builds: u64,
 }
 

@@ -251,6 +251,7 @@ impl Worker {
                 frame = lease.frame,
                 seconds = format_args!("{seconds:.3}"),
                 kept = self.frames.len(),
+                prepared_so_far = self.frames.builds(),
                 "frame prepared"
             );
         }
