@@ -177,6 +177,8 @@ class Worker:
     folder: Path | None = None
     args: list[str] = field(default_factory=list)
     proc: subprocess.Popen[bytes] | None = None
+    # Another build's folder of binaries (benchmarks compare builds).
+    bin: Path | None = None
 
     @property
     def home(self) -> Path:
@@ -193,7 +195,7 @@ class Worker:
         with open(self.log, "a") as log:
             self.proc = subprocess.Popen(
                 [
-                    str(BIN / "dusk-worker"),
+                    str((self.bin or BIN) / "dusk-worker"),
                     "--coordinator",
                     urls,
                     "--token-file",

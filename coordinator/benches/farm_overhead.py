@@ -14,6 +14,13 @@ given both ("pg+s3 2×1").
 
     .venv/bin/python coordinator/benches/farm_overhead.py [--rounds 3] [--frames 0-19]
         [--size 640x640] [--postgres-s3]
+
+A farm of tiled frames, against a plain `animate` and against another
+build's workers (--before-bin: a folder with its `dusk-worker`):
+
+    .venv/bin/python coordinator/benches/farm_overhead.py --scene scenes/cityscape.json \
+        --size native --frames 150 --tile 128 --runs local,2x1,before-2x1 \
+        --before-bin /tmp/before
 """
 
 from __future__ import annotations
@@ -42,6 +49,8 @@ from farm import BIN, Coordinator, Worker, dusk, files  # noqa: E402
 from services import Postgres, S3Server  # noqa: E402
 
 SCENE = ROOT / "scenes" / "keyframes.json"
+# `dusk submit --tile` options (none: whole-frame tasks).
+TILE: list[str] = []
 
 TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -87,6 +96,11 @@ def record(name: str, before: dict[str, float], after: dict[str, float]) -> None
     CPU.setdefault(name, []).append({k: after[k] - before[k] for k in after})
 
 
+def sized(size: str) -> list[str]:
+    """The `--size` option, none for the scene's own size ("native")."""
+    return [] if size == "native" else ["--size", size]
+
+
 def local(out: Path, frames: str, size: str) -> float:
     before = snapshot({})
     started = time.perf_counter()
@@ -99,8 +113,7 @@ def local(out: Path, frames: str, size: str) -> float:
             str(out / "%04d.png"),
             "--frames",
             frames,
-            "--size",
-            size,
+            *sized(size),
             "--threads",
             "2",
             "--quiet",
@@ -136,8 +149,8 @@ def timed_submit(
         str(SCENE),
         "--frames",
         frames,
-        "--size",
-        size,
+        *sized(size),
+        *TILE,
         "--wait",
         "-q",
         "--out",
@@ -149,17 +162,23 @@ def timed_submit(
 
 
 def farm(
-    work: Path, out: Path, frames: str, size: str, workers: int, threads: int
+    work: Path,
+    out: Path,
+    frames: str,
+    size: str,
+    workers: int,
+    threads: int,
+    label: str,
+    bin: Path | None = None,
 ) -> float:
     coordinator = Coordinator(work / "data").start()
     procs = [
-        Worker(coordinator, f"w{i}", threads=threads).start() for i in range(workers)
+        Worker(coordinator, f"w{i}", threads=threads, bin=bin).start()
+        for i in range(workers)
     ]
     parts = {"workers": pids(procs), "coordinator": pids([coordinator])}
     try:
-        return timed_submit(
-            coordinator, f"farm {workers}×{threads}", parts, frames, size, out
-        )
+        return timed_submit(coordinator, label, parts, frames, size, out)
     finally:
         for w in procs:
             w.kill(signal.SIGTERM)
@@ -246,11 +265,36 @@ def main() -> None:
         action="store_true",
         help="also run the farm on PostgreSQL and S3 (1 and 2 replicas)",
     )
+    parser.add_argument("--scene", type=Path, default=SCENE)
+    parser.add_argument("--tile", help="dusk submit --tile (default: whole frames)")
+    parser.add_argument(
+        "--runs",
+        default="local,1x2,2x1",
+        help="which runs, of local, 1x2, 2x1, before-1x2, before-2x1",
+    )
+    parser.add_argument(
+        "--before-bin",
+        type=Path,
+        help="the folder of another build's dusk-worker, for the before-* runs",
+    )
     args = parser.parse_args()
-    runs: dict[str, list[float]] = {"local": [], "farm 1×2": [], "farm 2×1": []}
+    global SCENE, TILE
+    SCENE = args.scene.resolve()
+    TILE = ["--tile", args.tile] if args.tile else []
+    names = {
+        "local": "local",
+        "1x2": "farm 1×2",
+        "2x1": "farm 2×1",
+        "before-1x2": "before 1×2",
+        "before-2x1": "before 2×1",
+    }
+    runs: dict[str, list[float]] = {names[r]: [] for r in args.runs.split(",")}
     if args.postgres_s3:
         runs |= {"pg+s3 1×2": [], "pg+s3 2×1": []}
+    if any(n.startswith("before") for n in runs) and args.before_bin is None:
+        parser.error("the before-* runs need --before-bin")
     print(f"load average {os.getloadavg()}", flush=True)
+    assert "local" in runs, "the other runs are checked against the local one"
     with contextlib.ExitStack() as stack:
         base = Path(
             stack.enter_context(tempfile.TemporaryDirectory(prefix="dusk-farm-bench-"))
@@ -274,7 +318,10 @@ def main() -> None:
                         work, out, args.frames, args.size, workers, threads, pg, s3
                     )
                 else:
-                    seconds = farm(work, out, args.frames, args.size, workers, threads)
+                    bin = args.before_bin if name.startswith("before") else None
+                    seconds = farm(
+                        work, out, args.frames, args.size, workers, threads, name, bin
+                    )
                 runs[name].append(seconds)
                 print(
                     f"round {r + 1}: {name:9} {seconds:7.2f} s "
