@@ -256,6 +256,7 @@ def farm_shared(
 
 
 def main() -> None:
+    global SCENE, TILE
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--frames", default="0-19")
@@ -278,7 +279,6 @@ def main() -> None:
         help="the folder of another build's dusk-worker, for the before-* runs",
     )
     args = parser.parse_args()
-    global SCENE, TILE
     SCENE = args.scene.resolve()
     TILE = ["--tile", args.tile] if args.tile else []
     names = {
