@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::SceneError;
 pub use format::{
-    Animation, Camera, Ease, Light, Material, Node, NodeKind, RenderSettings, Rgb, Scene,
-    FogMethod, SkyMethod, SkySettings, SunLightModel, ToneMapSettings,
+    Animation, Camera, Ease, FogMethod, Light, Material, Node, NodeKind, RenderSettings, Rgb,
+    Scene, SkyMethod, SkySettings, SunLightModel, ToneMapSettings,
 };
 pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_PASSES, MAX_TRACE_DEPTH};
 pub use values::{Background, Rotation, Rotations, Scale};

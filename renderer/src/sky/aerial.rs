@@ -224,30 +224,36 @@ impl AerialTable {
         let i = (x.floor() as usize).min(DISTANCES - 1);
         let (t0, t1) = (node_distance(i, reach), node_distance(i + 1, reach));
         let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-        let (mut n0, mut n1) = ([0.0f32; VALUES], [0.0f32; VALUES]);
+        // The two nodes lie side by side, so each corner is one run of
+        // 2 × VALUES floats.
+        let mut both = [0.0f32; 2 * VALUES];
         for (&column, &w) in corners.columns.iter().zip(&corners.weights) {
             let base = column * (DISTANCES + 1) + i;
-            let (a, b) = (&self.nodes[base], &self.nodes[base + 1]);
-            for v in 0..VALUES {
-                n0[v] += w * a[v];
-                n1[v] += w * b[v];
+            let pair = self.nodes[base..base + 2].as_flattened();
+            for (sum, v) in both.iter_mut().zip(pair) {
+                *sum += w * v;
             }
         }
+        let (n0, n1) = both.split_at(VALUES);
+        let (n0, n1): (&[f32; VALUES], &[f32; VALUES]) = (
+            n0.try_into().expect("VALUES"),
+            n1.try_into().expect("VALUES"),
+        );
         let get = |n: &[f32; VALUES], k: usize| f64::from(n[k]);
         let rgb = |n: &[f32; VALUES], k: usize| DVec3::new(get(n, k), get(n, k + 1), get(n, k + 2));
         let d0 = OpticalDepth {
-            rayleigh: get(&n0, 6),
-            mie: get(&n0, 7),
+            rayleigh: get(n0, 6),
+            mie: get(n0, 7),
         };
         let cell = OpticalDepth {
-            rayleigh: (get(&n1, 6) - d0.rayleigh).max(0.0),
-            mie: (get(&n1, 7) - d0.mie).max(0.0),
+            rayleigh: (get(n1, 6) - d0.rayleigh).max(0.0),
+            mie: (get(n1, 7) - d0.mie).max(0.0),
         };
         // Within the cell each sum's rate is taken as exponential between
         // its values at the nodes (exact for a uniform cell, and for the
         // steep sunlight of a grazing sun), scaled to the cell's sum.
         let share = |k: usize| {
-            let fall = rgb(&n0, k) - rgb(&n1, k);
+            let fall = rgb(n0, k) - rgb(n1, k);
             DVec3::new(
                 exponential_share(fall.x, f),
                 exponential_share(fall.y, f),
@@ -255,8 +261,8 @@ impl AerialTable {
             )
         };
         Cumulative {
-            rayleigh: rgb(&n0, 0) + share(8) * (rgb(&n1, 0) - rgb(&n0, 0)),
-            mie: rgb(&n0, 3) + share(11) * (rgb(&n1, 3) - rgb(&n0, 3)),
+            rayleigh: rgb(n0, 0) + share(8) * (rgb(n1, 0) - rgb(n0, 0)),
+            mie: rgb(n0, 3) + share(11) * (rgb(n1, 3) - rgb(n0, 3)),
             depth: d0 + cell * f,
         }
     }
@@ -270,8 +276,10 @@ fn scattered_luminance(v: DVec3) -> f64 {
 /// logarithm, the share of the rate's integral that lies within the
 /// cell's first fraction `f`: (1 − e^{−x·f}) / (1 − e^{−x}), f when flat.
 fn exponential_share(x: f64, f: f64) -> f64 {
-    if x.abs() < 1e-6 {
-        f
+    if x.abs() < 0.1 {
+        // Its series to second order; the next term is below 1e-4·f here.
+        let g = 1.0 - f;
+        f * (1.0 + x * g * 0.5 + x * x * g * (1.0 - 2.0 * f) / 12.0)
     } else {
         libm::expm1(-x * f) / libm::expm1(-x)
     }
@@ -450,7 +458,11 @@ mod tests {
         let atm = Atmosphere::new(1.0, 0.76, 20.0);
         let nodes = column(&atm, sun_at(30.0, 0.0), 10.0, DVec3::X, 5_000.0);
         assert_eq!(nodes.len(), DISTANCES + 1);
-        assert_eq!(nodes[0][..8], [0.0; 8], "no sums and no depth at the origin");
+        assert_eq!(
+            nodes[0][..8],
+            [0.0; 8],
+            "no sums and no depth at the origin"
+        );
         for w in nodes.windows(2) {
             assert!((0..8).all(|v| w[1][v] > w[0][v]), "{w:?}");
         }
@@ -578,6 +590,7 @@ mod tests {
 }
 #[cfg(test)]
 mod probe {
+    // A probe kept for the study: `cargo test --release -p dusk-renderer --lib probe -- --ignored --nocapture`.
     use super::super::integrate::{Method, scatter};
     use super::*;
     #[test]

@@ -214,7 +214,10 @@ impl FrameSky {
     pub fn fog(&self, origin: Vec3, dir: Vec3, t: f32, surface: Vec3) -> Vec3 {
         let (p, h) = Self::locate(origin);
         let (d, distance) = (dir.as_dvec3(), f64::from(t) * self.model.fog_scale);
-        let looked_up = self.aerial.as_ref().and_then(|table| table.fog(p, h, d, distance));
+        let looked_up = self
+            .aerial
+            .as_ref()
+            .and_then(|table| table.fog(p, h, d, distance));
         let s = looked_up.unwrap_or_else(|| {
             let atm = &self.model.atmosphere;
             scatter(atm, self.model.fog_method, p, h, d, distance, self.sun)
