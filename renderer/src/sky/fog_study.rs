@@ -14,11 +14,11 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::FOG_SAMPLES;
 use super::aerial::{AerialTable, FogExtent};
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
 use super::integrate::{Method, Scatter, scatter};
 use super::study::{SUN_ELEVATIONS, sun_at};
+use super::{FOG_SAMPLES, deferred_fog_method};
 
 /// One fog path: its start (planet-centred), altitude, direction, length.
 #[derive(Debug, Clone, Copy)]
@@ -112,7 +112,7 @@ pub fn evaluate_table(atm: &Atmosphere, paths: &[Path]) -> (Fogs, f64, f64) {
         let started = Instant::now();
         let one = |q: &Path| {
             table.fog(q.p, q.h, q.dir, q.length).unwrap_or_else(|| {
-                let march = Method::Table { view: FOG_SAMPLES };
+                let march = deferred_fog_method(Method::Table { view: FOG_SAMPLES });
                 scatter(atm, march, q.p, q.h, q.dir, q.length, sun)
             })
         };
@@ -204,6 +204,21 @@ mod tests {
     }
 
     #[test]
+    fn the_aerial_table_meets_the_issue_17_targets() {
+        // Every 7th path against a 1024-step reference: daylight within
+        // 0.5%, twilight p95 within the 16-step march's (0.23%),
+        // transmittance within 5e-3 (the full study: ACCURACY.md).
+        let atm = Atmosphere::new(1.0, 0.76, 20.0);
+        let paths: Vec<Path> = paths().into_iter().step_by(7).collect();
+        let truth = reference(&atm, 1024, &paths);
+        let (fogs, _, _) = evaluate_table(&atm, &paths);
+        let e = errors(&fogs, &truth);
+        assert!(e.max_inscatter_day < 5e-3, "{e:?}");
+        assert!(e.p95_inscatter_twilight < 2.3e-3, "{e:?}");
+        assert!(e.max_transmittance < 5e-3, "{e:?}");
+    }
+
+    #[test]
     fn paths_cover_heights_directions_and_lengths() {
         let p = paths();
         assert!(p.len() > 1000);
@@ -217,70 +232,5 @@ mod tests {
                 .any(|q| q.dir.y < 0.0 && q.length * -q.dir.y > q.h + 1e-9),
             "no path runs under the ground"
         );
-    }
-}
-#[cfg(test)]
-mod debug_worst {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn worst_table_paths() {
-        let atm = Atmosphere::new(1.0, 0.76, 20.0);
-        let paths = paths();
-        let truth = reference(&atm, 2048, &paths);
-        let (fogs, ns, build) = evaluate_table(&atm, &paths);
-        eprintln!(
-            "{:?} {ns:.0} ns {:.1} ms",
-            errors(&fogs, &truth),
-            build * 1e3
-        );
-        let mut rows = Vec::new();
-        for (si, (g, t)) in fogs.iter().zip(&truth).enumerate() {
-            let floor = t.iter().map(|s| luminance(s.inscatter)).fold(0.0, f64::max) * 1e-6;
-            for (k, (a, b)) in g.iter().zip(t).enumerate() {
-                let r = luminance(b.inscatter);
-                if r <= floor {
-                    continue;
-                }
-                rows.push((
-                    (luminance(a.inscatter) - r).abs() / r,
-                    SUN_ELEVATIONS[si],
-                    k,
-                    r / (floor * 1e6),
-                ));
-            }
-        }
-        rows.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut groups = std::collections::BTreeMap::new();
-        for (e, sun, k, _) in &rows {
-            if *sun <= 0.0 {
-                let g = groups
-                    .entry((
-                        *sun as i64,
-                        paths[*k].length as i64,
-                        (paths[*k].dir.y.asin().to_degrees() * 10.0) as i64,
-                    ))
-                    .or_insert((0, 0));
-                g.0 += 1;
-                if *e > 2.3e-3 {
-                    g.1 += 1;
-                }
-            }
-        }
-        for (k, v) in groups {
-            if v.1 > 0 {
-                eprintln!("{k:?} {v:?}");
-            }
-        }
-        for (e, sun, k, share) in rows.iter().take(25) {
-            let q = paths[*k];
-            eprintln!(
-                "{e:.3e} sun {sun} h {} elev {:.2} az {:.0} len {} share {share:.2e}",
-                q.h,
-                q.dir.y.asin().to_degrees(),
-                q.dir.x.atan2(-q.dir.z).to_degrees(),
-                q.length
-            );
-        }
     }
 }

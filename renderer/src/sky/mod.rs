@@ -219,10 +219,28 @@ impl FrameSky {
             .as_ref()
             .and_then(|table| table.fog(p, h, d, distance));
         let s = looked_up.unwrap_or_else(|| {
-            let atm = &self.model.atmosphere;
-            scatter(atm, self.model.fog_method, p, h, d, distance, self.sun)
+            let method = if self.aerial.is_some() {
+                deferred_fog_method(self.model.fog_method)
+            } else {
+                self.model.fog_method
+            };
+            scatter(&self.model.atmosphere, method, p, h, d, distance, self.sun)
         });
         finite(surface.as_dvec3() * s.transmittance + s.inscatter)
+    }
+}
+
+/// How the paths an aerial-perspective table defers are marched: with
+/// twice the fog's steps. They are few (past the table's reach, or
+/// twilight paths climbing out of the earth's shadow) and the hardest
+/// (long), so this costs little and keeps the table's twilight error
+/// within the 16-step march's (ACCURACY.md, "Fog").
+pub fn deferred_fog_method(fog: Method) -> Method {
+    match fog {
+        Method::Table { view } => Method::Table {
+            view: view.saturating_mul(2),
+        },
+        other => other,
     }
 }
 
