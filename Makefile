@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence accuracy-adaptive clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -245,6 +245,19 @@ convergence: build venv
 	$(RELEASE_BIN)/dusk-render convergence scenes/glossy.json --csv out/convergence_glossy.csv
 	$(RELEASE_BIN)/dusk-render convergence scenes/dof.json --csv out/convergence_dof.csv
 	$(VENV_PY) renderer/benches/plot_sample_convergence.py docs/accuracy/sample_convergence.png out/convergence_glossy.csv out/convergence_dof.csv
+
+# Adaptive sampling against fixed pass counts: the cityscape at 256×256,
+# frames 150 and 450, against a 6×6 × 8-pass reference of another seed
+# (ACCURACY.md "Adaptive sampling"; a few minutes a frame on 2 cores).
+ADAPTIVE_STUDY := --size 256x256 --targets 0.1,0.05,0.02,0.01 --aa 2,3 --fixed-passes 6 \
+	--adaptive 3x2-8,2x2-12,2x3-12,2x4-12 --reference 6x8
+accuracy-adaptive: build venv
+	@mkdir -p out
+	@for f in 150 450; do \
+		$(RELEASE_BIN)/dusk-render convergence scenes/cityscape.json --frame $$f $(ADAPTIVE_STUDY) \
+			--csv out/accuracy_adaptive_$$f.csv || exit 1; \
+	done
+	$(VENV_PY) renderer/benches/plot_adaptive.py docs/accuracy/adaptive.png out/accuracy_adaptive_150.csv out/accuracy_adaptive_450.csv
 
 # Seed figure 6: the empty sky from 12:00 to 18:00, one frame an hour.
 sky-strip: build

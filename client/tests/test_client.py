@@ -496,3 +496,12 @@ def test_a_read_timeout_is_unreachable(mock: responses.RequestsMock) -> None:
     mock.get(f"{URL}/v1/jobs", body=requests.ReadTimeout("read timed out"))
     with pytest.raises(CoordinatorUnreachable, match="no answer within 2.5 s"):
         client.jobs()
+
+
+def test_target_error_becomes_the_target_error_override() -> None:
+    from dusk.client import job_body
+
+    body = job_body({"render": {}}, assets={}, target_error=0.05, aa=2)
+    assert body["overrides"] == {"aa": 2, "targetError": 0.05}
+    with pytest.raises(DuskError, match="target_error: expected a number"):
+        job_body({}, assets={}, target_error="0.05")  # type: ignore[arg-type]

@@ -77,6 +77,9 @@ pub struct Overrides {
     pub aa: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub glossy_samples: Option<u32>,
+    /// Adaptive sampling's relative error target (`render.targetError`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_error: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start_time_of_day: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -376,6 +379,7 @@ fn apply_overrides(scene: &mut Map<String, Value>, o: &Overrides) -> Result<(), 
         ("height", o.height.map(Value::from)),
         ("aa", o.aa.map(Value::from)),
         ("glossySamples", o.glossy_samples.map(Value::from)),
+        ("targetError", o.target_error.map(Value::from)),
     ];
     let animation = [
         ("startTimeOfDay", o.start_time_of_day.map(Value::from)),
@@ -478,6 +482,26 @@ mod tests {
         assert_eq!(job.split, TileSplit::Tiles(16));
         let stored: Value = serde_json::from_str(&job.scene).unwrap();
         assert_eq!(stored["render"]["aa"], 1);
+    }
+
+    #[test]
+    fn a_target_error_override_is_validated_by_the_renderer() {
+        let job = prepare_job(
+            request(json!({"scene": scene(), "overrides": {"targetError": 0.05}})),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap()
+        .job;
+        let stored: Value = serde_json::from_str(&job.scene).unwrap();
+        assert_eq!(stored["render"]["targetError"], 0.05);
+        let e = prepare_job(
+            request(json!({"scene": scene(), "overrides": {"targetError": 0.0}})),
+            &JobLimits::default(),
+            0.0,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("render.targetError"), "{e}");
     }
 
     #[test]

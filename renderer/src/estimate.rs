@@ -13,10 +13,110 @@
 //! A tile returns the sum behind its estimate as a fixed-point integer, so
 //! the sums of any tiling of a frame add up to exactly the whole frame's
 //! (floating-point sums would depend on the order).
+//!
+//! With `render.targetError` ([`Adaptive`]) a pixel stops taking passes as
+//! soon as its own estimate says its value is good enough. The decision
+//! reads only that pixel's pass means, so it is as deterministic as the
+//! pixel itself. Stopping when the estimate happens to be low biases the
+//! frame's estimate downward; ACCURACY.md ("Adaptive sampling") measures by
+//! how much, and the test `adaptive_estimate_tracks_the_truth` keeps it
+//! within 2× of the true error.
 
 use std::ops::{Add, AddAssign};
 
 use glam::Vec3;
+
+use crate::film::ToneMapper;
+
+/// Rec. 709 luminance weights: the stopping rule is on luminance, the
+/// quantity the eye (and the 8-bit image) is most sensitive to.
+const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// The mean of K pass means and the estimated variance of that mean (mean
+/// over channels of Σ(mₖ − m̄)² / (K(K − 1)); 0 with one pass).
+pub(crate) fn mean_and_variance(means: &[Vec3]) -> (Vec3, f64) {
+    let k = means.len() as u32;
+    let mut sum = Vec3::ZERO;
+    for m in means {
+        sum += *m;
+    }
+    let value = sum / k as f32;
+    let variance = if k >= 2 {
+        let ss: f64 = means
+            .iter()
+            .map(|m| f64::from((*m - value).length_squared()) / 3.0)
+            .sum();
+        ss / f64::from(k * (k - 1))
+    } else {
+        0.0
+    };
+    (value, variance)
+}
+
+/// Adaptive sampling to an error target (`render.targetError`).
+///
+/// A pixel has taken enough passes when the standard error of its mean
+/// luminance Y (estimated from its pass means, as above) is at most
+/// `max(target × Ȳ, floor)`. The absolute `floor` lets dark pixels stop: it
+/// is half the linear radiance that the scene's tone mapper (with its
+/// exposure) turns into the first 8-bit level above black, so noise there
+/// is below half an output level where a relative target would never be met.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adaptive {
+    /// Relative standard error of the pixel's luminance.
+    pub target: f64,
+    /// Absolute standard error (linear luminance) that is always enough.
+    pub floor: f64,
+    pub min_passes: u32,
+    pub max_passes: u32,
+}
+
+impl Adaptive {
+    pub fn new(target: f64, min_passes: u32, max_passes: u32, tone: &ToneMapper) -> Self {
+        Self {
+            target,
+            floor: 0.5 * first_level(tone),
+            min_passes,
+            max_passes,
+        }
+    }
+
+    /// Whether a pixel with these pass means may stop.
+    pub fn met(&self, means: &[Vec3]) -> bool {
+        let k = means.len();
+        if k < 2 {
+            return false;
+        }
+        let y: Vec<f64> = means.iter().map(|m| luminance(*m)).collect();
+        let mean = y.iter().sum::<f64>() / k as f64;
+        let ss: f64 = y.iter().map(|v| (v - mean) * (v - mean)).sum();
+        let variance = ss / (k * (k - 1)) as f64;
+        let allowed = (self.target * mean).max(self.floor);
+        variance <= allowed * allowed
+    }
+}
+
+fn luminance(c: Vec3) -> f64 {
+    LUMA[0] * f64::from(c.x) + LUMA[1] * f64::from(c.y) + LUMA[2] * f64::from(c.z)
+}
+
+/// The smallest grey radiance the tone mapper writes as 8-bit level 1 or
+/// more (bisection; the curve is monotonic).
+fn first_level(tone: &ToneMapper) -> f64 {
+    let (mut lo, mut hi) = (0.0f32, 1.0f32);
+    while tone.map(Vec3::splat(hi))[0] == 0 && hi < 1e6 {
+        hi *= 2.0;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if tone.map(Vec3::splat(mid))[0] == 0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    f64::from(hi)
+}
 
 /// Fixed-point scale of the variance sums (2⁴⁰: resolves 1e-12).
 const SCALE: f64 = (1u64 << 40) as f64;
@@ -109,6 +209,31 @@ mod tests {
         assert_eq!(forward, halves[0] + halves[1]);
         let mean = values.iter().sum::<f64>() / 1000.0;
         assert!((forward.rmse().unwrap() - mean.sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn mean_and_variance_of_passes() {
+        let (m, v) = mean_and_variance(&[Vec3::splat(1.0), Vec3::splat(3.0)]);
+        assert_eq!(m, Vec3::splat(2.0));
+        assert!((v - 1.0).abs() < 1e-12, "(1 + 1) / (2 × 1) = 1, got {v}");
+        assert_eq!(mean_and_variance(&[Vec3::ONE]), (Vec3::ONE, 0.0));
+    }
+
+    #[test]
+    fn adaptive_stops_on_relative_error_or_the_floor() {
+        let tone = ToneMapper::new(&Default::default(), 1.0);
+        let a = Adaptive::new(0.05, 2, 8, &tone);
+        // The floor: below one 8-bit level near black, above zero.
+        assert!(a.floor > 0.0 && tone.map(Vec3::splat(a.floor as f32)) == [0, 0, 0]);
+        let noisy = [Vec3::splat(1.0), Vec3::splat(1.4)];
+        let calm = [Vec3::splat(1.0), Vec3::splat(1.02)];
+        assert!(!a.met(&noisy), "SE 0.2 on a mean of 1.2");
+        assert!(a.met(&calm), "SE 0.01 on a mean of 1.01");
+        assert!(!a.met(&calm[..1]), "one pass has no estimate");
+        // Dark and relatively noisy, but within the absolute floor.
+        let f = a.floor as f32;
+        assert!(a.met(&[Vec3::splat(0.1 * f), Vec3::splat(1.5 * f)]));
+        assert!(!a.met(&[Vec3::splat(0.0), Vec3::splat(4.0 * f)]));
     }
 
     #[test]

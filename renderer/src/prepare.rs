@@ -14,6 +14,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use crate::accel::Bvh;
 use crate::anim::keyframe_fraction;
 use crate::camera::Camera;
+use crate::estimate::Adaptive;
 use crate::film::ToneMapper;
 use crate::geometry::{Ray, Shape, Transform};
 use crate::mesh::{MeshError, TriangleMesh, parse_obj};
@@ -139,12 +140,16 @@ pub struct PreparedScene {
     pub glossy_samples: u32,
     /// Lens grid size without anti-aliasing.
     pub dof_samples: u32,
-    /// Independent passes per pixel asked for (for the error estimate).
+    /// Independent passes per pixel asked for (for the error estimate);
+    /// with adaptive sampling, the most a pixel takes.
     pub passes: u32,
     /// Passes actually rendered: 1 when nothing in a pixel is random (one
     /// centre ray, no lens, no glossy material), since every pass would be
     /// the same; the error estimate is then exactly 0.
     pub effective_passes: u32,
+    /// Adaptive sampling (`render.targetError`), when asked for and
+    /// something in a pixel is random.
+    pub adaptive: Option<Adaptive>,
     /// Tone curve and exposure for 8-bit output.
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
@@ -192,6 +197,14 @@ impl PreparedScene {
             })
         });
         let r = &scene.render;
+        let random = r.aa > 1
+            || scene.camera.blur_amount > 0.0
+            || scene.materials.values().any(|m| m.glossiness > 0.0);
+        let tone_mapper = ToneMapper::new(&r.tone_map, r.exposure);
+        let adaptive = r
+            .adaptive()
+            .filter(|_| random)
+            .map(|(target, min, max)| Adaptive::new(target, min, max, &tone_mapper));
         Ok(Self {
             geometry,
             animation,
@@ -216,14 +229,10 @@ impl PreparedScene {
             seed: r.seed,
             glossy_samples: r.glossy_samples,
             dof_samples: r.dof_samples,
-            passes: r.passes,
-            effective_passes: {
-                let random = r.aa > 1
-                    || scene.camera.blur_amount > 0.0
-                    || scene.materials.values().any(|m| m.glossiness > 0.0);
-                if random { r.passes } else { 1 }
-            },
-            tone_mapper: ToneMapper::new(&r.tone_map, r.exposure),
+            passes: adaptive.map_or(r.passes, |a| a.max_passes),
+            effective_passes: if random { r.passes } else { 1 },
+            adaptive,
+            tone_mapper,
             warnings,
             mesh_files,
             mesh_triangles,

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use std::time::Instant;
 
-use crate::estimate::ErrorSums;
+use crate::estimate::{ErrorSums, mean_and_variance};
 use crate::prepare::PreparedScene;
 use crate::sampler::SampleKey;
 use crate::scene::MAX_PASSES;
@@ -194,28 +194,28 @@ impl Frame<'_> {
     /// The radiance of pixel (x, y) and the estimated variance of that
     /// value: the mean of `passes` independent passes (see
     /// [`crate::estimate`]), each the mean of an n×n grid of jittered
-    /// samples, or of the single ray through the centre when n = 1.
+    /// samples, or of the single ray through the centre when n = 1. With
+    /// adaptive sampling, passes stop once the pixel's own estimate meets
+    /// the target ([`crate::estimate::Adaptive`]).
     fn pixel(&self, time: f64, x: u32, y: u32, stats: &mut RayStats) -> (Vec3, f64) {
         let key = SampleKey::pixel(self.scene.seed, time, x, y);
-        let k = self.scene.effective_passes;
-        let mut sum = Vec3::ZERO;
-        let mut means = [Vec3::ZERO; MAX_PASSES as usize];
-        for pass in 0..k {
-            let mean = self.pass(key, pass, x, y, stats);
-            means[pass as usize] = mean;
-            sum += mean;
-        }
-        let value = sum / k as f32;
-        let variance = if k >= 2 {
-            let ss: f64 = means[..k as usize]
-                .iter()
-                .map(|m| f64::from((*m - value).length_squared()) / 3.0)
-                .sum();
-            ss / f64::from(k * (k - 1))
-        } else {
-            0.0
+        let adaptive = self.scene.adaptive;
+        let (min, max) = match adaptive {
+            Some(a) => (a.min_passes, a.max_passes),
+            None => (self.scene.effective_passes, self.scene.effective_passes),
         };
-        (value, variance)
+        let mut means = [Vec3::ZERO; MAX_PASSES as usize];
+        let mut k = 0;
+        while k < max {
+            means[k as usize] = self.pass(key, k, x, y, stats);
+            k += 1;
+            if k >= min && adaptive.is_some_and(|a| a.met(&means[..k as usize])) {
+                break;
+            }
+        }
+        stats.pixels += 1;
+        stats.passes += u64::from(k);
+        mean_and_variance(&means[..k as usize])
     }
 
     /// One pass over pixel (x, y). With depth of field, each

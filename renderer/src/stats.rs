@@ -25,6 +25,10 @@ pub struct RayStats {
     /// Samples whose radiance came out NaN or infinite (a bug; written as
     /// black and counted here so that tests and the CLI can see it).
     pub non_finite: u64,
+    /// Pixels rendered.
+    pub pixels: u64,
+    /// Passes taken, summed over pixels (with adaptive sampling they vary).
+    pub passes: u64,
 }
 
 impl RayStats {
@@ -32,11 +36,16 @@ impl RayStats {
         self.primary + self.shadow + self.reflected + self.refracted + self.glossy
     }
 
+    /// Mean passes per pixel (0 before any pixel).
+    pub fn mean_passes(&self) -> f64 {
+        self.passes as f64 / self.pixels.max(1) as f64
+    }
+
     /// The counts on one line, as `dusk-render` and the workers' render
     /// logs print them.
     pub fn summary(&self) -> String {
         format!(
-            "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations",
+            "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations; {:.2} passes per pixel",
             self.primary,
             self.lens,
             self.shadow,
@@ -45,7 +54,8 @@ impl RayStats {
             self.glossy,
             self.total_rays(),
             self.sky,
-            self.fog
+            self.fog,
+            self.mean_passes()
         )
     }
 }
@@ -61,6 +71,8 @@ impl AddAssign for RayStats {
         self.sky += o.sky;
         self.fog += o.fog;
         self.non_finite += o.non_finite;
+        self.pixels += o.pixels;
+        self.passes += o.passes;
     }
 }
 

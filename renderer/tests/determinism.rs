@@ -58,6 +58,32 @@ fn tiles_assemble_into_the_identical_frame() {
 }
 
 #[test]
+fn adaptive_tiles_assemble_into_the_identical_frame() {
+    let mut scene = small_refractions();
+    scene.render.target_error = Some(0.01);
+    scene.render.max_passes = Some(6);
+    scene.validate().unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let whole = render_rect(&prepared, prepared.frame_rect());
+    let mean = whole.stats.mean_passes();
+    assert!(
+        mean > 2.0 && mean < 6.0,
+        "pixels stop at different passes: mean {mean}"
+    );
+    for (tw, th) in [(7, 5), (61, 1), (1, 37)] {
+        let (frame, stats) = tiled(&prepared, tw, th);
+        assert_eq!(bits(&frame), bits(&whole.pixels), "{tw}×{th} tiles differ");
+        assert_eq!(stats, whole.stats, "{tw}×{th} tiles cast different rays");
+    }
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| render_rect(&prepared, prepared.frame_rect()));
+    assert_eq!(bits(&one.pixels), bits(&whole.pixels), "threads differ");
+}
+
+#[test]
 fn png_of_assembled_tiles_is_byte_identical() {
     let prepared = PreparedScene::new(&small_refractions()).unwrap();
     let whole = render_rect(&prepared, prepared.frame_rect());

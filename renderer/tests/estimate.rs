@@ -1,12 +1,26 @@
 //! The per-frame Monte Carlo error estimate tracks the true error.
 
+use std::sync::OnceLock;
+
 use dusk_renderer::scene::Scene;
 use dusk_renderer::{PreparedScene, Rect, Tile};
 
 use crate::util::scenes_dir;
 
 fn at(name: &str, aa: u32, passes: u32, glossy_samples: u32, seed: u64) -> Tile {
+    at_with(name, aa, passes, glossy_samples, seed, None)
+}
+
+fn at_with(
+    name: &str,
+    aa: u32,
+    passes: u32,
+    glossy_samples: u32,
+    seed: u64,
+    target_error: Option<f64>,
+) -> Tile {
     let mut s: Scene = dusk_renderer::scene::load(&scenes_dir().join(name)).unwrap();
+    s.render.target_error = target_error;
     s.render.width = 64;
     s.render.height = 36;
     s.render.aa = aa;
@@ -19,10 +33,19 @@ fn at(name: &str, aa: u32, passes: u32, glossy_samples: u32, seed: u64) -> Tile 
         .unwrap()
 }
 
+/// The converged image of a scene (12×12 samples, 4 passes, 16 glossy
+/// rays), rendered once for every test that needs it.
+fn reference(name: &str) -> &'static Tile {
+    static GLOSSY: OnceLock<Tile> = OnceLock::new();
+    static DOF: OnceLock<Tile> = OnceLock::new();
+    let cell = if name == "glossy.json" { &GLOSSY } else { &DOF };
+    cell.get_or_init(|| at(name, 12, 4, 16, 1000))
+}
+
 #[test]
 fn estimate_is_within_a_factor_of_two_of_the_true_error() {
     for name in ["glossy.json", "dof.json"] {
-        let reference = at(name, 12, 4, 16, 1000);
+        let reference = reference(name);
         // aa 1 is left out: its fixed centre ray has aliasing bias, not noise,
         // which no replicate estimate can see.
         for (aa, glossy) in [(2, 1), (2, 4), (3, 4), (4, 8)] {
@@ -35,6 +58,33 @@ fn estimate_is_within_a_factor_of_two_of_the_true_error() {
                 "{name} aa {aa}: estimate {estimate:.3e}, true {truth:.3e}, ratio {ratio:.2}"
             );
         }
+    }
+}
+
+/// Adaptive stopping biases the estimate low (a pixel stops when its
+/// estimate happens to be low); the frame's estimate must still be within
+/// 2× of the truth, and the adaptive frame no worse than fixed 2 passes.
+#[test]
+fn adaptive_estimate_tracks_the_truth() {
+    let name = "glossy.json";
+    let reference = reference(name);
+    let fixed = at(name, 2, 2, 4, 7);
+    let fixed_truth = dusk_renderer::estimate::rmse(&fixed.pixels, &reference.pixels);
+    for target in [0.1, 0.03] {
+        let tile = at_with(name, 2, 2, 4, 7, Some(target));
+        let truth = dusk_renderer::estimate::rmse(&tile.pixels, &reference.pixels);
+        let estimate = tile.error.rmse().unwrap();
+        let ratio = estimate / truth;
+        let passes = tile.stats.mean_passes();
+        assert!(
+            (0.5..=2.0).contains(&ratio),
+            "target {target}: estimate {estimate:.3e}, true {truth:.3e}, ratio {ratio:.2}, {passes:.2} passes"
+        );
+        assert!(passes > 2.0, "target {target}: {passes:.2} passes");
+        assert!(
+            truth <= fixed_truth * 1.05,
+            "target {target}: true {truth:.3e} against {fixed_truth:.3e} with 2 passes"
+        );
     }
 }
 

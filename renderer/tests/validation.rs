@@ -332,3 +332,36 @@ fn bad_sky_settings_are_rejected() {
         r#""sky": {"method": "seed", "viewSamples": 4, "lightSamples": 8, "timeOfDay": 17.5}"#,
     ));
 }
+
+#[test]
+fn adaptive_sampling_settings_are_checked_together() {
+    scene(&with(r#""render": {"targetError": 0.02}"#));
+    scene(&with(
+        r#""render": {"targetError": 0.02, "minPasses": 3, "maxPasses": 16}"#,
+    ));
+    assert_rejected(
+        &with(r#""render": {"targetError": 0}"#),
+        "render.targetError",
+        "(0, 1]",
+    );
+    assert_rejected(
+        &with(r#""render": {"targetError": 0.02, "minPasses": 1}"#),
+        "render.minPasses",
+        "2..=16",
+    );
+    assert_rejected(
+        &with(r#""render": {"targetError": 0.02, "maxPasses": 17}"#),
+        "render.maxPasses",
+        "..=16",
+    );
+    assert_rejected(
+        &with(r#""render": {"targetError": 0.02, "minPasses": 6, "maxPasses": 4}"#),
+        "render.maxPasses",
+        "6..=16",
+    );
+    assert_rejected(
+        &with(r#""render": {"maxPasses": 4}"#),
+        "render.maxPasses",
+        "only used with render.targetError",
+    );
+}

@@ -348,6 +348,13 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         "--glossy-samples", type=int, metavar="N", help="rays at a glossy hit"
     )
     parser.add_argument(
+        "--target-error",
+        type=float,
+        metavar="E",
+        help="adaptive sampling: passes per pixel until the relative standard "
+        "error of its luminance is at most E, e.g. 0.02 (render.targetError)",
+    )
+    parser.add_argument(
         "--tile", type=int, metavar="N", help="split frames into N×N tiles"
     )
     parser.add_argument("--name", help="job name (default: the scene file's stem)")
@@ -519,6 +526,7 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
         size=args.size,
         aa=args.aa,
         glossy_samples=args.glossy_samples,
+        target_error=args.target_error,
         tile=args.tile,
         name=args.name,
         priority=args.priority,

@@ -172,6 +172,7 @@ class Client:
         format: Format | None = None,
         notify: str | None = None,
         submitted_by: str | None = None,
+        target_error: float | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -182,7 +183,8 @@ class Client:
         with meshes needs ``base_dir``. ``frames`` is a frame list in the
         renderer's grammar (``"0-509x10"``) or an iterable of frame numbers;
         all frames when ``None``. ``size`` (``"WxH"`` or ``(w, h)``), ``aa``
-        and ``glossy_samples`` override the scene's ``render`` values and
+        ``glossy_samples`` and ``target_error`` (adaptive sampling's
+        ``render.targetError``) override the scene's ``render`` values and
         win over the same keys in ``overrides`` (the API's overrides object,
         e.g. ``{"numFrames": 24}``). ``tile`` splits each frame into tiles
         of that side; one task a frame when ``None``. ``name`` defaults to
@@ -276,6 +278,7 @@ class Client:
             size=size,
             aa=aa,
             glossy_samples=glossy_samples,
+            target_error=target_error,
             tile=tile,
             name=name,
             priority=priority,
@@ -715,6 +718,7 @@ def job_body(
     size: Size | None = None,
     aa: int | None = None,
     glossy_samples: int | None = None,
+    target_error: float | None = None,
     tile: int | None = None,
     name: str | None = None,
     priority: int = 0,
@@ -738,6 +742,8 @@ def job_body(
         merged["aa"] = _integer("aa", aa)
     if glossy_samples is not None:
         merged["glossySamples"] = _integer("glossy_samples", glossy_samples)
+    if target_error is not None:
+        merged["targetError"] = _number("target_error", target_error)
 
     body: dict[str, Any] = {"scene": dict(scene), "assets": dict(assets)}
     if frames is not None:
@@ -868,6 +874,14 @@ def _integer(what: str, value: Any) -> int:
             None, "bad_request", f"{what}: expected an integer, got {value!r}"
         )
     return value
+
+
+def _number(what: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise DuskError(
+            None, "bad_request", f"{what}: expected a number, got {value!r}"
+        )
+    return float(value)
 
 
 def _rate(status: JobStatus) -> str:

@@ -253,11 +253,37 @@ pub struct RenderSettings {
     /// Independent passes per pixel; 2 or more give an error estimate.
     #[serde(default = "defaults::passes")]
     pub passes: u32,
+    /// Adaptive sampling: a pixel takes passes until the relative standard
+    /// error of its luminance is at most this (or below the absolute floor
+    /// near black, see [`crate::estimate::Adaptive`]); `passes` is then
+    /// unused. None: every pixel takes `passes`.
+    #[serde(default)]
+    pub target_error: Option<f64>,
+    /// With `targetError`: passes every pixel takes [default: 2].
+    #[serde(default)]
+    pub min_passes: Option<u32>,
+    /// With `targetError`: passes no pixel goes beyond [default: 8].
+    #[serde(default)]
+    pub max_passes: Option<u32>,
     /// Linear multiplier applied before tone mapping.
     #[serde(default = "defaults::exposure")]
     pub exposure: f32,
     #[serde(default)]
     pub tone_map: ToneMapSettings,
+}
+
+impl RenderSettings {
+    /// `targetError` with the pass bounds (defaults filled in), if adaptive
+    /// sampling is asked for.
+    pub fn adaptive(&self) -> Option<(f64, u32, u32)> {
+        self.target_error.map(|t| {
+            (
+                t,
+                self.min_passes.unwrap_or_else(defaults::min_passes),
+                self.max_passes.unwrap_or_else(defaults::max_passes),
+            )
+        })
+    }
 }
 
 impl Default for RenderSettings {
@@ -272,6 +298,9 @@ impl Default for RenderSettings {
             glossy_samples: defaults::glossy_samples(),
             dof_samples: defaults::dof_samples(),
             passes: defaults::passes(),
+            target_error: None,
+            min_passes: None,
+            max_passes: None,
             exposure: defaults::exposure(),
             tone_map: ToneMapSettings::default(),
         }
@@ -449,6 +478,12 @@ pub(crate) mod defaults {
     }
     pub fn passes() -> u32 {
         2
+    }
+    pub fn min_passes() -> u32 {
+        2
+    }
+    pub fn max_passes() -> u32 {
+        8
     }
     pub fn focal_distance() -> f32 {
         10.0

@@ -156,6 +156,7 @@ fn check_render(r: &RenderSettings) -> Check {
             format!("must be in 1..={MAX_PASSES}, got {}", r.passes),
         ));
     }
+    check_adaptive(r)?;
     if r.dof_samples == 0 || r.dof_samples > MAX_AA {
         return Err(SceneError::invalid(
             "render.dofSamples",
@@ -188,6 +189,45 @@ fn check_render(r: &RenderSettings) -> Check {
         ));
     }
     check_tone_map(&r.tone_map)
+}
+
+/// `targetError`, `minPasses` and `maxPasses`: the bounds only make sense
+/// with a target, and need two passes for an estimate to stop on.
+fn check_adaptive(r: &RenderSettings) -> Check {
+    let Some((target, min, max)) = r.adaptive() else {
+        for (name, given) in [("minPasses", r.min_passes), ("maxPasses", r.max_passes)] {
+            if given.is_some() {
+                return Err(SceneError::invalid(
+                    format!("render.{name}"),
+                    "is only used with render.targetError (adaptive sampling); set that too or use render.passes",
+                ));
+            }
+        }
+        return Ok(());
+    };
+    if !(target > 0.0 && target <= 1.0) {
+        return Err(SceneError::invalid(
+            "render.targetError",
+            format!("must be in (0, 1] (a relative standard error, e.g. 0.02), got {target}"),
+        ));
+    }
+    if min < 2 || min > MAX_PASSES {
+        return Err(SceneError::invalid(
+            "render.minPasses",
+            format!(
+                "must be in 2..={MAX_PASSES} (two passes give the first error estimate), got {min}"
+            ),
+        ));
+    }
+    if max < min || max > MAX_PASSES {
+        return Err(SceneError::invalid(
+            "render.maxPasses",
+            format!(
+                "must be in render.minPasses..={MAX_PASSES}, i.e. {min}..={MAX_PASSES}, got {max}"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn check_sky(s: &SkySettings) -> Check {

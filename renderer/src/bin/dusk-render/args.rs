@@ -166,6 +166,37 @@ pub struct SampleConvergenceArgs {
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// Adaptive study: relative error targets (render.targetError) to run,
+    /// e.g. 0.1,0.05,0.02, beside fixed pass counts, against a reference
+    /// of another seed. Without it, the glossy/lens sample-count table.
+    #[arg(long, value_name = "E,E,...", value_delimiter = ',')]
+    pub targets: Vec<f64>,
+    /// Adaptive study: the animation frame to render [default: the scene's time].
+    #[arg(long, value_name = "N")]
+    pub frame: Option<u32>,
+    /// Adaptive study: anti-aliasing grid sizes of the fixed runs.
+    #[arg(
+        long,
+        value_name = "N,N,...",
+        value_delimiter = ',',
+        default_value = "2,3"
+    )]
+    pub aa: Vec<u32>,
+    /// Adaptive study: fixed runs take 1..=N passes.
+    #[arg(long, value_name = "N", default_value_t = 6)]
+    pub fixed_passes: u32,
+    /// Adaptive study: the adaptive settings, each AAxMIN-MAX (grid size,
+    /// render.minPasses, render.maxPasses), each run at every target.
+    #[arg(
+        long,
+        value_name = "AAxMIN-MAX,...",
+        value_delimiter = ',',
+        default_value = "3x2-8"
+    )]
+    pub adaptive: Vec<String>,
+    /// Adaptive study: the reference's grid size and passes.
+    #[arg(long, value_name = "AAxPASSES", default_value = "6x8")]
+    pub reference: String,
 }
 
 #[derive(Debug, Args)]

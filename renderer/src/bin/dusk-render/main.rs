@@ -11,6 +11,7 @@
 //!             [--hdr DIR/%04d.exr] [--frames LIST] [--size WxH] [--aa N]
 //! dusk-render explain SCENE.json
 //! dusk-render convergence SCENE.json [--size WxH] [--csv OUT.csv]
+//!     [--targets E,E,... --frame N --aa N,N --min-passes N --max-passes N]
 //! ```
 //!
 //! `render` is the default subcommand, so `dusk-render scene.json -o a.png`
@@ -25,6 +26,7 @@ macro_rules! out {
     }};
 }
 
+mod adaptive_convergence;
 mod animate;
 mod args;
 mod convergence;

@@ -16,6 +16,9 @@ const SETTINGS: [(u32, u32); 6] = [(1, 1), (2, 2), (3, 4), (4, 8), (6, 16), (8, 
 const REFERENCE: (u32, u32, u32) = (12, 4, 32);
 
 pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
+    if !args.targets.is_empty() {
+        return crate::adaptive_convergence::run(args);
+    }
     let base = load_scene(&args.scene, &[], Some(args.size), None)?;
     let pool = thread_pool(args.threads)?;
     let render = |aa: u32, passes: u32, glossy: u32| -> Result<Tile, CliError> {
