@@ -291,5 +291,17 @@ def scene() -> Scene:
     s.animation = Animation(
         start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS
     )
-    s.render = Render(width=1024, height=1024, aa=3, exposure=0.6)
+    # Adaptive sampling (ACCURACY.md, "Adaptive sampling"): 2×2 samples a
+    # pass, 3 to 12 passes until a pixel's relative error is 2%. At 256×256
+    # on frames 150 and 450 this casts 0.79× and 0.70× the rays of a fixed
+    # 3×3 × 2 passes for 0.98× and 0.91× its true RMSE.
+    s.render = Render(
+        width=1024,
+        height=1024,
+        aa=2,
+        target_error=0.02,
+        min_passes=3,
+        max_passes=12,
+        exposure=0.6,
+    )
     return s

@@ -192,3 +192,35 @@ def test_a_killed_coordinator_resumes_without_rendering_twice(tmp_path: Path) ->
     assert total == 5 * 3 * 3
     assert len(accepted) == total, "every task accepted exactly once"
     assert len(set(accepted)) == total
+
+
+def test_adaptive_sampling_tiles_match_a_local_animation(farm, tmp_path: Path) -> None:
+    """`--target-error` stops each pixel on its own samples: uneven tiles on
+    three workers give the bytes `dusk-render animate` gives."""
+    coordinator, _ = farm
+    job = submit(
+        coordinator,
+        str(KEYFRAMES),
+        "--frames",
+        "0-19x10",
+        "--size",
+        "48x40",
+        "--tile",
+        "20",
+        "--target-error",
+        "0.02",
+        "--name",
+        "adaptive",
+        "--wait",
+    )
+    dusk(coordinator, "fetch", str(job), "--out", str(tmp_path / "farm_frames"))
+    animate_locally(
+        KEYFRAMES,
+        tmp_path / "local",
+        "0-19x10",
+        "48x40",
+        "--set",
+        "render.targetError=0.02",
+    )
+    assert files(tmp_path / "farm_frames") == files(tmp_path / "local")
+    assert all(f["rmse"] is not None for f in coordinator.job(job)["frames"])

@@ -201,6 +201,9 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "seed": 7,
             "glossy_samples": 2,
             "passes": 2,
+            "target_error": 0.02,
+            "min_passes": 3,
+            "max_passes": 12,
             "dof_samples": 2,
             "exposure": 1.5,
             "tone_map": ToneMap(
@@ -221,6 +224,9 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "seed": 7,
             "glossySamples": 2,
             "passes": 2,
+            "targetError": 0.02,
+            "minPasses": 3,
+            "maxPasses": 12,
             "dofSamples": 2,
             "exposure": 1.5,
             "toneMap": {

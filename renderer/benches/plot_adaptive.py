@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
 """Plots `dusk-render convergence --targets` CSVs: true RMSE against render
-time for fixed pass counts (one line per aa) and adaptive sampling (one line
+cost for fixed pass counts (one line per aa) and adaptive sampling (one line
 per aa×minPasses-maxPasses, a point per target), one panel per frame, with
 today's fixed setting (aa 3, 2 passes) marked and the 1.1× line drawn.
+The cost axis is rays cast (primary, shadow, reflected, refracted), which
+render time follows in one scene; wall seconds on a shared machine are too
+noisy to compare runs a few seconds long (they are in the CSV).
 
     .venv/bin/python renderer/benches/plot_adaptive.py OUT.png A.csv [B.csv ...]
 """
@@ -34,13 +37,18 @@ def series(rows: list[Row]) -> dict[str, list[Row]]:
     return lines
 
 
+def cost(r: Row) -> float:
+    """Millions of rays the run cast."""
+    return float(r["rays"]) / 1e6
+
+
 def panel(ax: plt.Axes, source: Path) -> None:
     rows = list(csv.DictReader(source.open()))
     for name, line in series(rows).items():
-        line.sort(key=lambda r: float(r["seconds"]))
+        line.sort(key=lambda r: cost(r))
         fixed = name.startswith("fixed")
         ax.loglog(
-            [float(r["seconds"]) for r in line],
+            [cost(r) for r in line],
             [float(r["true_rmse"]) for r in line],
             marker="o" if fixed else "s",
             linestyle="-" if fixed else "--",
@@ -50,7 +58,7 @@ def panel(ax: plt.Axes, source: Path) -> None:
             label = f"{r['passes']}" if fixed else f"{float(r['target']):g}"
             ax.annotate(
                 label,
-                (float(r["seconds"]), float(r["true_rmse"])),
+                (cost(r), float(r["true_rmse"])),
                 textcoords="offset points",
                 xytext=(3, 3),
                 fontsize=6,
@@ -66,7 +74,7 @@ def panel(ax: plt.Axes, source: Path) -> None:
             1.1 * float(t["true_rmse"]), color="grey", linewidth=0.8, linestyle=":"
         )
         ax.plot(
-            float(t["seconds"]),
+            cost(t),
             float(t["true_rmse"]),
             marker="*",
             markersize=12,
@@ -78,7 +86,7 @@ def panel(ax: plt.Axes, source: Path) -> None:
         f"cityscape frame {rows[0]['frame']} (time {float(rows[0]['time']):.2f} h)",
         fontsize=10,
     )
-    ax.set_xlabel("seconds per frame")
+    ax.set_xlabel("million rays per frame (render time follows)")
     ax.set_ylabel("true RMSE, linear radiance")
     ax.grid(True, which="both", linewidth=0.3)
     ax.legend(fontsize=7)

@@ -67,7 +67,7 @@ fn adaptive_tiles_assemble_into_the_identical_frame() {
     let whole = render_rect(&prepared, prepared.frame_rect());
     let mean = whole.stats.mean_passes();
     assert!(
-        mean > 2.0 && mean < 6.0,
+        mean > 3.0 && mean < 6.0,
         "pixels stop at different passes: mean {mean}"
     );
     for (tw, th) in [(7, 5), (61, 1), (1, 37)] {

@@ -80,7 +80,7 @@ fn adaptive_estimate_tracks_the_truth() {
             (0.5..=2.0).contains(&ratio),
             "target {target}: estimate {estimate:.3e}, true {truth:.3e}, ratio {ratio:.2}, {passes:.2} passes"
         );
-        assert!(passes > 2.0, "target {target}: {passes:.2} passes");
+        assert!(passes > 3.0, "target {target}: {passes:.2} passes");
         assert!(
             truth <= fixed_truth * 1.05,
             "target {target}: true {truth:.3e} against {fixed_truth:.3e} with 2 passes"

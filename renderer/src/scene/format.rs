@@ -259,7 +259,8 @@ pub struct RenderSettings {
     /// unused. None: every pixel takes `passes`.
     #[serde(default)]
     pub target_error: Option<f64>,
-    /// With `targetError`: passes every pixel takes [default: 2].
+    /// With `targetError`: passes every pixel takes [default: 3: with
+    /// 2, a 1-degree-of-freedom estimate stops noisy pixels by luck too often].
     #[serde(default)]
     pub min_passes: Option<u32>,
     /// With `targetError`: passes no pixel goes beyond [default: 8].
@@ -480,7 +481,7 @@ pub(crate) mod defaults {
         2
     }
     pub fn min_passes() -> u32 {
-        2
+        3
     }
     pub fn max_passes() -> u32 {
         8

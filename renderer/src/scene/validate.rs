@@ -211,7 +211,7 @@ fn check_adaptive(r: &RenderSettings) -> Check {
             format!("must be in (0, 1] (a relative standard error, e.g. 0.02), got {target}"),
         ));
     }
-    if min < 2 || min > MAX_PASSES {
+    if !(2..=MAX_PASSES).contains(&min) {
         return Err(SceneError::invalid(
             "render.minPasses",
             format!(
@@ -219,7 +219,7 @@ fn check_adaptive(r: &RenderSettings) -> Check {
             ),
         ));
     }
-    if max < min || max > MAX_PASSES {
+    if !(min..=MAX_PASSES).contains(&max) {
         return Err(SceneError::invalid(
             "render.maxPasses",
             format!(

@@ -172,6 +172,13 @@ class Render:
     """``glossySamples``: rays at a path's first glossy hit, default 4."""
     passes: int | None = json_field(default=None, kind=integer)
     """Independent passes per pixel (2 or more give an error estimate), default 2."""
+    target_error: float | None = json_field(default=None, kind=number)
+    """``targetError``: adaptive sampling, passes until the relative standard
+    error of a pixel's luminance is at most this (``passes`` is then unused)."""
+    min_passes: int | None = json_field(default=None, kind=integer)
+    """``minPasses``: with ``target_error``, passes every pixel takes, default 3."""
+    max_passes: int | None = json_field(default=None, kind=integer)
+    """``maxPasses``: with ``target_error``, the most a pixel takes, default 8."""
     dof_samples: int | None = json_field(default=None, kind=integer)
     """``dofSamples``: lens grid side with depth of field and aa 1, default 3."""
     exposure: float | None = json_field(default=None, kind=number)
