@@ -17,6 +17,9 @@ use crate::PreparedScene;
 pub struct RenderPlan {
     /// Samples per pixel side (1: one centre ray).
     pub aa: u32,
+    /// How many passes a pixel takes (see `passes`/`targetError` in
+    /// scenes/README.md).
+    pub passes: String,
     pub reflection: bool,
     pub refraction: bool,
     /// Rays per glossy split, if any material is glossy.
@@ -45,6 +48,16 @@ impl RenderPlan {
         let sky = scene.sky.is_some();
         Self {
             aa: scene.aa,
+            passes: match scene.adaptive {
+                Some(a) => format!(
+                    "{} to {} (adaptive: until a pixel's luminance error is {}% or below {:.2e}); the render prints the mean taken",
+                    a.min_passes,
+                    a.max_passes,
+                    a.target * 100.0,
+                    a.floor
+                ),
+                None => scene.effective_passes.to_string(),
+            },
             reflection: used
                 .iter()
                 .any(|m| m.reflectivity > 0.0 || m.transparency > 0.0),
@@ -76,6 +89,7 @@ impl fmt::Display for RenderPlan {
             )?,
             n => writeln!(f, "anti-aliasing:   {n}×{n} jittered samples per pixel")?,
         }
+        writeln!(f, "passes:          {}", self.passes)?;
         match self.depth_of_field {
             Some(m) if self.aa == 1 => {
                 writeln!(f, "depth of field:  yes, {m}×{m} lens grid per pixel")?
