@@ -87,9 +87,11 @@ impl Adaptive {
         if k < 2 {
             return false;
         }
-        let y: Vec<f64> = means.iter().map(|m| luminance(*m)).collect();
-        let mean = y.iter().sum::<f64>() / k as f64;
-        let ss: f64 = y.iter().map(|v| (v - mean) * (v - mean)).sum();
+        let mean = means.iter().map(|m| luminance(*m)).sum::<f64>() / k as f64;
+        let ss: f64 = means
+            .iter()
+            .map(|m| (luminance(*m) - mean) * (luminance(*m) - mean))
+            .sum();
         let variance = ss / (k * (k - 1)) as f64;
         let allowed = (self.target * mean).max(self.floor);
         variance <= allowed * allowed
