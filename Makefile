@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree sky-strip sky-convergence convergence accuracy-adaptive clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -233,6 +233,12 @@ gallery: build
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
 bench-embree: venv
 	$(VENV_PY) renderer/benches/embree_compare.py $(CURDIR)/out/raycast --dusk --rounds 3 --runs 3
+
+# The cityscape against the aee46dd build (before issue 17), side by side:
+# seconds a frame, projected animation, true error of a crop, 8-bit
+# difference (BENCHMARKS.md, "The cityscape in 30 minutes").
+bench-cityscape: build venv
+	$(VENV_PY) renderer/benches/cityscape_bench.py --rounds 2
 
 # Error against run time of the sky integrators (ACCURACY.md).
 sky-convergence: build venv

@@ -39,7 +39,7 @@
 
 use std::f64::consts::PI;
 
-use glam::DVec3;
+use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 
 use super::atmosphere::{
@@ -57,6 +57,9 @@ pub const ELEVATIONS: usize = 97;
 pub const AZIMUTHS: usize = 17;
 /// Distance cells out to the reach.
 pub const DISTANCES: usize = 64;
+/// Floats in two adjacent nodes (a multiple of four).
+const PAIR: usize = 2 * VALUES;
+const _: () = assert!(PAIR % 4 == 0);
 /// Least share of a path's shadowless sums that its lit pieces may hold
 /// when they are found by difference (see [`AerialTable::fog`]).
 const MIN_LIT_SHARE: f64 = 0.5;
@@ -225,14 +228,23 @@ impl AerialTable {
         let (t0, t1) = (node_distance(i, reach), node_distance(i + 1, reach));
         let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
         // The two nodes lie side by side, so each corner is one run of
-        // 2 × VALUES floats.
-        let mut both = [0.0f32; 2 * VALUES];
+        // 2 × VALUES floats, blended four lanes at a time (the same
+        // products and sums, in the same order, as one float at a time).
+        let mut lanes = [Vec4::ZERO; PAIR / 4];
         for (&column, &w) in corners.columns.iter().zip(&corners.weights) {
             let base = column * (DISTANCES + 1) + i;
-            let pair = self.nodes[base..base + 2].as_flattened();
-            for (sum, v) in both.iter_mut().zip(pair) {
-                *sum += w * v;
+            let pair: &[f32; PAIR] = self.nodes[base..base + 2]
+                .as_flattened()
+                .try_into()
+                .expect("two nodes");
+            let w = Vec4::splat(w);
+            for (k, sum) in lanes.iter_mut().enumerate() {
+                *sum += w * Vec4::from_slice(&pair[4 * k..4 * k + 4]);
             }
+        }
+        let mut both = [0.0f32; PAIR];
+        for (k, lane) in lanes.iter().enumerate() {
+            lane.write_to_slice(&mut both[4 * k..4 * k + 4]);
         }
         let (n0, n1) = both.split_at(VALUES);
         let (n0, n1): (&[f32; VALUES], &[f32; VALUES]) = (
