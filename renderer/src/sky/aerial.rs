@@ -59,7 +59,7 @@ pub const AZIMUTHS: usize = 17;
 pub const DISTANCES: usize = 64;
 /// Floats in two adjacent nodes (a multiple of four).
 const PAIR: usize = 2 * VALUES;
-const _: () = assert!(PAIR % 4 == 0);
+const _: () = assert!(PAIR.is_multiple_of(4));
 /// Least share of a path's shadowless sums that its lit pieces may hold
 /// when they are found by difference (see [`AerialTable::fog`]).
 const MIN_LIT_SHARE: f64 = 0.5;
