@@ -255,6 +255,7 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "sun_light": "skyColor",
             "fog": True,
             "fog_scale": 20,
+            "fog_method": "march",
         },
         {
             "timeOfDay": 17,
@@ -270,6 +271,7 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "sunLight": "skyColor",
             "fog": True,
             "fogScale": 20,
+            "fogMethod": "march",
         },
     ),
     (

@@ -37,6 +37,7 @@ from .values import (
 
 SkyMethod = Literal["table", "seed", "reference"]
 SunLight = Literal["transmittance", "skyColor"]
+FogMethod = Literal["table", "march"]
 
 
 @json_object
@@ -227,6 +228,11 @@ class Sky:
     """Aerial perspective in front of surfaces, default true."""
     fog_scale: float | None = json_field(default=None, kind=number)
     """``fogScale``: metres of air per scene unit along fog paths, default 1."""
+    fog_method: FogMethod | None = json_field(
+        default=None, kind=choice("table", "march")
+    )
+    """``fogMethod``: fog from the per-frame aerial-perspective table or
+    marched along every path, default "table" (``method`` "table" only)."""
 
     def to_dict(self, where: str = "sky") -> dict[str, Any]:
         """The sky's JSON object."""
