@@ -47,6 +47,7 @@ use super::atmosphere::{
     altitude, density,
 };
 use super::integrate::{Scatter, ScatterSums, lit_pieces};
+use super::luminance;
 use super::transmittance::TransmittanceTable;
 
 /// Altitude slices from the ground to the scene's top.
@@ -182,8 +183,7 @@ impl AerialTable {
         // sums; where it is small beside them, the table's error in them
         // would swamp it (twilight paths climbing out of the shadow), so
         // such a path is integrated directly.
-        let light =
-            |r: DVec3, m: DVec3| scattered_luminance(r * self.atm.rayleigh + m * self.atm.mie);
+        let light = |r: DVec3, m: DVec3| luminance(r * self.atm.rayleigh + m * self.atm.mie);
         if differenced && light(rayleigh, mie) < MIN_LIT_SHARE * light(at_end.rayleigh, at_end.mie)
         {
             return None;
@@ -278,10 +278,6 @@ impl AerialTable {
             depth: d0 + cell * f,
         }
     }
-}
-
-fn scattered_luminance(v: DVec3) -> f64 {
-    0.2126 * v.x + 0.7152 * v.y + 0.0722 * v.z
 }
 
 /// Of a cell over which a rate falls exponentially by `fall` in its

@@ -12,6 +12,8 @@
 use std::time::Instant;
 
 use glam::DVec3;
+
+use super::luminance;
 use rayon::prelude::*;
 
 use super::aerial::{AerialTable, FogExtent};
@@ -126,10 +128,6 @@ pub fn evaluate_table(atm: &Atmosphere, paths: &[Path]) -> (Fogs, f64, f64) {
 /// The converged fogs, on the current rayon pool.
 pub fn reference(atm: &Atmosphere, steps: u32, paths: &[Path]) -> Fogs {
     run(atm, Method::Reference { view: steps }, paths, true)
-}
-
-fn luminance(c: DVec3) -> f64 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 /// Errors of one setting against the reference.

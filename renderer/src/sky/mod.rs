@@ -244,6 +244,11 @@ pub fn deferred_fog_method(fog: Method) -> Method {
     }
 }
 
+/// Rec. 709 luminance of a linear RGB radiance.
+pub(crate) fn luminance(c: DVec3) -> f64 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
 /// Radiance as f32, with any non-finite component (a bug) as 0.
 fn finite(v: DVec3) -> Vec3 {
     let v = v.as_vec3();

@@ -10,6 +10,8 @@
 use std::time::Instant;
 
 use glam::DVec3;
+
+use super::luminance;
 use rayon::prelude::*;
 
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
@@ -177,10 +179,6 @@ pub fn reference(atm: &Atmosphere, view_steps: u32) -> Radiances {
                 .collect()
         })
         .collect()
-}
-
-fn luminance(c: DVec3) -> f64 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 fn chromaticity(c: DVec3) -> (f64, f64) {

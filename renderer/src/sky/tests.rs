@@ -26,10 +26,6 @@ fn sun_at(elevation_deg: f64) -> DVec3 {
     DVec3::new(0.0, e.sin(), -e.cos())
 }
 
-fn luminance(c: DVec3) -> f64 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
-}
-
 fn sky(method: Method, atm: &Atmosphere, h: f64, d: DVec3, sun: DVec3) -> Scatter {
     scatter(
         atm,

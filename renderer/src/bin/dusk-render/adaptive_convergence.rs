@@ -232,12 +232,8 @@ fn report(
         );
     }
     if let Some(file) = &args.csv {
-        std::fs::write(file, csv).map_err(|source| {
-            CliError::Output(dusk_renderer::film::OutputError::Write {
-                file: file.clone(),
-                source,
-            })
-        })?;
+        std::fs::write(file, csv)
+            .map_err(|source| crate::convergence::write_error(file, source))?;
         out!("wrote {}", file.display());
     }
     Ok(())

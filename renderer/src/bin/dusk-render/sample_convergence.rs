@@ -63,12 +63,8 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
         reference.error.rmse().unwrap_or(0.0)
     );
     if let Some(file) = &args.csv {
-        std::fs::write(file, csv).map_err(|source| {
-            CliError::Output(dusk_renderer::film::OutputError::Write {
-                file: file.clone(),
-                source,
-            })
-        })?;
+        std::fs::write(file, csv)
+            .map_err(|source| crate::convergence::write_error(file, source))?;
         out!("wrote {}", file.display());
     }
     Ok(())
