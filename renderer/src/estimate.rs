@@ -16,7 +16,7 @@
 //!
 //! With `render.targetError` ([`Adaptive`]) a pixel stops taking passes as
 //! soon as its own estimate says its value is good enough. The decision
-//! reads only that pixel's pass means, so it is as deterministic as the
+//! reads only that pixel's own samples, so it is as deterministic as the
 //! pixel itself. Stopping when the estimate happens to be low biases the
 //! frame's estimate downward; ACCURACY.md ("Adaptive sampling") measures by
 //! how much, and the test `adaptive_estimate_tracks_the_truth` keeps it
@@ -56,8 +56,14 @@ pub(crate) fn mean_and_variance(means: &[Vec3]) -> (Vec3, f64) {
 /// Adaptive sampling to an error target (`render.targetError`).
 ///
 /// A pixel has taken enough passes when the standard error of its mean
-/// luminance Y (estimated from its pass means, as above) is at most
-/// `max(target × Ȳ, floor)`. The absolute `floor` lets dark pixels stop: it
+/// luminance Y is at most `max(target × Ȳ, floor)`. The standard error is
+/// the larger of two estimates: from its pass means (as above; unbiased,
+/// but with only K − 1 degrees of freedom it often reads low after two or
+/// three passes), and from its individual samples as if they were
+/// independent (σ²/n: stratified samples make the true error smaller, so
+/// this one can only overstate it, and with n − 1 degrees of freedom it
+/// rarely reads low). The second catches the edge whose passes agree by
+/// luck, the pixels where most of a frame's error lives. The absolute `floor` lets dark pixels stop: it
 /// is half the linear radiance that the scene's tone mapper (with its
 /// exposure) turns into the first 8-bit level above black, so noise there
 /// is below half an output level where a relative target would never be met.
@@ -81,8 +87,8 @@ impl Adaptive {
         }
     }
 
-    /// Whether a pixel with these pass means may stop.
-    pub fn met(&self, means: &[Vec3]) -> bool {
+    /// Whether a pixel with these pass means and samples may stop.
+    pub fn met(&self, means: &[Vec3], samples: &SampleMoments) -> bool {
         let k = means.len();
         if k < 2 {
             return false;
@@ -92,9 +98,38 @@ impl Adaptive {
             .iter()
             .map(|m| (luminance(*m) - mean) * (luminance(*m) - mean))
             .sum();
-        let variance = ss / (k * (k - 1)) as f64;
+        let variance = (ss / (k * (k - 1)) as f64).max(samples.variance_of_mean());
         let allowed = (self.target * mean).max(self.floor);
         variance <= allowed * allowed
+    }
+}
+
+/// The luminance moments of a pixel's individual samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SampleMoments {
+    count: u32,
+    sum: f64,
+    squares: f64,
+}
+
+impl SampleMoments {
+    /// Adds one sample's radiance.
+    pub fn add(&mut self, radiance: Vec3) {
+        let y = luminance(radiance);
+        self.count += 1;
+        self.sum += y;
+        self.squares += y * y;
+    }
+
+    /// The variance of the samples' mean were they independent: σ²/n with
+    /// the unbiased σ² (0 below two samples).
+    pub fn variance_of_mean(&self) -> f64 {
+        if self.count < 2 {
+            return 0.0;
+        }
+        let n = f64::from(self.count);
+        let mean = self.sum / n;
+        ((self.squares - n * mean * mean) / (n - 1.0)).max(0.0) / n
     }
 }
 
@@ -229,13 +264,54 @@ mod tests {
         assert!(a.floor > 0.0 && tone.map(Vec3::splat(a.floor as f32)) == [0, 0, 0]);
         let noisy = [Vec3::splat(1.0), Vec3::splat(1.4)];
         let calm = [Vec3::splat(1.0), Vec3::splat(1.02)];
-        assert!(!a.met(&noisy), "SE 0.2 on a mean of 1.2");
-        assert!(a.met(&calm), "SE 0.01 on a mean of 1.01");
-        assert!(!a.met(&calm[..1]), "one pass has no estimate");
+        assert!(
+            !a.met(&noisy, &SampleMoments::default()),
+            "SE 0.2 on a mean of 1.2"
+        );
+        assert!(
+            a.met(&calm, &SampleMoments::default()),
+            "SE 0.01 on a mean of 1.01"
+        );
+        assert!(
+            !a.met(&calm[..1], &SampleMoments::default()),
+            "one pass has no estimate"
+        );
         // Dark and relatively noisy, but within the absolute floor.
         let f = a.floor as f32;
-        assert!(a.met(&[Vec3::splat(0.1 * f), Vec3::splat(1.5 * f)]));
-        assert!(!a.met(&[Vec3::splat(0.0), Vec3::splat(4.0 * f)]));
+        assert!(a.met(
+            &[Vec3::splat(0.1 * f), Vec3::splat(1.5 * f)],
+            &SampleMoments::default()
+        ));
+        assert!(!a.met(
+            &[Vec3::splat(0.0), Vec3::splat(4.0 * f)],
+            &SampleMoments::default()
+        ));
+    }
+
+    #[test]
+    fn an_edge_whose_passes_agree_keeps_sampling() {
+        // Two passes of four samples over an edge between radiance 0 and
+        // 4, each pass with two samples on either side: the pass means
+        // agree exactly, so their estimate is zero, but the samples' own
+        // spread says a pass of four cannot resolve the edge.
+        let tone = ToneMapper::new(&Default::default(), 1.0);
+        let a = Adaptive::new(0.05, 2, 8, &tone);
+        let passes = [Vec3::splat(2.0), Vec3::splat(2.0)];
+        let mut edge = SampleMoments::default();
+        for v in [0.0, 4.0, 0.0, 4.0, 4.0, 0.0, 4.0, 0.0] {
+            edge.add(Vec3::splat(v));
+        }
+        let y = luminance(Vec3::splat(4.0));
+        // σ² = 8/7 · (y/2)²; its mean's variance is that over 8.
+        let expected = 8.0 / 7.0 * (y / 2.0) * (y / 2.0) / 8.0;
+        assert!((edge.variance_of_mean() - expected).abs() < 1e-9 * expected);
+        assert!(!a.met(&passes, &edge), "an unresolved edge");
+        let mut flat = SampleMoments::default();
+        for _ in 0..8 {
+            flat.add(Vec3::splat(2.0));
+        }
+        assert!(a.met(&passes, &flat), "a flat pixel");
+        assert_eq!(SampleMoments::default().variance_of_mean(), 0.0);
     }
 
     #[test]

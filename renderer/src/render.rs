@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::estimate::{ErrorSums, mean_and_variance};
+use crate::estimate::{ErrorSums, SampleMoments, mean_and_variance};
 use crate::prepare::{PreparedScene, SceneGeometry};
 use crate::sampler::SampleKey;
 use crate::scene::MAX_PASSES;
@@ -300,11 +300,12 @@ impl Frame<'_> {
             None => (self.scene.effective_passes, self.scene.effective_passes),
         };
         let mut means = [Vec3::ZERO; MAX_PASSES as usize];
+        let mut samples = SampleMoments::default();
         let mut k = 0;
         while k < max {
-            means[k as usize] = self.pass(key, k, x, y, stats);
+            means[k as usize] = self.pass(key, k, x, y, &mut samples, stats);
             k += 1;
-            if k >= min && adaptive.is_some_and(|a| a.met(&means[..k as usize])) {
+            if k >= min && adaptive.is_some_and(|a| a.met(&means[..k as usize], &samples)) {
                 break;
             }
         }
@@ -317,7 +318,15 @@ impl Frame<'_> {
     /// anti-aliasing sample takes one random lens position; without
     /// anti-aliasing, the lens is sampled on a jittered m×m grid
     /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
-    fn pass(&self, key: SampleKey, pass: u32, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
+    fn pass(
+        &self,
+        key: SampleKey,
+        pass: u32,
+        x: u32,
+        y: u32,
+        samples: &mut SampleMoments,
+        stats: &mut RayStats,
+    ) -> Vec3 {
         let camera = &self.scene.camera;
         let n = self.scene.aa;
         let lens_grid = if n == 1 && camera.has_lens() {
@@ -359,6 +368,7 @@ impl Frame<'_> {
                 let radiance = self.trace(&ray, None, PathState::primary(sample), stats);
                 if radiance.is_finite() {
                     sum += radiance;
+                    samples.add(radiance);
                 } else {
                     debug_assert!(false, "non-finite radiance {radiance} at pixel ({x}, {y})");
                     stats.non_finite += 1;

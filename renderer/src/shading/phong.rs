@@ -28,15 +28,51 @@ pub fn phong(
     if ks != Vec3::ZERO {
         let r_dot_v = reflect(-to_light, n).dot(to_viewer);
         if r_dot_v > 0.0 {
-            color += ks * libm::powf(r_dot_v.min(1.0), shininess);
+            color += ks * specular_power(r_dot_v.min(1.0), shininess);
         }
     }
     color * light
 }
 
+/// x^shininess for x in [0, 1]. Whole exponents (every scene's so far)
+/// are raised by square-and-multiply, a handful of products in a fixed
+/// order instead of `powf`'s logarithm and exponential (a profile of the
+/// cityscape put `powf` at 4% of a frame); others by `powf`.
+#[inline]
+fn specular_power(x: f32, shininess: f32) -> f32 {
+    const MOST_SQUARINGS: f32 = 65536.0;
+    if shininess.fract() != 0.0 || !(0.0..MOST_SQUARINGS).contains(&shininess) {
+        return libm::powf(x, shininess);
+    }
+    let (mut base, mut exponent, mut power) = (x, shininess as u32, 1.0f32);
+    while exponent > 0 {
+        if exponent & 1 == 1 {
+            power *= base;
+        }
+        base *= base;
+        exponent >>= 1;
+    }
+    power
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn whole_exponents_match_powf() {
+        for &n in &[0.0f32, 1.0, 2.0, 25.0, 80.0, 200.0, 300.0] {
+            for i in 0..=100 {
+                let x = i as f32 / 100.0;
+                let (fast, exact) = (specular_power(x, n), libm::powf(x, n));
+                assert!(
+                    (fast - exact).abs() <= 1e-5 * exact.max(1e-30),
+                    "{x}^{n}: {fast} against {exact}"
+                );
+            }
+        }
+        assert_eq!(specular_power(0.5, 2.5), libm::powf(0.5, 2.5));
+    }
 
     #[test]
     fn lambert_cosine() {

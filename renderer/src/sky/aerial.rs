@@ -319,11 +319,31 @@ fn horizontal_unit(v: DVec3) -> (f64, f64) {
 /// The angle (radians, [0, π]) between the horizontal parts of `d` and
 /// the sun; 0 if either is vertical.
 fn azimuth_from(d: DVec3, sun: (f64, f64)) -> f64 {
-    let (x, z) = horizontal_unit(d);
-    if (x, z) == (0.0, 0.0) || sun == (0.0, 0.0) {
+    let len2 = d.x * d.x + d.z * d.z;
+    if len2 < 1e-24 || sun == (0.0, 0.0) {
         return 0.0;
     }
-    libm::acos((x * sun.0 + z * sun.1).clamp(-1.0, 1.0))
+    fast_acos(((d.x * sun.0 + d.z * sun.1) / len2.sqrt()).clamp(-1.0, 1.0))
+}
+
+/// acos(c) within 2e-8 radians (Abramowitz and Stegun 4.4.46), without
+/// `acos`'s argument reduction: it only places a lookup between azimuth
+/// nodes 11° apart, where 2e-8 is nothing, and it is continuous.
+fn fast_acos(c: f64) -> f64 {
+    const A: [f64; 8] = [
+        1.570_796_305_0,
+        -0.214_598_801_6,
+        0.088_978_987_4,
+        -0.050_174_304_6,
+        0.030_891_881_0,
+        -0.017_088_125_6,
+        0.006_670_090_1,
+        -0.001_262_491_1,
+    ];
+    let x = c.abs();
+    let poly = A.iter().rev().fold(0.0, |acc, &a| acc * x + a);
+    let angle = (1.0 - x).max(0.0).sqrt() * poly;
+    if c < 0.0 { PI - angle } else { angle }
 }
 
 /// The direction of elevation row `row` and azimuth node `az` (to the
@@ -572,6 +592,15 @@ mod tests {
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 1_001.0).is_none());
         assert!(table.fog(p(101.0), 101.0, DVec3::X, 10.0).is_none());
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 0.0).unwrap() == Scatter::NONE);
+    }
+
+    #[test]
+    fn the_fast_arc_cosine_is_within_its_bound() {
+        for i in 0..=20_000 {
+            let c = -1.0 + i as f64 / 10_000.0;
+            let err = (fast_acos(c) - libm::acos(c)).abs();
+            assert!(err < 5e-8, "acos({c}): off by {err}");
+        }
     }
 
     #[test]
