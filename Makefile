@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -240,6 +240,11 @@ bench-embree: venv
 bench-cityscape: build venv
 	$(VENV_PY) renderer/benches/cityscape_bench.py --rounds 2
 
+# The cityscape's crop error, adaptive settings against aee46dd (ACCURACY.md).
+accuracy-cityscape: build venv
+	$(VENV_PY) renderer/benches/cityscape_crops.py --frames 0,150,300,450 \
+		default= passes3-12="render.minPasses=3;render.maxPasses=12"
+
 # Error against run time of the sky integrators (ACCURACY.md).
 sky-convergence: build venv
 	$(RELEASE_BIN)/dusk-render sky-convergence --csv out/sky_convergence.csv
@@ -256,7 +261,7 @@ convergence: build venv
 # frames 150 and 450, against a 6×6 × 8-pass reference of another seed
 # (ACCURACY.md "Adaptive sampling"; a few minutes a frame on 2 cores).
 ADAPTIVE_STUDY := --size 256x256 --targets 0.1,0.05,0.02,0.01 --aa 2,3 --fixed-passes 6 \
-	--adaptive 3x2-8,2x2-12,2x3-12,2x4-12 --reference 6x8
+	--adaptive 3x2-8,2x2-8,2x2-12,2x3-12 --reference 6x8
 accuracy-adaptive: build venv
 	@mkdir -p out
 	@for f in 150 450; do \

@@ -292,16 +292,17 @@ def scene() -> Scene:
         start_time_of_day=16.5, time_increment=0.1 / FPS, num_frames=17 * FPS
     )
     # Adaptive sampling (ACCURACY.md, "Adaptive sampling"): 2×2 samples a
-    # pass, 3 to 12 passes until a pixel's relative error is 2%. At 256×256
-    # on frames 150 and 450 this casts 0.79× and 0.70× the rays of a fixed
-    # 3×3 × 2 passes for 0.98× and 0.91× its true RMSE.
+    # pass placed by a scrambled Sobol sequence, 2 to 8 passes until a
+    # pixel's relative error is 2%. On the bench's crops at 1024×1024 this
+    # has 0.39-0.58× the true RMSE of the fixed 3×3 × 2 passes before issue
+    # 17, for 0.68× the rays of 3 to 12 passes.
     s.render = Render(
         width=1024,
         height=1024,
         aa=2,
         target_error=0.02,
-        min_passes=3,
-        max_passes=12,
+        min_passes=2,
+        max_passes=8,
         exposure=0.6,
     )
     return s

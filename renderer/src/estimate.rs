@@ -4,11 +4,14 @@
 //! Stratified samples are not independent, so their sample variance
 //! overstates the error of their mean. Instead each pixel is rendered as K
 //! passes (`render.passes`), each a full stratified set with its own random
-//! streams; the pass means are independent and identically distributed, so
-//! the variance of the pixel's value (their mean) is estimated without bias
-//! by Σ(mₖ − m̄)² / (K(K − 1)). A frame's estimate is the root of the mean
-//! of that over pixels and colour channels: the expected RMSE of the frame
-//! against the converged image, in linear radiance.
+//! streams; with jittered grids the pass means are independent and
+//! identically distributed, so the variance of the pixel's value (their
+//! mean) is estimated without bias by Σ(mₖ − m̄)² / (K(K − 1)). A frame's
+//! estimate is the root of the mean of that over pixels and colour
+//! channels: the expected RMSE of the frame against the converged image, in
+//! linear radiance. With Sobol positions (`crate::sampler::sobol`, grids
+//! of 2ᵏ) the passes fill each other's gaps, their means are negatively
+//! correlated, and the same formula overstates the error: an upper bound.
 //!
 //! A tile returns the sum behind its estimate as a fixed-point integer, so
 //! the sums of any tiling of a frame add up to exactly the whole frame's
@@ -169,7 +172,8 @@ pub struct ErrorSums {
     pub variance: u128,
     /// Pixels summed.
     pub pixels: u64,
-    /// Passes per pixel (0 when no estimate is possible: one pass).
+    /// Passes a pixel may take (with adaptive sampling the most; the mean
+    /// taken is in the ray statistics). Below two there is no estimate.
     pub passes: u32,
 }
 

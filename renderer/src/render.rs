@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use crate::estimate::{ErrorSums, SampleMoments, mean_and_variance};
 use crate::prepare::{PreparedScene, SceneGeometry};
-use crate::sampler::SampleKey;
+use crate::sampler::{SampleKey, sobol};
 use crate::scene::MAX_PASSES;
 use crate::sky::FrameSky;
 use crate::stats::RayStats;
@@ -336,6 +336,7 @@ impl Frame<'_> {
         };
         let per_axis = n.max(lens_grid);
         let per_pass = per_axis * per_axis;
+        let seeds = key.scrambling_seeds();
         let mut sum = Vec3::ZERO;
         for j in 0..per_axis {
             for i in 0..per_axis {
@@ -355,7 +356,11 @@ impl Frame<'_> {
                         2.0 * lv - 1.0,
                     )
                 } else {
-                    let (dx, dy) = (stratum(i, rng.next_f32()), stratum(j, rng.next_f32()));
+                    let (dx, dy) = if per_axis.is_power_of_two() {
+                        sobol::position(pass * per_pass + j * per_axis + i, seeds)
+                    } else {
+                        (stratum(i, rng.next_f32()), stratum(j, rng.next_f32()))
+                    };
                     if camera.has_lens() {
                         stats.lens += 1;
                         let (lu, lv) = (2.0 * rng.next_f32() - 1.0, 2.0 * rng.next_f32() - 1.0);

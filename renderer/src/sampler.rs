@@ -7,6 +7,8 @@
 //! depends on tile bounds, thread count or evaluation order, so any split of
 //! a frame into tiles gives byte-identical pixels: the farm relies on this.
 
+pub mod sobol;
+
 /// SplitMix64's output function (Steele, Lea & Flood 2014): a bijective
 /// 64-bit mixer with good avalanche.
 #[inline]
@@ -44,6 +46,13 @@ impl SampleKey {
         Self(mix(
             self.0.rotate_left(23) ^ u64::from(branch).wrapping_add(0x5851_f42d_4c95_7f2d)
         ))
+    }
+
+    /// A pixel key's two seeds for scrambling its sample positions
+    /// ([`sobol::position`]).
+    pub fn scrambling_seeds(self) -> (u32, u32) {
+        let h = mix(self.0 ^ 0x2545_f491_4f6c_dd1d);
+        (h as u32, (h >> 32) as u32)
     }
 
     /// The stream of uniform numbers for this key.

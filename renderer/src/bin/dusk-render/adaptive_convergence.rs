@@ -61,7 +61,13 @@ pub fn run(args: &SampleConvergenceArgs) -> Result<(), CliError> {
                 s.render.min_passes = Some(set.bounds.0);
                 s.render.max_passes = Some(set.bounds.1);
             }
-            None => s.render.passes = set.passes.unwrap_or(2),
+            None => {
+                // Fixed passes, whatever adaptive settings the scene has.
+                s.render.passes = set.passes.unwrap_or(2);
+                s.render.target_error = None;
+                s.render.min_passes = None;
+                s.render.max_passes = None;
+            }
         }
         s
     };

@@ -191,8 +191,8 @@ pub fn run(args: &RenderArgs) -> Result<(), CliError> {
 pub fn error_line(tile: &dusk_renderer::Tile) -> String {
     let estimate = match tile.error.rmse() {
         Some(e) => format!(
-            "estimated error {e:.3e} RMSE (linear radiance, {} passes)",
-            tile.error.passes
+            "estimated error {e:.3e} RMSE (linear radiance, {:.2} passes a pixel)",
+            tile.stats.mean_passes()
         ),
         None => "no error estimate (render.passes is 1)".to_string(),
     };
