@@ -26,9 +26,26 @@ pub(super) fn task_counts(
     Ok(counts)
 }
 
+/// A frame's columns, and whether any of its tasks failed. That test walks
+/// the job's failed tasks (`tasks_by_state`, usually none), not the
+/// frame's tiles: left to itself SQLite picks `tasks_by_frame` and reads
+/// every tile of every frame (14 ms for a 510-frame job of 64 tiles a
+/// frame, against 2 ms).
 pub(super) const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, written, wall_seconds, cpu_seconds, variance, pixels, passes,
     generation, written_generation,
-    EXISTS (SELECT 1 FROM tasks t WHERE t.job_id = frames.job_id AND t.frame = frames.frame AND t.state = 'failed')";
+    EXISTS (SELECT 1 FROM tasks t INDEXED BY tasks_by_state
+            WHERE t.state = 'failed' AND t.job_id = frames.job_id AND t.frame = frames.frame)";
+
+/// A job's task counts by state (`?1` the job): one count a state, each a
+/// range of the covering index `tasks_by_state`, where grouping the job's
+/// tasks by state read every row of it (22 ms against 3 ms for 32,640
+/// tasks).
+const JOB_TASK_COUNTS: &str = "
+    SELECT 'queued', COUNT(*) FROM tasks WHERE state = 'queued' AND job_id = ?1
+    UNION ALL SELECT 'leased', COUNT(*) FROM tasks WHERE state = 'leased' AND job_id = ?1
+    UNION ALL SELECT 'done', COUNT(*) FROM tasks WHERE state = 'done' AND job_id = ?1
+    UNION ALL SELECT 'failed', COUNT(*) FROM tasks WHERE state = 'failed' AND job_id = ?1
+    UNION ALL SELECT 'cancelled', COUNT(*) FROM tasks WHERE state = 'cancelled' AND job_id = ?1";
 
 pub(super) fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
     let variance: String = r.get(7)?;
@@ -170,11 +187,7 @@ impl SqliteQueue {
             )
             .optional()?
             .ok_or(StoreError::NoSuchJob(job))?;
-        record.tasks = task_counts(
-            &self.db,
-            "SELECT state, COUNT(*) FROM tasks WHERE job_id = ?1 GROUP BY state",
-            params![job],
-        )?;
+        record.tasks = task_counts(&self.db, JOB_TASK_COUNTS, params![job])?;
         Ok(record)
     }
 
@@ -484,5 +497,40 @@ impl SqliteQueue {
         }
         tx.commit()?;
         Ok(queued)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_jobs_status_reads_indexes_in_ranges_and_sorts_nothing() {
+        // GET /v1/jobs/{id}, polled by every waiting client: its counts
+        // and its frames' failed flags must not read every tile.
+        let queue = SqliteQueue::in_memory().expect("store");
+        for sql in [
+            JOB_TASK_COUNTS.to_string(),
+            format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = ?1 ORDER BY frame"),
+        ] {
+            let mut plan = queue
+                .db
+                .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+                .expect("plan");
+            let text: Vec<String> = plan
+                .query_map(params![1i64], |r| r.get::<_, String>(3))
+                .expect("rows")
+                .map(|r| r.expect("row"))
+                .collect();
+            let text = text.join("\n");
+            assert!(
+                text.contains("tasks_by_state (state=? AND job_id=?)"),
+                "{text}"
+            );
+            assert!(
+                !text.contains("tasks_by_frame") && !text.contains("TEMP B-TREE"),
+                "{text}"
+            );
+        }
     }
 }

@@ -6,6 +6,89 @@ use rusqlite::{OptionalExtension, TransactionBehavior, params};
 use super::{SqliteQueue, attempts};
 use crate::store::{Lease, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
 
+/// The job `?1` leases from next: runnable, of its build or none yet, with
+/// every tag it requires among `?4`'s, failed by `?1` fewer than `?2`
+/// times, with a queued task; the highest priority first, the oldest among
+/// equals. A walk of `jobs_by_state` and an index probe a job, so its cost
+/// follows the runnable jobs, not the tasks stored.
+const NEXT_JOB: &str = "SELECT j.id FROM jobs j
+     WHERE j.state IN ('queued', 'running')
+       AND (j.build IS NULL OR j.build = ?3)
+       AND NOT EXISTS (SELECT 1 FROM json_each(j.requires) r
+                       WHERE r.value NOT IN (SELECT value FROM json_each(?4)))
+       AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = j.id AND x.worker = ?1) < ?2
+       AND EXISTS (SELECT 1 FROM tasks c WHERE c.state = 'queued' AND c.job_id = j.id)
+     ORDER BY j.priority DESC, j.id ASC
+     LIMIT 1";
+
+/// The first queued task of job `?1` in preview rank that worker `?2` has
+/// not failed: `tasks_by_state` walked in rank order, stopping at the
+/// first (no sort of the job's queue).
+const FIRST_FRESH_TASK: &str = "SELECT t.id, t.frame, t.x, t.y, t.w, t.h, t.epoch FROM tasks t
+     WHERE t.state = 'queued' AND t.job_id = ?1
+       AND NOT EXISTS (SELECT 1 FROM failures x
+                       WHERE x.job_id = ?1 AND x.worker = ?2 AND x.task_id = t.id)
+     ORDER BY t.rank LIMIT 1";
+
+/// The first queued task of job `?1` in preview rank, failed or not.
+const FIRST_TASK: &str = "SELECT t.id, t.frame, t.x, t.y, t.w, t.h, t.epoch FROM tasks t
+     WHERE t.state = 'queued' AND t.job_id = ?1
+     ORDER BY t.rank LIMIT 1";
+
+/// The task `worker` leases next, if any (see [`SqliteQueue::lease`]): the
+/// best job's first task in rank that the worker has not failed, else its
+/// first. Two or three index walks whatever the length of the queue (one
+/// query ordering every queued task took 94 ms a lease on a 510-frame job
+/// of 64 tiles a frame).
+fn pick(tx: &rusqlite::Transaction<'_>, worker: WorkerId<'_>) -> Result<Option<Lease>, StoreError> {
+    let job: Option<i64> = tx
+        .query_row(
+            NEXT_JOB,
+            params![
+                worker.name,
+                WORKER_FAILURE_LIMIT,
+                worker.build,
+                super::tags_json(worker.tags)
+            ],
+            |r| r.get(0),
+        )
+        .optional()?;
+    let Some(job) = job else {
+        return Ok(None);
+    };
+    let task = |r: &rusqlite::Row<'_>| -> rusqlite::Result<(i64, u32, [u32; 4], i64)> {
+        Ok((
+            r.get(0)?,
+            r.get(1)?,
+            [r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?],
+            r.get(6)?,
+        ))
+    };
+    let found = match tx
+        .query_row(FIRST_FRESH_TASK, params![job, worker.name], task)
+        .optional()?
+    {
+        Some(found) => Some(found),
+        None => tx.query_row(FIRST_TASK, params![job], task).optional()?,
+    };
+    let Some((id, frame, rect, epoch)) = found else {
+        return Ok(None);
+    };
+    let time = tx.query_row(
+        "SELECT time FROM frames WHERE job_id = ?1 AND frame = ?2",
+        params![job, frame],
+        |r| r.get(0),
+    )?;
+    Ok(Some(Lease {
+        task: id,
+        job,
+        frame,
+        time,
+        rect,
+        epoch: epoch + 1,
+    }))
+}
+
 impl SqliteQueue {
     /// Leases the next task for `worker` for `seconds`: the highest-priority
     /// job first (oldest among equals), then the task's preview rank; tasks
@@ -38,38 +121,7 @@ impl SqliteQueue {
                 return Ok(Leased::Drain);
             }
         }
-        let next = tx
-            .query_row(
-                "SELECT t.id, t.job_id, t.frame, f.time, t.x, t.y, t.w, t.h, t.epoch
-                 FROM tasks t JOIN jobs j ON j.id = t.job_id
-                   JOIN frames f ON f.job_id = t.job_id AND f.frame = t.frame
-                 WHERE t.state = 'queued' AND j.state IN ('queued', 'running')
-                   AND (j.build IS NULL OR j.build = ?3)
-                   AND NOT EXISTS (SELECT 1 FROM json_each(j.requires) r
-                                   WHERE r.value NOT IN (SELECT value FROM json_each(?4)))
-                   AND (SELECT COUNT(*) FROM failures x WHERE x.job_id = t.job_id AND x.worker = ?1) < ?2
-                 ORDER BY j.priority DESC, j.id ASC,
-                   EXISTS (SELECT 1 FROM failures x WHERE x.task_id = t.id AND x.worker = ?1) ASC,
-                   t.rank ASC
-                 LIMIT 1",
-                params![
-                    worker.name,
-                    WORKER_FAILURE_LIMIT,
-                    worker.build,
-                    super::tags_json(worker.tags)
-                ],
-                |r| {
-                    Ok(Lease {
-                        task: r.get(0)?,
-                        job: r.get(1)?,
-                        frame: r.get(2)?,
-                        time: r.get(3)?,
-                        rect: [r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?],
-                        epoch: r.get::<_, i64>(8)? + 1,
-                    })
-                },
-            )
-            .optional()?;
+        let next = pick(&tx, worker)?;
         if let Some(lease) = next {
             tx.execute(
                 "UPDATE tasks SET state = 'leased', epoch = ?2, worker = ?3, lease_expires = ?4,
@@ -208,5 +260,50 @@ impl SqliteQueue {
         }
         tx.commit()?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The query plan's lines for `sql`, bound to placeholder values.
+    fn plan(queue: &SqliteQueue, sql: &str, args: &[&dyn rusqlite::ToSql]) -> Vec<String> {
+        let mut statement = queue
+            .db
+            .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+            .expect("plan");
+        statement
+            .query_map(args, |r| r.get::<_, String>(3))
+            .expect("rows")
+            .map(|r| r.expect("row"))
+            .collect()
+    }
+
+    #[test]
+    fn picking_a_task_walks_the_index_and_sorts_nothing() {
+        // A lease's cost must not grow with the queue: the task queries
+        // walk `tasks_by_state` in rank order and stop at the first row;
+        // a sort ("TEMP B-TREE") would read every queued task of the job.
+        let queue = SqliteQueue::in_memory().expect("store");
+        let (job, worker): (&dyn rusqlite::ToSql, &dyn rusqlite::ToSql) = (&1i64, &"w");
+        for (sql, args) in [
+            (FIRST_FRESH_TASK, vec![job, worker]),
+            (FIRST_TASK, vec![job]),
+        ] {
+            let text = plan(&queue, sql, &args).join("\n");
+            assert!(
+                text.contains("tasks_by_state (state=? AND job_id=?)"),
+                "{text}"
+            );
+            assert!(!text.contains("TEMP B-TREE"), "{text}");
+        }
+        let args: [&dyn rusqlite::ToSql; 4] = [&"w", &3i64, &"build", &"[]"];
+        let text = plan(&queue, NEXT_JOB, &args).join("\n");
+        assert!(text.contains("jobs_by_state"), "{text}");
+        assert!(
+            !text.contains("SCAN c") && !text.contains("SCAN t"),
+            "{text}"
+        );
     }
 }
