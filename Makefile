@@ -50,10 +50,13 @@ farm-demo: build venv
 # this 2-core machine; BENCHMARKS.md has the measured cost per frame). The
 # farm's data folder persists and the submission has a fixed client token,
 # so an interrupted run resumes where it stopped when run again.
+# Whole frames a task: with 510 frames for 2 workers each frame is prepared
+# once and nothing is assembled (25.3 minutes; tiles of 128 took 31.4, with
+# the same bytes: BENCHMARKS.md "The whole sunset through make cityscape").
 cityscape: build venv
 	deploy/local/farm.sh --data out/farm-cityscape --workers 2 --threads 1 -- \
-		$(VENV)/bin/dusk submit scenes/cityscape.py --tile 128 --name cityscape \
-		--client-token cityscape-1024 --wait --out out/cityscape --video out/cityscape.mp4
+		$(VENV)/bin/dusk submit scenes/cityscape.py --name cityscape \
+		--client-token cityscape-1024-frames --wait --out out/cityscape --video out/cityscape.mp4
 	@echo "the cityscape is in out/cityscape/ and out/cityscape.mp4"
 
 build:
