@@ -66,10 +66,12 @@ pub(crate) fn mean_and_variance(means: &[Vec3]) -> (Vec3, f64) {
 /// independent (σ²/n: stratified samples make the true error smaller, so
 /// this one can only overstate it, and with n − 1 degrees of freedom it
 /// rarely reads low). The second catches the edge whose passes agree by
-/// luck, the pixels where most of a frame's error lives. The absolute `floor` lets dark pixels stop: it
-/// is half the linear radiance that the scene's tone mapper (with its
-/// exposure) turns into the first 8-bit level above black, so noise there
-/// is below half an output level where a relative target would never be met.
+/// luck, the pixels where most of a frame's error lives.
+///
+/// The absolute `floor` lets dark pixels stop: it is half the linear
+/// radiance that the scene's tone mapper (with its exposure) turns into
+/// the first 8-bit level above black, so noise there is below half an
+/// output level where a relative target would never be met.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Adaptive {
     /// Relative standard error of the pixel's luminance.

@@ -318,6 +318,9 @@ impl Frame<'_> {
     /// anti-aliasing sample takes one random lens position; without
     /// anti-aliasing, the lens is sampled on a jittered m×m grid
     /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
+    /// Positions in the pixel come from its scrambled Sobol sequence for
+    /// 2ᵏ×2ᵏ grids ([`sobol`]), jittered in their cells otherwise. Every
+    /// finite sample is also added to `samples` (the stopping rule's check).
     fn pass(
         &self,
         key: SampleKey,
