@@ -2,7 +2,10 @@
 `dusk-render animate`, by a farm of one worker with two threads, and by a
 farm of two workers with one thread each, in alternating rounds on this
 machine. Each farm run is timed from `dusk submit` to the last frame
-fetched (the user's view), with the workers already idle and waiting.
+fetched (the user's view), with the workers already idle and waiting,
+and also by the store's own record (the job's creation to its end, when
+its last frame was stored: the farm's view, without the client's start,
+uploads and fetch).
 Every farm frame is checked byte for byte against the local render.
 
 With --postgres-s3 the same rounds also run the farm on PostgreSQL and S3
@@ -57,6 +60,9 @@ TICKS = os.sysconf("SC_CLK_TCK")
 # CPU seconds of each run by part (render, client, workers, coordinator,
 # postgres, s3s-fs), for the breakdown printed at the end.
 CPU: dict[str, list[dict[str, float]]] = {}
+# Each farm run's span in the store: from the job's creation to its end
+# (its last frame stored), without the client's start, uploads and fetch.
+STORE_SPAN: dict[str, list[float]] = {}
 
 
 def tree_cpu(pid: int) -> float:
@@ -158,6 +164,8 @@ def timed_submit(
     )
     seconds = time.perf_counter() - started
     record(label, before, snapshot(parts))
+    job = coordinator.job(1)  # a fresh farm: its only job
+    STORE_SPAN.setdefault(label, []).append(job["ended"] - job["created"])
     return seconds
 
 
@@ -345,6 +353,13 @@ def main() -> None:
         print(
             f"{name:9} median {m:7.2f} s  ratio to local {m / base_median:.3f}  runs "
             + ", ".join(f"{s:.2f}" for s in seconds)
+        )
+    print("\nthe farm's own span (job created to its last frame stored), medians")
+    for name, spans in STORE_SPAN.items():
+        m = statistics.median(spans)
+        print(
+            f"{name:9} median {m:7.2f} s  ratio to local {m / base_median:.3f}  runs "
+            + ", ".join(f"{s:.2f}" for s in spans)
         )
     print("\nCPU seconds a run, medians (timed span only)")
     for name, rows in CPU.items():

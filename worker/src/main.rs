@@ -55,6 +55,8 @@ enum StartError {
     Threads(u32, #[source] rayon::ThreadPoolBuildError),
     #[error("cannot handle signals: {0}")]
     Signals(#[source] ctrlc::Error),
+    #[error("cannot start the thread that builds the sky's tables: {0}")]
+    WarmUp(#[source] std::io::Error),
     #[error(transparent)]
     Fatal(#[from] FatalError),
 }
@@ -100,6 +102,16 @@ fn run(args: &Args) -> Result<(), StartError> {
         &args.cache_dir(),
         args.cache_limit_mib.saturating_mul(1 << 20),
     )?;
+    // The sky's process-wide transmittance table (about 0.1 s to build)
+    // is the same for every job: a long-running worker builds it once, now,
+    // while it waits for its first lease, rather than in that lease's time.
+    // A sky-less job never waits for it.
+    std::thread::Builder::new()
+        .name("warm-up".into())
+        .spawn(|| {
+            dusk_renderer::sky::TransmittanceTable::shared();
+        })
+        .map_err(StartError::WarmUp)?;
     let shutdown = Shutdown::install(client.clone()).map_err(StartError::Signals)?;
     let name = args.worker_name();
     tracing::info!(

@@ -72,6 +72,8 @@ pub struct Rendered {
     pub time: f64,
     /// Seconds this tile spent preparing its frame (0 if reused).
     pub prepare_seconds: f64,
+    /// Seconds spent encoding the tile (tone mapping included).
+    pub encode_seconds: f64,
     /// Whether its frame was prepared for an earlier tile.
     pub frame_reused: bool,
 }
@@ -130,7 +132,9 @@ pub fn render(
     let time = held.frame.time();
     let tile = pool.install(|| held.frame.render_tile(&job.prepared, rect, &|_| {}))?;
     let tile = tile.with_preparation(held.built_seconds.unwrap_or(0.0));
+    let encoding = std::time::Instant::now();
     let bytes = pool.install(|| tile.encode(format, &job.prepared))?;
+    let encode_seconds = encoding.elapsed().as_secs_f64();
     if tile.stats.non_finite > 0 {
         tracing::warn!(
             samples = tile.stats.non_finite,
@@ -150,6 +154,7 @@ pub fn render(
         },
         time,
         prepare_seconds: tile.prepare_seconds,
+        encode_seconds,
         frame_reused: reused,
     })
 }

@@ -374,8 +374,10 @@ impl Worker {
             mut report,
             time,
             prepare_seconds,
+            encode_seconds,
             frame_reused,
         } = tile;
+        let uploading = Instant::now();
         if !lease.logs {
             report.log = None;
         }
@@ -397,6 +399,8 @@ impl Worker {
                 render_seconds = format_args!("{:.3}", report.wall_seconds),
                 cpu_seconds = format_args!("{:.3}", report.cpu_seconds),
                 prepare_seconds = format_args!("{prepare_seconds:.3}"),
+                encode_seconds = format_args!("{encode_seconds:.4}"),
+                upload_seconds = format_args!("{:.4}", uploading.elapsed().as_secs_f64()),
                 frame_reused,
                 seconds = format_args!("{:.3}", started.elapsed().as_secs_f64()),
                 frame_done = accepted.frame_done,
