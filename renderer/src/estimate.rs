@@ -9,9 +9,16 @@
 //! mean) is estimated without bias by Σ(mₖ − m̄)² / (K(K − 1)). A frame's
 //! estimate is the root of the mean of that over pixels and colour
 //! channels: the expected RMSE of the frame against the converged image, in
-//! linear radiance. With Sobol positions (`crate::sampler::sobol`, grids
-//! of 2ᵏ) the passes fill each other's gaps, their means are negatively
-//! correlated, and the same formula overstates the error: an upper bound.
+//! linear radiance.
+//!
+//! With Sobol positions (`crate::sampler::sobol`, grids of 2ᵏ) the passes
+//! fill each other's gaps, their means are negatively correlated, and the
+//! same formula overstates the error (1.3–2.2× the truth on the
+//! cityscape). Independent replicates would fix the estimate, but only by
+//! giving up that stratification in the image itself. So the image keeps
+//! it, and the frame's estimate comes from [`Probes`] instead: a random
+//! one pixel in 16 renders a second, independent copy of itself that only
+//! the estimate reads.
 //!
 //! A tile returns the sum behind its estimate as a fixed-point integer, so
 //! the sums of any tiling of a frame add up to exactly the whole frame's
@@ -30,6 +37,7 @@ use std::ops::{Add, AddAssign};
 use glam::Vec3;
 
 use crate::film::ToneMapper;
+use crate::sampler::SampleKey;
 
 /// Rec. 709 luminance weights: the stopping rule is on luminance, the
 /// quantity the eye (and the 8-bit image) is most sensitive to.
@@ -54,6 +62,55 @@ pub(crate) fn mean_and_variance(means: &[Vec3]) -> (Vec3, f64) {
         0.0
     };
     (value, variance)
+}
+
+/// Probe pixels: the frame's error estimate under Sobol positions.
+///
+/// A probe pixel renders, besides its value v (K passes of its own
+/// sequence, stopped as any pixel's are), a second estimate w of K passes
+/// from a sequence scrambled independently, with independent random
+/// streams ([`SampleKey::probe`]). The two are independent and estimate the
+/// same thing, so E[(v − w)²] = 2 var v: (v − w)²/2, mean over channels,
+/// is an unbiased estimate of the variance of the pixel's value, whatever
+/// the sequence does across passes. w is never written to the image.
+///
+/// A pixel is a probe by a draw from its own key, one in `every`, so the
+/// frame's variance sum takes each probe's estimate times `every` and 0
+/// from the others (Horvitz and Thompson 1952): unbiased for the sum over
+/// all pixels, and like every pixel's decision, independent of tiling.
+/// One in 16 costs about 6% more rays. A frame with fewer than 16 × 4096
+/// pixels probes more of them (every pixel below 4096), so that small
+/// frames and tiles' tests still get thousands of probes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Probes {
+    /// One pixel in this many is a probe.
+    pub every: u32,
+}
+
+/// At most one pixel in this many is a probe.
+const PROBE_EVERY: u64 = 16;
+/// A frame gets at least this many probes where it has the pixels.
+const MIN_PROBES: u64 = 4096;
+
+impl Probes {
+    /// The probes of a `width` × `height` frame.
+    pub fn new(width: u32, height: u32) -> Self {
+        let pixels = u64::from(width) * u64::from(height);
+        Self {
+            every: (pixels / MIN_PROBES).clamp(1, PROBE_EVERY) as u32,
+        }
+    }
+
+    /// Whether the pixel of `key` is a probe.
+    pub fn takes(&self, key: SampleKey) -> bool {
+        key.probe().rng().next_u64().is_multiple_of(u64::from(self.every))
+    }
+
+    /// A probe's term of the frame's variance sum, from its value and its
+    /// second, independent estimate.
+    pub fn variance(&self, value: Vec3, second: Vec3) -> f64 {
+        f64::from((value - second).length_squared()) / 3.0 / 2.0 * f64::from(self.every)
+    }
 }
 
 /// Adaptive sampling to an error target (`render.targetError`).
@@ -252,6 +309,30 @@ mod tests {
         assert_eq!(forward, halves[0] + halves[1]);
         let mean = values.iter().sum::<f64>() / 1000.0;
         assert!((forward.rmse().unwrap() - mean.sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn probes_are_one_pixel_in_sixteen_and_more_in_small_frames() {
+        assert_eq!(Probes::new(1024, 1024).every, 16);
+        assert_eq!(Probes::new(256, 256).every, 16);
+        assert_eq!(Probes::new(128, 128).every, 4);
+        assert_eq!(Probes::new(64, 36).every, 1);
+        let p = Probes::new(1024, 1024);
+        let taken = (0..256u32)
+            .flat_map(|y| (0..256u32).map(move |x| SampleKey::pixel(7, 17.0, x, y)))
+            .filter(|k| p.takes(*k))
+            .count();
+        // 65,536 draws at 1/16: 4096 ± 3σ (σ = 62).
+        assert!((3900..=4290).contains(&taken), "{taken} probes");
+        assert!((0..100).all(|x| Probes::new(64, 36).takes(SampleKey::pixel(1, 0.0, x, 0))));
+    }
+
+    #[test]
+    fn a_probes_variance_is_half_the_squared_gap_times_its_weight() {
+        let p = Probes { every: 16 };
+        let v = p.variance(Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 2.0, 1.0));
+        assert!((v - 4.0 / 3.0 / 2.0 * 16.0).abs() < 1e-12, "{v}");
+        assert_eq!(p.variance(Vec3::ONE, Vec3::ONE), 0.0);
     }
 
     #[test]

@@ -14,12 +14,13 @@ use glam::{DAffine3, DMat3, DQuat, DVec3, Vec3};
 use crate::accel::Bvh;
 use crate::anim::keyframe_fraction;
 use crate::camera::Camera;
-use crate::estimate::Adaptive;
+use crate::estimate::{Adaptive, Probes};
 use crate::film::ToneMapper;
 use crate::geometry::{Aabb, Ray, Shape, Transform};
 use crate::mesh::{MeshError, TriangleMesh, parse_obj};
 pub(crate) use crate::primitive::SpawnedFrom;
 use crate::primitive::{Geometry, Primitive};
+use crate::sampler::sobol;
 use crate::scene::{Background, Material, Node, NodeKind, Scene};
 use crate::sky::{FogExtent, SkyModel};
 
@@ -150,6 +151,10 @@ pub struct PreparedScene {
     /// Adaptive sampling (`render.targetError`), when asked for and
     /// something in a pixel is random.
     pub adaptive: Option<Adaptive>,
+    /// The pixels that estimate the frame's error, when positions come
+    /// from Sobol sequences (aa 2ᵏ) and something in a pixel is random;
+    /// otherwise every pixel's passes do.
+    pub probes: Option<Probes>,
     /// Tone curve and exposure for 8-bit output.
     pub tone_mapper: ToneMapper,
     /// Things worth telling the user that do not stop the render.
@@ -232,6 +237,7 @@ impl PreparedScene {
             passes: adaptive.map_or(r.passes, |a| a.max_passes),
             effective_passes: if random { r.passes } else { 1 },
             adaptive,
+            probes: (random && sobol::used_for(r.aa)).then(|| Probes::new(r.width, r.height)),
             tone_mapper,
             warnings,
             mesh_files,

@@ -311,7 +311,32 @@ impl Frame<'_> {
         }
         stats.pixels += 1;
         stats.passes += u64::from(k);
-        mean_and_variance(&means[..k as usize])
+        let (value, variance) = mean_and_variance(&means[..k as usize]);
+        let variance = match self.scene.probes {
+            None => variance,
+            Some(probes) if probes.takes(key) => {
+                probes.variance(value, self.probe(key, k, x, y, stats))
+            }
+            Some(_) => 0.0,
+        };
+        (value, variance)
+    }
+
+    /// A probe pixel's second estimate of itself (see
+    /// [`crate::estimate::Probes`]): `passes` passes from its probe key,
+    /// so with its own scrambling and random streams. Its rays are counted
+    /// apart (`RayStats::probe`); its samples go nowhere else.
+    fn probe(&self, key: SampleKey, passes: u32, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
+        let key = key.probe();
+        let mut samples = SampleMoments::default();
+        let mut own = RayStats::default();
+        let mut sum = Vec3::ZERO;
+        for pass in 0..passes {
+            sum += self.pass(key, pass, x, y, &mut samples, &mut own);
+        }
+        stats.probe += own.total_rays();
+        stats.non_finite += own.non_finite;
+        sum / passes as f32
     }
 
     /// One pass over pixel (x, y). With depth of field, each
@@ -359,7 +384,7 @@ impl Frame<'_> {
                         2.0 * lv - 1.0,
                     )
                 } else {
-                    let (dx, dy) = if per_axis.is_power_of_two() {
+                    let (dx, dy) = if sobol::used_for(n) {
                         sobol::position(pass * per_pass + j * per_axis + i, seeds)
                     } else {
                         (stratum(i, rng.next_f32()), stratum(j, rng.next_f32()))

@@ -55,6 +55,12 @@ impl SampleKey {
         (h as u32, (h >> 32) as u32)
     }
 
+    /// The key of the pixel's probe: a second, independent estimate of it
+    /// that only its error estimate reads (`crate::estimate::Probes`).
+    pub fn probe(self) -> Self {
+        Self(mix(self.0 ^ 0x6a09_e667_f3bc_c909))
+    }
+
     /// The stream of uniform numbers for this key.
     pub fn rng(self) -> Rng {
         Rng(self.0)

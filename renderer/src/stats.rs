@@ -29,11 +29,14 @@ pub struct RayStats {
     pub pixels: u64,
     /// Passes taken, summed over pixels (with adaptive sampling they vary).
     pub passes: u64,
+    /// Rays of the probe pixels' second estimates, which only the error
+    /// estimate reads (`estimate::Probes`); not in the counts above.
+    pub probe: u64,
 }
 
 impl RayStats {
     pub fn total_rays(&self) -> u64 {
-        self.primary + self.shadow + self.reflected + self.refracted + self.glossy
+        self.primary + self.shadow + self.reflected + self.refracted + self.glossy + self.probe
     }
 
     /// Mean passes per pixel (0 before any pixel).
@@ -45,13 +48,14 @@ impl RayStats {
     /// logs print them.
     pub fn summary(&self) -> String {
         format!(
-            "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy ({} total); sky {}, fog {} evaluations; {:.2} passes per pixel",
+            "rays: {} primary ({} through the lens), {} shadow, {} reflected, {} refracted, {} glossy, {} for the error's probes ({} total); sky {}, fog {} evaluations; {:.2} passes per pixel",
             self.primary,
             self.lens,
             self.shadow,
             self.reflected,
             self.refracted,
             self.glossy,
+            self.probe,
             self.total_rays(),
             self.sky,
             self.fog,
@@ -71,6 +75,7 @@ impl AddAssign for RayStats {
         self.sky += o.sky;
         self.fog += o.fog;
         self.non_finite += o.non_finite;
+        self.probe += o.probe;
         self.pixels += o.pixels;
         self.passes += o.passes;
     }

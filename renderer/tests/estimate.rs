@@ -121,3 +121,43 @@ fn deterministic_pixels_have_zero_error_and_one_pass() {
     assert_eq!(t.error.rmse(), Some(0.0));
     assert_eq!(t.stats.primary, 16 * 8);
 }
+
+/// Probe pixels (aa 2ᵏ, `estimate::Probes`) only add to the estimate:
+/// the image is the one without them, pixel for pixel, their rays are
+/// counted apart, and which pixels are probes does not depend on tiling.
+#[test]
+fn probes_leave_the_image_alone_and_tile_exactly() {
+    let mut s: Scene = dusk_renderer::scene::load(&scenes_dir().join("glossy.json")).unwrap();
+    s.render.width = 256;
+    s.render.height = 64;
+    s.render.aa = 2;
+    s.render.passes = 2;
+    s.validate().unwrap();
+    let probed = PreparedScene::new(&s).unwrap();
+    assert_eq!(probed.probes.map(|p| p.every), Some(4), "16,384 pixels");
+    let mut plain = PreparedScene::new(&s).unwrap();
+    plain.probes = None;
+    let time = s.default_time();
+    let whole = probed.render_tile(time, probed.frame_rect(), &|_| {}).unwrap();
+    let without = plain.render_tile(time, plain.frame_rect(), &|_| {}).unwrap();
+    assert_eq!(whole.pixels, without.pixels);
+    assert_ne!(whole.error, without.error);
+    assert_eq!(
+        whole.stats.total_rays() - whole.stats.probe,
+        without.stats.total_rays()
+    );
+    assert_eq!(without.stats.probe, 0);
+    // About one pixel in four repeats its passes for the estimate.
+    let share = whole.stats.probe as f64 / without.stats.total_rays() as f64;
+    assert!((0.2..0.3).contains(&share), "probe rays {share:.3} of the image's");
+    let mut sum = dusk_renderer::ErrorSums::default();
+    for (x, w) in [(0, 100), (100, 37), (137, 119)] {
+        for (y, h) in [(0, 21), (21, 43)] {
+            sum += probed
+                .render_tile(time, Rect::new(x, y, w, h), &|_| {})
+                .unwrap()
+                .error;
+        }
+    }
+    assert_eq!(sum, whole.error);
+}

@@ -198,21 +198,33 @@ impl FilmicCurve {
 pub struct ToneMapper {
     pub curve: FilmicCurve,
     pub exposure: f32,
+    levels: Levels,
 }
 
 impl ToneMapper {
     pub fn new(settings: &ToneMapSettings, exposure: f32) -> Self {
+        let curve = FilmicCurve::new(settings);
         Self {
-            curve: FilmicCurve::new(settings),
+            curve,
             exposure,
+            levels: Levels::of(&curve),
         }
     }
 
-    /// One pixel's 8-bit sRGB value.
+    /// One pixel's 8-bit sRGB value: the curve, the sRGB encoding and the
+    /// rounding of [`Self::map_exactly`], read from the thresholds between
+    /// levels.
     #[inline]
     pub fn map(&self, radiance: Vec3) -> [u8; 3] {
         let c = radiance * self.exposure;
-        [c.x, c.y, c.z].map(|x| quantize(linear_to_srgb(self.curve.eval(x))))
+        [c.x, c.y, c.z].map(|x| self.levels.level(x))
+    }
+
+    /// [`Self::map`] evaluated from the curve itself (three `libm` calls a
+    /// channel): what the thresholds are found from, and the tests' check.
+    pub fn map_exactly(&self, radiance: Vec3) -> [u8; 3] {
+        let c = radiance * self.exposure;
+        [c.x, c.y, c.z].map(|x| encode8(&self.curve, x))
     }
 
     /// One pixel's 16-bit sRGB value: the same curve as [`Self::map`].
@@ -220,6 +232,72 @@ impl ToneMapper {
     pub fn map16(&self, radiance: Vec3) -> [u16; 3] {
         let c = radiance * self.exposure;
         [c.x, c.y, c.z].map(|x| quantize16(linear_to_srgb(self.curve.eval(x))))
+    }
+}
+
+/// A scene value (after exposure) to its 8-bit level, evaluated directly.
+fn encode8(curve: &FilmicCurve, x: f32) -> u8 {
+    quantize(linear_to_srgb(curve.eval(x)))
+}
+
+/// The 8-bit tone map as the 255 thresholds between its levels.
+///
+/// The map from a scene value to its 8-bit level is a step function: the
+/// curve and the sRGB encoding rise with the value and the rounding keeps
+/// their order. So it is known exactly by where each step starts,
+/// `start[k - 1]`, the least value whose level is k, and a channel's level
+/// is the number of steps at or below it: a binary search of 255 floats,
+/// in place of three `libm` calls (about 5% of a cityscape frame's CPU,
+/// measured in BENCHMARKS.md). Each start is found by bisecting the
+/// non-negative floats in their bit order, which is their numeric order,
+/// with the direct evaluation, so the table is the curve's own: the
+/// thresholds depend only on the settings, and every tile and worker
+/// builds the same ones. NaN and negative values are below every start
+/// (level 0), +∞ above every finite one, as the direct map has them.
+#[derive(Clone, Copy, PartialEq)]
+struct Levels {
+    start: [f32; 255],
+}
+
+impl Levels {
+    fn of(curve: &FilmicCurve) -> Self {
+        let mut start = [f32::INFINITY; 255];
+        let mut low = 0u32; // a value's bits, at level below k
+        let top = f32::MAX.to_bits();
+        for k in 1..=255u8 {
+            if encode8(curve, f32::MAX) < k {
+                break; // this level and those above are never reached
+            }
+            // encode8(low) < k <= encode8(high), and each start is at or
+            // above the one before.
+            let mut high = top;
+            while high - low > 1 {
+                let mid = low + (high - low) / 2;
+                if encode8(curve, f32::from_bits(mid)) >= k {
+                    high = mid;
+                } else {
+                    low = mid;
+                }
+            }
+            start[usize::from(k - 1)] = f32::from_bits(high);
+        }
+        Self { start }
+    }
+
+    #[inline]
+    fn level(&self, x: f32) -> u8 {
+        // At most 255 starts are at or below x.
+        self.start.partition_point(|&s| s <= x) as u8
+    }
+}
+
+impl std::fmt::Debug for Levels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Levels {{ 1 from {:e}, 255 from {:e} }}",
+            self.start[0], self.start[254]
+        )
     }
 }
 
@@ -305,6 +383,62 @@ mod tests {
                 assert!(y.is_finite() && (0.0..=1.0).contains(&y), "f({x}) = {y}");
             }
         }
+    }
+
+    /// The thresholds give the level the curve gives, for every setting
+    /// tried: at and around each step (where a slip would show) and over
+    /// a dense sweep of values from 0 to far past white.
+    #[test]
+    fn levels_read_from_thresholds_are_the_curves() {
+        let settings: [fn(&mut ToneMapSettings); 4] = [
+            |_| {},
+            |p| p.gamma = 2.2,
+            |p| p.shoulder_angle = 1.0,
+            |p| {
+                p.toe_strength = 1.0;
+                p.shoulder_length = 0.0;
+            },
+        ];
+        for (edit, exposure) in settings.into_iter().zip([1.0, 0.5, 2.0, 1.0]) {
+            let mut p = ToneMapSettings::default();
+            edit(&mut p);
+            let m = ToneMapper::new(&p, exposure);
+            let check = |x: f32| {
+                let v = Vec3::new(x, x * 0.5, x * 2.0);
+                assert_eq!(
+                    m.map(v),
+                    m.map_exactly(v),
+                    "at {x:e} ({p:?}, exposure {exposure})"
+                );
+            };
+            for start in m.levels.start.iter().filter(|s| s.is_finite()) {
+                for d in -64i32..=64 {
+                    check(f32::from_bits(start.to_bits().saturating_add_signed(d)) / exposure);
+                }
+            }
+            // Every 4096th float from 0 to 1e4: about 280,000 values.
+            for bits in (0..1e4f32.to_bits()).step_by(4096) {
+                check(f32::from_bits(bits));
+            }
+            for x in [
+                0.0,
+                -1.0,
+                -0.0,
+                f32::NAN,
+                f32::INFINITY,
+                f32::MAX,
+                f32::MIN_POSITIVE,
+            ] {
+                check(x);
+            }
+        }
+    }
+
+    #[test]
+    fn thresholds_rise() {
+        let m = ToneMapper::new(&ToneMapSettings::default(), 1.0);
+        assert!(m.levels.start.windows(2).all(|w| w[0] <= w[1]));
+        assert!(m.levels.start.iter().all(|s| s.is_finite() && *s > 0.0));
     }
 
     #[test]

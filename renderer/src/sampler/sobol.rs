@@ -15,8 +15,15 @@
 //! Owen Scrambling", after Laine and Karras 2011). The scrambling keeps
 //! the net structure and makes each point uniform over the pixel, so a
 //! pixel's mean stays unbiased; its passes are no longer independent (they
-//! fill each other's gaps), so the spread of their means can only
-//! overstate the error of the whole (see `estimate`).
+//! fill each other's gaps), so the spread of their means overstates the
+//! error of the whole, and the frame's estimate comes from probe pixels
+//! instead (`estimate::Probes`).
+
+/// Whether pixels of `aa`×`aa` samples a pass take their positions from
+/// this sequence (2ᵏ grids; other sizes stay jittered).
+pub fn used_for(aa: u32) -> bool {
+    aa >= 2 && aa.is_power_of_two()
+}
 
 /// The point `index` of the pixel's scrambled sequence, in [0, 1)².
 /// `seeds` are the pixel's two scrambling seeds.
@@ -93,6 +100,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_pixel_and_its_probe_scramble_independently() {
+        // The first point of many pixels and of their probes: their joint
+        // cells (4 × 4, of the 2×2 quadrants) are uniform, as independent
+        // points' are (χ², 15 degrees of freedom, 0.1%: 37.7). A probe
+        // scrambled like its pixel would share its quadrant every time.
+        let mut bins = [0u32; 16];
+        for s in 0..32_000 {
+            let key = crate::sampler::SampleKey::pixel(1, 17.0, s, 3);
+            let (ax, ay) = cell(position(0, key.scrambling_seeds()), 2, 2);
+            let (bx, by) = cell(position(0, key.probe().scrambling_seeds()), 2, 2);
+            bins[((ay * 2 + ax) * 4 + by * 2 + bx) as usize] += 1;
+        }
+        let expect = 32_000.0 / 16.0;
+        let chi2: f64 = bins
+            .iter()
+            .map(|&b| (f64::from(b) - expect).powi(2) / expect)
+            .sum();
+        assert!(chi2 < 37.7, "chi2 = {chi2}, bins {bins:?}");
+        assert!(used_for(2) && used_for(4) && used_for(16));
+        assert!(!used_for(1) && !used_for(3) && !used_for(6));
     }
 
     #[test]
