@@ -53,6 +53,10 @@ fn estimate_is_within_a_factor_of_two_of_the_true_error() {
             let truth = dusk_renderer::estimate::rmse(&tile.pixels, &reference.pixels);
             let estimate = tile.error.rmse().unwrap();
             let ratio = estimate / truth;
+            // The table in ACCURACY.md comes from these lines (--nocapture).
+            eprintln!(
+                "{name} aa {aa} glossy {glossy}: estimate {estimate:.2e}, true {truth:.2e}, ratio {ratio:.2}"
+            );
             assert!(
                 (0.5..=2.0).contains(&ratio),
                 "{name} aa {aa}: estimate {estimate:.3e}, true {truth:.3e}, ratio {ratio:.2}"
@@ -138,8 +142,12 @@ fn probes_leave_the_image_alone_and_tile_exactly() {
     let mut plain = PreparedScene::new(&s).unwrap();
     plain.probes = None;
     let time = s.default_time();
-    let whole = probed.render_tile(time, probed.frame_rect(), &|_| {}).unwrap();
-    let without = plain.render_tile(time, plain.frame_rect(), &|_| {}).unwrap();
+    let whole = probed
+        .render_tile(time, probed.frame_rect(), &|_| {})
+        .unwrap();
+    let without = plain
+        .render_tile(time, plain.frame_rect(), &|_| {})
+        .unwrap();
     assert_eq!(whole.pixels, without.pixels);
     assert_ne!(whole.error, without.error);
     assert_eq!(
@@ -149,7 +157,10 @@ fn probes_leave_the_image_alone_and_tile_exactly() {
     assert_eq!(without.stats.probe, 0);
     // About one pixel in four repeats its passes for the estimate.
     let share = whole.stats.probe as f64 / without.stats.total_rays() as f64;
-    assert!((0.2..0.3).contains(&share), "probe rays {share:.3} of the image's");
+    assert!(
+        (0.2..0.3).contains(&share),
+        "probe rays {share:.3} of the image's"
+    );
     let mut sum = dusk_renderer::ErrorSums::default();
     for (x, w) in [(0, 100), (100, 37), (137, 119)] {
         for (y, h) in [(0, 21), (21, 43)] {
