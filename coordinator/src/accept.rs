@@ -78,16 +78,18 @@ pub async fn accept_tile(
             report.error.pixels
         )));
     }
-    let format = s.formats.get(&*s.store, place.job).await?;
-    let pixels = {
-        let bytes = bytes.clone();
-        cpu(move || decode(format, &bytes, w, h)).await?
-    };
+    // The lease first: a stale or repeated upload is answered without
+    // decoding a byte of it.
     match standing {
         Standing::Live => {}
         Standing::Accepted => return Ok(TileOutcome::AlreadyAccepted),
         Standing::Stale => return Err(StoreError::Stale { task, epoch }.into()),
     }
+    let format = s.formats.get(&*s.store, place.job).await?;
+    let pixels = {
+        let bytes = bytes.clone();
+        cpu(move || decode(format, &bytes, w, h)).await?
+    };
     s.objects
         .put(
             &keys::tile(
@@ -278,10 +280,51 @@ mod tests {
     use crate::state::{AppState, Settings};
     use crate::store::{NewJob, SqliteStore, Store, TileSplit, WorkerId};
 
+    const WORKER: WorkerId<'static> = WorkerId {
+        name: "w",
+        build: "b",
+        tags: &[],
+        host: None,
+        drains: false,
+    };
+
     /// A coordinator over an in-memory store and a temporary folder, with
     /// a one-frame job of two tiles whose tiles are both accepted (but the
     /// frame not written: the replica that accepted them died).
     async fn farm(name: &str) -> (AppState, i64) {
+        let (s, id) = queued(name).await;
+        while let Some(l) = s.store.lease(WORKER, 0.0, 60.0).await.unwrap().task() {
+            let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
+            s.objects
+                .put(
+                    &keys::tile(id, 0, 0, (l.task, l.epoch), Format::Png),
+                    png.into(),
+                )
+                .await
+                .unwrap();
+            let by = Acceptor {
+                replica: "dead",
+                now: 0.0,
+            };
+            s.store
+                .accept_tile(l.task, l.epoch, &report(), by)
+                .await
+                .unwrap();
+        }
+        (s, id)
+    }
+
+    fn report() -> TileReport {
+        TileReport {
+            wall_seconds: 0.0,
+            cpu_seconds: 0.0,
+            error: dusk_renderer::ErrorSums::default(),
+            log: None,
+        }
+    }
+
+    /// The same coordinator with the job's two tiles queued.
+    async fn queued(name: &str) -> (AppState, i64) {
         let dir = std::env::temp_dir().join(format!("dusk-accept-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let store: Arc<dyn Store> = Arc::new(SqliteStore::in_memory().unwrap());
@@ -308,38 +351,32 @@ mod tests {
             overrides: None,
         };
         let (id, _) = s.store.create_job(&job).await.unwrap();
-        let worker = WorkerId {
-            name: "w",
-            build: "b",
-            tags: &[],
-            host: None,
-            drains: false,
-        };
-        while let Some(l) = s.store.lease(worker, 0.0, 60.0).await.unwrap().task() {
-            let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
-            s.objects
-                .put(
-                    &keys::tile(id, 0, 0, (l.task, l.epoch), Format::Png),
-                    png.into(),
-                )
-                .await
-                .unwrap();
-            let report = TileReport {
-                wall_seconds: 0.0,
-                cpu_seconds: 0.0,
-                error: dusk_renderer::ErrorSums::default(),
-                log: None,
-            };
-            let by = Acceptor {
-                replica: "dead",
-                now: 0.0,
-            };
-            s.store
-                .accept_tile(l.task, l.epoch, &report, by)
-                .await
-                .unwrap();
-        }
         (s, id)
+    }
+
+    #[tokio::test]
+    async fn the_lease_is_checked_before_a_byte_of_the_tile_is_decoded() {
+        let (s, _) = queued("lease-first").await;
+        let l = s
+            .store
+            .lease(WORKER, 0.0, 60.0)
+            .await
+            .unwrap()
+            .task()
+            .unwrap();
+        let junk = Bytes::from_static(b"\x89PNG\r\n\x1a\n and then nothing a decoder could read");
+        let stale = accept_tile(&s, l.task, l.epoch + 1, &report(), junk.clone()).await;
+        assert_eq!(stale.unwrap_err().code(), "stale_lease");
+        let live = accept_tile(&s, l.task, l.epoch, &report(), junk.clone()).await;
+        assert_eq!(live.unwrap_err().code(), "bad_tile");
+        let png = dusk_renderer::film::encode_png(16, 16, &[7; 16 * 16 * 3]).unwrap();
+        let accepted = accept_tile(&s, l.task, l.epoch, &report(), png.into()).await;
+        assert!(matches!(
+            accepted,
+            Ok(TileOutcome::Accepted { finish: None })
+        ));
+        let again = accept_tile(&s, l.task, l.epoch, &report(), junk).await;
+        assert!(matches!(again, Ok(TileOutcome::AlreadyAccepted)));
     }
 
     #[tokio::test]

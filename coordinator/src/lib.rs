@@ -27,6 +27,7 @@ pub mod objects;
 pub mod order;
 pub mod pixels;
 pub mod plan;
+pub mod private;
 pub mod routes;
 pub mod server;
 pub mod session;

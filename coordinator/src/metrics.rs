@@ -9,6 +9,12 @@ use std::sync::Mutex;
 
 /// The window rates are measured over, seconds.
 const WINDOW: f64 = 60.0;
+/// A worker not heard from for this long is forgotten, its series with it
+/// (leases last 30 s and idle workers ask every few seconds).
+pub const WORKER_RETENTION: f64 = 3600.0;
+/// The most workers this replica keeps series for; past it the least
+/// recently heard from are forgotten first.
+pub const MAX_WORKERS: usize = 10_000;
 
 /// What one worker has done.
 #[derive(Debug, Default, Clone)]
@@ -57,6 +63,34 @@ fn rate(times: Option<&VecDeque<f64>>, now: f64) -> f64 {
     }
 }
 
+impl Inner {
+    /// Worker `name`'s counts, heard from at `now`; makes room first if
+    /// it is new and the map is full.
+    fn worker(&mut self, name: &str, now: f64) -> &mut WorkerCounts {
+        if !self.workers.contains_key(name) && self.workers.len() >= MAX_WORKERS {
+            self.forget_old(now);
+            while self.workers.len() >= MAX_WORKERS {
+                let oldest = self
+                    .workers
+                    .iter()
+                    .min_by(|a, b| a.1.last_seen.total_cmp(&b.1.last_seen))
+                    .map(|(k, _)| k.clone())
+                    .expect("the map is full, so not empty");
+                self.workers.remove(&oldest);
+            }
+        }
+        let w = self.workers.entry(name.to_string()).or_default();
+        w.last_seen = now;
+        w
+    }
+
+    /// Forgets the workers not heard from within the retention period.
+    fn forget_old(&mut self, now: f64) {
+        self.workers
+            .retain(|_, w| w.last_seen >= now - WORKER_RETENTION);
+    }
+}
+
 impl Metrics {
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
         self.inner.lock().unwrap_or_else(|p| p.into_inner())
@@ -64,33 +98,25 @@ impl Metrics {
 
     pub fn leased(&self, worker: &str, build: &str, now: f64) {
         let mut m = self.lock();
-        let w = m.workers.entry(worker.to_string()).or_default();
+        let w = m.worker(worker, now);
         w.leases += 1;
-        w.last_seen = now;
         build.clone_into(&mut w.build);
     }
 
     pub fn asked(&self, worker: &str, build: &str, now: f64) {
         let mut m = self.lock();
-        let w = m.workers.entry(worker.to_string()).or_default();
-        w.last_seen = now;
-        build.clone_into(&mut w.build);
+        build.clone_into(&mut m.worker(worker, now).build);
     }
 
     pub fn tile(&self, worker: &str, now: f64) {
         let mut m = self.lock();
         m.tiles_total += 1;
         push(&mut m.recent, now);
-        let w = m.workers.entry(worker.to_string()).or_default();
-        w.tiles += 1;
-        w.last_seen = now;
+        m.worker(worker, now).tiles += 1;
     }
 
     pub fn failed(&self, worker: &str, now: f64) {
-        let mut m = self.lock();
-        let w = m.workers.entry(worker.to_string()).or_default();
-        w.failures += 1;
-        w.last_seen = now;
+        self.lock().worker(worker, now).failures += 1;
     }
 
     /// Counts a notification attempt by its result (`delivered`, `retry`
@@ -107,7 +133,8 @@ impl Metrics {
         depth: i64,
         jobs: &[(String, i64)],
     ) -> String {
-        let m = self.lock();
+        let mut m = self.lock();
+        m.forget_old(now);
         let mut out = String::new();
         let section = |out: &mut String, name: &str, kind: &str, help: &str, body: String| {
             let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} {kind}");
@@ -185,13 +212,29 @@ impl Metrics {
         for (name, kind, help, field) in per_worker {
             let mut body = String::new();
             for (worker, counts) in &m.workers {
-                let label = worker.replace('\\', "\\\\").replace('"', "\\\"");
+                let label = label_value(worker);
                 let _ = writeln!(body, "{name}{{worker=\"{label}\"}} {}", field(counts));
             }
             section(&mut out, name, kind, help, body);
         }
         out
     }
+}
+
+/// A label value as the text exposition format writes it: backslash,
+/// double quote and line feed escaped (worker names are checked at the
+/// door, but a label must never break a line, whatever it holds).
+fn label_value(value: &str) -> String {
+    let mut out = String::with_capacity(value.len());
+    for c in value.chars() {
+        match c {
+            '\\' => out.push_str("\\\\"),
+            '"' => out.push_str("\\\""),
+            '\n' => out.push_str("\\n"),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// The dashboard's event streams: how many this replica serves now, and
@@ -232,6 +275,45 @@ mod tests {
         }
         assert!((rate(Some(&m.lock().recent), 105.0) - 2.0).abs() < 1e-9);
         assert_eq!(rate(Some(&m.lock().recent), 500.0), 0.0, "nothing recent");
+    }
+
+    #[test]
+    fn a_label_never_breaks_a_line() {
+        let m = Metrics::default();
+        m.tile("x\ny\\z\"", 1.0);
+        let text = m.render(2.0, &[], 0, &[]);
+        assert!(
+            text.contains(r#"dusk_worker_tiles_total{worker="x\ny\\z\""} 1"#),
+            "{text}"
+        );
+        for line in text.lines().filter(|l| !l.starts_with('#')) {
+            let (series, value) = line.rsplit_once(' ').unwrap();
+            assert!(series.starts_with("dusk_"), "{line}");
+            assert!(value.parse::<f64>().is_ok(), "{line}");
+        }
+    }
+
+    #[test]
+    fn workers_are_forgotten_after_the_retention_and_past_the_cap() {
+        let m = Metrics::default();
+        m.tile("gone", 0.0);
+        m.tile("here", WORKER_RETENTION);
+        let text = m.render(WORKER_RETENTION + 1.0, &[], 0, &[]);
+        assert!(!text.contains("gone") && text.contains("here"), "{text}");
+        for i in 0..MAX_WORKERS + 50 {
+            m.asked(&format!("w{i}"), "b", 10_000.0 + i as f64 * 0.01);
+        }
+        let inner = m.lock();
+        assert_eq!(inner.workers.len(), MAX_WORKERS);
+        assert!(
+            inner
+                .workers
+                .contains_key(&format!("w{}", MAX_WORKERS + 49))
+        );
+        assert!(
+            !inner.workers.contains_key("w0"),
+            "the least recent went first"
+        );
     }
 
     #[test]

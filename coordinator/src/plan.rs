@@ -90,7 +90,8 @@ fn scratch(job: i64) -> Result<Scratch, ApiError> {
     static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("dusk-plan-{}-{job}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| ApiError::internal("making a plan folder", e))?;
+    crate::private::create_dir_all(&dir)
+        .map_err(|e| ApiError::internal("making a plan folder", e))?;
     Ok(Scratch(dir))
 }
 

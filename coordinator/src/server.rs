@@ -104,7 +104,7 @@ fn token(explicit: Option<&Path>, env: &str, default: PathBuf) -> Result<String,
 /// Opens the state `config` names (creating the data folder and an
 /// embedded database on first start), and finishes frames left unwritten.
 pub async fn open(config: &Config) -> Result<AppState, StartError> {
-    std::fs::create_dir_all(&config.data).map_err(|source| StartError::Data {
+    crate::private::own_folder(&config.data).map_err(|source| StartError::Data {
         dir: config.data.clone(),
         source,
     })?;

@@ -88,12 +88,19 @@ pub struct Overrides {
     pub num_frames: Option<u32>,
 }
 
-/// `"frame"` or `{"tile": N}`.
+/// `"frame"` or `{"tile": N}` (and no other field).
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(untagged)]
 pub enum Split {
-    Tile { tile: u32 },
+    Tile(TileSize),
     Named(SplitName),
+}
+
+/// `{"tile": N}`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TileSize {
+    pub tile: u32,
 }
 
 impl Default for Split {
@@ -112,7 +119,7 @@ impl Split {
     fn to_tile_split(self) -> TileSplit {
         match self {
             Self::Named(SplitName::Frame) => TileSplit::Frame,
-            Self::Tile { tile } => TileSplit::Tiles(tile),
+            Self::Tile(TileSize { tile }) => TileSplit::Tiles(tile),
         }
     }
 }
@@ -621,6 +628,14 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.code(), "bad_request");
+    }
+
+    #[test]
+    fn a_split_with_a_field_it_does_not_know_is_refused() {
+        let body = json!({"scene": scene(), "split": {"tile": 16, "x": 1}});
+        assert!(serde_json::from_value::<JobRequest>(body).is_err());
+        let ok = json!({"scene": scene(), "split": {"tile": 16}});
+        assert!(serde_json::from_value::<JobRequest>(ok).is_ok());
     }
 
     #[test]

@@ -103,7 +103,10 @@ impl Probes {
 
     /// Whether the pixel of `key` is a probe.
     pub fn takes(&self, key: SampleKey) -> bool {
-        key.probe().rng().next_u64().is_multiple_of(u64::from(self.every))
+        key.probe()
+            .rng()
+            .next_u64()
+            .is_multiple_of(u64::from(self.every))
     }
 
     /// A probe's term of the frame's variance sum, from its value and its

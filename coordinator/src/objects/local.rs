@@ -29,7 +29,7 @@ fn io(e: impl std::fmt::Display) -> ObjectError {
 impl LocalObjects {
     /// Objects under `root`, creating it.
     pub fn open(root: &Path) -> Result<Self, ObjectError> {
-        fs::create_dir_all(root)
+        crate::private::create_dir_all(root)
             .map_err(|e| ObjectError::Config(format!("objects folder {}: {e}", root.display())))?;
         remove_temporaries(root);
         Ok(Self {
@@ -144,14 +144,14 @@ pub fn write_atomic(file: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = file
         .parent()
         .ok_or_else(|| std::io::Error::other("a file needs a folder"))?;
-    fs::create_dir_all(dir)?;
+    crate::private::create_dir_all(dir)?;
     let name = file
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let temp = dir.join(format!(".{name}.{}.tmp", unique()));
     let result = (|| {
-        let mut f = File::create(&temp)?;
+        let mut f = crate::private::create_file(&temp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         fs::rename(&temp, file)?;

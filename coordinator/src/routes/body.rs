@@ -48,9 +48,11 @@ pub async fn json<T: DeserializeOwned>(
     parse(&bytes)
 }
 
+/// `bytes` as one JSON value of type `T`, and nothing after it but
+/// whitespace.
 pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner();
         if path == "." || path.is_empty() {
@@ -58,7 +60,10 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
         } else {
             ApiError::BadRequest(format!("body: {path}: {inner}"))
         }
-    })
+    })?;
+    de.end()
+        .map_err(|e| ApiError::BadRequest(format!("body: after the JSON value: {e}")))?;
+    Ok(value)
 }
 
 /// A numeric path parameter.
@@ -70,6 +75,16 @@ pub fn id<T: std::str::FromStr>(what: &str, raw: &str) -> Result<T, ApiError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nothing_but_whitespace_may_follow_the_json() {
+        assert_eq!(parse::<Vec<u8>>(b" [1, 2]\n\t").unwrap(), vec![1, 2]);
+        for trailing in [&b"[1] x"[..], b"[1][2]", b"{\"a\": 1}}"] {
+            let e = parse::<serde_json::Value>(trailing).unwrap_err();
+            assert_eq!(e.code(), "bad_request");
+            assert!(e.to_string().contains("after the JSON value"), "{e}");
+        }
+    }
 
     #[tokio::test]
     async fn a_body_over_the_limit_is_too_large_and_a_cut_one_is_bad() {

@@ -73,6 +73,7 @@ pub fn router(state: AppState) -> Router {
         .route("/", get(page))
         .route("/assets/{hash}/{*file}", get(asset))
         .fallback(fallback)
+        .method_not_allowed_fallback(method_not_allowed)
         .with_state(state)
 }
 
@@ -96,6 +97,12 @@ async fn fallback(State(state): State<AppState>, method: Method, uri: Uri) -> Re
         return state.web.index();
     }
     ApiError::NotFound("no such route (the API is under /v1)".into()).into_response()
+}
+
+/// A known route asked with a method it does not take: the API's JSON
+/// error, not an empty body.
+async fn method_not_allowed(method: Method, uri: Uri) -> Response {
+    ApiError::MethodNotAllowed(format!("{} does not take {method}", uri.path())).into_response()
 }
 
 async fn health() -> axum::Json<serde_json::Value> {

@@ -21,7 +21,8 @@ use crate::events;
 use crate::formats;
 use crate::state::{AppState, now};
 use crate::store::{
-    Leased, MAX_TAGS, TaskState, TileReport, Waiters, WorkerId, bad_tag, capped_log,
+    Leased, MAX_TAGS, StoreError, TaskState, TileReport, Waiters, WorkerId, bad_tag,
+    bad_worker_name, capped_log,
 };
 
 /// Small JSON bodies of the worker protocol.
@@ -74,9 +75,16 @@ pub async fn lease(
     raw: Body,
 ) -> Result<Response, ApiError> {
     let request: LeaseRequest = body::json(&headers, raw, SMALL).await?;
-    if request.worker.is_empty() || request.worker.len() > 128 {
+    if let Some(why) = bad_worker_name(&request.worker) {
+        return Err(ApiError::BadRequest(why));
+    }
+    // A job is pinned to the build of its first lease: an empty or odd
+    // one would pin it to no real worker.
+    let build = &request.build;
+    if build.trim().is_empty() || build.len() > 128 || build.chars().any(char::is_control) {
         return Err(ApiError::BadRequest(
-            "worker: must be 1 to 128 characters".into(),
+            "build: the worker's renderer build, 1 to 128 characters without control characters"
+                .into(),
         ));
     }
     if !(request.wait_seconds.is_finite() && (0.0..=MAX_WAIT).contains(&request.wait_seconds)) {
@@ -97,6 +105,15 @@ pub async fn lease(
     if request.host.as_ref().is_some_and(|h| h.len() > 255) {
         return Err(ApiError::BadRequest(
             "host: longer than 255 characters".into(),
+        ));
+    }
+    if request
+        .host
+        .as_ref()
+        .is_some_and(|h| h.chars().any(char::is_control))
+    {
+        return Err(ApiError::BadRequest(
+            "host: holds a control character".into(),
         ));
     }
     if request.features.len() > MAX_FEATURES {
@@ -200,10 +217,19 @@ pub async fn heartbeat(
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
     let seconds = state.settings.lease_seconds;
-    let drain = state
+    let drain = match state
         .store
         .heartbeat(task, request.epoch, now(), seconds)
-        .await?;
+        .await
+    {
+        // Not live: a task that does not exist at all is 404, as fail and
+        // release answer (only this error path pays for the lookup).
+        Err(stale @ StoreError::Stale { .. }) => {
+            state.store.upload_target(task, request.epoch).await?;
+            return Err(stale.into());
+        }
+        other => other?,
+    };
     Ok(Json(json!({ "lease_seconds": seconds, "drain": drain })))
 }
 
@@ -247,6 +273,9 @@ pub async fn fail(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: FailRequest = body::json(&headers, raw_body, SMALL).await?;
+    if let Some(why) = bad_worker_name(&request.worker) {
+        return Err(ApiError::BadRequest(why));
+    }
     let message: String = request.message.chars().take(4000).collect();
     let log = request.log.as_deref().map(capped_log);
     let at = tile_at(&state, task, request.epoch).await?;

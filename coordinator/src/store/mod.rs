@@ -59,7 +59,7 @@ pub use model::{
     FrameRecord, JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page,
     PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileCost,
     TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId,
-    WorkerRecord, WorkerState, bad_tag, capped_log,
+    WorkerRecord, WorkerState, bad_tag, bad_worker_name, capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
 pub use session::Session;

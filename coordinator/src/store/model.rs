@@ -709,9 +709,43 @@ pub fn bad_tag(tag: &str) -> Option<String> {
 /// The most tags a worker may have or a job may require.
 pub const MAX_TAGS: usize = 32;
 
+/// Why a worker name is not one, or `None` for a good name: 1 to 128
+/// printable ASCII characters, no space or `"` (what `dusk-worker --name`
+/// takes). A name is a label in `/metrics`, a key in the store and text
+/// in every listing, so nothing in it may break a line or a quote.
+pub fn bad_worker_name(name: &str) -> Option<String> {
+    let ok =
+        (1..=128).contains(&name.len()) && name.bytes().all(|b| b.is_ascii_graphic() && b != b'"');
+    (!ok).then(|| {
+        format!(
+            "worker {:?}: a worker's name is 1 to 128 printable ASCII characters without spaces or quotes",
+            name.chars().take(140).collect::<String>()
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn worker_names_are_printable_ascii_without_spaces_or_quotes() {
+        for good in ["w0", "render-7.farm:1234", "host_a@b", &"x".repeat(128)] {
+            assert_eq!(bad_worker_name(good), None, "{good}");
+        }
+        for bad in [
+            "",
+            "x\ny",
+            "a b",
+            "q\"",
+            "tab\t",
+            "é",
+            &"x".repeat(129),
+            "\u{1b}[31m",
+        ] {
+            assert!(bad_worker_name(bad).is_some(), "{bad:?}");
+        }
+    }
 
     fn record() -> WorkerRecord {
         WorkerRecord {

@@ -55,6 +55,12 @@ pub struct SqliteQueue {
 impl SqliteQueue {
     /// Opens (creating and migrating if needed) the database at `path`.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
+        // Private from the first byte: its WAL and shared memory follow.
+        crate::private::touch(path).map_err(|e| StoreError::Database {
+            store: STORE,
+            message: format!("cannot create {}: {e}", path.display()),
+            retry: false,
+        })?;
         Self::init(Connection::open(path)?)
     }
 

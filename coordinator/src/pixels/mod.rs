@@ -6,7 +6,9 @@
 //! (a PNG for an EXR job, or the reverse), of a size other than the
 //! task's, of the wrong channels or depth (8-bit RGB for `png`, 16-bit RGB
 //! for `png16`, float RGB for `exr`), malformed, or (EXR) holding a NaN or
-//! an infinity. The size is read from the header before anything is
+//! an infinity. A PNG's chunks are checked before anything is inflated
+//! ([`png_chunks`]: CRCs, RGB at the job's depth, no chunk a tile has no
+//! use for), its size is read from the header before anything is
 //! decompressed, and the decoder's allocations are capped near the
 //! decoded size, so a small upload cannot unpack into gigabytes.
 //!
@@ -20,6 +22,8 @@ use dusk_renderer::film::{Format, OutputError, encode_exr, encode_png, encode_pn
 use image::{ColorType, DynamicImage, ImageFormat, ImageReader, Limits};
 
 use crate::error::ApiError;
+
+pub mod png_chunks;
 
 /// Pixels as three channels each, row-major, top row first.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,6 +117,11 @@ pub fn decode(format: Format, bytes: &[u8], width: u32, height: u32) -> Result<P
         return Err(ApiError::BadTile(format!(
             "the tile is {found}, but this job's tiles are {format} ({kind})"
         )));
+    }
+    match format {
+        Format::Png => png_chunks::check(bytes, 8)?,
+        Format::Png16 => png_chunks::check(bytes, 16)?,
+        Format::Exr => {}
     }
     let unreadable = |e: image::ImageError| {
         ApiError::BadTile(format!("the tile is not a readable {format} file: {e}"))
