@@ -5,7 +5,10 @@
 //! machine should read. So whatever the process's umask, the folders the
 //! coordinator makes there are 0700 and its files 0600; the data folder
 //! itself is set to 0700 at every start (files from before this keep
-//! their modes until rewritten). SQLite creates its WAL and shared-memory
+//! their modes until rewritten). A data folder the coordinator may not
+//! chmod (a volume mount point owned by root, as Kubernetes mounts one for
+//! a pod's `fsGroup`) is used as it is, with a warning: the mount's owner
+//! decides who may read it. SQLite creates its WAL and shared-memory
 //! files with the database file's permissions, so creating that file
 //! first is enough for all three.
 
@@ -27,10 +30,24 @@ pub fn create_dir_all(dir: &Path) -> io::Result<()> {
         .create(dir)
 }
 
-/// Creates `dir` if need be and makes it private, even if it existed.
+/// Creates `dir` if need be and makes it private, even if it existed;
+/// a folder it may not chmod is kept as it is, with a warning.
 pub fn own_folder(dir: &Path) -> io::Result<()> {
     create_dir_all(dir)?;
-    fs::set_permissions(dir, Permissions::from_mode(FOLDER_MODE))
+    let mode = fs::metadata(dir)?.permissions().mode() & 0o777;
+    if mode == FOLDER_MODE {
+        return Ok(());
+    }
+    match fs::set_permissions(dir, Permissions::from_mode(FOLDER_MODE)) {
+        Err(e) if e.kind() == io::ErrorKind::PermissionDenied => {
+            tracing::warn!(
+                "cannot make the data folder {} private (mode {mode:o} kept): {e}; its files are still 0600",
+                dir.display()
+            );
+            Ok(())
+        }
+        other => other,
+    }
 }
 
 /// Creates (or truncates) `file` for writing, private.
