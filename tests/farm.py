@@ -266,6 +266,42 @@ def submit(
     return int(out.strip().splitlines()[-1])
 
 
+def lease_as(coordinator: Coordinator, worker: str) -> dict[str, Any]:
+    """One lease by hand, as worker `worker` (build "b"), without waiting."""
+    r = requests.post(
+        f"{coordinator.url}/v1/lease",
+        json={"worker": worker, "build": "b"},
+        headers=coordinator.auth("worker"),
+        timeout=10,
+    )
+    r.raise_for_status()
+    return r.json()
+
+
+def upload_tile(
+    coordinator: Coordinator,
+    lease: dict[str, Any],
+    body: bytes,
+    epoch: int | None = None,
+) -> requests.Response:
+    """Uploads `body` as `lease`'s tile (under `epoch` if given), with
+    placeholder timings and error sums."""
+    return requests.put(
+        f"{coordinator.url}/v1/tasks/{lease['task']}/tile",
+        params={
+            "epoch": lease["epoch"] if epoch is None else epoch,
+            "wall_seconds": 1,
+            "cpu_seconds": 1,
+            "variance": 0,
+            "pixels": 0,
+            "passes": 1,
+        },
+        data=body,
+        headers=coordinator.auth("worker"),
+        timeout=60,
+    )
+
+
 def animate_locally(scene: Path, out: Path, frames: str, size: str, *args: str) -> None:
     """`dusk-render animate` of the same job: the reference farm frames must equal."""
     subprocess.run(

@@ -4,13 +4,15 @@ one-line errors."""
 
 from __future__ import annotations
 
+import io
 import signal
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import requests
-from farm import ROOT, Coordinator, dusk
+from farm import ROOT, Coordinator, dusk, lease_as, upload_tile
+from PIL import Image
 
 
 @pytest.fixture
@@ -62,33 +64,11 @@ def test_oversized_bodies_and_wrong_tiles_are_refused(coordinator: Coordinator) 
             "32x32",
         ).stdout.split()[-1]
     )
-    lease = requests.post(
-        f"{url}/v1/lease",
-        json={"worker": "t", "build": "b"},
-        headers=coordinator.auth("worker"),
-        timeout=10,
-    ).json()
+    lease = lease_as(coordinator, "t")
     assert lease["job"] == job
-    import io
-
-    from PIL import Image
-
     buffer = io.BytesIO()
     Image.new("RGB", (16, 16)).save(buffer, format="PNG")
-    r = requests.put(
-        f"{url}/v1/tasks/{lease['task']}/tile",
-        params={
-            "epoch": lease["epoch"],
-            "wall_seconds": 1,
-            "cpu_seconds": 1,
-            "variance": 0,
-            "pixels": 0,
-            "passes": 1,
-        },
-        data=buffer.getvalue(),
-        headers=coordinator.auth("worker"),
-        timeout=10,
-    )
+    r = upload_tile(coordinator, lease, buffer.getvalue())
     assert r.status_code == 400 and r.json()["error"]["code"] == "bad_tile"
     assert "16×16" in r.json()["error"]["message"]
 

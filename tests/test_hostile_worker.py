@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 import requests
-from farm import ROOT, Coordinator, dusk
+from farm import ROOT, Coordinator, dusk, lease_as
+from farm import upload_tile as upload
 from PIL import Image
 
 #: What each bomb's profile inflates to.
@@ -85,34 +86,7 @@ def leases(coordinator: Coordinator, n: int) -> list[dict]:
         "--tile",
         "16",
     )
-    return [
-        requests.post(
-            f"{coordinator.url}/v1/lease",
-            json={"worker": f"hostile-{i}", "build": "b"},
-            headers=coordinator.auth("worker"),
-            timeout=10,
-        ).json()
-        for i in range(n)
-    ]
-
-
-def upload(
-    coordinator: Coordinator, lease: dict, body: bytes, epoch: int | None = None
-):
-    return requests.put(
-        f"{coordinator.url}/v1/tasks/{lease['task']}/tile",
-        params={
-            "epoch": lease["epoch"] if epoch is None else epoch,
-            "wall_seconds": 1,
-            "cpu_seconds": 1,
-            "variance": 0,
-            "pixels": 0,
-            "passes": 1,
-        },
-        data=body,
-        headers=coordinator.auth("worker"),
-        timeout=60,
-    )
+    return [lease_as(coordinator, f"hostile-{i}") for i in range(n)]
 
 
 def test_four_png_bombs_at_once_leave_memory_alone(coordinator: Coordinator) -> None:

@@ -90,7 +90,7 @@ fn copy_rows<T: Copy>(to: &mut [T], width: u32, rect: [u32; 4], from: &[T]) {
 
 /// What a file's first bytes say it is, for messages.
 fn sniff(bytes: &[u8]) -> &'static str {
-    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+    if bytes.starts_with(png_chunks::SIGNATURE) {
         "a PNG"
     } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
         "an OpenEXR file"

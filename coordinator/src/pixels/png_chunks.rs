@@ -21,7 +21,7 @@
 use crate::error::ApiError;
 
 /// The PNG signature.
-const SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
+pub const SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 
 /// Ancillary chunks a tile may carry: fixed in size, never compressed.
 const HARMLESS: [&[u8; 4]; 6] = [b"sRGB", b"gAMA", b"cHRM", b"pHYs", b"sBIT", b"tIME"];

@@ -264,10 +264,8 @@ impl Levels {
         let mut start = [f32::INFINITY; 255];
         let mut low = 0u32; // a value's bits, at level below k
         let top = f32::MAX.to_bits();
-        for k in 1..=255u8 {
-            if encode8(curve, f32::MAX) < k {
-                break; // this level and those above are never reached
-            }
+        // Levels above the largest value's are never reached.
+        for k in 1..=encode8(curve, f32::MAX) {
             // encode8(low) < k <= encode8(high), and each start is at or
             // above the one before.
             let mut high = top;
