@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-flood bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -202,6 +202,11 @@ bench:
 bench-farm: build venv tools postgres
 	$(VENV_PY) coordinator/benches/farm_overhead.py --rounds 3 --postgres-s3
 	$(CARGO) bench -p dusk-coordinator --bench load --locked -- --workers 32 --tasks 2000
+
+# Health and worker routes during a 60 s flood of 6,000 half-open
+# connections against a coordinator allowed 4,096 descriptors.
+bench-flood: test-bins venv
+	DUSK_BIN=$(CURDIR)/target/debug $(VENV_PY) coordinator/benches/flood.py --seconds 60
 
 # The coordinator alone on each stack, side by side: SQLite + data folder,
 # PostgreSQL (1 replica) + data folder, PostgreSQL + S3 with 1 and 2

@@ -10,6 +10,7 @@ profile's build, which `make unit` has already compiled); the client is the
 from __future__ import annotations
 
 import os
+import resource
 import signal
 import socket
 import subprocess
@@ -62,6 +63,8 @@ class Coordinator:
     env: dict[str, str] = field(default_factory=dict)
     client_token_file: Path | None = None
     worker_token_file: Path | None = None
+    #: The process's open-file limit (soft and hard), if lowered.
+    nofile: int | None = None
     proc: subprocess.Popen[str] | None = None
     url: str = ""
 
@@ -94,6 +97,7 @@ class Coordinator:
                 stderr=log,
                 env=env,
                 text=True,
+                preexec_fn=self._limits if self.nofile is not None else None,
             )
         assert self.proc.stdout is not None
         address = self.proc.stdout.readline().strip()
@@ -102,6 +106,10 @@ class Coordinator:
         self.port = int(address.rsplit(":", 1)[1])
         self.url = f"http://{address}"
         return self
+
+    def _limits(self) -> None:
+        assert self.nofile is not None
+        resource.setrlimit(resource.RLIMIT_NOFILE, (self.nofile, self.nofile))
 
     def token_file(self, role: str) -> Path:
         explicit = (

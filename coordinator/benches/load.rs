@@ -59,6 +59,7 @@ use std::time::{Duration, Instant};
 
 use dusk_coordinator::accept::finish_pending;
 use dusk_coordinator::routes::router;
+use dusk_coordinator::server::connections;
 use dusk_coordinator::server::{Config, open};
 use dusk_coordinator::state::{AppState, Settings};
 use serde_json::{Value, json};
@@ -317,14 +318,17 @@ async fn start(configs: &[Config], events: bool) -> Vec<Replica> {
         let url = format!("http://{}", listener.local_addr().unwrap());
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let app = router(state.clone());
-        let serving = tokio::spawn(async move {
-            axum::serve(listener, app)
-                .with_graceful_shutdown(async {
-                    let _ = stopped.await;
-                })
-                .await
-                .unwrap();
-        });
+        let limits = connections::Limits::for_descriptors(connections::raise_descriptor_limit());
+        let serving = tokio::spawn(connections::serve(
+            listener,
+            None,
+            app,
+            limits,
+            state.connections.clone(),
+            async {
+                let _ = stopped.await;
+            },
+        ));
         replicas.push(Replica {
             state,
             url,

@@ -165,6 +165,17 @@ struct Serve {
     #[arg(long, value_name = "N", default_value_t = 256,
           value_parser = clap::value_parser!(u64).range(1..=100_000))]
     max_event_streams: u64,
+    /// Most HTTP connections open at once [default: what the descriptor
+    /// limit, raised to its hard limit, leaves after a reserve; at most
+    /// 10,000]. At the limit the longest-idle connection is closed to make
+    /// room; a new one is refused only when every connection is busy.
+    #[arg(long, env = "DUSK_MAX_CONNECTIONS", value_name = "N",
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    max_connections: Option<u64>,
+    /// The longest a client may take to send a request's headers (or to
+    /// start its next request on a kept-alive connection), seconds.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    header_timeout: f64,
     /// How long dashboard events are kept for a page that reconnects to
     /// replay, seconds (at most 50,000 events are kept); a page away for
     /// longer reloads instead.
@@ -246,6 +257,9 @@ impl Serve {
         let Some(data) = self.data else {
             return Err("--data DIR is required (see --help)".into());
         };
+        if !(self.header_timeout.is_finite() && (0.1..=3600.0).contains(&self.header_timeout)) {
+            return Err("--header-timeout must be between 0.1 and 3600 seconds".into());
+        }
         if !(self.lease_seconds.is_finite() && self.lease_seconds > 0.0) {
             return Err("--lease-seconds must be a positive number".into());
         }
@@ -259,6 +273,8 @@ impl Serve {
             database: self.database,
             objects: self.objects,
             replica: self.replica,
+            max_connections: self.max_connections.map(|n| n as usize),
+            header_timeout: Duration::from_secs_f64(self.header_timeout),
             tls: match (self.tls_cert, self.tls_key) {
                 (Some(cert), Some(key)) => Some(TlsFiles { cert, key }),
                 (None, None) => None,

@@ -263,6 +263,39 @@ pub fn render_events(open: usize, dropped: u64) -> String {
     out
 }
 
+/// This replica's connections: open now, and those closed or refused at
+/// the connection limit (`server::connections`).
+pub fn render_connections(counters: &crate::server::connections::Counters) -> String {
+    use std::sync::atomic::Ordering::Relaxed;
+    let mut out = String::new();
+    for (name, kind, help, value) in [
+        (
+            "dusk_connections_open",
+            "gauge",
+            "HTTP connections this replica has open.",
+            counters.open.load(Relaxed),
+        ),
+        (
+            "dusk_connections_evicted_total",
+            "counter",
+            "Idle connections closed at the connection limit to make room for new ones.",
+            counters.evicted.load(Relaxed),
+        ),
+        (
+            "dusk_connections_paused_total",
+            "counter",
+            "Times accepting paused at the connection limit, every open connection being busy.",
+            counters.paused.load(Relaxed),
+        ),
+    ] {
+        let _ = writeln!(
+            out,
+            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

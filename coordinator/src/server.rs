@@ -2,6 +2,7 @@
 //! finish what a crash left, bind, announce the address, serve (plain HTTP,
 //! or HTTPS with `--tls-cert`/`--tls-key`: [`tls`]) until SIGINT/SIGTERM.
 
+pub mod connections;
 pub mod tls;
 
 use std::net::SocketAddr;
@@ -35,6 +36,11 @@ pub struct Config {
     /// Serve HTTPS with this certificate and key [default: plain HTTP,
     /// e.g. behind a proxy that terminates TLS].
     pub tls: Option<TlsFiles>,
+    /// Connections served at once [default: from the descriptor limit,
+    /// [`connections::Limits::for_descriptors`]].
+    pub max_connections: Option<usize>,
+    /// The longest a client may take to send a request's headers.
+    pub header_timeout: Duration,
     pub settings: Settings,
 }
 
@@ -51,6 +57,8 @@ impl Config {
             s3: S3Options::default(),
             replica: None,
             tls: None,
+            max_connections: None,
+            header_timeout: connections::Limits::default().header_timeout,
             settings,
         }
     }
@@ -194,22 +202,43 @@ pub async fn run(config: Config) -> Result<(), StartError> {
         shutdown_signal().await;
         events.events.close();
     };
+    let limits = connection_limits(&config);
+    tracing::info!(
+        max_connections = limits.max_connections,
+        header_timeout_seconds = limits.header_timeout.as_secs_f64(),
+        "connection limits"
+    );
+    let counters = state.connections.clone();
     let app = router(state);
-    match tls {
-        None => axum::serve(listener, app)
-            .with_graceful_shutdown(stopping)
-            .await
-            .map_err(StartError::Serve)?,
-        Some(tls) => {
-            let listener = tls::TlsListener::new(listener, tls).map_err(StartError::Serve)?;
-            axum::serve(listener, app)
-                .with_graceful_shutdown(stopping)
-                .await
-                .map_err(StartError::Serve)?;
-        }
-    }
+    let tls = tls.map(tokio_rustls::TlsAcceptor::from);
+    connections::serve(listener, tls, app, limits, counters, stopping).await;
     tracing::info!("coordinator stopped");
     Ok(())
+}
+
+/// The bounds on connections: the descriptor limit raised as far as it
+/// goes, and the connections it allows (or `--max-connections`, if fewer).
+fn connection_limits(config: &Config) -> connections::Limits {
+    let descriptors = connections::raise_descriptor_limit();
+    let allowed = connections::Limits::for_descriptors(descriptors);
+    let max_connections = match config.max_connections {
+        Some(asked) if asked > allowed.max_connections => {
+            tracing::warn!(
+                asked,
+                descriptors,
+                allowed = allowed.max_connections,
+                "--max-connections is more than the descriptor limit allows; using the lower"
+            );
+            allowed.max_connections
+        }
+        Some(asked) => asked,
+        None => allowed.max_connections,
+    };
+    connections::Limits {
+        max_connections,
+        header_timeout: config.header_timeout,
+        ..allowed
+    }
 }
 
 /// How often the sweep looks for frames whose assembly claim lapsed.

@@ -95,6 +95,8 @@ pub struct Shared {
     seen: SeenThrottle,
     /// Jobs' render plans, computed once (`GET /v1/jobs/{id}/plan`).
     pub plans: crate::plan::PlanCache,
+    /// What this replica's connections did (for `/metrics`).
+    pub connections: Arc<crate::server::connections::Counters>,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -133,6 +135,7 @@ impl AppState {
             metrics: Metrics::default(),
             seen: SeenThrottle::default(),
             plans: crate::plan::PlanCache::default(),
+            connections: Arc::default(),
         }))
     }
 }

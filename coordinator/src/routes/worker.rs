@@ -410,5 +410,6 @@ pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Respon
         .collect();
     let mut text = state.metrics.render(now(), &tasks, depth, &jobs);
     text.push_str(&state.events.metrics());
+    text.push_str(&crate::metrics::render_connections(&state.connections));
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }

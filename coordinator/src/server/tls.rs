@@ -1,31 +1,19 @@
 //! HTTPS served by the coordinator itself (`--tls-cert`, `--tls-key`):
 //! PEM files loaded into a rustls configuration (the `ring` provider, the
-//! one the rest of the workspace uses), and a listener that hands axum
-//! connections whose TLS handshake is done.
-//!
-//! Handshakes run in tasks of their own, each with a time limit, so a slow
-//! or silent client never holds up the connections behind it; one that
-//! fails (a client that does not trust the certificate, plain HTTP to the
-//! HTTPS port) is logged and dropped, and the service goes on.
+//! one the rest of the workspace uses). The handshakes are done by the
+//! accept loop ([`super::connections`]), each in its connection's own task
+//! with a time limit, so a slow or silent client never holds up the
+//! connections behind it; one that fails (a client that does not trust the
+//! certificate, plain HTTP to the HTTPS port) is logged and dropped, and the
+//! service goes on.
 
 use std::io;
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Duration;
 
 use rustls::ServerConfig;
 use rustls::pki_types::pem::{self, PemObject};
 use rustls::pki_types::{CertificateDer, PrivateKeyDer};
-use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::mpsc;
-use tokio_rustls::TlsAcceptor;
-use tokio_rustls::server::TlsStream;
-
-/// The longest a client may take over its TLS handshake.
-const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
-/// Handshaken connections waiting for axum to take them.
-const BACKLOG: usize = 64;
 
 /// The certificate and key files HTTPS is served with.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -149,95 +137,13 @@ fn read_key(file: &Path) -> Result<PrivateKeyDer<'static>, TlsError> {
     })
 }
 
-/// A TCP listener whose connections come out of a TLS handshake: what
-/// `axum::serve` is given in place of the `TcpListener` for HTTPS.
-#[derive(Debug)]
-pub struct TlsListener {
-    incoming: mpsc::Receiver<(TlsStream<TcpStream>, SocketAddr)>,
-    addr: SocketAddr,
-}
-
-impl TlsListener {
-    /// Starts accepting on `listener`. The accepting stops when this is
-    /// dropped (axum drops it when a graceful shutdown begins), which
-    /// closes the port.
-    pub fn new(listener: TcpListener, config: Arc<ServerConfig>) -> io::Result<Self> {
-        let addr = listener.local_addr()?;
-        let (tx, incoming) = mpsc::channel(BACKLOG);
-        tokio::spawn(accept_loop(listener, TlsAcceptor::from(config), tx));
-        Ok(Self { incoming, addr })
-    }
-}
-
-impl axum::serve::Listener for TlsListener {
-    type Io = TlsStream<TcpStream>;
-    type Addr = SocketAddr;
-
-    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
-        match self.incoming.recv().await {
-            Some(connection) => connection,
-            // The accepting task ended (it only does once this is dropped).
-            None => std::future::pending().await,
-        }
-    }
-
-    fn local_addr(&self) -> io::Result<SocketAddr> {
-        Ok(self.addr)
-    }
-}
-
-type Sender = mpsc::Sender<(TlsStream<TcpStream>, SocketAddr)>;
-
-async fn accept_loop(listener: TcpListener, acceptor: TlsAcceptor, tx: Sender) {
-    loop {
-        let accepted = tokio::select! {
-            () = tx.closed() => return,
-            accepted = listener.accept() => accepted,
-        };
-        let (tcp, peer) = match accepted {
-            Ok(connection) => connection,
-            Err(e) => {
-                accept_error(e).await;
-                continue;
-            }
-        };
-        let acceptor = acceptor.clone();
-        let tx = tx.clone();
-        tokio::spawn(async move {
-            match tokio::time::timeout(HANDSHAKE_TIMEOUT, acceptor.accept(tcp)).await {
-                Ok(Ok(tls)) => {
-                    // Fails only when serving has stopped: drop it.
-                    let _ = tx.send((tls, peer)).await;
-                }
-                Ok(Err(e)) => tracing::info!(%peer, "TLS handshake failed: {e}"),
-                Err(_) => tracing::info!(
-                    %peer,
-                    "TLS handshake not finished within {} s; connection closed",
-                    HANDSHAKE_TIMEOUT.as_secs()
-                ),
-            }
-        });
-    }
-}
-
-/// As axum does for a plain listener: a connection that went away before
-/// it was accepted is nobody's concern; anything else (out of file
-/// descriptors) is logged, with a pause before accepting again.
-async fn accept_error(e: io::Error) {
-    if matches!(
-        e.kind(),
-        io::ErrorKind::ConnectionRefused
-            | io::ErrorKind::ConnectionAborted
-            | io::ErrorKind::ConnectionReset
-    ) {
-        return;
-    }
-    tracing::error!("accepting a connection: {e}");
-    tokio::time::sleep(Duration::from_secs(1)).await;
-}
-
 #[cfg(test)]
 mod tests {
+    use std::time::Duration;
+
+    use tokio::net::{TcpListener, TcpStream};
+
+    use super::super::connections;
     use super::*;
 
     fn files(dir: &Path, cert: &str, key: &str) -> TlsFiles {
@@ -303,18 +209,20 @@ mod tests {
         let dir = tempdir("serve");
         let (ca, cert, key) = pki();
         let config = files(&dir, &cert, &key).load().unwrap();
-        let tcp = TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let listener = TlsListener::new(tcp, config).unwrap();
-        let addr = axum::serve::Listener::local_addr(&listener).unwrap();
+        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
         let app = axum::Router::new().route("/", axum::routing::get(|| async { "ok" }));
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(async move {
-            axum::serve(listener, app)
-                .with_graceful_shutdown(async {
-                    let _ = stopped.await;
-                })
-                .await
-        });
+        let server = tokio::spawn(connections::serve(
+            listener,
+            Some(tokio_rustls::TlsAcceptor::from(config)),
+            app,
+            connections::Limits::default(),
+            Arc::default(),
+            async {
+                let _ = stopped.await;
+            },
+        ));
         let url = format!("https://{addr}/");
 
         // Plain HTTP and an untrusting client get nowhere, and the
@@ -339,7 +247,6 @@ mod tests {
         tokio::time::timeout(Duration::from_secs(10), server)
             .await
             .expect("stops")
-            .unwrap()
             .unwrap();
         // The port is closed once serving stopped.
         let refused = tokio::time::timeout(Duration::from_secs(5), async {
