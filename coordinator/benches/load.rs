@@ -7,9 +7,24 @@
 //!
 //! ```sh
 //! cargo bench -p dusk-coordinator --bench load -- [--workers 32] [--tasks 4000]
+//!     [--tile N] [--waiters N] [--stored N]
 //!     [--database postgres://USER@HOST:PORT/DB] [--objects s3://BUCKET[/PREFIX]]
 //!     [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]
 //! ```
+//!
+//! Each simulated worker leases a task, sends it one heartbeat and
+//! uploads its tile; lease, heartbeat and upload latencies are reported.
+//!
+//! - `--tile N`: the job's 16×16 frames split into N×N tiles (`--tasks`
+//!   counts frames then: `--tasks 10000 --tile 4` is 160,000 tasks).
+//! - `--waiters N`: N more simulated workers, of a build no job is pinned
+//!   to, wait for work the whole run (60 s long polls, asked again at
+//!   once): idle workers, as a farm's are between jobs.
+//! - `--stored N`: before the run, a job of N one-tile frames is submitted
+//!   and cancelled, so its tasks are stored but never leasable.
+//!
+//! The peak resident memory of the process (coordinator and simulated
+//! workers together) is reported at the end.
 //!
 //! The coordinator is served in-process: each replica is
 //! `server::open(&config)` behind `routes::router` on its own loopback
@@ -69,6 +84,9 @@ use serde_json::{Value, json};
 struct Options {
     workers: usize,
     tasks: usize,
+    tile: Option<usize>,
+    waiters: usize,
+    stored: usize,
     database: Option<String>,
     objects: Option<String>,
     replicas: usize,
@@ -82,7 +100,8 @@ struct Options {
 
 fn usage(message: &str) -> ! {
     eprintln!(
-        "load: {message}\nusage: load [--workers N] [--tasks N] [--database URL] [--objects URL] \
+        "load: {message}\nusage: load [--workers N] [--tasks N] [--tile N] [--waiters N] \
+         [--stored N] [--database URL] [--objects URL] \
          [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]"
     );
     std::process::exit(2);
@@ -93,6 +112,9 @@ impl Options {
         let mut o = Self {
             workers: 32,
             tasks: 4000,
+            tile: None,
+            waiters: 0,
+            stored: 0,
             database: None,
             objects: None,
             replicas: 1,
@@ -116,6 +138,9 @@ impl Options {
             match flag.as_str() {
                 "--workers" => o.workers = number(value()),
                 "--tasks" => o.tasks = number(value()),
+                "--tile" => o.tile = Some(number(value())),
+                "--waiters" => o.waiters = number(value()),
+                "--stored" => o.stored = number(value()),
                 "--replicas" => o.replicas = number(value()),
                 "--database" => o.database = Some(value()),
                 "--objects" => o.objects = Some(value()),
@@ -362,6 +387,7 @@ async fn stop(replicas: Vec<Replica>) {
 #[derive(Debug, Default)]
 struct WorkerLog {
     leases: Vec<Duration>,
+    heartbeats: Vec<Duration>,
     uploads: Vec<Duration>,
     empty_leases: usize,
 }
@@ -467,6 +493,131 @@ fn cpu_now(watch: &[(String, u32)]) -> Vec<(String, f64)> {
     parts
 }
 
+/// Submits a job of `frames` 16×16 frames of `scene` (split into tiles of
+/// `tile`, if given); its id.
+async fn submit(
+    http: &reqwest::Client,
+    url: &str,
+    token: &str,
+    scene: &Value,
+    frames: usize,
+    tile: Option<usize>,
+) -> i64 {
+    let mut body = json!({
+        "scene": scene,
+        "overrides": {"width": 16, "height": 16, "numFrames": frames, "timeIncrement": 0.001},
+        "name": "load",
+    });
+    if let Some(tile) = tile {
+        body["split"] = json!({ "tile": tile });
+    }
+    let submitted: Value = http
+        .post(format!("{url}/v1/jobs"))
+        .bearer_auth(token)
+        .json(&body)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    submitted["id"]
+        .as_i64()
+        .unwrap_or_else(|| panic!("{submitted}"))
+}
+
+/// A grey PNG of every tile size a 16×16 frame split into `tile`s has.
+fn tile_pngs(
+    tile: Option<usize>,
+) -> std::sync::Arc<std::collections::HashMap<(u64, u64), Vec<u8>>> {
+    let t = tile.unwrap_or(16).min(16) as u32;
+    let sizes = [t, 16 - (16 / t) * t].into_iter().filter(|&n| n > 0);
+    let mut pngs = std::collections::HashMap::new();
+    for w in sizes.clone() {
+        for h in sizes.clone() {
+            let pixels = vec![40; (w * h * 3) as usize];
+            let png = dusk_renderer::film::encode_png(w, h, &pixels).unwrap();
+            pngs.insert((u64::from(w), u64::from(h)), png);
+        }
+    }
+    std::sync::Arc::new(pngs)
+}
+
+/// Pins the job to this build, as its first lease does, so that the idle
+/// workers (of another build) never get its tasks: one lease, released.
+async fn pin_build(url: &str, token: &str) {
+    let http = reqwest::Client::new();
+    let lease: Value = http
+        .post(format!("{url}/v1/lease"))
+        .bearer_auth(token)
+        .json(&json!({"worker": "pin", "build": dusk_renderer::BUILD}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let released = http
+        .post(format!("{url}/v1/tasks/{}/release", lease["task"]))
+        .bearer_auth(token)
+        .json(&json!({"epoch": lease["epoch"]}))
+        .send()
+        .await
+        .unwrap();
+    assert!(
+        released.status().is_success(),
+        "releasing the pinning lease"
+    );
+}
+
+/// `n` simulated idle workers, of a build no job is pinned to, each
+/// asking for work with 60 s long polls until aborted.
+fn idle_waiters(
+    sim: &tokio::runtime::Handle,
+    urls: &[String],
+    token: &str,
+    n: usize,
+) -> Vec<tokio::task::JoinHandle<()>> {
+    let http = reqwest::Client::new();
+    (0..n)
+        .map(|w| {
+            let (http, token) = (http.clone(), token.to_string());
+            let url = urls[w % urls.len()].clone();
+            sim.spawn(async move {
+                loop {
+                    let asked = http
+                        .post(format!("{url}/v1/lease"))
+                        .bearer_auth(&token)
+                        .json(&json!({
+                            "worker": format!("idle-{w}"),
+                            "build": "an-idle-build",
+                            "wait_seconds": 60
+                        }))
+                        .send()
+                        .await;
+                    if let Ok(r) = asked
+                        && r.status() != reqwest::StatusCode::NO_CONTENT
+                    {
+                        fail(&format!("an idle worker's lease: {}", r.status()));
+                    }
+                }
+            })
+        })
+        .collect()
+}
+
+/// The peak resident memory of this process so far, MiB (`VmHWM`).
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
 /// Stops the run on a simulated worker's failure, without a backtrace
 /// from every worker.
 fn fail(what: &str) -> ! {
@@ -544,23 +695,35 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     let scene_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/minimal.json");
     let scene: Value = serde_json::from_str(&std::fs::read_to_string(scene_file).unwrap()).unwrap();
     let http = reqwest::Client::new();
-    let submitted: Value = http
-        .post(format!("{}/v1/jobs", replicas[0].url))
-        .bearer_auth(&client_token)
-        .json(&json!({
-            "scene": scene,
-            "overrides": {"width": 16, "height": 16, "numFrames": o.tasks, "timeIncrement": 0.001},
-            "name": "load",
-        }))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let job = submitted["id"]
-        .as_i64()
-        .unwrap_or_else(|| panic!("{submitted}"));
+    if o.stored > 0 {
+        let stored = submit(
+            &http,
+            &replicas[0].url,
+            &client_token,
+            &scene,
+            o.stored,
+            None,
+        )
+        .await;
+        let cancelled = http
+            .post(format!("{}/v1/jobs/{stored}/cancel", replicas[0].url))
+            .bearer_auth(&client_token)
+            .send()
+            .await
+            .unwrap();
+        assert!(cancelled.status().is_success(), "cancelling job {stored}");
+    }
+    let job = submit(
+        &http,
+        &replicas[0].url,
+        &client_token,
+        &scene,
+        o.tasks,
+        o.tile,
+    )
+    .await;
+    let tiles_per_frame = o.tile.map_or(1, |t| 16usize.div_ceil(t).pow(2));
+    let total_tasks = o.tasks * tiles_per_frame;
     drop(http);
     stop(replicas).await;
     if let Some(f) = &fresh {
@@ -573,7 +736,26 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     let replicas = start(&configs, !o.no_events).await;
     let urls: Vec<String> = replicas.iter().map(|r| r.url.clone()).collect();
 
-    let tile = dusk_renderer::film::encode_png(16, 16, &[40; 16 * 16 * 3]).unwrap();
+    if o.waiters > 0 {
+        pin_build(&urls[0], &worker_token).await;
+    }
+    let waiting = idle_waiters(&sim, &urls, &worker_token, o.waiters);
+    if o.waiters > 0 {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while replicas
+            .iter()
+            .map(|r| r.state.lease_waits.waiting())
+            .sum::<usize>()
+            < o.waiters
+        {
+            assert!(
+                Instant::now() < deadline,
+                "the idle workers never all waited"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    let tiles = tile_pngs(o.tile);
     let uploaded = std::sync::Arc::new(AtomicU64::new(0));
     let http = reqwest::Client::new();
     let cpu_before = cpu_now(&o.watch);
@@ -582,10 +764,10 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     for w in 0..o.workers {
         let run_started = started;
         let url = urls[w % urls.len()].clone();
-        let (http, token, tile, uploaded) = (
+        let (http, token, tiles, uploaded) = (
             http.clone(),
             worker_token.clone(),
-            tile.clone(),
+            tiles.clone(),
             uploaded.clone(),
         );
         handles.push(sim.spawn(async move {
@@ -609,6 +791,19 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
                 }
                 let lease: Value = r.json().await.unwrap_or_else(|e| fail(&format!("lease: {e}")));
                 let leased = t.elapsed();
+                let t = Instant::now();
+                let beat = http
+                    .post(format!("{url}/v1/tasks/{}/heartbeat", lease["task"]))
+                    .bearer_auth(&token)
+                    .json(&json!({"epoch": lease["epoch"]}))
+                    .send()
+                    .await
+                    .unwrap_or_else(|e| fail(&format!("heartbeat: {e}")));
+                if !beat.status().is_success() {
+                    fail(&format!("heartbeat: {}", beat.text().await.unwrap_or_default()));
+                }
+                log.heartbeats.push(t.elapsed());
+                let tile = &tiles[&(lease["rect"][2].as_u64().unwrap_or(16), lease["rect"][3].as_u64().unwrap_or(16))];
                 let t = Instant::now();
                 let put = http
                     .put(format!(
@@ -635,14 +830,18 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
             }
         }));
     }
-    let (mut leases, mut uploads, mut empty) = (Vec::new(), Vec::new(), 0);
+    let (mut leases, mut uploads, mut beats, mut empty) = (Vec::new(), Vec::new(), Vec::new(), 0);
     for h in handles {
         let log = h.await.unwrap();
         leases.extend(log.leases);
         uploads.extend(log.uploads);
+        beats.extend(log.heartbeats);
         empty += log.empty_leases;
     }
     let wall = started.elapsed().as_secs_f64();
+    for w in waiting {
+        w.abort();
+    }
     // The frames still being written after the last answer. A frame whose
     // writing failed (s3s-fs answers some LISTs 500 under concurrent
     // deletes) is finished by the replicas' sweep once its claim lapses,
@@ -680,8 +879,9 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     drop(http);
     leases.sort_unstable();
     uploads.sort_unstable();
-    assert_eq!(uploads.len(), o.tasks, "every task uploaded once");
-    let bytes = uploaded.load(Ordering::Relaxed) as f64 / o.tasks as f64;
+    beats.sort_unstable();
+    assert_eq!(uploads.len(), total_tasks, "every task uploaded once");
+    let bytes = uploaded.load(Ordering::Relaxed) as f64 / total_tasks as f64;
 
     // The objects left (the frames) go: S3 keeps them otherwise. Best
     // effort: s3s-fs answers a LIST 500 when an object under the prefix is
@@ -700,21 +900,39 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         None => None,
     };
 
-    let tasks = o.tasks as f64;
+    let tasks = total_tasks as f64;
     let per = |n: i64| n as f64 / tasks;
     let store = if fresh.is_some() {
         "postgres"
     } else {
         "sqlite"
     };
+    let split = o.tile.map_or_else(
+        || "16×16 frames".to_string(),
+        |t| format!("{} frames of 16×16 in {t}×{t} tiles", o.tasks),
+    );
     println!(
-        "{} simulated workers, {} tasks (16×16 frames), {store}, objects {objects_label}, {} replica(s): \
+        "{} idle workers waiting throughout; {} tasks of a cancelled job stored; \
+         peak resident memory (coordinator and simulated workers) {:.0} MiB",
+        o.waiters,
+        o.stored,
+        peak_rss_mib()
+    );
+    println!(
+        "heartbeat latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} heartbeats)",
+        percentile(&beats, 0.5),
+        percentile(&beats, 0.99),
+        percentile(&beats, 1.0),
+        beats.len()
+    );
+    println!(
+        "{} simulated workers, {} tasks ({split}), {store}, objects {objects_label}, {} replica(s): \
          {:.0} tasks leased+completed/s ({:.2} s; frames all written {:.0} ms after the last answer, \
          {swept} of them by the sweep); \
          lease latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} leases, {empty} empty); \
          upload latency p50 {:.2} ms, p99 {:.2} ms",
         o.workers,
-        o.tasks,
+        total_tasks,
         o.replicas,
         tasks / wall,
         wall,
@@ -776,7 +994,12 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
             "{}",
             json!({
                 "workers": o.workers,
-                "tasks": o.tasks,
+                "tasks": total_tasks,
+                "waiters": o.waiters,
+                "stored": o.stored,
+                "heartbeat_p50_ms": percentile(&beats, 0.5),
+                "heartbeat_p99_ms": percentile(&beats, 0.99),
+                "peak_rss_mib": peak_rss_mib(),
                 "replicas": o.replicas,
                 "store": store,
                 "objects": objects_label,

@@ -9,6 +9,9 @@ use crate::notify::allow::AllowError;
 use crate::objects::ObjectError;
 use crate::store::StoreError;
 
+/// The `Retry-After` of a [`ApiError::Busy`] answer, seconds.
+pub const BUSY_RETRY_SECONDS: u32 = 5;
+
 /// An error answer of the API.
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
@@ -42,6 +45,10 @@ pub enum ApiError {
     /// worth retrying, perhaps on another replica.
     #[error("{0}")]
     Unavailable(String),
+    /// This replica is holding as many requests of the kind as it may (a
+    /// cap): ask again after [`BUSY_RETRY_SECONDS`], or ask another.
+    #[error("{0}")]
+    Busy(String),
     /// `/v1/ready`: a dependency is down.
     #[error("not ready: {0}")]
     NotReady(String),
@@ -62,7 +69,9 @@ impl ApiError {
             Self::StaleLease(_) | Self::Conflict(_) => StatusCode::CONFLICT,
             Self::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
-            Self::Unavailable(_) | Self::NotReady(_) => StatusCode::SERVICE_UNAVAILABLE,
+            Self::Unavailable(_) | Self::NotReady(_) | Self::Busy(_) => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
         }
     }
 
@@ -83,6 +92,7 @@ impl ApiError {
             Self::Internal(_) => "internal",
             Self::Unavailable(_) => "unavailable",
             Self::NotReady(_) => "not_ready",
+            Self::Busy(_) => "busy",
         }
     }
 
@@ -126,6 +136,17 @@ impl From<ObjectError> for ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
+        if let Self::Busy(_) = self {
+            // Expected under load, and logged where the cap is kept.
+            let body = serde_json::json!({
+                "error": { "code": self.code(), "message": self.to_string() }
+            });
+            let retry = [(
+                axum::http::header::RETRY_AFTER,
+                BUSY_RETRY_SECONDS.to_string(),
+            )];
+            return (status, retry, Json(body)).into_response();
+        }
         if status.is_server_error() {
             tracing::error!(code = self.code(), "{self}");
         } else {

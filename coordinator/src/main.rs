@@ -176,6 +176,13 @@ struct Serve {
     /// start its next request on a kept-alive connection), seconds.
     #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
     header_timeout: f64,
+    /// Most lease requests waiting for work (long polls) at once; past it
+    /// a lease request that finds no task is answered 503 busy at once
+    /// [default: 4,096, or half of --max-connections if fewer].
+    #[arg(long, env = "DUSK_MAX_LEASE_WAITS", value_name = "N",
+          default_value_t = dusk_coordinator::state::DEFAULT_MAX_LEASE_WAITS as u64,
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    max_lease_waits: u64,
     /// How long dashboard events are kept for a page that reconnects to
     /// replay, seconds (at most 50,000 events are kept); a page away for
     /// longer reloads instead.
@@ -298,6 +305,7 @@ impl Serve {
                 web_dir: self.web_dir,
                 secure_cookies,
                 max_event_streams: self.max_event_streams as usize,
+                max_lease_waits: self.max_lease_waits as usize,
                 event_window: dusk_coordinator::store::EventWindow {
                     seconds: self.events_keep_seconds.max(1.0),
                     ..Default::default()

@@ -156,10 +156,20 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
 }
 
 /// Runs the coordinator until a shutdown signal.
-pub async fn run(config: Config) -> Result<(), StartError> {
+pub async fn run(mut config: Config) -> Result<(), StartError> {
     // Before anything is opened: a bad certificate should stop a start
     // at once, not after migrations.
     let tls = config.tls.as_ref().map(TlsFiles::load).transpose()?;
+    let limits = connection_limits(&config);
+    // Waiting lease requests hold connections: never most of them.
+    let waits = &mut config.settings.max_lease_waits;
+    *waits = (*waits).min(limits.max_connections / 2).max(1);
+    tracing::info!(
+        max_connections = limits.max_connections,
+        header_timeout_seconds = limits.header_timeout.as_secs_f64(),
+        max_lease_waits = *waits,
+        "connection limits"
+    );
     let state = open(&config).await?;
     let listener = TcpListener::bind(config.listen)
         .await
@@ -202,12 +212,6 @@ pub async fn run(config: Config) -> Result<(), StartError> {
         shutdown_signal().await;
         events.events.close();
     };
-    let limits = connection_limits(&config);
-    tracing::info!(
-        max_connections = limits.max_connections,
-        header_timeout_seconds = limits.header_timeout.as_secs_f64(),
-        "connection limits"
-    );
     let counters = state.connections.clone();
     let app = router(state);
     let tls = tls.map(tokio_rustls::TlsAcceptor::from);

@@ -36,6 +36,10 @@ impl Default for BodyLimits {
     }
 }
 
+/// Lease requests that may wait for work at once, by default (never more
+/// than half the connections: `server::run` lowers it).
+pub const DEFAULT_MAX_LEASE_WAITS: usize = 4096;
+
 /// How the coordinator runs.
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -55,6 +59,8 @@ pub struct Settings {
     pub max_event_streams: usize,
     /// How much of the event log is kept for replays.
     pub event_window: EventWindow,
+    /// Lease requests that may wait for work at once (`--max-lease-waits`).
+    pub max_lease_waits: usize,
 }
 
 impl Default for Settings {
@@ -69,6 +75,7 @@ impl Default for Settings {
             secure_cookies: false,
             max_event_streams: 256,
             event_window: EventWindow::default(),
+            max_lease_waits: DEFAULT_MAX_LEASE_WAITS,
         }
     }
 }
@@ -95,6 +102,8 @@ pub struct Shared {
     seen: SeenThrottle,
     /// Jobs' render plans, computed once (`GET /v1/jobs/{id}/plan`).
     pub plans: crate::plan::PlanCache,
+    /// The lease requests waiting for work here, capped.
+    pub lease_waits: crate::lease_waits::LeaseWaits,
     /// What this replica's connections did (for `/metrics`).
     pub connections: Arc<crate::server::connections::Counters>,
 }
@@ -121,6 +130,7 @@ impl AppState {
     ) -> Self {
         let web = WebFiles::new(settings.web_dir.clone());
         let events = Hub::new(settings.max_event_streams);
+        let lease_waits = crate::lease_waits::LeaseWaits::new(settings.max_lease_waits);
         Self(Arc::new(Shared {
             web,
             events,
@@ -136,6 +146,7 @@ impl AppState {
             seen: SeenThrottle::default(),
             plans: crate::plan::PlanCache::default(),
             connections: Arc::default(),
+            lease_waits,
         }))
     }
 }

@@ -16,7 +16,7 @@ use tokio::time::Instant;
 use super::body;
 use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
-use crate::error::ApiError;
+use crate::error::{ApiError, BUSY_RETRY_SECONDS};
 use crate::events;
 use crate::formats;
 use crate::state::{AppState, now};
@@ -132,6 +132,13 @@ pub async fn lease(
         drains: request.features.iter().any(|f| f == "drain"),
     };
     state.worker_seen(worker, now()).await?;
+    // A place to wait in, held until the answer (or the client's going,
+    // which drops this future). Past the cap: one look, and no wait.
+    let may_wait = request.wait_seconds > 0.0;
+    let _slot = match may_wait.then(|| state.lease_waits.take()) {
+        Some(None) => return lease_without_waiting(&state, worker).await,
+        slot => slot.flatten(),
+    };
     loop {
         // Listen before looking, so work freed in between is not missed.
         let work = state.store.waiters().wait();
@@ -149,6 +156,22 @@ pub async fn lease(
         // can be lost while a replica's LISTEN connection reconnects).
         let _ = tokio::time::timeout(left.min(Waiters::repoll()), work).await;
     }
+}
+
+/// A lease request past the cap on waits: a task if one is free, else
+/// `503 busy` (with `Retry-After`), never a wait.
+async fn lease_without_waiting(
+    state: &AppState,
+    worker: WorkerId<'_>,
+) -> Result<Response, ApiError> {
+    if let Some(lease) = try_lease(state, worker).await? {
+        return Ok(lease);
+    }
+    Err(ApiError::Busy(format!(
+        "no task free, and {} lease requests are already waiting here, the most this \
+         coordinator holds (--max-lease-waits); ask again in {BUSY_RETRY_SECONDS} s",
+        state.lease_waits.max()
+    )))
 }
 
 /// One attempt at leasing a task: its JSON answer (or the drain answer),
@@ -411,5 +434,9 @@ pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Respon
     let mut text = state.metrics.render(now(), &tasks, depth, &jobs);
     text.push_str(&state.events.metrics());
     text.push_str(&crate::metrics::render_connections(&state.connections));
+    text.push_str(&crate::metrics::render_lease_waits(
+        state.lease_waits.waiting(),
+        state.lease_waits.max(),
+    ));
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }
