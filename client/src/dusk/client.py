@@ -59,6 +59,9 @@ Format = Literal["png", "png16", "exr"]
 32-bit float OpenEXR."""
 FORMATS: tuple[str, ...] = get_args(Format)
 
+#: Frames asked for in one page of a job's frames (the most a page holds).
+FRAME_PAGE = 1000
+
 
 class Client:
     """A connection to a coordinator, with a client token.
@@ -426,7 +429,32 @@ class Job:
 
     def status(self) -> JobStatus:
         """Refresh: the job with its frames, as the coordinator has it now."""
+        data = self.client.http.json("GET", self._route, retry=True)
+        return self._update(self._with_every_frame(data))
+
+    def summary(self) -> JobStatus:
+        """Refresh the job's state and counts, with at most its first 1,000
+        frames (one request, whatever the job's length)."""
         return self._update(self.client.http.json("GET", self._route, retry=True))
+
+    def _with_every_frame(self, data: Any) -> Any:
+        """The job's view with all its frames: a view holds the first
+        1,000, and ``frames_next`` is the cursor of the rest, paged from
+        ``GET /v1/jobs/{id}/frames`` (coordinators before paging send
+        every frame and no cursor)."""
+        if not isinstance(data, dict) or not isinstance(data.get("frames"), list):
+            return data
+        after = data.get("frames_next")
+        while after:
+            page = self.client.http.json(
+                "GET",
+                f"{self._route}/frames",
+                params={"after": after, "limit": str(FRAME_PAGE)},
+                retry=True,
+            )
+            data["frames"].extend(page["frames"])
+            after = page.get("next")
+        return data
 
     def wait(
         self,
@@ -449,7 +477,7 @@ class Job:
         one connected in between (:mod:`dusk.watch`).
         """
         deadline = None if timeout is None else time.monotonic() + timeout
-        status = self.status()
+        status = self.summary()
         watch = WorkerWatch(self.client.any_worker_connected)
         next_look = time.monotonic()
         with tqdm(
@@ -487,7 +515,9 @@ class Job:
                         f"job {self.id} is still {status.state} after {timeout:g} s",
                     )
                 time.sleep(poll)
-                status = self.status()
+                status = self.summary()
+        if status.raw.get("frames_next"):
+            status = self.status()  # the frames past the view's first page
         if status.state != "done":
             raise JobFailed(status)
         return status

@@ -24,12 +24,53 @@ use crate::store::{FrameRecord, JobRecord, StoreError, WorkerBuilds};
 use crate::submit::{JobRequest, parse_frame_list, prepare_job};
 use crate::thumbnail;
 
-/// The job's full view.
+/// The most frames a job's view holds; the rest are paged from
+/// `GET /v1/jobs/{id}/frames` (so a 100,000-frame job's answer stays
+/// small, and its cost independent of the job's length).
+pub const FRAMES_IN_VIEW: usize = 1000;
+
+/// The job's view, with its first [`FRAMES_IN_VIEW`] frames and the
+/// cursor of the rest (`frames_next`, null when none are left).
 async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
     let record = s.store.job(id).await?;
-    let frames = s.store.frames(id).await?;
+    let page = PageRequest::first(FRAMES_IN_VIEW);
+    let frames = s.store.frames(id, None, page.limit + 1).await?;
+    let (frames, next) = page.finish(frames, |f| f.frame.to_string());
     let live = live(s, &record).await?;
-    Ok(view::job(&record, Some(&frames), live))
+    let mut view = view::job(&record, Some(&frames), live);
+    view["frames_next"] = json!(next);
+    Ok(view)
+}
+
+/// `GET /v1/jobs/{id}/frames?limit=&after=`: a page of a job's frames, in
+/// frame order (API.md, "Lists").
+pub async fn frames(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(raw): Path<String>,
+    RawQuery(query): RawQuery,
+) -> Result<Json<Value>, ApiError> {
+    let id = body::id("job", &raw)?;
+    let request = PageRequest::parse(query.as_deref())?;
+    let after = request
+        .after
+        .as_deref()
+        .map(|key| {
+            key.parse::<u32>().map_err(|_| {
+                ApiError::BadRequest(
+                    "after: not a cursor of this list (pass back a `next` as it came)".into(),
+                )
+            })
+        })
+        .transpose()?;
+    let record = state.store.job(id).await?;
+    let frames = state.store.frames(id, after, request.limit + 1).await?;
+    let (frames, next) = request.finish(frames, |f| f.frame.to_string());
+    Ok(Json(json!({
+        "job": id,
+        "frames": view::frames(&record, &frames),
+        "next": next,
+    })))
 }
 
 /// A job's rate and the workers that could take its tasks, now (from the

@@ -45,6 +45,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/retry", post(jobs::retry))
         .route("/v1/jobs/{id}/requeue", post(jobs::requeue))
         .route("/v1/jobs/{id}/notifications", get(jobs::notifications))
+        .route("/v1/jobs/{id}/frames", get(jobs::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(jobs::frame))
         .route(
             "/v1/jobs/{id}/frames/{frame}/thumbnail",

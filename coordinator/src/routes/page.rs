@@ -57,6 +57,11 @@ impl PageRequest {
         Ok(Self { limit, after })
     }
 
+    /// The first page of `limit` items.
+    pub fn first(limit: usize) -> Self {
+        Self { limit, after: None }
+    }
+
     /// Like [`Self::parse`], also taking the list's own parameters
     /// `names` (its filters) out of the query, each at most once.
     pub fn parse_with(

@@ -97,12 +97,17 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         "warning": warning(record, &live.workers, remaining),
     });
     if let Some(frames) = frames {
-        view["frames"] = frames
-            .iter()
-            .map(|f| frame(record.id, &record.state, f))
-            .collect();
+        view["frames"] = self::frames(record, frames);
     }
     view
+}
+
+/// Frames of a job, as its view and `GET /v1/jobs/{id}/frames` show them.
+pub fn frames(record: &JobRecord, frames: &[FrameRecord]) -> Value {
+    frames
+        .iter()
+        .map(|f| frame(record.id, &record.state, f))
+        .collect()
 }
 
 /// How long a job has run: from its first lease to its end, or to `now`

@@ -153,8 +153,15 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         self.jobs_where(&dashboard::JobFilter::default(), before, limit)
             .await
     }
-    /// A job's frames in frame order.
-    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError>;
+    /// Up to `limit` of a job's frames in frame order, of numbers above
+    /// `after` (from the first when `None`): one page, an index range
+    /// read whatever the job's length.
+    async fn frames(
+        &self,
+        job: i64,
+        after: Option<u32>,
+        limit: usize,
+    ) -> Result<Vec<FrameRecord>, StoreError>;
     /// One frame of a job, if the job has it.
     async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError>;
     /// The effective scene JSON of a job.

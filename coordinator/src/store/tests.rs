@@ -518,7 +518,7 @@ async fn tile_reports_add_up_exactly_in_their_frame(db: Db) {
     assert_eq!((f.error.pixels, f.error.passes), (16, 2));
     assert_eq!(f.time, 16.0);
     assert_eq!(q.done_tiles(j, 0).await.unwrap().len(), 4);
-    assert_eq!(q.frames(j).await.unwrap(), vec![f]);
+    assert_eq!(q.frames(j, None, usize::MAX).await.unwrap(), vec![f]);
 }
 
 async fn a_released_task_goes_back_without_a_failure(db: Db) {
@@ -876,7 +876,7 @@ async fn tiles_accepted_at_once_complete_their_frame_once(db: Db) {
     }
     completed.sort_unstable();
     assert_eq!(completed, [0, 1, 2, 3], "each frame completed exactly once");
-    for f in a.frames(j).await.unwrap() {
+    for f in a.frames(j, None, usize::MAX).await.unwrap() {
         assert_eq!(
             (f.tiles_done, f.error.variance, f.error.pixels),
             (15, 150, 60)

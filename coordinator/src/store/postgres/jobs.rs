@@ -196,12 +196,22 @@ impl PostgresStore {
         Ok(record)
     }
 
-    pub(super) async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
+    pub(super) async fn frames(
+        &self,
+        job: i64,
+        after: Option<u32>,
+        limit: usize,
+    ) -> Result<Vec<FrameRecord>, StoreError> {
         let client = self.pool.get().await?;
+        let after = after.map_or(-1, i64::from);
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
         let rows = client
             .query(
-                &format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = $1 ORDER BY frame"),
-                &[&job],
+                &format!(
+                    "SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = $1 AND frame > $2
+                     ORDER BY frame LIMIT $3"
+                ),
+                &[&job, &after, &limit],
             )
             .await?;
         Ok(rows.iter().map(frame_from_row).collect())

@@ -318,8 +318,13 @@ impl Store for PostgresStore {
         self.job(job).await
     }
 
-    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
-        self.frames(job).await
+    async fn frames(
+        &self,
+        job: i64,
+        after: Option<u32>,
+        limit: usize,
+    ) -> Result<Vec<FrameRecord>, StoreError> {
+        self.frames(job, after, limit).await
     }
 
     async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError> {

@@ -191,13 +191,20 @@ impl SqliteQueue {
         Ok(record)
     }
 
-    /// A job's frames in frame order.
-    pub fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
-        let mut q = self.db.prepare(&format!(
-            "SELECT {} FROM frames WHERE job_id = ?1 ORDER BY frame",
+    /// Up to `limit` of a job's frames in frame order, after `after`.
+    pub fn frames(
+        &self,
+        job: i64,
+        after: Option<u32>,
+        limit: usize,
+    ) -> Result<Vec<FrameRecord>, StoreError> {
+        let mut q = self.db.prepare_cached(&format!(
+            "SELECT {} FROM frames WHERE job_id = ?1 AND frame > ?2 ORDER BY frame LIMIT ?3",
             FRAME_COLUMNS
         ))?;
-        let rows = q.query_map(params![job], frame_from_row)?;
+        let after = after.map_or(-1, i64::from);
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = q.query_map(params![job, after, limit], frame_from_row)?;
         Ok(rows.collect::<Result<_, _>>()?)
     }
 

@@ -317,8 +317,13 @@ impl Store for SqliteStore {
         self.run(move |q| q.job(job)).await
     }
 
-    async fn frames(&self, job: i64) -> Result<Vec<FrameRecord>, StoreError> {
-        self.run(move |q| q.frames(job)).await
+    async fn frames(
+        &self,
+        job: i64,
+        after: Option<u32>,
+        limit: usize,
+    ) -> Result<Vec<FrameRecord>, StoreError> {
+        self.run(move |q| q.frames(job, after, limit)).await
     }
 
     async fn frame(&self, job: i64, frame: u32) -> Result<Option<FrameRecord>, StoreError> {

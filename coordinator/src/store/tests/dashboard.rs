@@ -173,7 +173,7 @@ async fn a_timeline_shows_each_frame_in_dispatch_order_with_its_times(db: Db) {
         assert_eq!((f.first_leased, f.finished), (None, None), "frame {n}");
     }
     assert_eq!(
-        q.frames(j).await.unwrap(),
+        q.frames(j, None, usize::MAX).await.unwrap(),
         t.iter().map(|f| f.record.clone()).collect::<Vec<_>>()
     );
     // A requeued frame is unfinished again; its first lease stays.
