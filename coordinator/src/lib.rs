@@ -32,6 +32,7 @@ pub mod private;
 pub mod routes;
 pub mod server;
 pub mod session;
+pub mod spool;
 pub mod state;
 pub mod store;
 pub mod submit;

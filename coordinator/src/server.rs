@@ -128,6 +128,7 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
             config.data.join("worker.token"),
         )?,
     };
+    crate::spool::clear(&config.data);
     let store = store::open_with(&config.database_url(), config.settings.database_pool).await?;
     let objects = Objects::open(config.objects.as_deref(), &config.data, &config.s3)?;
     let replica = config.replica.clone().unwrap_or_else(default_replica_name);

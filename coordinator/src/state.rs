@@ -102,6 +102,8 @@ pub struct Shared {
     seen: SeenThrottle,
     /// Jobs' render plans, computed once (`GET /v1/jobs/{id}/plan`).
     pub plans: crate::plan::PlanCache,
+    /// Turns to take in an asset upload (`routes::assets`).
+    pub asset_uploads: tokio::sync::Semaphore,
     /// The lease requests waiting for work here, capped.
     pub lease_waits: crate::lease_waits::LeaseWaits,
     /// What this replica's connections did (for `/metrics`).
@@ -147,6 +149,7 @@ impl AppState {
             plans: crate::plan::PlanCache::default(),
             connections: Arc::default(),
             lease_waits,
+            asset_uploads: tokio::sync::Semaphore::new(crate::routes::assets::MAX_ASSET_UPLOADS),
         }))
     }
 }

@@ -250,6 +250,34 @@ fn tiled_frames_through_two_replicas_on_postgres_and_s3_are_byte_identical() {
     std::fs::remove_dir_all(root).unwrap();
 }
 
+/// An asset larger than one part goes to S3 as a multipart upload from
+/// the spool file, and comes back whole from the other replica.
+#[test]
+fn a_large_asset_goes_to_s3_in_parts_and_comes_back_whole() {
+    let Some((a, b, root)) = replicas("asset") else {
+        return;
+    };
+    let mut obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".to_vec();
+    let line = format!("# {}\n", "x".repeat(1021));
+    while obj.len() < (20 << 20) {
+        obj.extend_from_slice(line.as_bytes());
+    }
+    let name = dusk_coordinator::objects::sha256_hex(&obj);
+    let put = a
+        .http()
+        .put(format!("{}/v1/assets/{name}", a.url))
+        .bearer_auth(&a.client)
+        .body(obj.clone())
+        .send()
+        .unwrap();
+    assert_eq!(put.status(), 201, "{}", put.text().unwrap_or_default());
+    let back = b.get(&format!("/v1/assets/{name}"), &b.worker);
+    assert_eq!(back.status(), 200);
+    assert!(back.bytes().unwrap() == obj, "the asset came back whole");
+    drop((a, b));
+    std::fs::remove_dir_all(root).unwrap();
+}
+
 #[test]
 fn ready_names_the_dependency_that_is_down() {
     let dir = temp_dir("ready");

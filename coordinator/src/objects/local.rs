@@ -63,6 +63,12 @@ impl LocalObjects {
         Self::blocking(move || write_atomic(&file, &bytes).map_err(io)).await
     }
 
+    pub async fn put_file(&self, key: &str, source: &Path) -> Result<(), ObjectError> {
+        let file = self.path(key)?;
+        let source = source.to_path_buf();
+        Self::blocking(move || move_atomic(&source, &file).map_err(io)).await
+    }
+
     pub async fn get(&self, key: &str) -> Result<Option<Bytes>, ObjectError> {
         let file = self.path(key)?;
         Self::blocking(move || match fs::read(&file) {
@@ -140,6 +146,37 @@ fn collect(dir: &Path, root: &Path, keys: &mut Vec<String>) -> std::io::Result<(
 }
 
 /// Writes `bytes` to `file` atomically and durably.
+/// Moves `source` to `file` durably: the source synced, renamed into
+/// place (copied first when it is on another filesystem), the folder
+/// synced. The source is gone afterwards either way.
+pub fn move_atomic(source: &Path, file: &Path) -> std::io::Result<()> {
+    File::open(source)?.sync_all()?;
+    let dir = file
+        .parent()
+        .ok_or_else(|| std::io::Error::other("a file needs a folder"))?;
+    crate::private::create_dir_all(dir)?;
+    if fs::rename(source, file).is_err() {
+        let name = file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let temp = dir.join(format!(".{name}.{}.tmp", unique()));
+        let copied = (|| {
+            let mut from = File::open(source)?;
+            let mut to = crate::private::create_file(&temp)?;
+            std::io::copy(&mut from, &mut to)?;
+            to.sync_all()?;
+            fs::rename(&temp, file)
+        })();
+        let _ = fs::remove_file(source);
+        if copied.is_err() {
+            let _ = fs::remove_file(&temp);
+        }
+        copied?;
+    }
+    File::open(dir)?.sync_all()
+}
+
 pub fn write_atomic(file: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = file
         .parent()

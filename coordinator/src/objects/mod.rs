@@ -168,6 +168,16 @@ impl Objects {
         }
     }
 
+    /// Stores the file at `file` under `key`, replacing any object there,
+    /// without holding it in memory: moved into place in a data folder,
+    /// uploaded in parts to S3. The file is consumed (moved or removed).
+    pub async fn put_file(&self, key: &str, file: &std::path::Path) -> Result<(), ObjectError> {
+        match self {
+            Self::Local(o) => o.put_file(key, file).await,
+            Self::S3(o) => o.put_file(key, file).await,
+        }
+    }
+
     /// The object under `key`, or `None` if there is none.
     pub async fn get(&self, key: &str) -> Result<Option<Bytes>, ObjectError> {
         match self {

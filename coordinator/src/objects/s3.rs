@@ -48,6 +48,11 @@ pub struct S3Options {
     pub allow_http: bool,
 }
 
+/// The part size of a multipart upload (S3's minimum is 5 MiB).
+const PART: usize = 8 << 20;
+/// Parts of one upload sent at once.
+const PARTS_IN_FLIGHT: usize = 2;
+
 /// Objects under a prefix of one bucket.
 #[derive(Debug)]
 pub struct S3Objects {
@@ -161,6 +166,48 @@ impl S3Objects {
             .await
             .map(|_| ())
             .map_err(unavailable)
+    }
+
+    /// A file of up to [`PART`] bytes in one PUT; a larger one in parts of
+    /// [`PART`], at most [`PARTS_IN_FLIGHT`] at once, so memory stays
+    /// bounded whatever its size. The file is removed afterwards.
+    pub async fn put_file(&self, key: &str, file: &std::path::Path) -> Result<(), ObjectError> {
+        let result = self.upload_file(key, file).await;
+        let _ = tokio::fs::remove_file(file).await;
+        result
+    }
+
+    async fn upload_file(&self, key: &str, file: &std::path::Path) -> Result<(), ObjectError> {
+        use tokio::io::AsyncReadExt;
+        let local = |e: std::io::Error| ObjectError::Unavailable {
+            storage: "the spool file",
+            message: format!("{}: {e}", file.display()),
+        };
+        let size = tokio::fs::metadata(file).await.map_err(local)?.len();
+        if size <= PART as u64 {
+            let bytes = tokio::fs::read(file).await.map_err(local)?;
+            return self.put(key, Bytes::from(bytes)).await;
+        }
+        let upload = self
+            .store
+            .put_multipart(&self.path(key))
+            .await
+            .map_err(unavailable)?;
+        let mut parts = object_store::WriteMultipart::new_with_chunk_size(upload, PART);
+        let mut reader = tokio::fs::File::open(file).await.map_err(local)?;
+        let mut buf = vec![0u8; 1 << 20];
+        loop {
+            let n = reader.read(&mut buf).await.map_err(local)?;
+            if n == 0 {
+                break;
+            }
+            parts
+                .wait_for_capacity(PARTS_IN_FLIGHT)
+                .await
+                .map_err(unavailable)?;
+            parts.write(&buf[..n]);
+        }
+        parts.finish().await.map(|_| ()).map_err(unavailable)
     }
 
     pub async fn get(&self, key: &str) -> Result<Option<Bytes>, ObjectError> {

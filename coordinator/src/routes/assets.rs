@@ -3,6 +3,8 @@
 //! malformed mesh is refused at `dusk submit` (which names the file) rather
 //! than failing its job's tasks on every worker.
 
+use std::time::Duration;
+
 use axum::body::Body;
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -12,7 +14,8 @@ use serde_json::json;
 use super::body;
 use crate::auth::{ClientAuth, WorkerAuth};
 use crate::error::ApiError;
-use crate::objects::{is_sha256, keys, sha256_hex};
+use crate::objects::{is_sha256, keys};
+use crate::spool::Spooled;
 use crate::state::AppState;
 
 fn checked(name: &str) -> Result<&str, ApiError> {
@@ -25,6 +28,16 @@ fn checked(name: &str) -> Result<&str, ApiError> {
     }
 }
 
+/// Asset uploads a replica takes in at once; more wait their turn.
+pub const MAX_ASSET_UPLOADS: usize = 2;
+/// How long an upload waits for its turn before `503 busy`.
+const TURN_WAIT: Duration = Duration::from_secs(30);
+
+/// `PUT /v1/assets/{sha256}`: the body is spooled to disk while it is
+/// hashed, then read back through the renderer's OBJ loader, then moved
+/// (or, to S3, uploaded in parts) to the objects: memory follows the
+/// mesh's triangles, never the body, and at most [`MAX_ASSET_UPLOADS`]
+/// are taken in at once.
 pub async fn upload(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -33,27 +46,40 @@ pub async fn upload(
     raw: Body,
 ) -> Result<impl IntoResponse, ApiError> {
     checked(&name)?;
-    let bytes = body::read(&headers, raw, state.settings.bodies.asset).await?;
-    let hashed = bytes.clone();
-    let actual = tokio::task::spawn_blocking(move || sha256_hex(&hashed))
+    let limit = state.settings.bodies.asset;
+    body::check_declared_length(&headers, limit)?;
+    let _turn = tokio::time::timeout(TURN_WAIT, state.asset_uploads.acquire())
         .await
-        .map_err(|e| ApiError::internal("hashing an asset", e))?;
-    if actual != name {
+        .map_err(|_| {
+            ApiError::Busy(format!(
+                "{MAX_ASSET_UPLOADS} asset uploads are being taken in here and this one \
+                 waited {} s for its turn",
+                TURN_WAIT.as_secs()
+            ))
+        })?
+        .map_err(|e| ApiError::internal("asset uploads", e))?;
+    let spooled = Spooled::receive(&state.data, raw, limit).await?;
+    if spooled.sha256 != name {
         return Err(ApiError::BadAsset(format!(
-            "the upload hashes to {actual}, not to its name {name}"
+            "the upload hashes to {}, not to its name {name}",
+            spooled.sha256
         )));
     }
-    let checked = bytes.clone();
-    tokio::task::spawn_blocking(move || dusk_renderer::mesh::parse_obj(&checked).map(|_| ()))
-        .await
-        .map_err(|e| ApiError::internal("loading a mesh", e))?
-        .map_err(|e| ApiError::BadAsset(format!("not a mesh the renderer can load: {e}")))?;
+    let file = spooled.path().to_path_buf();
+    tokio::task::spawn_blocking(move || {
+        let mut reader = std::io::BufReader::new(std::fs::File::open(file)?);
+        Ok::<_, std::io::Error>(dusk_renderer::mesh::read_obj(&mut reader).map(|_| ()))
+    })
+    .await
+    .map_err(|e| ApiError::internal("loading a mesh", e))?
+    .map_err(|e| ApiError::internal("reading the spooled asset", e))?
+    .map_err(|e| ApiError::BadAsset(format!("not a mesh the renderer can load: {e}")))?;
     let key = keys::asset(&name);
-    let size = bytes.len();
+    let size = spooled.bytes;
     let status = if state.objects.exists(&key).await? {
         StatusCode::OK
     } else {
-        state.objects.put(&key, bytes).await?;
+        state.objects.put_file(&key, &spooled.into_path()).await?;
         tracing::info!(sha256 = %name, bytes = size, "asset stored");
         StatusCode::CREATED
     };

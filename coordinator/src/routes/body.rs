@@ -12,16 +12,25 @@ use crate::error::ApiError;
 pub async fn read(headers: &HeaderMap, body: Body, limit: usize) -> Result<Bytes, ApiError> {
     let too_large =
         || ApiError::TooLarge(format!("the request body is over the {limit}-byte limit"));
+    check_declared_length(headers, limit)?;
+    axum::body::to_bytes(body, limit)
+        .await
+        .map_err(|e| body_error(&e, too_large))
+}
+
+/// `413 too_large` at once when the body's declared length is over
+/// `limit`, before a byte of it is read.
+pub fn check_declared_length(headers: &HeaderMap, limit: usize) -> Result<(), ApiError> {
     let declared = headers
         .get(CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok());
     if declared.is_some_and(|n| n > limit as u64) {
-        return Err(too_large());
+        return Err(ApiError::TooLarge(format!(
+            "the request body is over the {limit}-byte limit"
+        )));
     }
-    axum::body::to_bytes(body, limit)
-        .await
-        .map_err(|e| body_error(&e, too_large))
+    Ok(())
 }
 
 /// 413 when the body ran past the limit; 400 when it could not be read

@@ -1,6 +1,6 @@
 //! The HTTP routes of API v1 (coordinator/API.md), one file per resource.
 
-mod assets;
+pub mod assets;
 mod attempts;
 mod body;
 mod farm;

@@ -19,7 +19,7 @@ use crate::accel::{Bvh, LeafShape, TreeShape, Visit};
 use crate::geometry::{Aabb, PACKET, PacketShear, TriangleHit, TrianglePacket, gamma};
 use crate::memory::LargeArray;
 
-pub use obj::{MeshError, parse_obj};
+pub use obj::{MeshError, parse_obj, read_obj};
 
 /// Leaves of whole packets, at most two packets a leaf. An 8-wide node
 /// test costs about what a packet test does; 1.0 gave 3% fewer node visits

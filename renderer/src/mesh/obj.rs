@@ -26,16 +26,21 @@ pub enum MeshError {
 
 /// Parses OBJ text into a mesh.
 pub fn parse_obj(bytes: &[u8]) -> Result<TriangleMesh, MeshError> {
+    read_obj(&mut &bytes[..])
+}
+
+/// Reads OBJ text into a mesh as it comes, so that a file need not be in
+/// memory whole (the coordinator checks uploads from its spool file).
+pub fn read_obj(reader: &mut impl std::io::BufRead) -> Result<TriangleMesh, MeshError> {
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
-        Ok((Vec::new(), Default::default()))
-    })
-    .map_err(MeshError::Malformed)?;
+    let (models, _materials) =
+        tobj::load_obj_buf(reader, &options, |_| Ok((Vec::new(), Default::default())))
+            .map_err(MeshError::Malformed)?;
 
     let mut positions = Vec::new();
     let mut normals = Vec::new();
