@@ -31,6 +31,10 @@ pub enum ApiError {
     Forbidden(&'static str),
     #[error("{0}")]
     NotFound(String),
+    /// A worker request under a lease it does not hold (wrong secret, or
+    /// a failure naming another worker).
+    #[error("{0}")]
+    NotLeaseHolder(String),
     #[error("{0}")]
     MethodNotAllowed(String),
     #[error("{0}")]
@@ -63,7 +67,7 @@ impl ApiError {
             | Self::BadAsset(_)
             | Self::BadTile(_) => StatusCode::BAD_REQUEST,
             Self::Unauthorized(_) => StatusCode::UNAUTHORIZED,
-            Self::Forbidden(_) => StatusCode::FORBIDDEN,
+            Self::Forbidden(_) | Self::NotLeaseHolder(_) => StatusCode::FORBIDDEN,
             Self::NotFound(_) => StatusCode::NOT_FOUND,
             Self::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             Self::StaleLease(_) | Self::Conflict(_) => StatusCode::CONFLICT,
@@ -84,6 +88,7 @@ impl ApiError {
             Self::BadTile(_) => "bad_tile",
             Self::Unauthorized(_) => "unauthorized",
             Self::Forbidden(_) => "forbidden",
+            Self::NotLeaseHolder(_) => "not_lease_holder",
             Self::NotFound(_) => "not_found",
             Self::MethodNotAllowed(_) => "method_not_allowed",
             Self::StaleLease(_) => "stale_lease",

@@ -183,6 +183,11 @@ struct Serve {
           default_value_t = dusk_coordinator::state::DEFAULT_MAX_LEASE_WAITS as u64,
           value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     max_lease_waits: u64,
+    /// Refuse heartbeats, uploads, failures and releases that carry no
+    /// lease secret (workers before secrets send none): the last step of
+    /// upgrading a farm's workers (deploy/README.md).
+    #[arg(long, env = "DUSK_REQUIRE_LEASE_SECRETS")]
+    require_lease_secrets: bool,
     /// How long dashboard events are kept for a page that reconnects to
     /// replay, seconds (at most 50,000 events are kept); a page away for
     /// longer reloads instead.
@@ -306,6 +311,7 @@ impl Serve {
                 secure_cookies,
                 max_event_streams: self.max_event_streams as usize,
                 max_lease_waits: self.max_lease_waits as usize,
+                require_lease_secrets: self.require_lease_secrets,
                 event_window: dusk_coordinator::store::EventWindow {
                     seconds: self.events_keep_seconds.max(1.0),
                     ..Default::default()

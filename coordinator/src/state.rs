@@ -61,6 +61,10 @@ pub struct Settings {
     pub event_window: EventWindow,
     /// Lease requests that may wait for work at once (`--max-lease-waits`).
     pub max_lease_waits: usize,
+    /// Refuse worker requests under a lease that carry no lease secret
+    /// (`--require-lease-secrets`: every worker is of the protocol with
+    /// secrets).
+    pub require_lease_secrets: bool,
 }
 
 impl Default for Settings {
@@ -76,6 +80,7 @@ impl Default for Settings {
             max_event_streams: 256,
             event_window: EventWindow::default(),
             max_lease_waits: DEFAULT_MAX_LEASE_WAITS,
+            require_lease_secrets: false,
         }
     }
 }

@@ -57,6 +57,42 @@ pub struct Lease {
     /// refuse the field).
     #[serde(default)]
     pub logs: bool,
+    /// Proves this worker holds the lease; sent back with every request
+    /// under it (coordinators older than secrets leave it out, and would
+    /// refuse the field).
+    #[serde(default)]
+    pub lease_secret: Option<String>,
+}
+
+impl Lease {
+    /// How the requests under this lease name it.
+    pub fn held(&self) -> Held {
+        Held {
+            task: self.task,
+            epoch: self.epoch,
+            secret: self.lease_secret.clone(),
+        }
+    }
+}
+
+/// A lease as the requests under it name it: its task, its epoch, and its
+/// secret where the coordinator gave one.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Held {
+    pub task: u64,
+    pub epoch: u64,
+    pub secret: Option<String>,
+}
+
+impl Held {
+    /// `{"epoch": …}`, with the secret if there is one.
+    fn body(&self) -> serde_json::Value {
+        let mut body = json!({ "epoch": self.epoch });
+        if let Some(secret) = &self.secret {
+            body["lease_secret"] = json!(secret);
+        }
+        body
+    }
 }
 
 /// What `POST /v1/lease` answers.
@@ -325,10 +361,10 @@ impl Client {
 
     /// `POST /v1/tasks/{task}/heartbeat`: the lease's new length, and
     /// whether the farm asks this worker to drain.
-    pub fn heartbeat(&self, task: u64, epoch: u64) -> Result<Beat, ClientError> {
-        let path = format!("/v1/tasks/{task}/heartbeat");
+    pub fn heartbeat(&self, held: &Held) -> Result<Beat, ClientError> {
+        let path = format!("/v1/tasks/{}/heartbeat", held.task);
         let call = format!("POST {path}");
-        let body = json!({ "epoch": epoch });
+        let body = held.body();
         let (status, body) = self.send(&call, |base| {
             self.http
                 .post(url(base, &path))
@@ -367,14 +403,17 @@ impl Client {
     /// can go to another replica.
     pub fn upload_tile(
         &self,
-        task: u64,
-        epoch: u64,
+        held: &Held,
         report: &TileReport,
         (format, bytes): (Format, &[u8]),
     ) -> Result<Accepted, ClientError> {
-        let path = format!("/v1/tasks/{task}/tile");
+        let path = format!("/v1/tasks/{}/tile", held.task);
         let call = format!("PUT {path}");
-        let query = tile_query(epoch, report);
+        let mut query = tile_query(held.epoch, report);
+        if let Some(secret) = &held.secret {
+            // Hex digits: nothing to escape.
+            query.push_str(&format!("&lease_secret={secret}"));
+        }
         let (status, body) = self.send(&call, |base| {
             self.http
                 .put(format!("{}?{query}", url(base, &path)))
@@ -388,13 +427,14 @@ impl Client {
     /// `POST /v1/tasks/{task}/fail`: the task cannot be rendered, and why.
     pub fn fail(
         &self,
-        task: u64,
-        epoch: u64,
+        held: &Held,
         worker: &str,
         (message, log): (&str, Option<&str>),
     ) -> Result<(), ClientError> {
-        let path = format!("/v1/tasks/{task}/fail");
-        let mut body = json!({ "epoch": epoch, "worker": worker, "message": message });
+        let path = format!("/v1/tasks/{}/fail", held.task);
+        let mut body = held.body();
+        body["worker"] = json!(worker);
+        body["message"] = json!(message);
         if let Some(log) = log {
             body["log"] = json!(log);
         }
@@ -402,9 +442,9 @@ impl Client {
     }
 
     /// `POST /v1/tasks/{task}/release`: gives the task back unrendered.
-    pub fn release(&self, task: u64, epoch: u64) -> Result<(), ClientError> {
-        let path = format!("/v1/tasks/{task}/release");
-        self.post_ok(&path, &json!({ "epoch": epoch }))
+    pub fn release(&self, held: &Held) -> Result<(), ClientError> {
+        let path = format!("/v1/tasks/{}/release", held.task);
+        self.post_ok(&path, &held.body())
     }
 
     fn post_ok(&self, path: &str, body: &serde_json::Value) -> Result<(), ClientError> {

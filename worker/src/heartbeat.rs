@@ -17,7 +17,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use crate::chain::full_message;
-use crate::client::Client;
+use crate::client::{Client, Held};
 
 /// Heartbeats never come faster than this, whatever the lease says.
 const MIN_INTERVAL: Duration = Duration::from_millis(50);
@@ -35,9 +35,9 @@ pub struct Heartbeat {
 }
 
 impl Heartbeat {
-    /// Starts heartbeating `task` at `epoch` for a lease of
-    /// `lease_seconds`.
-    pub fn start(client: Client, task: u64, epoch: u64, lease_seconds: f64) -> Self {
+    /// Starts heartbeating lease `held` for a lease of `lease_seconds`.
+    pub fn start(client: Client, held: Held, lease_seconds: f64) -> Self {
+        let task = held.task;
         let lost = Arc::new(AtomicBool::new(false));
         let drain = Arc::new(AtomicBool::new(false));
         let (stop, stopped) = mpsc::channel::<()>();
@@ -52,7 +52,7 @@ impl Heartbeat {
                         Err(RecvTimeoutError::Timeout) => {}
                         Ok(()) | Err(RecvTimeoutError::Disconnected) => return,
                     }
-                    match client.heartbeat(task, epoch) {
+                    match client.heartbeat(&held) {
                         Ok(beat) => {
                             wait = interval(beat.lease_seconds);
                             if beat.drain && !draining.swap(true, Ordering::SeqCst) {
@@ -133,7 +133,12 @@ mod tests {
         // A coordinator that is never asked: the first heartbeat is an hour away.
         let client = Client::new(["http://127.0.0.1:9"], "t").unwrap();
         let started = std::time::Instant::now();
-        let beat = Heartbeat::start(client, 1, 1, 3.0 * 3600.0);
+        let held = Held {
+            task: 1,
+            epoch: 1,
+            secret: None,
+        };
+        let beat = Heartbeat::start(client, held, 3.0 * 3600.0);
         assert!(!beat.lost());
         drop(beat);
         assert!(started.elapsed() < Duration::from_secs(5));

@@ -23,14 +23,10 @@ use crate::client::Client;
 pub const ABANDONED_EXIT: i32 = 130;
 
 /// The task the worker holds a lease on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Current {
-    pub task: u64,
-    pub epoch: u64,
-}
+pub use crate::client::Held as Current;
 
 /// What a signal asks for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Action {
     /// Finish the current task, then exit.
     Finish,
@@ -71,8 +67,9 @@ impl Shutdown {
                 std::process::exit(0);
             }
             Action::Abandon(current) => {
-                if let Some(Current { task, epoch }) = current {
-                    match client.release(task, epoch) {
+                if let Some(held) = current {
+                    let task = held.task;
+                    match client.release(&held) {
                         Ok(()) => tracing::info!(task, "released the task; stopping"),
                         Err(e) => tracing::warn!(
                             task,
@@ -100,7 +97,7 @@ impl Shutdown {
                 Action::Exit
             }
         } else {
-            Action::Abandon(state.current)
+            Action::Abandon(state.current.clone())
         }
     }
 
@@ -143,8 +140,9 @@ mod tests {
         let current = Current {
             task: 812,
             epoch: 2,
+            secret: None,
         };
-        s.set_current(Some(current));
+        s.set_current(Some(current.clone()));
         assert_eq!(s.signal(), Action::Finish);
         assert!(s.requested());
         assert_eq!(s.signal(), Action::Abandon(Some(current)));

@@ -39,7 +39,7 @@ use crate::frames::FrameCache;
 use crate::heartbeat::Heartbeat;
 use crate::log;
 use crate::render::{self, Job, Rendered, SceneCache, TaskError};
-use crate::shutdown::{Current, Shutdown};
+use crate::shutdown::Shutdown;
 
 /// Tries of a scene or asset download, a failure report or a release.
 const ATTEMPTS: u32 = 5;
@@ -188,16 +188,8 @@ impl Worker {
             time = lease.time,
             "leased"
         );
-        self.shutdown.set_current(Some(Current {
-            task: lease.task,
-            epoch: lease.epoch,
-        }));
-        let beat = Heartbeat::start(
-            self.client.clone(),
-            lease.task,
-            lease.epoch,
-            lease.lease_seconds,
-        );
+        self.shutdown.set_current(Some(lease.held()));
+        let beat = Heartbeat::start(self.client.clone(), lease.held(), lease.lease_seconds);
         let rendered = self.load(lease.job, &beat).and_then(|job| {
             if beat.lost() {
                 return Err(Problem::Lost);
@@ -386,7 +378,7 @@ impl Worker {
             || false,
             || {
                 self.client
-                    .upload_tile(lease.task, lease.epoch, &report, (format, &bytes))
+                    .upload_tile(&lease.held(), &report, (format, &bytes))
             },
         );
         match result {
@@ -437,12 +429,8 @@ impl Worker {
             ATTEMPTS,
             || false,
             || {
-                self.client.fail(
-                    lease.task,
-                    lease.epoch,
-                    &self.name,
-                    (message, log.as_deref()),
-                )
+                self.client
+                    .fail(&lease.held(), &self.name, (message, log.as_deref()))
             },
         );
         match reported {
@@ -480,11 +468,7 @@ impl Worker {
 
     /// Gives a task back unrendered.
     fn give_back(&self, lease: &Lease) {
-        match retry(
-            ATTEMPTS,
-            || false,
-            || self.client.release(lease.task, lease.epoch),
-        ) {
+        match retry(ATTEMPTS, || false, || self.client.release(&lease.held())) {
             Ok(()) => info!(task = lease.task, job = lease.job, "task released"),
             Err(e) if e.lease_lost() => {}
             Err(e) => warn!(

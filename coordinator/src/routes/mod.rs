@@ -4,6 +4,7 @@ pub mod assets;
 mod attempts;
 mod body;
 mod farm;
+mod holder;
 mod jobs;
 mod page;
 mod plan;

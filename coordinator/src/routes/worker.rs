@@ -13,7 +13,7 @@ use serde::Deserialize;
 use serde_json::json;
 use tokio::time::Instant;
 
-use super::body;
+use super::{body, holder};
 use crate::accept::{TileOutcome, accept_tile};
 use crate::auth::{AnyAuth, WorkerAuth};
 use crate::error::{ApiError, BUSY_RETRY_SECONDS};
@@ -214,6 +214,9 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
             "time": l.time,
             "rect": l.rect,
             "epoch": l.epoch,
+            // Proves this worker holds the lease: sent back with its
+            // heartbeats, upload, failure or release.
+            "lease_secret": l.secret,
             "lease_seconds": seconds,
             "format": format,
             // This coordinator keeps render logs: send them with the tile
@@ -228,6 +231,20 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
 #[serde(deny_unknown_fields)]
 struct EpochRequest {
     epoch: i64,
+    /// The lease's secret (optional: workers before secrets send none).
+    #[serde(default)]
+    lease_secret: Option<String>,
+}
+
+impl EpochRequest {
+    fn claim(&self, task: i64) -> holder::Claim<'_> {
+        holder::Claim {
+            task,
+            epoch: self.epoch,
+            secret: self.lease_secret.as_deref(),
+            worker: None,
+        }
+    }
 }
 
 pub async fn heartbeat(
@@ -239,6 +256,7 @@ pub async fn heartbeat(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
+    holder::check(&state, request.claim(task)).await?;
     let seconds = state.settings.lease_seconds;
     let drain = match state
         .store
@@ -265,6 +283,7 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
+    holder::check(&state, request.claim(task)).await?;
     let at = tile_at(&state, task, request.epoch).await?;
     state.store.release(task, request.epoch, now()).await?;
     tracing::info!(task, "task given back");
@@ -285,6 +304,9 @@ struct FailRequest {
     /// before logs send none; only sent when the lease said `logs`).
     #[serde(default)]
     log: Option<String>,
+    /// The lease's secret (optional, as for heartbeats).
+    #[serde(default)]
+    lease_secret: Option<String>,
 }
 
 pub async fn fail(
@@ -301,6 +323,13 @@ pub async fn fail(
     }
     let message: String = request.message.chars().take(4000).collect();
     let log = request.log.as_deref().map(capped_log);
+    let claim = holder::Claim {
+        task,
+        epoch: request.epoch,
+        secret: request.lease_secret.as_deref(),
+        worker: Some(&request.worker),
+    };
+    holder::check(&state, claim).await?;
     let at = tile_at(&state, task, request.epoch).await?;
     state
         .store
@@ -338,6 +367,9 @@ struct TileQuery {
     /// The worker's render log of the attempt (optional, as for `fail`).
     #[serde(default)]
     log: Option<String>,
+    /// The lease's secret (optional, as for heartbeats).
+    #[serde(default)]
+    lease_secret: Option<String>,
 }
 
 impl TileQuery {
@@ -391,6 +423,13 @@ pub async fn upload_tile(
     let query: TileQuery = serde_urlencoded::from_str(query.as_deref().unwrap_or(""))
         .map_err(|e| ApiError::BadRequest(format!("query: {e}")))?;
     let report = query.report()?;
+    let claim = holder::Claim {
+        task,
+        epoch: query.epoch,
+        secret: query.lease_secret.as_deref(),
+        worker: None,
+    };
+    holder::check(&state, claim).await?;
     let tile = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
     let finish = match accept_tile(&state, task, query.epoch, &report, tile).await? {
         TileOutcome::Accepted { finish } => finish,

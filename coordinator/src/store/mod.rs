@@ -56,9 +56,9 @@ pub use delivery::{AttemptResult, Delivery, JobEnd, Next};
 pub use events::{Event, EventPage, EventWindow, NewEvent};
 pub use model::{
     Acceptance, Accepted, AcceptedBy, Acceptor, AttemptRecord, AttemptRow, CurrentTask, DoneTile,
-    FrameRecord, JobRecord, Lease, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome, Page,
-    PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState, TileCost,
-    TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId,
+    FrameRecord, JobRecord, Lease, LeaseHolder, Leased, MAX_LOG_BYTES, MAX_TAGS, NewJob, Outcome,
+    Page, PendingFrame, SeenWorker, Standing, TaskCounts, TaskHistory, TaskPlace, TaskState,
+    TileCost, TileReport, TileSplit, UploadTarget, WORKER_STATS_SECONDS, WorkerBuilds, WorkerId,
     WorkerRecord, WorkerState, bad_tag, bad_worker_name, capped_log,
 };
 pub use postgres::{DEFAULT_POOL, PostgresStore};
@@ -214,6 +214,9 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         now: f64,
         seconds: f64,
     ) -> Result<bool, StoreError>;
+    /// The task's last lease: its epoch, the worker it went to, and its
+    /// secret, whatever the task's state since (`None`: no such task).
+    async fn lease_holder(&self, task: i64) -> Result<Option<LeaseHolder>, StoreError>;
     /// Gives a live lease back at `now` without counting a failure.
     async fn release(&self, task: i64, epoch: i64, now: f64) -> Result<(), StoreError>;
     /// Records a failed attempt; the task is queued again, or after

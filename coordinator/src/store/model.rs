@@ -203,7 +203,7 @@ pub struct WorkerId<'a> {
 }
 
 /// What a lease request gets.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Leased {
     /// A task.
     Task(Lease),
@@ -373,7 +373,7 @@ impl TileSplit {
 }
 
 /// A task leased to a worker.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Lease {
     pub task: i64,
     pub job: i64,
@@ -382,6 +382,25 @@ pub struct Lease {
     /// The tile: x, y, width, height.
     pub rect: [u32; 4],
     pub epoch: i64,
+    /// Proves the holder: its heartbeats, upload, failure and release
+    /// carry it (random, 32 hex digits).
+    pub secret: String,
+}
+
+/// A new lease secret: 128 random bits as 32 hex digits.
+pub fn lease_secret() -> String {
+    let mut bytes = [0u8; 16];
+    getrandom::fill(&mut bytes).expect("the system's random numbers");
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Who holds a task's live lease, as the store has it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LeaseHolder {
+    pub epoch: i64,
+    pub worker: String,
+    /// `None` for a lease made before secrets (schema 8).
+    pub secret: Option<String>,
 }
 
 /// What a worker reports with a tile.

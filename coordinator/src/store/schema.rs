@@ -76,6 +76,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0008_dashboard_times.sql"),
         postgres: include_str!("postgres/migrations/0008_dashboard_times.sql"),
     },
+    Migration {
+        version: 9,
+        compatible_from: 8,
+        sqlite: include_str!("sqlite/migrations/0009_lease_secrets.sql"),
+        postgres: include_str!("postgres/migrations/0009_lease_secrets.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -4,7 +4,7 @@
 
 use super::attempts::close_attempt;
 use super::{PostgresStore, announce, transaction, u32_of};
-use crate::store::{Lease, Leased, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
+use crate::store::{Lease, LeaseHolder, Leased, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 
 /// The condition that makes a task's lease `$2` live (the task is `t`,
 /// its job `j`). A paused job's leases stay live: they finish.
@@ -33,7 +33,7 @@ const PICK_IN_JOB: &str = "WITH pick AS (
             LIMIT 1) first),
     leased AS (
         UPDATE tasks t SET state = 'leased', epoch = t.epoch + 1, worker = $2, lease_expires = $3,
-            leased_at = $4, leased_epoch = t.epoch + 1
+            leased_at = $4, leased_epoch = t.epoch + 1, lease_secret = $5
         FROM pick WHERE t.id = pick.id
         RETURNING t.id, t.job_id, t.frame,
             (SELECT f.time FROM frames f WHERE f.job_id = t.job_id AND f.frame = t.frame) AS time,
@@ -42,6 +42,28 @@ const PICK_IN_JOB: &str = "WITH pick AS (
         INSERT INTO attempts (task_id, epoch, job_id, frame, worker, started)
         SELECT id, epoch, job_id, frame, $2, $4 FROM leased ON CONFLICT DO NOTHING)
     SELECT id, frame, time, x, y, w, h, epoch FROM leased";
+
+impl PostgresStore {
+    /// The task's last lease: epoch, worker (the last one named), secret.
+    pub(super) async fn lease_holder(&self, task: i64) -> Result<Option<LeaseHolder>, StoreError> {
+        let client = self.pool.get().await?;
+        let statement = client
+            .prepare_cached(
+                "SELECT t.epoch, COALESCE(t.worker, a.worker, ''), t.lease_secret FROM tasks t
+                 LEFT JOIN attempts a ON a.task_id = t.id AND a.epoch = t.epoch
+                 WHERE t.id = $1",
+            )
+            .await?;
+        Ok(client
+            .query_opt(&statement, &[&task])
+            .await?
+            .map(|row| LeaseHolder {
+                epoch: row.get(0),
+                worker: row.get(1),
+                secret: row.get(2),
+            }))
+    }
+}
 
 /// A job a worker may lease from.
 struct Candidate {
@@ -117,12 +139,13 @@ impl PostgresStore {
         seconds: f64,
     ) -> Result<Attempt, StoreError> {
         let pick = tx.prepare_cached(PICK_IN_JOB).await?;
+        let secret = super::super::model::lease_secret();
         let mut leased = None;
         for candidate in candidates {
             let found = tx
                 .query_opt(
                     &pick,
-                    &[&candidate.id, &worker.name, &(now + seconds), &now],
+                    &[&candidate.id, &worker.name, &(now + seconds), &now, &secret],
                 )
                 .await?;
             if let Some(row) = found {
@@ -140,6 +163,7 @@ impl PostgresStore {
             time: row.get(2),
             rect: [3, 4, 5, 6].map(|i| u32_of(row.get(i))),
             epoch: row.get(7),
+            secret,
         };
         if job.state == "queued" || job.build.is_none() {
             // The job's first lease: it runs on this worker's build,

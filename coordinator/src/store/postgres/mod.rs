@@ -406,6 +406,13 @@ impl Store for PostgresStore {
         self.attempts(job, frame).await
     }
 
+    async fn lease_holder(
+        &self,
+        task: i64,
+    ) -> Result<Option<crate::store::LeaseHolder>, StoreError> {
+        self.lease_holder(task).await
+    }
+
     async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
         self.upload_target(task, epoch).await
     }

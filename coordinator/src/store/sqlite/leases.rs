@@ -4,7 +4,9 @@
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
 use super::{SqliteQueue, attempts};
-use crate::store::{Lease, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId};
+use crate::store::{
+    Lease, LeaseHolder, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId,
+};
 
 /// The job `?1` leases from next: runnable, of its build or none yet, with
 /// every tag it requires among `?4`'s, failed by `?1` fewer than `?2`
@@ -86,10 +88,30 @@ fn pick(tx: &rusqlite::Transaction<'_>, worker: WorkerId<'_>) -> Result<Option<L
         time,
         rect,
         epoch: epoch + 1,
+        secret: crate::store::model::lease_secret(),
     }))
 }
 
 impl SqliteQueue {
+    /// The task's last lease: epoch, worker (the last one named), secret.
+    pub fn lease_holder(&self, task: i64) -> Result<Option<LeaseHolder>, StoreError> {
+        Ok(self
+            .db
+            .prepare_cached(
+                "SELECT t.epoch, COALESCE(t.worker, a.worker, ''), t.lease_secret FROM tasks t
+                 LEFT JOIN attempts a ON a.task_id = t.id AND a.epoch = t.epoch
+                 WHERE t.id = ?1",
+            )?
+            .query_row(params![task], |r| {
+                Ok(LeaseHolder {
+                    epoch: r.get(0)?,
+                    worker: r.get(1)?,
+                    secret: r.get(2)?,
+                })
+            })
+            .optional()?)
+    }
+
     /// Leases the next task for `worker` for `seconds`: the highest-priority
     /// job first (oldest among equals), then the task's preview rank; tasks
     /// this worker has failed go last, jobs it has failed too often and
@@ -122,12 +144,19 @@ impl SqliteQueue {
             }
         }
         let next = pick(&tx, worker)?;
-        if let Some(lease) = next {
+        if let Some(lease) = &next {
             tx.execute(
                 "UPDATE tasks SET state = 'leased', epoch = ?2, worker = ?3, lease_expires = ?4,
-                    leased_at = ?5, leased_epoch = ?2
+                    leased_at = ?5, leased_epoch = ?2, lease_secret = ?6
                  WHERE id = ?1",
-                params![lease.task, lease.epoch, worker.name, now + seconds, now],
+                params![
+                    lease.task,
+                    lease.epoch,
+                    worker.name,
+                    now + seconds,
+                    now,
+                    lease.secret
+                ],
             )?;
             attempts::open(
                 &tx,

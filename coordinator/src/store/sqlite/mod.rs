@@ -422,6 +422,13 @@ impl Store for SqliteStore {
         self.run(move |q| q.attempts(job, frame)).await
     }
 
+    async fn lease_holder(
+        &self,
+        task: i64,
+    ) -> Result<Option<crate::store::LeaseHolder>, StoreError> {
+        self.run(move |q| q.lease_holder(task)).await
+    }
+
     async fn upload_target(&self, task: i64, epoch: i64) -> Result<UploadTarget, StoreError> {
         self.run(move |q| q.upload_target(task, epoch)).await
     }

@@ -211,10 +211,10 @@ async fn the_farm_overview_counts_jobs_tasks_workers_tiles_and_recent_frames(db:
     };
     q.worker_seen(current("r"), t).await.unwrap();
     let recent = lease(q, "r", t - 130.0, 300.0).await.unwrap();
-    accept(recent, t - 125.0).await;
+    accept(recent.clone(), t - 125.0).await;
     std::thread::sleep(Duration::from_millis(5));
     let old = lease(q, "r", t - 4000.0, 300.0).await.unwrap();
-    accept(old, t - 4000.0).await;
+    accept(old.clone(), t - 4000.0).await;
     // r holds a live lease; i is idle; g is asked to drain; d drained and
     // left; o has not been heard from for longer than a lease.
     lease(q, "r", t, 30.0).await.unwrap();
