@@ -91,6 +91,8 @@ macro_rules! on_both_stores {
 }
 
 on_both_stores!(
+    frames_are_paged_in_order_after_a_frame,
+    a_lease_names_its_holder_and_secret,
     frames_are_handed_out_preview_first_then_by_priority,
     stale_epochs_are_refused_and_nothing_is_accepted_twice,
     heartbeats_keep_a_lease_alive,
@@ -519,6 +521,42 @@ async fn tile_reports_add_up_exactly_in_their_frame(db: Db) {
     assert_eq!(f.time, 16.0);
     assert_eq!(q.done_tiles(j, 0).await.unwrap().len(), 4);
     assert_eq!(q.frames(j, None, usize::MAX).await.unwrap(), vec![f]);
+}
+
+async fn frames_are_paged_in_order_after_a_frame(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    let j = create(q, &job(7, TileSplit::Frame)).await;
+    let numbers = |fs: Vec<FrameRecord>| fs.iter().map(|f| f.frame).collect::<Vec<_>>();
+    assert_eq!(numbers(q.frames(j, None, 3).await.unwrap()), [0, 1, 2]);
+    assert_eq!(numbers(q.frames(j, Some(2), 3).await.unwrap()), [3, 4, 5]);
+    assert_eq!(numbers(q.frames(j, Some(5), 3).await.unwrap()), [6]);
+    assert!(q.frames(j, Some(6), 3).await.unwrap().is_empty());
+    assert_eq!(q.frames(j, None, usize::MAX).await.unwrap().len(), 7);
+}
+
+async fn a_lease_names_its_holder_and_secret(db: Db) {
+    let q = db.open().await;
+    let q = &*q;
+    create(q, &job(1, TileSplit::Frame)).await;
+    let first = lease(q, "w1", 0.0, 10.0).await.unwrap();
+    assert_eq!(first.secret.len(), 32);
+    let holder = q.lease_holder(first.task).await.unwrap().unwrap();
+    assert_eq!(
+        (
+            holder.epoch,
+            holder.worker.as_str(),
+            holder.secret.as_deref()
+        ),
+        (first.epoch, "w1", Some(first.secret.as_str()))
+    );
+    // Released and leased again: a new epoch, worker and secret.
+    q.release(first.task, first.epoch, 1.0).await.unwrap();
+    let second = lease(q, "w2", 2.0, 10.0).await.unwrap();
+    assert_ne!(second.secret, first.secret);
+    let holder = q.lease_holder(second.task).await.unwrap().unwrap();
+    assert_eq!((holder.epoch, holder.worker.as_str()), (second.epoch, "w2"));
+    assert!(q.lease_holder(second.task + 1000).await.unwrap().is_none());
 }
 
 async fn a_released_task_goes_back_without_a_failure(db: Db) {
