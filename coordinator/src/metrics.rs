@@ -299,21 +299,23 @@ pub fn render_connections(counters: &crate::server::connections::Counters) -> St
 /// The lease requests waiting for work at this replica, and their cap.
 pub fn render_lease_waits(waiting: usize, max: usize) -> String {
     let mut out = String::new();
-    for (name, help, value) in [
+    for (name, kind, help, value) in [
         (
             "dusk_lease_waits",
+            "gauge",
             "Lease requests waiting for work (long polls) at this replica.",
             waiting,
         ),
         (
             "dusk_lease_waits_max",
+            "gauge",
             "The most lease requests this replica lets wait (--max-lease-waits).",
             max,
         ),
     ] {
         let _ = writeln!(
             out,
-            "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {value}"
+            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
         );
     }
     out
