@@ -112,3 +112,14 @@ def test_headers_that_never_finish_are_cut_off(tmp_path: Path) -> None:
         assert requests.get(f"{c.url}/v1/health", timeout=5).status_code == 200
     finally:
         c.kill(signal.SIGTERM)
+
+
+def test_a_head_too_large_is_answered_431_as_json(coordinator: Coordinator) -> None:
+    r = requests.get(
+        f"{coordinator.url}/v1/health",
+        headers={"X-Padding": "x" * (100 << 10)},
+        timeout=10,
+    )
+    assert r.status_code == 431, r.text
+    assert r.json()["error"]["code"] == "headers_too_large"
+    assert requests.get(f"{coordinator.url}/v1/health", timeout=5).status_code == 200

@@ -463,9 +463,13 @@ async fn connection<IO>(
         let busy = Busy::new(busy_of.clone(), id);
         let mut app = app.clone();
         async move {
-            let response = match app.call(request).await {
-                Ok(response) => response,
-                Err(never) => match never {},
+            let response = if header_bytes(&request) > MAX_HEADER_BYTES {
+                headers_too_large()
+            } else {
+                match app.call(request).await {
+                    Ok(response) => response,
+                    Err(never) => match never {},
+                }
             };
             Ok::<_, Infallible>(response.map(|inner| BusyBody { inner, _busy: busy }))
         }
@@ -473,6 +477,7 @@ async fn connection<IO>(
     let conn = hyper::server::conn::http1::Builder::new()
         .timer(TokioTimer::new())
         .header_read_timeout(connections.limits.header_timeout)
+        .max_buf_size(HYPER_BUFFER)
         .serve_connection(TokioIo::new(io), service);
     tokio::pin!(conn);
     let result = tokio::select! {
@@ -491,6 +496,38 @@ async fn connection<IO>(
     if let Err(e) = result {
         tracing::debug!(connection = id, "connection ended: {e}");
     }
+}
+
+/// The most bytes a request's head may hold (its URI and headers): past it
+/// the answer is `431` with the API's JSON error body.
+pub const MAX_HEADER_BYTES: usize = 64 << 10;
+/// hyper's read buffer: a head longer than this is answered by hyper
+/// itself, `431` without a body, before the service sees it.
+const HYPER_BUFFER: usize = 256 << 10;
+
+/// The size of a request's head, near enough: URI, names and values.
+fn header_bytes<B>(request: &hyper::Request<B>) -> usize {
+    let uri = request.uri().to_string().len();
+    request
+        .headers()
+        .iter()
+        .map(|(name, value)| name.as_str().len() + value.len() + 4)
+        .sum::<usize>()
+        + uri
+}
+
+/// `431 headers_too_large`, as every API error is shaped.
+fn headers_too_large() -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let body = serde_json::json!({ "error": {
+        "code": "headers_too_large",
+        "message": format!("the request's URI and headers are over {MAX_HEADER_BYTES} bytes"),
+    }});
+    (
+        axum::http::StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
+        axum::Json(body),
+    )
+        .into_response()
 }
 
 /// As axum does: a connection that went away before it was accepted is
