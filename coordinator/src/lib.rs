@@ -29,6 +29,7 @@ pub mod order;
 pub mod pixels;
 pub mod plan;
 pub mod private;
+pub mod retention;
 pub mod routes;
 pub mod server;
 pub mod session;

@@ -188,6 +188,11 @@ struct Serve {
     /// upgrading a farm's workers (deploy/README.md).
     #[arg(long, env = "DUSK_REQUIRE_LEASE_SECRETS")]
     require_lease_secrets: bool,
+    /// Remove jobs that ended (done, failed or cancelled) more than this
+    /// many days ago, with their frames [default: keep them until
+    /// deleted].
+    #[arg(long, env = "DUSK_RETAIN_DAYS", value_name = "DAYS")]
+    retain_days: Option<f64>,
     /// How long dashboard events are kept for a page that reconnects to
     /// replay, seconds (at most 50,000 events are kept); a page away for
     /// longer reloads instead.
@@ -272,6 +277,12 @@ impl Serve {
         if !(self.header_timeout.is_finite() && (0.1..=3600.0).contains(&self.header_timeout)) {
             return Err("--header-timeout must be between 0.1 and 3600 seconds".into());
         }
+        if self
+            .retain_days
+            .is_some_and(|d| !(d.is_finite() && d >= 0.0))
+        {
+            return Err("--retain-days must be a number of days, 0 or more".into());
+        }
         if !(self.lease_seconds.is_finite() && self.lease_seconds > 0.0) {
             return Err("--lease-seconds must be a positive number".into());
         }
@@ -312,6 +323,7 @@ impl Serve {
                 max_event_streams: self.max_event_streams as usize,
                 max_lease_waits: self.max_lease_waits as usize,
                 require_lease_secrets: self.require_lease_secrets,
+                retain_days: self.retain_days,
                 event_window: dusk_coordinator::store::EventWindow {
                     seconds: self.events_keep_seconds.max(1.0),
                     ..Default::default()

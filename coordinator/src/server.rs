@@ -278,6 +278,15 @@ async fn sweep(state: AppState) {
         {
             tracing::warn!("pruning dashboard events and sessions: {e}");
         }
+        if round % PRUNE_EVERY == 0
+            && let Some(days) = state.settings.retain_days
+        {
+            match crate::retention::sweep(&state, days, now()).await {
+                Ok(0) => {}
+                Ok(n) => tracing::info!(jobs = n, "retention removed finished jobs"),
+                Err(e) => tracing::warn!("retention: {e} (the next sweep retries)"),
+            }
+        }
         if round % FINISH_EVERY == 0 {
             match finish_pending(&state, false).await {
                 Ok(0) => {}

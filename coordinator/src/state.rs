@@ -65,6 +65,9 @@ pub struct Settings {
     /// (`--require-lease-secrets`: every worker is of the protocol with
     /// secrets).
     pub require_lease_secrets: bool,
+    /// Remove jobs that ended this many days ago (`--retain-days`; `None`
+    /// keeps them until deleted).
+    pub retain_days: Option<f64>,
 }
 
 impl Default for Settings {
@@ -81,6 +84,7 @@ impl Default for Settings {
             event_window: EventWindow::default(),
             max_lease_waits: DEFAULT_MAX_LEASE_WAITS,
             require_lease_secrets: false,
+            retain_days: None,
         }
     }
 }

@@ -22,8 +22,10 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import math
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -495,7 +497,16 @@ def _args_rename(parser: argparse.ArgumentParser) -> None:
 
 
 def _args_delete(parser: argparse.ArgumentParser) -> None:
-    _args_job(parser)
+    parser.add_argument(
+        "job", type=_job_id, metavar="JOB", nargs="?", help="job id (or --older-than)"
+    )
+    parser.add_argument(
+        "--older-than",
+        type=float,
+        metavar="DAYS",
+        help="instead of one job, every job that ended (done, failed or "
+        "cancelled) more than DAYS days ago",
+    )
     parser.add_argument(
         "-f",
         "--force",
@@ -507,6 +518,29 @@ def _args_delete(parser: argparse.ArgumentParser) -> None:
 
 def _quiet(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def _delete_older_than(ctx: Context, days: float) -> int:
+    """Deletes every job that ended over ``days`` days ago, as the
+    coordinator's ``--retain-days`` does."""
+    if not (math.isfinite(days) and days >= 0):
+        raise DuskError(
+            None, "bad_request", "--older-than: a number of days, 0 or more"
+        )
+    before = time.time() - days * 86400
+    old = [
+        job
+        for job in ctx.client().iter_jobs()
+        if job.last_status is not None
+        and job.last_status.finished
+        and job.last_status.ended is not None
+        and job.last_status.ended < before
+    ]
+    for job in old:
+        job.delete()
+        print(f"job {job.id} deleted")
+    print(f"{plural(len(old), 'job')} deleted (ended over {days:g} days ago)")
+    return 0
 
 
 # --------------------------------------------------------------- commands
@@ -725,6 +759,12 @@ def cmd_rename(args: argparse.Namespace, ctx: Context) -> int:
 
 
 def cmd_delete(args: argparse.Namespace, ctx: Context) -> int:
+    if (args.job is None) == (args.older_than is None):
+        raise DuskError(
+            None, "bad_request", "delete takes a JOB or --older-than DAYS (one of them)"
+        )
+    if args.older_than is not None:
+        return _delete_older_than(ctx, args.older_than)
     job = Job(ctx.client(), args.job)
     if not args.force:
         status = job.status()

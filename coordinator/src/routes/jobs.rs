@@ -372,12 +372,8 @@ pub async fn delete(
     Path(raw): Path<String>,
 ) -> Result<StatusCode, ApiError> {
     let id = body::id("job", &raw)?;
-    state.store.delete(id).await?;
-    state.assembler.forget(id);
-    state.plans.forget(id);
-    state.objects.delete_prefix(&keys::job(id)).await?;
+    crate::retention::delete_job(&state, id).await?;
     tracing::info!(job = id, "job deleted");
-    state.events.publish(events::job(id, "deleted", None));
     Ok(StatusCode::NO_CONTENT)
 }
 

@@ -188,6 +188,9 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     async fn retry(&self, job: i64) -> Result<(), StoreError>;
     /// Deletes a job with its frames, tasks and records.
     async fn delete(&self, job: i64) -> Result<(), StoreError>;
+    /// Up to `limit` jobs that ended (done, failed or cancelled) before
+    /// `before`, the longest ended first: what retention removes.
+    async fn jobs_ended_before(&self, before: f64, limit: usize) -> Result<Vec<i64>, StoreError>;
 
     /// Returns expired leases to the queue; how many. Idempotent, and safe
     /// when every replica runs it at once.

@@ -363,6 +363,23 @@ impl PostgresStore {
         })
     }
 
+    pub(super) async fn jobs_ended_before(
+        &self,
+        before: f64,
+        limit: usize,
+    ) -> Result<Vec<i64>, StoreError> {
+        let client = self.pool.get().await?;
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = client
+            .query(
+                "SELECT id FROM jobs WHERE state IN ('done', 'failed', 'cancelled')
+                   AND ended IS NOT NULL AND ended < $1 ORDER BY ended LIMIT $2",
+                &[&before, &limit],
+            )
+            .await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
     pub(super) async fn delete(&self, job: i64) -> Result<(), StoreError> {
         transaction!(self, |tx| {
             tx.execute("DELETE FROM failures WHERE job_id = $1", &[&job])

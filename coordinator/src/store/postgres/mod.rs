@@ -364,6 +364,10 @@ impl Store for PostgresStore {
         self.delete(job).await
     }
 
+    async fn jobs_ended_before(&self, before: f64, limit: usize) -> Result<Vec<i64>, StoreError> {
+        self.jobs_ended_before(before, limit).await
+    }
+
     async fn expire(&self, now: f64) -> Result<usize, StoreError> {
         self.expire(now).await
     }

@@ -366,6 +366,17 @@ impl SqliteQueue {
     }
 
     /// Deletes a job with its frames and tasks.
+    /// Jobs that ended before `before`, the longest ended first.
+    pub fn jobs_ended_before(&self, before: f64, limit: usize) -> Result<Vec<i64>, StoreError> {
+        let mut q = self.db.prepare_cached(
+            "SELECT id FROM jobs WHERE state IN ('done', 'failed', 'cancelled')
+               AND ended IS NOT NULL AND ended < ?1 ORDER BY ended LIMIT ?2",
+        )?;
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
+        let rows = q.query_map(params![before, limit], |r| r.get(0))?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
     pub fn delete(&mut self, job: i64) -> Result<(), StoreError> {
         let tx = self
             .db

@@ -371,6 +371,10 @@ impl Store for SqliteStore {
         self.run(move |q| q.delete(job)).await
     }
 
+    async fn jobs_ended_before(&self, before: f64, limit: usize) -> Result<Vec<i64>, StoreError> {
+        self.run(move |q| q.jobs_ended_before(before, limit)).await
+    }
+
     async fn expire(&self, now: f64) -> Result<usize, StoreError> {
         self.freeing(move |q| q.expire(now), |n| *n).await
     }
