@@ -20,6 +20,7 @@ pub mod auth;
 pub mod error;
 pub mod events;
 pub mod formats;
+pub mod fuzzing;
 pub mod metrics;
 pub mod migrate;
 pub mod notify;

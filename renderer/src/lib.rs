@@ -20,6 +20,7 @@ pub mod anim;
 pub mod camera;
 pub mod estimate;
 pub mod film;
+pub mod fuzzing;
 pub mod geometry;
 pub mod memory;
 pub mod mesh;

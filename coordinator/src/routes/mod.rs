@@ -2,7 +2,7 @@
 
 mod assets;
 mod attempts;
-mod body;
+pub(crate) mod body;
 mod farm;
 mod jobs;
 mod page;
