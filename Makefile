@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive clean
+.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive fuzz fuzz-build clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -209,6 +209,44 @@ bench-farm: build venv tools postgres
 # PostgreSQL and S3 are started for it (deploy/local/services.py).
 bench-store: venv tools postgres
 	$(VENV_PY) coordinator/benches/load_matrix.py --rounds 3
+
+# Fuzzing (fuzz/README.md): `make fuzz` builds the cargo-fuzz targets in
+# fuzz/fuzz_targets/ on the installed nightly toolchain (cargo-fuzz itself
+# is built from crates.io into .tools/, like s3s-fs), then runs each for
+# FUZZ_SECONDS from its committed seeds and regression inputs; new inputs
+# go to fuzz/corpus/<target>/, crashes to fuzz/artifacts/<target>/ (both
+# git-ignored). Not in make test, which replays the committed inputs on
+# stable (coordinator/tests/fuzz_corpora.rs). RELIABILITY.md, "Fuzzing",
+# has what the runs found.
+CARGO_FUZZ_VERSION := 0.13.2
+CARGO_FUZZ := PATH="$(TOOLS)/bin:$$PATH" $(CARGO) +nightly fuzz
+FUZZ_SECONDS ?= 30
+FUZZ_TARGETS := scene obj frame_list tile submission query_and_path
+# The longest input each target is given: a trimmed scene or OBJ file, a
+# frame list of hundreds of parts (a requeue body may be 64 KiB), a tile
+# of up to a few KiB, a job body, a request line.
+FUZZ_MAX_LEN_scene := 16384
+FUZZ_MAX_LEN_obj := 16384
+FUZZ_MAX_LEN_frame_list := 4096
+FUZZ_MAX_LEN_tile := 8192
+FUZZ_MAX_LEN_submission := 16384
+FUZZ_MAX_LEN_query_and_path := 512
+FUZZ_FLAGS = -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10 -print_final_stats=1
+FUZZ_RUNS := $(addprefix fuzz-,$(FUZZ_TARGETS))
+.PHONY: $(FUZZ_RUNS)
+
+fuzz: $(FUZZ_RUNS)
+
+fuzz-build: $(TOOLS)/bin/cargo-fuzz
+	$(CARGO_FUZZ) build
+
+$(FUZZ_RUNS): fuzz-%: fuzz-build
+	@mkdir -p fuzz/corpus/$*
+	$(CARGO_FUZZ) run $* fuzz/corpus/$* fuzz/seeds/$* $(wildcard fuzz/regressions/$*) -- \
+		-max_len=$(FUZZ_MAX_LEN_$*) $(FUZZ_FLAGS)
+
+$(TOOLS)/bin/cargo-fuzz:
+	$(CARGO) install cargo-fuzz --version $(CARGO_FUZZ_VERSION) --locked --root $(TOOLS)
 
 # Every seed figure rendered by dusk, lit as the seed lit them (the sun at
 # 17:00 with fog: scenes/gallery_*.json), for docs/gallery.md.
