@@ -1,7 +1,23 @@
 //! Frame lists in the grammar render farms use: `0-509` (a range),
 //! `0-509x10` (every 10th), `3,5-10` (a union), in any combination.
+//!
+//! A list comes from strangers (a job's `frames`, a requeue), so the work
+//! it costs is bounded by its animation, not by its length: its parts may
+//! name at most [`named_limit`] frames between them, counting a frame once
+//! for each part that names it. Without that, each of a list's parts could
+//! name every frame again (`0-999999,0-999999,...`): 100 such parts (900
+//! bytes) took 5.8 s, so a 64 KiB requeue body of 7,000 was some seven
+//! minutes of the coordinator's CPU.
 
-use std::collections::BTreeSet;
+/// The fewest frames a list's parts may name between them, whatever the
+/// animation's length (overlapping parts of a short animation are fine).
+pub const MIN_NAMED_LIMIT: u32 = 100_000;
+
+/// The most frames a list's parts may name between them, repeats counted,
+/// for an animation of `count` frames.
+pub fn named_limit(count: u32) -> u32 {
+    count.max(MIN_NAMED_LIMIT)
+}
 
 /// A frame list that cannot be used.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -10,6 +26,11 @@ pub enum FrameListError {
     Syntax(String, String),
     #[error("frame list {list:?}: frame {frame} is past the animation's last frame {last}")]
     OutOfRange { list: String, frame: u32, last: u32 },
+    #[error(
+        "frame list {list:?}: its parts name more than {limit} frames between them \
+         (counting a frame once for each part that names it)"
+    )]
+    TooLong { list: String, limit: u32 },
 }
 
 /// A sorted set of frame numbers.
@@ -25,7 +46,9 @@ impl FrameList {
                 .parse::<u32>()
                 .map_err(|_| bad(&format!("{s:?} is not a frame number")))
         };
-        let mut frames = BTreeSet::new();
+        let limit = named_limit(count);
+        let mut named = 0u32;
+        let mut frames = Vec::new();
         if list.trim().is_empty() {
             return Err(bad("is empty"));
         }
@@ -55,9 +78,20 @@ impl FrameList {
                     last: last_frame,
                 });
             }
+            // `last` < `count`, so at most u32::MAX frames: no overflow.
+            let part = (last - first) / step + 1;
+            named = named.saturating_add(part);
+            if named > limit {
+                return Err(FrameListError::TooLong {
+                    list: list.to_string(),
+                    limit,
+                });
+            }
             frames.extend((first..=last).step_by(step as usize));
         }
-        Ok(Self(frames.into_iter().collect()))
+        frames.sort_unstable();
+        frames.dedup();
+        Ok(Self(frames))
     }
 }
 
@@ -94,5 +128,33 @@ mod tests {
             let e = FrameList::parse(list, 510).unwrap_err().to_string();
             assert!(e.contains(words), "{list:?}: {e}");
         }
+    }
+
+    #[test]
+    fn the_parts_may_name_no_more_frames_than_the_limit() {
+        // Overlapping parts are fine up to the limit...
+        let twice = FrameList::parse("0-509,0-509x2", 510).unwrap().0;
+        assert_eq!(twice.len(), 510);
+        let at_limit = ["0-9999"; 10].join(",");
+        assert_eq!(FrameList::parse(&at_limit, 10_000).unwrap().0.len(), 10_000);
+        let past = format!("{at_limit},0");
+        assert!(FrameList::parse(&past, 10_000).is_err());
+        // ...and past it refused before the next part is expanded, however
+        // long the list (400 parts took 12 s in the fuzzer before).
+        let many = vec!["0-999999"; 400].join(",");
+        let e = FrameList::parse(&many, 1_000_000).unwrap_err();
+        assert_eq!(
+            e,
+            FrameListError::TooLong {
+                list: many.clone(),
+                limit: 1_000_000
+            }
+        );
+        assert!(e.to_string().contains("more than 1000000 frames"), "{e}");
+        let small = vec!["0-509"; 200].join(",");
+        assert!(matches!(
+            FrameList::parse(&small, 510),
+            Err(FrameListError::TooLong { limit: 100_000, .. })
+        ));
     }
 }
