@@ -8,7 +8,9 @@
 //! for `png16`, float RGB for `exr`), malformed, or (EXR) holding a NaN or
 //! an infinity. A PNG's chunks are checked before anything is inflated
 //! ([`png_chunks`]: CRCs, RGB at the job's depth, no chunk a tile has no
-//! use for), its size is read from the header before anything is
+//! use for), an OpenEXR file's header before a block is read
+//! ([`exr_header`]: one part, a few RGB channels, blocks no larger than
+//! the tile), its size is read from the header before anything is
 //! decompressed, and the decoder's allocations are capped near the
 //! decoded size, so a small upload cannot unpack into gigabytes.
 //!
@@ -23,6 +25,7 @@ use image::{ColorType, DynamicImage, ImageFormat, ImageReader, Limits};
 
 use crate::error::ApiError;
 
+pub mod exr_header;
 pub mod png_chunks;
 
 /// Pixels as three channels each, row-major, top row first.
@@ -92,7 +95,7 @@ fn copy_rows<T: Copy>(to: &mut [T], width: u32, rect: [u32; 4], from: &[T]) {
 fn sniff(bytes: &[u8]) -> &'static str {
     if bytes.starts_with(png_chunks::SIGNATURE) {
         "a PNG"
-    } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+    } else if bytes.starts_with(exr_header::MAGIC) {
         "an OpenEXR file"
     } else {
         "neither PNG nor OpenEXR"
@@ -121,7 +124,7 @@ pub fn decode(format: Format, bytes: &[u8], width: u32, height: u32) -> Result<P
     match format {
         Format::Png => png_chunks::check(bytes, 8)?,
         Format::Png16 => png_chunks::check(bytes, 16)?,
-        Format::Exr => {}
+        Format::Exr => exr_header::check(bytes, width, height)?,
     }
     let unreadable = |e: image::ImageError| {
         ApiError::BadTile(format!("the tile is not a readable {format} file: {e}"))
