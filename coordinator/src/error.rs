@@ -2,7 +2,8 @@
 //! `code` string, rendered as `{"error": {"code": …, "message": …}}`.
 
 use axum::Json;
-use axum::http::StatusCode;
+use axum::http::header::CONTENT_TYPE;
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 
 use crate::notify::allow::AllowError;
@@ -92,6 +93,54 @@ impl ApiError {
     }
 }
 
+/// The longest plain-text rejection carried over into a JSON error.
+const REJECTION_BYTES: usize = 4096;
+
+/// Every answer passes through here (the router's outermost layer), so
+/// that every error is the API's JSON body (API.md, "Errors"): axum's own
+/// extractors reject in plain text, e.g. a path parameter that is not
+/// UTF-8 once percent-decoded (`GET /v1/jobs/%FF`, found by `fuzz/`'s
+/// `query_and_path` target). Such an answer keeps its status and its
+/// text, as the message of the code its status has.
+pub async fn json_errors(response: Response) -> Response {
+    let status = response.status();
+    if !(status.is_client_error() || status.is_server_error()) || is_json(response.headers()) {
+        return response;
+    }
+    let text = axum::body::to_bytes(response.into_body(), REJECTION_BYTES)
+        .await
+        .map(|bytes| String::from_utf8_lossy(&bytes).trim().to_string())
+        .unwrap_or_default();
+    let message = if text.is_empty() {
+        status.canonical_reason().unwrap_or("error").to_string()
+    } else {
+        text
+    };
+    let mut answer = ApiError::of_status(status, message).into_response();
+    *answer.status_mut() = status;
+    answer
+}
+
+fn is_json(headers: &HeaderMap) -> bool {
+    headers
+        .get(CONTENT_TYPE)
+        .is_some_and(|v| v.as_bytes().starts_with(b"application/json"))
+}
+
+impl ApiError {
+    /// The error whose code goes with `status`, saying `message`.
+    fn of_status(status: StatusCode, message: String) -> Self {
+        match status {
+            StatusCode::NOT_FOUND => Self::NotFound(message),
+            StatusCode::METHOD_NOT_ALLOWED => Self::MethodNotAllowed(message),
+            StatusCode::PAYLOAD_TOO_LARGE => Self::TooLarge(message),
+            StatusCode::CONFLICT => Self::Conflict(message),
+            s if s.is_server_error() => Self::Internal(message),
+            _ => Self::BadRequest(message),
+        }
+    }
+}
+
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e {
@@ -135,5 +184,48 @@ impl IntoResponse for ApiError {
             "error": { "code": self.code(), "message": self.to_string() }
         });
         (status, Json(body)).into_response()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    async fn body(response: Response) -> serde_json::Value {
+        let bytes = axum::body::to_bytes(response.into_body(), 1 << 20)
+            .await
+            .unwrap();
+        serde_json::from_slice(&bytes).unwrap()
+    }
+
+    #[tokio::test]
+    async fn a_plain_text_rejection_becomes_the_apis_json_error() {
+        let rejection = (
+            StatusCode::BAD_REQUEST,
+            "Invalid URL: Invalid UTF-8 in `id`",
+        )
+            .into_response();
+        let answer = json_errors(rejection).await;
+        assert_eq!(answer.status(), StatusCode::BAD_REQUEST);
+        let error = &body(answer).await["error"];
+        assert_eq!(error["code"], "bad_request");
+        assert_eq!(error["message"], "Invalid URL: Invalid UTF-8 in `id`");
+        let unsupported = json_errors(StatusCode::UNSUPPORTED_MEDIA_TYPE.into_response()).await;
+        assert_eq!(unsupported.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE);
+        assert_eq!(
+            body(unsupported).await["error"]["message"],
+            "Unsupported Media Type"
+        );
+    }
+
+    #[tokio::test]
+    async fn answers_and_json_errors_pass_unchanged() {
+        let ok = json_errors((StatusCode::OK, "frame bytes").into_response()).await;
+        assert_eq!(ok.status(), StatusCode::OK);
+        let bytes = axum::body::to_bytes(ok.into_body(), 64).await.unwrap();
+        assert_eq!(&bytes[..], b"frame bytes");
+        let ours = json_errors(ApiError::StaleLease("epoch 3".into()).into_response()).await;
+        assert_eq!(ours.status(), StatusCode::CONFLICT);
+        assert_eq!(body(ours).await["error"]["code"], "stale_lease");
     }
 }

@@ -74,6 +74,7 @@ pub fn router(state: AppState) -> Router {
         .route("/assets/{hash}/{*file}", get(asset))
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
+        .layer(axum::middleware::map_response(crate::error::json_errors))
         .with_state(state)
 }
 
