@@ -240,8 +240,7 @@ fn label_value(value: &str) -> String {
 /// The dashboard's event streams: how many this replica serves now, and
 /// the events it dropped.
 pub fn render_events(open: usize, dropped: u64) -> String {
-    let mut out = String::new();
-    for (name, kind, help, value) in [
+    render_scalars(&[
         (
             "dusk_event_streams",
             "gauge",
@@ -254,7 +253,13 @@ pub fn render_events(open: usize, dropped: u64) -> String {
             "Dashboard events this replica dropped (queue full or the store refusing writes; pages were told to resync).",
             dropped,
         ),
-    ] {
+    ])
+}
+
+/// Metrics of one unlabelled value each: name, kind, help, value.
+fn render_scalars(metrics: &[(&str, &str, &str, u64)]) -> String {
+    let mut out = String::new();
+    for (name, kind, help, value) in metrics {
         let _ = writeln!(
             out,
             "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
@@ -267,8 +272,7 @@ pub fn render_events(open: usize, dropped: u64) -> String {
 /// the connection limit (`server::connections`).
 pub fn render_connections(counters: &crate::server::connections::Counters) -> String {
     use std::sync::atomic::Ordering::Relaxed;
-    let mut out = String::new();
-    for (name, kind, help, value) in [
+    render_scalars(&[
         (
             "dusk_connections_open",
             "gauge",
@@ -287,38 +291,25 @@ pub fn render_connections(counters: &crate::server::connections::Counters) -> St
             "Times accepting paused at the connection limit, every open connection being busy.",
             counters.paused.load(Relaxed),
         ),
-    ] {
-        let _ = writeln!(
-            out,
-            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
-        );
-    }
-    out
+    ])
 }
 
 /// The lease requests waiting for work at this replica, and their cap.
 pub fn render_lease_waits(waiting: usize, max: usize) -> String {
-    let mut out = String::new();
-    for (name, kind, help, value) in [
+    render_scalars(&[
         (
             "dusk_lease_waits",
             "gauge",
             "Lease requests waiting for work (long polls) at this replica.",
-            waiting,
+            waiting as u64,
         ),
         (
             "dusk_lease_waits_max",
             "gauge",
             "The most lease requests this replica lets wait (--max-lease-waits).",
-            max,
+            max as u64,
         ),
-    ] {
-        let _ = writeln!(
-            out,
-            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}"
-        );
-    }
-    out
+    ])
 }
 
 #[cfg(test)]

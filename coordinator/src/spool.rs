@@ -40,7 +40,7 @@ impl Spooled {
     pub async fn receive(data: &Path, body: Body, limit: usize) -> Result<Self, ApiError> {
         let dir = folder(data);
         crate::private::create_dir_all(&dir).map_err(|e| ApiError::internal("the spool", e))?;
-        let path = dir.join(format!("{}.part", unique()));
+        let path = dir.join(format!("{}.part", crate::objects::local::unique()));
         let file = crate::private::create_file(&path)
             .map_err(|e| ApiError::internal("a spool file", e))?;
         let mut spooled = Self {
@@ -91,16 +91,6 @@ impl Drop for Spooled {
             let _ = std::fs::remove_file(path);
         }
     }
-}
-
-fn unique() -> String {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    format!(
-        "{}-{}",
-        std::process::id(),
-        NEXT.fetch_add(1, Ordering::Relaxed)
-    )
 }
 
 #[cfg(test)]

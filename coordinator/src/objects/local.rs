@@ -151,16 +151,8 @@ fn collect(dir: &Path, root: &Path, keys: &mut Vec<String>) -> std::io::Result<(
 /// synced. The source is gone afterwards either way.
 pub fn move_atomic(source: &Path, file: &Path) -> std::io::Result<()> {
     File::open(source)?.sync_all()?;
-    let dir = file
-        .parent()
-        .ok_or_else(|| std::io::Error::other("a file needs a folder"))?;
-    crate::private::create_dir_all(dir)?;
+    let (dir, temp) = temp_beside(file)?;
     if fs::rename(source, file).is_err() {
-        let name = file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let temp = dir.join(format!(".{name}.{}.tmp", unique()));
         let copied = (|| {
             let mut from = File::open(source)?;
             let mut to = crate::private::create_file(&temp)?;
@@ -178,15 +170,7 @@ pub fn move_atomic(source: &Path, file: &Path) -> std::io::Result<()> {
 }
 
 pub fn write_atomic(file: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = file
-        .parent()
-        .ok_or_else(|| std::io::Error::other("a file needs a folder"))?;
-    crate::private::create_dir_all(dir)?;
-    let name = file
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let temp = dir.join(format!(".{name}.{}.tmp", unique()));
+    let (dir, temp) = temp_beside(file)?;
     let result = (|| {
         let mut f = crate::private::create_file(&temp)?;
         f.write_all(bytes)?;
@@ -200,8 +184,22 @@ pub fn write_atomic(file: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// `file`'s folder, created (private) if missing, and a temporary name
+/// beside `file` that [`remove_temporaries`] knows.
+fn temp_beside(file: &Path) -> std::io::Result<(&Path, PathBuf)> {
+    let dir = file
+        .parent()
+        .ok_or_else(|| std::io::Error::other("a file needs a folder"))?;
+    crate::private::create_dir_all(dir)?;
+    let name = file
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok((dir, dir.join(format!(".{name}.{}.tmp", unique()))))
+}
+
 /// A name part no other write in this process uses at the same time.
-fn unique() -> String {
+pub(crate) fn unique() -> String {
     use std::sync::atomic::{AtomicU64, Ordering};
     static NEXT: AtomicU64 = AtomicU64::new(0);
     format!(
