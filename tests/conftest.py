@@ -26,6 +26,9 @@ import services  # noqa: E402
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    # Verification's random checks would hand tests' workers leases they
+    # do not expect: off unless a test turns it on (test_verification.py).
+    os.environ.setdefault("DUSK_VERIFY_FRACTION", "0")
     config.addinivalue_line(
         "markers",
         "infra: takes PostgreSQL or S3 down under a running farm (make test-infra)",

@@ -184,6 +184,8 @@ class Worker:
     fallbacks: list[Coordinator] = field(default_factory=list)
     folder: Path | None = None
     args: list[str] = field(default_factory=list)
+    #: Added to its environment (a test's fault injection).
+    env: dict[str, str] = field(default_factory=dict)
     proc: subprocess.Popen[bytes] | None = None
     # Another build's folder of binaries (benchmarks compare builds).
     bin: Path | None = None
@@ -197,7 +199,7 @@ class Worker:
         return self.home / f"{self.name}.log"
 
     def start(self) -> Worker:
-        env = dict(os.environ, RUST_LOG="info")
+        env = dict(os.environ, RUST_LOG="info", **self.env)
         urls = ",".join(c.url for c in [self.coordinator, *self.fallbacks])
         self.home.mkdir(parents=True, exist_ok=True)
         with open(self.log, "a") as log:

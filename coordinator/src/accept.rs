@@ -115,6 +115,7 @@ pub async fn accept_tile(
         Err(e) => return Err(e.into()),
     };
     s.metrics.tile(&accepted.worker, by.now);
+    crate::verify::sample(s, &place, &accepted.worker, &pixels).await;
     let at = events::TileAt {
         job: place.job,
         frame: place.frame,

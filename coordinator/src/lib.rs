@@ -39,6 +39,7 @@ pub mod state;
 pub mod store;
 pub mod submit;
 pub mod thumbnail;
+pub mod verify;
 pub mod web;
 
 pub use store::{Lease, NewJob, Store, StoreError, TaskState, TileSplit};

@@ -193,6 +193,17 @@ struct Serve {
     /// deleted].
     #[arg(long, env = "DUSK_RETAIN_DAYS", value_name = "DAYS")]
     retain_days: Option<f64>,
+    /// The fraction of accepted tiles rendered again by a different
+    /// worker of the same build and compared byte for byte; a worker
+    /// whose tiles a third render disagrees with is quarantined
+    /// (0 turns verification off).
+    #[arg(
+        long,
+        env = "DUSK_VERIFY_FRACTION",
+        value_name = "F",
+        default_value_t = 0.02
+    )]
+    verify_fraction: f64,
     /// How long dashboard events are kept for a page that reconnects to
     /// replay, seconds (at most 50,000 events are kept); a page away for
     /// longer reloads instead.
@@ -274,6 +285,9 @@ impl Serve {
         let Some(data) = self.data else {
             return Err("--data DIR is required (see --help)".into());
         };
+        if !(self.verify_fraction.is_finite() && (0.0..=1.0).contains(&self.verify_fraction)) {
+            return Err("--verify-fraction must be between 0 and 1".into());
+        }
         if !(self.header_timeout.is_finite() && (0.1..=3600.0).contains(&self.header_timeout)) {
             return Err("--header-timeout must be between 0.1 and 3600 seconds".into());
         }
@@ -324,6 +338,7 @@ impl Serve {
                 max_lease_waits: self.max_lease_waits as usize,
                 require_lease_secrets: self.require_lease_secrets,
                 retain_days: self.retain_days,
+                verify_fraction: self.verify_fraction,
                 event_window: dusk_coordinator::store::EventWindow {
                     seconds: self.events_keep_seconds.max(1.0),
                     ..Default::default()

@@ -68,6 +68,9 @@ pub struct Settings {
     /// Remove jobs that ended this many days ago (`--retain-days`; `None`
     /// keeps them until deleted).
     pub retain_days: Option<f64>,
+    /// The fraction of accepted tiles rendered again by another worker to
+    /// verify the workers (`--verify-fraction`; 0 turns it off).
+    pub verify_fraction: f64,
 }
 
 impl Default for Settings {
@@ -85,6 +88,7 @@ impl Default for Settings {
             max_lease_waits: DEFAULT_MAX_LEASE_WAITS,
             require_lease_secrets: false,
             retain_days: None,
+            verify_fraction: 0.0,
         }
     }
 }

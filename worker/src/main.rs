@@ -16,6 +16,8 @@ mod backoff;
 mod chain;
 mod client;
 mod failover;
+#[cfg(debug_assertions)]
+mod faults;
 mod frames;
 mod heartbeat;
 mod log;

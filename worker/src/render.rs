@@ -130,7 +130,10 @@ pub fn render(
     origin: &log::Origin<'_>,
 ) -> Result<Rendered, TaskError> {
     let time = held.frame.time();
-    let tile = pool.install(|| held.frame.render_tile(&job.prepared, rect, &|_| {}))?;
+    #[allow(unused_mut)] // spoilt only by the tests' fault injection
+    let mut tile = pool.install(|| held.frame.render_tile(&job.prepared, rect, &|_| {}))?;
+    #[cfg(debug_assertions)]
+    crate::faults::corrupt(&mut tile);
     let tile = tile.with_preparation(held.built_seconds.unwrap_or(0.0));
     let encoding = std::time::Instant::now();
     let bytes = pool.install(|| tile.encode(format, &job.prepared))?;

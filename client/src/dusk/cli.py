@@ -883,6 +883,28 @@ def format_job_line(status: JobStatus) -> str:
     )
 
 
+def format_verification(v: object) -> str | None:
+    """How much of a job was verified by re-rendering, in a line (``None``
+    from a coordinator without verification, or with nothing sampled)."""
+    if not isinstance(v, dict) or not v.get("sampled"):
+        return None
+    parts = [
+        f"{v.get('matched', 0)} of {plural(int(v['sampled']), 'sampled tile')} "
+        "rendered again and identical"
+    ]
+    for key, what in (
+        ("mismatched", "different"),
+        ("pending", "waiting for another worker"),
+        ("dropped", "dropped"),
+        ("convicted", "convicted a worker"),
+        ("undecided", "undecided"),
+        ("suspect_frames", "suspect frames rendering again"),
+    ):
+        if v.get(key):
+            parts.append(f"{v[key]} {what}")
+    return ", ".join(parts)
+
+
 def format_status(status: JobStatus) -> str:
     """A readable summary of one job, then a table of its frames."""
     t = status.tasks
@@ -915,6 +937,9 @@ def format_status(status: JobStatus) -> str:
     warning = status.raw.get("warning")
     if isinstance(warning, str) and warning:
         lines.append(f"warning  {printable(warning)}")
+    verified = format_verification(status.raw.get("verification"))
+    if verified:
+        lines.append(f"verified {verified}")
     if status.frames:
         lines.append("")
         lines.append(

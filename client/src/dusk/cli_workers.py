@@ -1,5 +1,7 @@
-"""The ``dusk workers`` and ``dusk drain`` commands: the farm's workers as
-a table, and asking one to finish its task and exit.
+"""The ``dusk workers``, ``dusk drain`` and ``dusk unquarantine`` commands:
+the farm's workers as a table (with the evidence against a quarantined
+one), asking one to finish its task and exit, and letting a quarantined
+one work again.
 
 Kept apart from :mod:`dusk.cli`, which registers them (its ``COMMANDS``),
 since they share nothing with the job commands but the client.
@@ -36,6 +38,12 @@ def cmd_workers(args: argparse.Namespace, ctx: HasClient) -> int:
         print(json.dumps({"workers": [w.raw for w in workers]}, indent=2))
     else:
         print(format_workers(workers, time.time()))
+    return 0
+
+
+def cmd_unquarantine(args: argparse.Namespace, ctx: HasClient) -> int:
+    worker = ctx.client().unquarantine(args.name)
+    print(f"worker {printable(worker.name)} {worker.state}: it may take work again")
     return 0
 
 
@@ -93,11 +101,33 @@ def format_workers(workers: Sequence[WorkerStatus], now: float) -> str:
             ]
         )
     widths = [max(len(row[i]) for row in rows) for i in range(len(COLUMNS) - 1)]
-    return "\n".join(
+    table = [
         "  ".join(
             [cell.ljust(width) for cell, width in zip(row, widths)] + [row[-1]]
         ).rstrip()
         for row in rows
+    ]
+    evidence = [format_quarantine(w, now) for w in workers if w.quarantined]
+    return "\n".join(table + ([""] + evidence if evidence else []))
+
+
+def format_quarantine(w: WorkerStatus, now: float) -> str:
+    """Why a worker is quarantined: the tile whose third render disagreed
+    with it, and who rendered what."""
+    head = f"{printable(w.name)} quarantined {_ago(now, w.quarantined, suffix=' ago')}"
+    e = w.quarantine
+    if not e:
+        return head
+    renders = "; ".join(
+        f"{printable(str(r.get('role')))} by {printable(str(r.get('worker')))} "
+        f"{str(r.get('digest'))[:12]}"
+        for r in e.get("renders", [])
+        if isinstance(r, dict)
+    )
+    rect = e.get("rect") or ["?"] * 4
+    return (
+        f"{head}: job {e.get('job')} frame {e.get('frame')} tile at "
+        f"{rect[0]},{rect[1]} ({rect[2]}x{rect[3]}): {renders}"
     )
 
 
@@ -120,5 +150,11 @@ COMMANDS: Commands = [
         "ask a worker to finish its task, take no more and exit",
         _args_drain,
         cmd_drain,
+    ),
+    (
+        "unquarantine",
+        "let a worker that verification quarantined take work again",
+        _args_drain,
+        cmd_unquarantine,
     ),
 ]

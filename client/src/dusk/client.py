@@ -385,6 +385,12 @@ class Client:
             log.debug("listing workers: %s", err)
             return None
 
+    def unquarantine(self, name: str) -> WorkerStatus:
+        """Let a quarantined worker take work again (once its machine or
+        build is mended); the worker as it is now."""
+        route = f"/v1/workers/{quote(name, safe='')}/quarantine"
+        return WorkerStatus.from_json(self.http.json("DELETE", route, retry=True))
+
     def drain(self, name: str) -> WorkerStatus:
         """Ask a worker to finish its task, take no more and exit; the worker
         as it is now (``draining``). Asking again changes nothing, so the

@@ -184,7 +184,7 @@ def _opt_int(value: Any) -> int | None:
 
 #: What a worker may be doing (``GET /v1/workers``); later coordinators
 #: may add states, which are kept as given.
-WORKER_STATES = ("idle", "rendering", "draining", "offline")
+WORKER_STATES = ("idle", "rendering", "draining", "offline", "quarantined")
 
 
 @dataclass(frozen=True)
@@ -239,6 +239,11 @@ class WorkerStatus:
     seconds_per_tile: float | None = None
     drain_requested: float | None = None
     drained: float | None = None
+    quarantined: float | None = None
+    """When verification by re-rendering convicted it (it gets no work)."""
+    quarantine: Mapping[str, Any] | None = None
+    """The evidence: the tile (``job``, ``frame``, ``rect``) and its three
+    ``renders``, each with its ``role``, ``worker`` and ``digest``."""
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -266,6 +271,12 @@ class WorkerStatus:
                 seconds_per_tile=_opt_float(data.get("seconds_per_tile")),
                 drain_requested=_opt_float(data.get("drain_requested")),
                 drained=_opt_float(data.get("drained")),
+                quarantined=_opt_float(data.get("quarantined")),
+                quarantine=(
+                    data["quarantine"]
+                    if isinstance(data.get("quarantine"), Mapping)
+                    else None
+                ),
                 raw=data,
             )
         except (KeyError, TypeError, ValueError, IndexError) as err:

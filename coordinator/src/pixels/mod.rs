@@ -71,6 +71,21 @@ impl Pixels {
         }
     }
 
+    /// A digest of the pixels' values (SHA-256 over the format and the
+    /// samples, little-endian), what a check compares: the same for any
+    /// encoding of the same pixels.
+    pub fn digest(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut hash = Sha256::new();
+        hash.update(self.format().to_string().as_bytes());
+        match self {
+            Self::Rgb8(p) => hash.update(p),
+            Self::Rgb16(p) => p.iter().for_each(|v| hash.update(v.to_le_bytes())),
+            Self::Rgb32F(p) => p.iter().for_each(|v| hash.update(v.to_le_bytes())),
+        }
+        hash.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
     /// Encodes `width`×`height` pixels with the renderer's encoder.
     pub fn encode(&self, width: u32, height: u32) -> Result<Vec<u8>, OutputError> {
         match self {

@@ -51,6 +51,7 @@ pub async fn show(_: ClientAuth, State(state): State<AppState>) -> Result<Json<V
             "draining": w.draining,
             "drained": w.drained,
             "offline": w.offline,
+            "quarantined": w.quarantined,
         },
         "tiles_per_minute": farm.tiles_per_minute,
         "recent_frames": recent,

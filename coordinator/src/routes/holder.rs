@@ -9,11 +9,13 @@
 //! without one is a worker of the protocol before secrets, accepted as
 //! before unless the coordinator runs with `--require-lease-secrets` (the
 //! documented upgrade's last step). A failure must also name the worker
-//! the lease went to, so no one can bar another worker from a job.
+//! the lease went to, so no one can bar another worker from a job. A
+//! check's lease ([`crate::store::check`]) is held the same way.
 
 use crate::error::ApiError;
 use crate::state::AppState;
 use crate::store::LeaseHolder;
+use crate::store::check::is_check;
 
 /// What a request says about the lease it acts under.
 #[derive(Debug, Clone, Copy)]
@@ -31,11 +33,20 @@ pub struct Claim<'a> {
 /// does not exist is `404`; an epoch that is not the task's last lease is
 /// left to the store's fencing (`409 stale_lease`).
 pub async fn check(state: &AppState, claim: Claim<'_>) -> Result<(), ApiError> {
-    let holder = state
-        .store
-        .lease_holder(claim.task)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("no task {}", claim.task)))?;
+    let holder = if is_check(claim.task) {
+        state
+            .store
+            .check_lease(claim.task, claim.epoch)
+            .await?
+            .map(|c| LeaseHolder {
+                epoch: c.epoch,
+                worker: c.worker,
+                secret: c.secret,
+            })
+    } else {
+        state.store.lease_holder(claim.task).await?
+    };
+    let holder = holder.ok_or_else(|| ApiError::NotFound(format!("no task {}", claim.task)))?;
     verdict(&holder, claim, state.settings.require_lease_secrets)
 }
 

@@ -39,6 +39,7 @@ async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
     let live = live(s, &record).await?;
     let mut view = view::job(&record, Some(&frames), live);
     view["frames_next"] = json!(next);
+    view["verification"] = view::verification(&s.store.verification(id).await?);
     Ok(view)
 }
 

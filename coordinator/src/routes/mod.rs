@@ -18,7 +18,7 @@ use axum::Router;
 use axum::extract::{Path as AxumPath, State};
 use axum::http::{Method, Uri};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post, put};
+use axum::routing::{delete, get, post, put};
 
 use crate::error::ApiError;
 use crate::state::AppState;
@@ -59,6 +59,10 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/farm", get(farm::show))
         .route("/v1/workers", get(workers::list))
         .route("/v1/workers/{name}/drain", post(workers::drain))
+        .route(
+            "/v1/workers/{name}/quarantine",
+            delete(workers::lift_quarantine),
+        )
         .route("/v1/lease", post(worker::lease))
         .route("/v1/tasks/{task}/heartbeat", post(worker::heartbeat))
         .route("/v1/tasks/{task}/tile", put(worker::upload_tile))

@@ -3,6 +3,7 @@
 use serde_json::{Value, json};
 
 use crate::formats;
+use crate::store::check::Verification;
 use crate::store::{Delivery, FrameRecord, JobRecord, TileSplit, WorkerBuilds};
 
 /// What the coordinator knows of a job beyond its record: its recent rate
@@ -100,6 +101,21 @@ pub fn job(record: &JobRecord, frames: Option<&[FrameRecord]>, live: Live) -> Va
         view["frames"] = self::frames(record, frames);
     }
     view
+}
+
+/// How much of a job was verified by re-rendering
+/// ([`crate::store::check`]).
+pub fn verification(v: &Verification) -> Value {
+    json!({
+        "sampled": v.sampled,
+        "matched": v.matched,
+        "mismatched": v.mismatched,
+        "pending": v.pending,
+        "dropped": v.dropped,
+        "convicted": v.convicted,
+        "undecided": v.undecided,
+        "suspect_frames": v.suspect_frames,
+    })
 }
 
 /// Frames of a job, as its view and `GET /v1/jobs/{id}/frames` show them.

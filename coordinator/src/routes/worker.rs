@@ -20,6 +20,7 @@ use crate::error::{ApiError, BUSY_RETRY_SECONDS};
 use crate::events;
 use crate::formats;
 use crate::state::{AppState, now};
+use crate::store::check::{CheckEnd, is_check};
 use crate::store::{
     Leased, MAX_TAGS, StoreError, TaskState, TileReport, Waiters, WorkerId, bad_tag,
     bad_worker_name, capped_log,
@@ -179,9 +180,16 @@ async fn lease_without_waiting(
 async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Response>, ApiError> {
     let t = now();
     let seconds = state.settings.lease_seconds;
-    let l = match state.store.lease(worker, t, seconds).await? {
-        Leased::Task(l) => l,
+    let (l, check) = match state.store.lease(worker, t, seconds).await? {
+        Leased::Task(l) => (l, false),
+        // A check is an ordinary lease to the worker; to the dashboard
+        // its tile stays done.
+        Leased::Check(l) => (l, true),
         Leased::Nothing => return Ok(None),
+        Leased::Quarantined => {
+            tracing::debug!(worker = %worker.name, "a quarantined worker asked for work");
+            return Ok(None);
+        }
         Leased::Drain => {
             // Its next lease request, should it be started again under the
             // same name, must be recorded as seen again (so it is not
@@ -202,10 +210,12 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
         epoch: l.epoch,
         rect: l.rect,
     };
-    state
-        .events
-        .publish(events::tile(&at, "rendering", worker.name, None));
-    tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, "leased");
+    if !check {
+        state
+            .events
+            .publish(events::tile(&at, "rendering", worker.name, None));
+    }
+    tracing::debug!(task = l.task, job = l.job, frame = l.frame, worker = %worker.name, check, "leased");
     Ok(Some(
         Json(json!({
             "task": l.task,
@@ -258,6 +268,13 @@ pub async fn heartbeat(
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
     holder::check(&state, request.claim(task)).await?;
     let seconds = state.settings.lease_seconds;
+    if is_check(task) {
+        let drain = state
+            .store
+            .check_heartbeat(task, request.epoch, now(), seconds)
+            .await?;
+        return Ok(Json(json!({ "lease_seconds": seconds, "drain": drain })));
+    }
     let drain = match state
         .store
         .heartbeat(task, request.epoch, now(), seconds)
@@ -284,6 +301,14 @@ pub async fn release(
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
     holder::check(&state, request.claim(task)).await?;
+    if is_check(task) {
+        let end = CheckEnd::Released;
+        state
+            .store
+            .end_check(task, request.epoch, &end, now())
+            .await?;
+        return Ok(Json(json!({})));
+    }
     let at = tile_at(&state, task, request.epoch).await?;
     state.store.release(task, request.epoch, now()).await?;
     tracing::info!(task, "task given back");
@@ -330,6 +355,16 @@ pub async fn fail(
         worker: Some(&request.worker),
     };
     holder::check(&state, claim).await?;
+    if is_check(task) {
+        let end = CheckEnd::Failed;
+        state
+            .store
+            .end_check(task, request.epoch, &end, now())
+            .await?;
+        state.metrics.failed(&request.worker, now());
+        tracing::warn!(task, worker = %request.worker, "a check failed: {message}");
+        return Ok(Json(json!({})));
+    }
     let at = tile_at(&state, task, request.epoch).await?;
     state
         .store
@@ -431,6 +466,13 @@ pub async fn upload_tile(
     };
     holder::check(&state, claim).await?;
     let tile = body::read(&headers, raw_body, state.settings.bodies.tile).await?;
+    if is_check(task) {
+        // Compared, never accepted: the answer a tile's upload gets.
+        crate::verify::take_render(&state, task, query.epoch, tile).await?;
+        return Ok(Json(
+            json!({ "frame_done": false, "already_accepted": false }),
+        ));
+    }
     let finish = match accept_tile(&state, task, query.epoch, &report, tile).await? {
         TileOutcome::Accepted { finish } => finish,
         TileOutcome::AlreadyAccepted => {

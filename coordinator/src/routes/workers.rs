@@ -1,5 +1,6 @@
-//! Workers as the client sees them: the list (`GET /v1/workers`) and
-//! drain (`POST /v1/workers/{name}/drain`). Everything shown comes from the
+//! Workers as the client sees them: the list (`GET /v1/workers`), drain
+//! (`POST /v1/workers/{name}/drain`) and lifting a quarantine (`DELETE
+//! /v1/workers/{name}/quarantine`). Everything shown comes from the
 //! store (the workers' rows, the leases they hold, the tiles accepted from
 //! them), so every replica shows the same; a worker's state is derived
 //! from those rows and the time ([`WorkerRecord::state`]), never kept.
@@ -40,7 +41,36 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
         "seconds_per_tile": w.recent_seconds_per_tile,
         "drain_requested": w.drain_requested,
         "drained": w.drained,
+        "quarantined": w.quarantined,
+        "quarantine": w.quarantine_evidence.as_deref().map(evidence),
     })
+}
+
+/// A quarantine's evidence as stored (JSON), or the text itself should it
+/// not parse.
+fn evidence(text: &str) -> Value {
+    serde_json::from_str(text).unwrap_or_else(|_| Value::String(text.to_owned()))
+}
+
+/// `DELETE /v1/workers/{name}/quarantine`: the worker may lease again
+/// (after its machine or build is mended). Its tiles accepted before were
+/// already rendered again.
+pub async fn lift_quarantine(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let t = now();
+    let was = state.store.lift_quarantine(&name).await?;
+    if was {
+        tracing::info!(worker = %name, "quarantine lifted");
+        state
+            .events
+            .publish(crate::events::worker(&name, "quarantine lifted"));
+    }
+    let unknown = || ApiError::NotFound(format!("no worker {name:?} has asked for work"));
+    let record = state.store.worker(&name, t).await?.ok_or_else(unknown)?;
+    Ok(Json(view(&record, t, state.settings.lease_seconds)))
 }
 
 pub async fn list(

@@ -76,6 +76,7 @@ pub struct WorkerCounts {
     pub draining: i64,
     pub drained: i64,
     pub offline: i64,
+    pub quarantined: i64,
 }
 
 impl WorkerCounts {
@@ -87,6 +88,7 @@ impl WorkerCounts {
             WorkerState::Draining => self.draining += 1,
             WorkerState::Offline if drained => self.drained += 1,
             WorkerState::Offline => self.offline += 1,
+            WorkerState::Quarantined => self.quarantined += 1,
         }
     }
 }
@@ -99,12 +101,17 @@ pub struct WorkerPulse {
     pub drained: Option<f64>,
     /// The expiry of the latest live lease it holds.
     pub lease_expires: Option<f64>,
+    /// Whether a check convicted it ([`super::check`]).
+    pub quarantined: bool,
 }
 
 impl WorkerPulse {
     /// Its state at `now`, by the rule of [`super::WorkerRecord::state`],
     /// and whether it left on a drain answer.
     pub fn state(&self, now: f64, lease_seconds: f64) -> (WorkerState, bool) {
+        if self.quarantined {
+            return (WorkerState::Quarantined, false);
+        }
         let state = WorkerState::of(
             self.last_seen,
             (self.drain_requested, self.drained),

@@ -39,6 +39,7 @@
 //!
 //! Schemas are versioned ([`schema`]) and migrated on start.
 
+pub mod check;
 pub mod dashboard;
 pub mod delivery;
 pub mod events;
@@ -300,6 +301,47 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// queued; [`StoreError::NoSuchFrame`] for a frame the job lacks (and
     /// then nothing changes).
     async fn requeue(&self, job: i64, frames: &[u32], now: f64) -> Result<usize, StoreError>;
+
+    // Verification of workers by re-rendering ([`check`]).
+
+    /// Queues a check of an accepted tile, unless
+    /// [`check::MAX_QUEUED_CHECKS`] are queued already; whether it was.
+    async fn add_check(&self, check: &check::NewCheck) -> Result<bool, StoreError>;
+    /// A check's last lease and where its tile lies, with whether lease
+    /// `epoch` is live (`None`: no such check).
+    async fn check_lease(
+        &self,
+        check: i64,
+        epoch: i64,
+    ) -> Result<Option<check::CheckLease>, StoreError>;
+    /// Extends a check's live lease to `now + seconds`; whether its
+    /// worker is asked to drain.
+    async fn check_heartbeat(
+        &self,
+        check: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<bool, StoreError>;
+    /// Ends a check's live lease: a render is compared with the accepted
+    /// tile (a mismatch queues the third render; the third render's
+    /// verdict quarantines the worker it convicts, fences its leases and
+    /// requeues every frame holding its accepted tiles, flagged suspect,
+    /// all in one transaction); a release or failure queues the check
+    /// again (dropped after [`check::MAX_CHECK_ATTEMPTS`] failures). The
+    /// verdict, for a render.
+    async fn end_check(
+        &self,
+        check: i64,
+        epoch: i64,
+        end: &check::CheckEnd,
+        now: f64,
+    ) -> Result<Option<check::Verdict>, StoreError>;
+    /// How much of a job was verified.
+    async fn verification(&self, job: i64) -> Result<check::Verification, StoreError>;
+    /// Lets a quarantined worker lease again; whether it was quarantined
+    /// ([`StoreError::NoSuchWorker`] for a worker never seen).
+    async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError>;
 
     /// Task counts by state over all jobs, and tasks queued in runnable
     /// jobs (the queue depth).

@@ -212,6 +212,11 @@ pub enum Leased {
     /// The worker was asked to drain: it gets no task and should exit. The
     /// drain is delivered (recorded as such) by this answer.
     Drain,
+    /// A check ([`super::check`]): an accepted tile to render again, its
+    /// `task` a check id. To the worker it is an ordinary lease.
+    Check(Lease),
+    /// The worker is quarantined: it gets nothing.
+    Quarantined,
 }
 
 impl Leased {
@@ -219,7 +224,15 @@ impl Leased {
     pub fn task(self) -> Option<Lease> {
         match self {
             Self::Task(lease) => Some(lease),
-            Self::Nothing | Self::Drain => None,
+            Self::Nothing | Self::Drain | Self::Check(_) | Self::Quarantined => None,
+        }
+    }
+
+    /// The lease a worker renders, a task's or a check's.
+    pub fn work(self) -> Option<Lease> {
+        match self {
+            Self::Task(lease) | Self::Check(lease) => Some(lease),
+            Self::Nothing | Self::Drain | Self::Quarantined => None,
         }
     }
 }
@@ -268,6 +281,11 @@ pub struct WorkerRecord {
     pub recent_tiles: i64,
     /// Their mean render time (wall seconds), when known.
     pub recent_seconds_per_tile: Option<f64>,
+    /// When a check's third render convicted it ([`super::check`]): it
+    /// gets no leases until the quarantine is lifted.
+    pub quarantined: Option<f64>,
+    /// Why: the tile, the three renders and their workers (JSON).
+    pub quarantine_evidence: Option<String>,
 }
 
 /// The window a worker's mean seconds per tile is measured over.
@@ -296,6 +314,8 @@ pub enum WorkerState {
     Rendering,
     Draining,
     Offline,
+    /// Given no leases: a check convicted it of a wrong tile.
+    Quarantined,
 }
 
 impl WorkerState {
@@ -305,6 +325,7 @@ impl WorkerState {
             Self::Rendering => "rendering",
             Self::Draining => "draining",
             Self::Offline => "offline",
+            Self::Quarantined => "quarantined",
         }
     }
 }
@@ -325,6 +346,9 @@ impl WorkerRecord {
     /// told to drain and not heard from since, is offline; else idle (or
     /// draining while a drain waits for its next lease request).
     pub fn state(&self, now: f64, lease_seconds: f64) -> WorkerState {
+        if self.quarantined.is_some() {
+            return WorkerState::Quarantined;
+        }
         WorkerState::of(
             self.last_seen,
             (self.drain_requested, self.drained),
@@ -781,6 +805,8 @@ mod tests {
             task: None,
             recent_tiles: 0,
             recent_seconds_per_tile: None,
+            quarantined: None,
+            quarantine_evidence: None,
         }
     }
 

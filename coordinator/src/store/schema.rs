@@ -82,6 +82,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0009_lease_secrets.sql"),
         postgres: include_str!("postgres/migrations/0009_lease_secrets.sql"),
     },
+    Migration {
+        version: 10,
+        compatible_from: 9,
+        sqlite: include_str!("sqlite/migrations/0010_checks.sql"),
+        postgres: include_str!("postgres/migrations/0010_checks.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -166,7 +166,7 @@ impl PostgresStore {
         let mut workers = WorkerCounts::default();
         for r in client
             .query(
-                "SELECT name, last_seen, drain_requested, drained FROM workers",
+                "SELECT name, last_seen, drain_requested, drained, quarantined IS NOT NULL FROM workers",
                 &[],
             )
             .await?
@@ -177,6 +177,7 @@ impl PostgresStore {
                 drain_requested: r.get(2),
                 drained: r.get(3),
                 lease_expires: lease_of.get(&name).copied(),
+                quarantined: r.get(4),
             };
             let (state, left) = pulse.state(now, lease_seconds);
             workers.add(state, left);

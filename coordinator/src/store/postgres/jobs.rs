@@ -76,7 +76,7 @@ const CANCEL_TASKS: &str =
 
 /// A paused job `$1` runs again: `running` if a worker started it (its
 /// build is pinned), else `queued`.
-const RESUME: &str =
+pub(super) const RESUME: &str =
     "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END,
     ended = NULL WHERE id = $1";
 
@@ -409,7 +409,7 @@ impl PostgresStore {
             let marked = tx
                 .execute(
                     "UPDATE frames SET written = true, written_generation = $3, assembly_expires = NULL,
-                        written_at = $4
+                        written_at = $4, suspect = false
                      WHERE job_id = $1 AND frame = $2 AND generation = $3",
                     &[&job, &i64::from(frame), &generation, &now],
                 )
@@ -435,41 +435,7 @@ impl PostgresStore {
             let state = Self::locked_state(&tx, job).await?;
             let mut queued = 0;
             for &frame in frames {
-                let number = i64::from(frame);
-                let found = tx
-                    .execute(
-                        "UPDATE frames SET generation = generation + 1, tiles_done = 0,
-                            wall_seconds = 0, cpu_seconds = 0, variance = '0', pixels = 0,
-                            passes = 0, written = false, assembly_replica = NULL,
-                            assembly_expires = NULL, written_at = NULL
-                         WHERE job_id = $1 AND frame = $2",
-                        &[&job, &number],
-                    )
-                    .await?;
-                if found == 0 {
-                    return Err(StoreError::NoSuchFrame { job, frame });
-                }
-                tx.execute(
-                    "UPDATE attempts SET outcome = 'cancelled', ended = $3,
-                        message = 'the frame was requeued'
-                     WHERE job_id = $1 AND frame = $2 AND outcome IS NULL",
-                    &[&job, &number, &now],
-                )
-                .await?;
-                tx.execute(
-                    "DELETE FROM failures WHERE task_id IN
-                        (SELECT id FROM tasks WHERE job_id = $1 AND frame = $2)",
-                    &[&job, &number],
-                )
-                .await?;
-                queued += tx
-                    .execute(
-                        "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL,
-                            worker = NULL, lease_expires = NULL, epoch = epoch + 1
-                         WHERE job_id = $1 AND frame = $2",
-                        &[&job, &number],
-                    )
-                    .await? as usize;
+                queued += requeue_frame(&tx, job, frame, now).await?;
             }
             if state != "paused" {
                 tx.execute(RESUME, &[&job]).await?;
@@ -511,4 +477,51 @@ impl PostgresStore {
             .map(|r| (r.get(0), r.get(1)))
             .collect())
     }
+}
+
+/// Starts generation N+1 of a frame inside `tx`: its tasks queued afresh
+/// (live leases fenced, failures and attempt counts forgotten, open
+/// attempts closed as `cancelled`); how many tasks were queued.
+/// [`StoreError::NoSuchFrame`] if the job lacks it.
+pub(super) async fn requeue_frame(
+    tx: &deadpool_postgres::Transaction<'_>,
+    job: i64,
+    frame: u32,
+    now: f64,
+) -> Result<usize, StoreError> {
+    let number = i64::from(frame);
+    let found = tx
+        .execute(
+            "UPDATE frames SET generation = generation + 1, tiles_done = 0,
+                wall_seconds = 0, cpu_seconds = 0, variance = '0', pixels = 0,
+                passes = 0, written = false, assembly_replica = NULL,
+                assembly_expires = NULL, written_at = NULL
+             WHERE job_id = $1 AND frame = $2",
+            &[&job, &number],
+        )
+        .await?;
+    if found == 0 {
+        return Err(StoreError::NoSuchFrame { job, frame });
+    }
+    tx.execute(
+        "UPDATE attempts SET outcome = 'cancelled', ended = $3,
+            message = 'the frame was requeued'
+         WHERE job_id = $1 AND frame = $2 AND outcome IS NULL",
+        &[&job, &number, &now],
+    )
+    .await?;
+    tx.execute(
+        "DELETE FROM failures WHERE task_id IN
+            (SELECT id FROM tasks WHERE job_id = $1 AND frame = $2)",
+        &[&job, &number],
+    )
+    .await?;
+    Ok(tx
+        .execute(
+            "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL,
+                worker = NULL, lease_expires = NULL, epoch = epoch + 1
+             WHERE job_id = $1 AND frame = $2",
+            &[&job, &number],
+        )
+        .await? as usize)
 }

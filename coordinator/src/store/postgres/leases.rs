@@ -3,7 +3,7 @@
 //! wait on each other), extending, giving back, failing, expiring.
 
 use super::attempts::close_attempt;
-use super::{PostgresStore, announce, transaction, u32_of};
+use super::{PostgresStore, announce, checks, transaction, u32_of};
 use crate::store::{Lease, LeaseHolder, Leased, StoreError, WORKER_FAILURE_LIMIT, WorkerId};
 
 /// The condition that makes a task's lease `$2` live (the task is `t`,
@@ -80,6 +80,10 @@ enum Attempt {
     Drain,
     /// Another build started the job meanwhile: look again.
     Raced,
+    /// A check to render.
+    Check(Lease),
+    /// The worker is quarantined.
+    Quarantined,
 }
 
 impl PostgresStore {
@@ -95,6 +99,8 @@ impl PostgresStore {
                 Attempt::Leased(lease) => return Ok(Leased::Task(lease)),
                 Attempt::Nothing => return Ok(Leased::Nothing),
                 Attempt::Drain => return Ok(Leased::Drain),
+                Attempt::Check(lease) => return Ok(Leased::Check(lease)),
+                Attempt::Quarantined => return Ok(Leased::Quarantined),
                 Attempt::Raced => {}
             }
         }
@@ -118,12 +124,21 @@ impl PostgresStore {
                 )
                 .await?;
                 Attempt::Drain
+            } else if checks::quarantined(&tx, worker.name).await? {
+                announce(&tx, expired).await?;
+                Attempt::Quarantined
             } else {
-                announce(&tx, expired.saturating_sub(1)).await?;
-                match Self::pick(&tx, worker, &candidates, now, seconds).await? {
-                    leased @ Attempt::Leased(_) => leased,
-                    // Nothing, or a race lost: roll back.
-                    other => return Ok(other),
+                let lapsed = checks::expire(&tx, now).await?;
+                if let Some(check) = checks::lease(&tx, worker, now, seconds).await? {
+                    announce(&tx, expired + lapsed.saturating_sub(1)).await?;
+                    Attempt::Check(check)
+                } else {
+                    announce(&tx, expired.saturating_sub(1)).await?;
+                    match Self::pick(&tx, worker, &candidates, now, seconds).await? {
+                        leased @ Attempt::Leased(_) => leased,
+                        // Nothing, or a race lost: roll back.
+                        other => return Ok(other),
+                    }
                 }
             }
         })
@@ -268,7 +283,7 @@ impl PostgresStore {
 
     pub(super) async fn expire(&self, now: f64) -> Result<usize, StoreError> {
         transaction!(self, |tx| {
-            let expired = Self::expire_in(&tx, now).await?;
+            let expired = Self::expire_in(&tx, now).await? + checks::expire(&tx, now).await?;
             announce(&tx, expired).await?;
             expired
         })

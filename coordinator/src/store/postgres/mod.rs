@@ -25,6 +25,7 @@
 //! `max_connections` (100 by default) besides other clients.
 
 mod attempts;
+mod checks;
 mod dashboard;
 mod deliveries;
 mod events;
@@ -408,6 +409,49 @@ impl Store for PostgresStore {
 
     async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError> {
         self.attempts(job, frame).await
+    }
+
+    async fn add_check(&self, check: &crate::store::check::NewCheck) -> Result<bool, StoreError> {
+        self.add_check(check).await
+    }
+
+    async fn check_lease(
+        &self,
+        check: i64,
+        epoch: i64,
+    ) -> Result<Option<crate::store::check::CheckLease>, StoreError> {
+        self.check_lease(check, epoch).await
+    }
+
+    async fn check_heartbeat(
+        &self,
+        check: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<bool, StoreError> {
+        self.check_heartbeat(check, epoch, now, seconds).await
+    }
+
+    async fn end_check(
+        &self,
+        check: i64,
+        epoch: i64,
+        end: &crate::store::check::CheckEnd,
+        now: f64,
+    ) -> Result<Option<crate::store::check::Verdict>, StoreError> {
+        self.end_check(check, epoch, end, now).await
+    }
+
+    async fn verification(
+        &self,
+        job: i64,
+    ) -> Result<crate::store::check::Verification, StoreError> {
+        self.verification(job).await
+    }
+
+    async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError> {
+        self.lift_quarantine(name).await
     }
 
     async fn lease_holder(

@@ -13,7 +13,7 @@ use crate::store::{
 /// Names compare bytewise (`COLLATE "C"`), as on SQLite, so pages are the
 /// same on both stores.
 const WORKER_VIEW: &str = r#"SELECT w.name, w.build, w.host, w.tags, w.last_seen, w.drains,
-        w.drain_requested, w.drained, w.tiles_done, w.failures,
+        w.drain_requested, w.drained, w.tiles_done, w.failures, w.quarantined, w.quarantine_evidence,
         c.id, c.job_id, c.frame, c.x, c.y, c.w, c.h, c.epoch, c.since, c.lease_expires,
         c.tile, c.width, r.n, r.mean
     FROM workers w
@@ -29,18 +29,18 @@ const WORKER_VIEW: &str = r#"SELECT w.name, w.build, w.host, w.tags, w.last_seen
         WHERE a.worker = w.name AND a.accepted_at >= $2) r ON true"#;
 
 fn record(r: &tokio_postgres::Row) -> WorkerRecord {
-    let task = r.get::<_, Option<i64>>(10).map(|task| {
-        let rect = [13, 14, 15, 16].map(|i| u32_of(r.get(i)));
-        let split = TileSplit::from_column(u32_of(r.get(20)));
+    let task = r.get::<_, Option<i64>>(12).map(|task| {
+        let rect = [15, 16, 17, 18].map(|i| u32_of(r.get(i)));
+        let split = TileSplit::from_column(u32_of(r.get(22)));
         CurrentTask {
             task,
-            job: r.get(11),
-            frame: u32_of(r.get(12)),
+            job: r.get(13),
+            frame: u32_of(r.get(14)),
             rect,
-            tile: split.tile_index(u32_of(r.get(21)), rect[0], rect[1]),
-            epoch: r.get(17),
-            since: r.get(18),
-            lease_expires: r.get(19),
+            tile: split.tile_index(u32_of(r.get(23)), rect[0], rect[1]),
+            epoch: r.get(19),
+            since: r.get(20),
+            lease_expires: r.get(21),
         }
     });
     WorkerRecord {
@@ -55,8 +55,10 @@ fn record(r: &tokio_postgres::Row) -> WorkerRecord {
         tiles_done: r.get(8),
         failures: r.get(9),
         task,
-        recent_tiles: r.get(22),
-        recent_seconds_per_tile: r.get(23),
+        recent_tiles: r.get(24),
+        recent_seconds_per_tile: r.get(25),
+        quarantined: r.get(10),
+        quarantine_evidence: r.get(11),
     }
 }
 

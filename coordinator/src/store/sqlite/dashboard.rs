@@ -136,7 +136,7 @@ impl SqliteQueue {
         let mut workers = WorkerCounts::default();
         {
             let mut q =
-                db.prepare("SELECT name, last_seen, drain_requested, drained FROM workers")?;
+                db.prepare("SELECT name, last_seen, drain_requested, drained, quarantined IS NOT NULL FROM workers")?;
             let mut rows = q.query([])?;
             while let Some(r) = rows.next()? {
                 let name: String = r.get(0)?;
@@ -145,6 +145,7 @@ impl SqliteQueue {
                     drain_requested: r.get(2)?,
                     drained: r.get(3)?,
                     lease_expires: lease_of.get(&name).copied(),
+                    quarantined: r.get(4)?,
                 };
                 let (state, left) = pulse.state(now, lease_seconds);
                 workers.add(state, left);

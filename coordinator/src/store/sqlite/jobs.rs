@@ -450,7 +450,7 @@ impl SqliteQueue {
         let now = crate::state::now();
         let marked = tx.execute(
             "UPDATE frames SET written = 1, written_generation = ?3, assembly_expires = NULL,
-                written_at = ?4
+                written_at = ?4, suspect = 0
              WHERE job_id = ?1 AND frame = ?2 AND generation = ?3",
             params![job, frame, generation, now],
         )? > 0;
@@ -479,43 +479,64 @@ impl SqliteQueue {
             .ok_or(StoreError::NoSuchJob(job))?;
         let mut queued = 0;
         for &frame in frames {
-            let found = tx.execute(
-                "UPDATE frames SET generation = generation + 1, tiles_done = 0, wall_seconds = 0,
-                    cpu_seconds = 0, variance = '0', pixels = 0, passes = 0, written = 0,
-                    assembly_replica = NULL, assembly_expires = NULL, written_at = NULL
-                 WHERE job_id = ?1 AND frame = ?2",
-                params![job, frame],
-            )?;
-            if found == 0 {
-                return Err(StoreError::NoSuchFrame { job, frame });
-            }
-            tx.execute(
-                "UPDATE attempts SET outcome = 'cancelled', ended = ?3, message = 'the frame was requeued'
-                 WHERE job_id = ?1 AND frame = ?2 AND outcome IS NULL",
-                params![job, frame, now],
-            )?;
-            tx.execute(
-                "DELETE FROM failures WHERE task_id IN (SELECT id FROM tasks WHERE job_id = ?1 AND frame = ?2)",
-                params![job, frame],
-            )?;
-            queued += tx.execute(
-                "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL, worker = NULL,
-                    lease_expires = NULL, epoch = epoch + 1
-                 WHERE job_id = ?1 AND frame = ?2",
-                params![job, frame],
-            )?;
+            queued += requeue_frame(&tx, job, frame, now)?;
         }
         if state != "paused" {
-            tx.execute(
-                "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END,
-                    ended = NULL
-                 WHERE id = ?1",
-                params![job],
-            )?;
+            run_again(&tx, job)?;
         }
         tx.commit()?;
         Ok(queued)
     }
+}
+
+/// Starts generation N+1 of a frame inside `tx`: its tasks queued afresh
+/// (live leases fenced, failures and attempt counts forgotten, open
+/// attempts closed as `cancelled`); how many tasks were queued.
+/// [`StoreError::NoSuchFrame`] if the job lacks it.
+pub(super) fn requeue_frame(
+    tx: &rusqlite::Transaction<'_>,
+    job: i64,
+    frame: u32,
+    now: f64,
+) -> Result<usize, StoreError> {
+    let found = tx.execute(
+        "UPDATE frames SET generation = generation + 1, tiles_done = 0, wall_seconds = 0,
+            cpu_seconds = 0, variance = '0', pixels = 0, passes = 0, written = 0,
+            assembly_replica = NULL, assembly_expires = NULL, written_at = NULL
+         WHERE job_id = ?1 AND frame = ?2",
+        params![job, frame],
+    )?;
+    if found == 0 {
+        return Err(StoreError::NoSuchFrame { job, frame });
+    }
+    tx.execute(
+        "UPDATE attempts SET outcome = 'cancelled', ended = ?3, message = 'the frame was requeued'
+         WHERE job_id = ?1 AND frame = ?2 AND outcome IS NULL",
+        params![job, frame, now],
+    )?;
+    tx.execute(
+        "DELETE FROM failures WHERE task_id IN (SELECT id FROM tasks WHERE job_id = ?1 AND frame = ?2)",
+        params![job, frame],
+    )?;
+    Ok(tx.execute(
+        "UPDATE tasks SET state = 'queued', attempts = 0, last_error = NULL, worker = NULL,
+            lease_expires = NULL, epoch = epoch + 1
+         WHERE job_id = ?1 AND frame = ?2",
+        params![job, frame],
+    )?)
+}
+
+/// Makes a job with requeued frames runnable again inside `tx` (`running`
+/// if a worker had started it, else `queued`); the caller leaves a paused
+/// job paused.
+pub(super) fn run_again(tx: &rusqlite::Transaction<'_>, job: i64) -> Result<(), StoreError> {
+    tx.execute(
+        "UPDATE jobs SET state = CASE WHEN build IS NULL THEN 'queued' ELSE 'running' END,
+            ended = NULL
+         WHERE id = ?1",
+        params![job],
+    )?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
-use super::{SqliteQueue, attempts};
+use super::{SqliteQueue, attempts, checks};
 use crate::store::{
     Lease, LeaseHolder, Leased, StoreError, TaskState, WORKER_FAILURE_LIMIT, WorkerId,
 };
@@ -142,6 +142,15 @@ impl SqliteQueue {
                 tx.commit()?;
                 return Ok(Leased::Drain);
             }
+        }
+        checks::expire(&tx, now)?;
+        if checks::quarantined(&tx, worker.name)? {
+            tx.commit()?;
+            return Ok(Leased::Quarantined);
+        }
+        if let Some(check) = checks::lease(&tx, worker, now, seconds)? {
+            tx.commit()?;
+            return Ok(Leased::Check(check));
         }
         let next = pick(&tx, worker)?;
         if let Some(lease) = &next {

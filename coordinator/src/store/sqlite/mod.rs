@@ -9,6 +9,7 @@
 //! the assembly claims its last run left, and finishes those frames itself.
 
 mod attempts;
+mod checks;
 mod dashboard;
 mod deliveries;
 mod events;
@@ -138,7 +139,7 @@ impl SqliteQueue {
             "UPDATE tasks SET state = 'queued', worker = NULL, lease_expires = NULL
              WHERE state = 'leased' AND lease_expires < ?1",
             params![now],
-        )?;
+        )? + checks::expire(&tx, now)?;
         tx.commit()?;
         Ok(expired)
     }
@@ -424,6 +425,55 @@ impl Store for SqliteStore {
 
     async fn attempts(&self, job: i64, frame: u32) -> Result<Vec<TaskHistory>, StoreError> {
         self.run(move |q| q.attempts(job, frame)).await
+    }
+
+    async fn add_check(&self, check: &super::check::NewCheck) -> Result<bool, StoreError> {
+        let check = check.clone();
+        self.freeing(move |q| q.add_check(&check), |&added| usize::from(added))
+            .await
+    }
+
+    async fn check_lease(
+        &self,
+        check: i64,
+        epoch: i64,
+    ) -> Result<Option<super::check::CheckLease>, StoreError> {
+        self.run(move |q| q.check_lease(check, epoch)).await
+    }
+
+    async fn check_heartbeat(
+        &self,
+        check: i64,
+        epoch: i64,
+        now: f64,
+        seconds: f64,
+    ) -> Result<bool, StoreError> {
+        self.run(move |q| q.check_heartbeat(check, epoch, now, seconds))
+            .await
+    }
+
+    async fn end_check(
+        &self,
+        check: i64,
+        epoch: i64,
+        end: &super::check::CheckEnd,
+        now: f64,
+    ) -> Result<Option<super::check::Verdict>, StoreError> {
+        let end = end.clone();
+        self.freeing(
+            move |q| q.end_check(check, epoch, &end, now),
+            super::check::Verdict::freed,
+        )
+        .await
+    }
+
+    async fn verification(&self, job: i64) -> Result<super::check::Verification, StoreError> {
+        self.run(move |q| q.verification(job)).await
+    }
+
+    async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError> {
+        let name = name.to_owned();
+        self.run(move |q| q.lift_quarantine(&name)).await
     }
 
     async fn lease_holder(

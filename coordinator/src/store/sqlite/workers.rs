@@ -12,7 +12,7 @@ use crate::store::{
 /// A worker's row with its latest live lease (at `?1`) and its tiles since
 /// `?2`; the caller adds the `WHERE` (on `w`) and the order.
 const WORKER_VIEW: &str = "SELECT w.name, w.build, w.host, w.tags, w.last_seen, w.drains,
-        w.drain_requested, w.drained, w.tiles_done, w.failures,
+        w.drain_requested, w.drained, w.tiles_done, w.failures, w.quarantined, w.quarantine_evidence,
         t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, t.epoch,
         CASE WHEN t.leased_epoch = t.epoch THEN t.leased_at END, t.lease_expires,
         j.tile, j.width,
@@ -27,20 +27,20 @@ const WORKER_VIEW: &str = "SELECT w.name, w.build, w.host, w.tags, w.last_seen, 
     LEFT JOIN jobs j ON j.id = t.job_id";
 
 fn record(r: &rusqlite::Row<'_>) -> rusqlite::Result<WorkerRecord> {
-    let task = match r.get::<_, Option<i64>>(10)? {
+    let task = match r.get::<_, Option<i64>>(12)? {
         None => None,
         Some(task) => {
-            let rect = [r.get(13)?, r.get(14)?, r.get(15)?, r.get(16)?];
-            let split = TileSplit::from_column(r.get(20)?);
+            let rect = [r.get(15)?, r.get(16)?, r.get(17)?, r.get(18)?];
+            let split = TileSplit::from_column(r.get(22)?);
             Some(CurrentTask {
                 task,
-                job: r.get(11)?,
-                frame: r.get(12)?,
+                job: r.get(13)?,
+                frame: r.get(14)?,
                 rect,
-                tile: split.tile_index(r.get(21)?, rect[0], rect[1]),
-                epoch: r.get(17)?,
-                since: r.get(18)?,
-                lease_expires: r.get(19)?,
+                tile: split.tile_index(r.get(23)?, rect[0], rect[1]),
+                epoch: r.get(19)?,
+                since: r.get(20)?,
+                lease_expires: r.get(21)?,
             })
         }
     };
@@ -56,8 +56,10 @@ fn record(r: &rusqlite::Row<'_>) -> rusqlite::Result<WorkerRecord> {
         tiles_done: r.get(8)?,
         failures: r.get(9)?,
         task,
-        recent_tiles: r.get(22)?,
-        recent_seconds_per_tile: r.get(23)?,
+        recent_tiles: r.get(24)?,
+        recent_seconds_per_tile: r.get(25)?,
+        quarantined: r.get(10)?,
+        quarantine_evidence: r.get(11)?,
     })
 }
 

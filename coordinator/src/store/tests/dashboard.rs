@@ -247,6 +247,7 @@ async fn the_farm_overview_counts_jobs_tasks_workers_tiles_and_recent_frames(db:
             draining: 1,
             drained: 1,
             offline: 1,
+            quarantined: 0,
         }
     );
     let minutes = &farm.tiles_per_minute;
