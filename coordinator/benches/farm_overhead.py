@@ -18,6 +18,12 @@ given both ("pg+s3 2×1").
     .venv/bin/python coordinator/benches/farm_overhead.py [--rounds 3] [--frames 0-19]
         [--size 640x640] [--postgres-s3]
 
+The cost of verification by re-rendering: a farm of two workers with
+`--verify-fraction 0` beside one with `--verify` (0.1 by default):
+
+    .venv/bin/python coordinator/benches/farm_overhead.py --tile 80 --size 320x320 \
+        --runs local,2x1,2x1-verified
+
 A farm of tiled frames, against a plain `animate` and against another
 build's workers (--before-bin: a folder with its `dusk-worker`):
 
@@ -178,8 +184,11 @@ def farm(
     threads: int,
     label: str,
     bin: Path | None = None,
+    verify: float = 0.0,
 ) -> float:
-    coordinator = Coordinator(work / "data").start()
+    coordinator = Coordinator(
+        work / "data", args=["--verify-fraction", str(verify)]
+    ).start()
     procs = [
         Worker(coordinator, f"w{i}", threads=threads, bin=bin).start()
         for i in range(workers)
@@ -279,7 +288,13 @@ def main() -> None:
     parser.add_argument(
         "--runs",
         default="local,1x2,2x1",
-        help="which runs, of local, 1x2, 2x1, before-1x2, before-2x1",
+        help="which runs, of local, 1x2, 2x1, before-1x2, before-2x1, 2x1-verified",
+    )
+    parser.add_argument(
+        "--verify",
+        type=float,
+        default=0.1,
+        help="--verify-fraction of the 2x1-verified run (the others run with 0)",
     )
     parser.add_argument(
         "--before-bin",
@@ -295,6 +310,7 @@ def main() -> None:
         "2x1": "farm 2×1",
         "before-1x2": "before 1×2",
         "before-2x1": "before 2×1",
+        "2x1-verified": "verified 2×1",
     }
     runs: dict[str, list[float]] = {names[r]: [] for r in args.runs.split(",")}
     if args.postgres_s3:
@@ -327,8 +343,17 @@ def main() -> None:
                     )
                 else:
                     bin = args.before_bin if name.startswith("before") else None
+                    verify = args.verify if name.startswith("verified") else 0.0
                     seconds = farm(
-                        work, out, args.frames, args.size, workers, threads, name, bin
+                        work,
+                        out,
+                        args.frames,
+                        args.size,
+                        workers,
+                        threads,
+                        name,
+                        bin,
+                        verify,
                     )
                 runs[name].append(seconds)
                 print(

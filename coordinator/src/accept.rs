@@ -330,10 +330,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         let store: Arc<dyn Store> = Arc::new(SqliteStore::in_memory().unwrap());
         let objects = Objects::Local(LocalObjects::open(&dir).unwrap());
-        let tokens = Tokens {
-            client: "c".into(),
-            worker: "w".into(),
-        };
+        let tokens = Tokens::new("c".into(), "w".into());
         let s = AppState::new(store, objects, dir, tokens, Settings::default(), "r".into());
         let job = NewJob {
             name: "j".into(),

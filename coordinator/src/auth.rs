@@ -5,14 +5,24 @@
 //! cannot read or cancel anyone's jobs. For a local farm both are created
 //! on first start in the data folder, readable by their owner only.
 //!
+//! Beside the two shared tokens, named credentials live in the store
+//! ([`crate::store::credential`]): a person's own client token and a
+//! worker's own credential, each with the same role as its shared token
+//! and a name (the submitter of a job; the only worker that may act under
+//! its leases). Lookups are cached per replica for
+//! [`NAMED_CACHE_SECONDS`], so a revocation takes effect within that.
+//!
 //! A dashboard session ([`crate::session`]) stands for the client token:
 //! a request without an `Authorization` header may carry the session
 //! cookie instead, and then any change it asks for must carry the
 //! session's CSRF token.
 
+use std::collections::HashMap;
 use std::io::Write;
 use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
 use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use axum::extract::FromRequestParts;
 use axum::http::header::AUTHORIZATION;
@@ -21,6 +31,8 @@ use axum::http::request::Parts;
 use crate::error::ApiError;
 use crate::session;
 use crate::state::AppState;
+use crate::store::credential::{self, Credential, CredentialKind};
+use crate::store::{Store, StoreError};
 
 /// Who a request is from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,15 +41,43 @@ pub enum Role {
     Worker,
 }
 
-/// The two tokens.
+/// Who a request is from: its role, and the name of its credential when
+/// it is a named one (`None`: a shared token, or a dashboard session).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Principal {
+    pub role: Role,
+    pub name: Option<String>,
+}
+
+/// How long a replica trusts a named credential's lookup (a revocation
+/// reaches every replica within this).
+pub const NAMED_CACHE_SECONDS: u64 = 5;
+
+/// The most lookups cached (a flood of unknown tokens clears it, never
+/// grows it past this).
+const NAMED_CACHE_ENTRIES: usize = 4096;
+
+/// The two shared tokens, and this replica's cache of named ones.
 #[derive(Debug, Clone)]
 pub struct Tokens {
     pub client: String,
     pub worker: String,
+    named: Arc<Mutex<NamedCache>>,
 }
 
+/// Token hashes looked up lately: what each was, and when it was looked up.
+type NamedCache = HashMap<String, (Option<Credential>, Instant)>;
+
 impl Tokens {
-    /// The role `token` grants, comparing in constant time.
+    pub fn new(client: String, worker: String) -> Self {
+        Self {
+            client,
+            worker,
+            named: Arc::default(),
+        }
+    }
+
+    /// The role a shared token grants, comparing in constant time.
     pub fn role(&self, token: &str) -> Option<Role> {
         if same(token, &self.client) {
             Some(Role::Client)
@@ -46,6 +86,51 @@ impl Tokens {
         } else {
             None
         }
+    }
+
+    /// Who `token` stands for: a shared token, else a live named
+    /// credential in `store` (looked up by its hash, cached).
+    pub async fn principal(
+        &self,
+        token: &str,
+        store: &dyn Store,
+    ) -> Result<Option<Principal>, StoreError> {
+        if let Some(role) = self.role(token) {
+            return Ok(Some(Principal { role, name: None }));
+        }
+        if token.is_empty() || token.len() > 256 {
+            return Ok(None);
+        }
+        let hash = credential::hash(token);
+        let found = match self.cached(&hash) {
+            Some(found) => found,
+            None => {
+                let found = store.credential(&hash).await?;
+                self.remember(hash, found.clone());
+                found
+            }
+        };
+        Ok(found.map(|c| Principal {
+            role: match c.kind {
+                CredentialKind::Client => Role::Client,
+                CredentialKind::Worker => Role::Worker,
+            },
+            name: Some(c.name),
+        }))
+    }
+
+    fn cached(&self, hash: &str) -> Option<Option<Credential>> {
+        let named = self.named.lock().expect("the credential cache");
+        let (found, at) = named.get(hash)?;
+        (at.elapsed() < Duration::from_secs(NAMED_CACHE_SECONDS)).then(|| found.clone())
+    }
+
+    fn remember(&self, hash: String, found: Option<Credential>) {
+        let mut named = self.named.lock().expect("the credential cache");
+        if named.len() >= NAMED_CACHE_ENTRIES {
+            named.clear();
+        }
+        named.insert(hash, (found, Instant::now()));
     }
 }
 
@@ -87,7 +172,10 @@ pub fn load_or_create(file: &Path) -> std::io::Result<String> {
     }
 }
 
-fn role_of_bearer(header: &axum::http::HeaderValue, state: &AppState) -> Result<Role, ApiError> {
+async fn principal_of_bearer(
+    header: &axum::http::HeaderValue,
+    state: &AppState,
+) -> Result<Principal, ApiError> {
     let token = header
         .to_str()
         .ok()
@@ -97,15 +185,16 @@ fn role_of_bearer(header: &axum::http::HeaderValue, state: &AppState) -> Result<
         ))?;
     state
         .tokens
-        .role(token.trim())
-        .ok_or(ApiError::Unauthorized("unknown token"))
+        .principal(token.trim(), &*state.store)
+        .await?
+        .ok_or(ApiError::Unauthorized("unknown or revoked token"))
 }
 
-/// The role of a request: its bearer token's, or the client's for a live
-/// session cookie (checking the CSRF token of a change).
-async fn role_of(parts: &Parts, state: &AppState) -> Result<Role, ApiError> {
+/// Who a request is from: its bearer token's principal, or the client's
+/// for a live session cookie (checking the CSRF token of a change).
+async fn principal_of(parts: &Parts, state: &AppState) -> Result<Principal, ApiError> {
     if let Some(header) = parts.headers.get(AUTHORIZATION) {
-        return role_of_bearer(header, state);
+        return principal_of_bearer(header, state).await;
     }
     let Some(cookie) = session::cookie_of(&parts.headers) else {
         return Err(ApiError::Unauthorized(
@@ -130,26 +219,36 @@ async fn role_of(parts: &Parts, state: &AppState) -> Result<Role, ApiError> {
             ));
         }
     }
-    Ok(Role::Client)
+    Ok(Principal {
+        role: Role::Client,
+        name: None,
+    })
 }
 
-/// A request with the client token.
+/// A request with a client token: the shared one (or a dashboard
+/// session), `None`; or a person's own, named.
 #[derive(Debug)]
-pub struct ClientAuth;
+pub struct ClientAuth(pub Option<String>);
 
-/// A request with the worker token.
+/// A request with a worker token: the shared one, `None` (refused under
+/// `--require-worker-credentials`); or a worker's own credential, named.
 #[derive(Debug)]
-pub struct WorkerAuth;
+pub struct WorkerAuth(pub Option<String>);
 
-/// A request with either token.
+/// A request with the shared worker token itself (registering a worker).
+#[derive(Debug)]
+pub struct SharedWorkerAuth;
+
+/// A request with any token.
 #[derive(Debug)]
 pub struct AnyAuth;
 
 impl FromRequestParts<AppState> for ClientAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        match role_of(parts, state).await? {
-            Role::Client => Ok(Self),
+        let who = principal_of(parts, state).await?;
+        match who.role {
+            Role::Client => Ok(Self(who.name)),
             Role::Worker => Err(ApiError::Forbidden(
                 "this route needs the client token; the worker token cannot use it",
             )),
@@ -157,13 +256,38 @@ impl FromRequestParts<AppState> for ClientAuth {
     }
 }
 
+/// A worker principal, or the refusal of a client's.
+async fn worker_of(parts: &Parts, state: &AppState) -> Result<Option<String>, ApiError> {
+    let who = principal_of(parts, state).await?;
+    match who.role {
+        Role::Worker => Ok(who.name),
+        Role::Client => Err(ApiError::Forbidden(
+            "this route is for workers and needs the worker token",
+        )),
+    }
+}
+
 impl FromRequestParts<AppState> for WorkerAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        match role_of(parts, state).await? {
-            Role::Worker => Ok(Self),
-            Role::Client => Err(ApiError::Forbidden(
-                "this route is for workers and needs the worker token",
+        let name = worker_of(parts, state).await?;
+        if name.is_none() && state.settings.require_worker_credentials {
+            return Err(ApiError::Forbidden(
+                "this coordinator requires workers' own credentials \
+                 (--require-worker-credentials): register with POST /v1/workers/register",
+            ));
+        }
+        Ok(Self(name))
+    }
+}
+
+impl FromRequestParts<AppState> for SharedWorkerAuth {
+    type Rejection = ApiError;
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        match worker_of(parts, state).await? {
+            None => Ok(Self),
+            Some(_) => Err(ApiError::Forbidden(
+                "a worker registers with the shared worker token, not a credential of its own",
             )),
         }
     }
@@ -172,7 +296,7 @@ impl FromRequestParts<AppState> for WorkerAuth {
 impl FromRequestParts<AppState> for AnyAuth {
     type Rejection = ApiError;
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        role_of(parts, state).await.map(|_| Self)
+        principal_of(parts, state).await.map(|_| Self)
     }
 }
 
@@ -182,10 +306,7 @@ mod tests {
 
     #[test]
     fn roles_are_told_apart() {
-        let t = Tokens {
-            client: "c0ffee".into(),
-            worker: "beef00".into(),
-        };
+        let t = Tokens::new("c0ffee".into(), "beef00".into());
         assert_eq!(t.role("c0ffee"), Some(Role::Client));
         assert_eq!(t.role("beef00"), Some(Role::Worker));
         assert_eq!(t.role("c0ffe"), None);

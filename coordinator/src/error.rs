@@ -36,6 +36,12 @@ pub enum ApiError {
     /// a failure naming another worker).
     #[error("{0}")]
     NotLeaseHolder(String),
+    /// A worker's own credential used under another worker's name.
+    #[error("{0}")]
+    WrongWorker(String),
+    /// A worker registering under a name whose credential was revoked.
+    #[error("{0}")]
+    Revoked(String),
     #[error("{0}")]
     MethodNotAllowed(String),
     #[error("{0}")]
@@ -68,7 +74,10 @@ impl ApiError {
             | Self::BadAsset(_)
             | Self::BadTile(_) => StatusCode::BAD_REQUEST,
             Self::Unauthorized(_) => StatusCode::UNAUTHORIZED,
-            Self::Forbidden(_) | Self::NotLeaseHolder(_) => StatusCode::FORBIDDEN,
+            Self::Forbidden(_)
+            | Self::NotLeaseHolder(_)
+            | Self::WrongWorker(_)
+            | Self::Revoked(_) => StatusCode::FORBIDDEN,
             Self::NotFound(_) => StatusCode::NOT_FOUND,
             Self::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             Self::StaleLease(_) | Self::Conflict(_) => StatusCode::CONFLICT,
@@ -90,6 +99,8 @@ impl ApiError {
             Self::Unauthorized(_) => "unauthorized",
             Self::Forbidden(_) => "forbidden",
             Self::NotLeaseHolder(_) => "not_lease_holder",
+            Self::WrongWorker(_) => "wrong_worker",
+            Self::Revoked(_) => "revoked",
             Self::NotFound(_) => "not_found",
             Self::MethodNotAllowed(_) => "method_not_allowed",
             Self::StaleLease(_) => "stale_lease",

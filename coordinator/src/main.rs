@@ -1,6 +1,7 @@
-//! `dusk-coordinator`: the render farm's coordinator service, and
+//! `dusk-coordinator`: the render farm's coordinator service;
 //! `dusk-coordinator migrate`, which moves an embedded farm onto
-//! PostgreSQL and S3.
+//! PostgreSQL and S3; `webhook-secret`; and `token`, which issues and
+//! revokes named credentials.
 
 use std::io::IsTerminal;
 use std::net::SocketAddr;
@@ -37,10 +38,37 @@ enum Command {
     /// Print the farm's webhook signing secret (made and stored on first
     /// use; every replica on the database signs with it).
     WebhookSecret(WebhookSecret),
+    /// Named credentials: a client token of a person's own, or a
+    /// worker's own credential; revoking one shuts out that one alone.
+    #[command(subcommand)]
+    Token(TokenCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum TokenCommand {
+    /// Issue a token for NAME and print it (only its hash is stored).
+    Add(TokenName),
+    /// Revoke NAME's token: refused by every replica within seconds.
+    Revoke(TokenName),
+    /// Every token issued, live and revoked.
+    List(StoreFlags),
 }
 
 #[derive(Debug, Args)]
-struct WebhookSecret {
+struct TokenName {
+    /// Who it is for: a person (their submissions name them), or with
+    /// --worker a worker (`dusk-worker --name`).
+    name: String,
+    /// A worker's credential rather than a client token.
+    #[arg(long)]
+    worker: bool,
+    #[command(flatten)]
+    store: StoreFlags,
+}
+
+/// Where the store is, for the commands that open it.
+#[derive(Debug, Args)]
+struct StoreFlags {
     /// The data folder (for the default database).
     #[arg(long, env = "DUSK_DATA", value_name = "DIR")]
     data: Option<PathBuf>,
@@ -49,16 +77,116 @@ struct WebhookSecret {
     database: Option<String>,
 }
 
-impl WebhookSecret {
-    async fn run(self) -> Result<(), String> {
+impl StoreFlags {
+    async fn open(self) -> Result<std::sync::Arc<dyn dusk_coordinator::store::Store>, String> {
         let url = match (self.database, self.data) {
             (Some(url), _) => url,
             (None, Some(data)) => format!("sqlite:{}", data.join("dusk.sqlite").display()),
             (None, None) => return Err("--data DIR or --database URL is required".into()),
         };
-        let store = dusk_coordinator::store::open(&url)
+        dusk_coordinator::store::open(&url)
             .await
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| e.to_string())
+    }
+}
+
+impl TokenCommand {
+    async fn run(self) -> Result<(), String> {
+        use dusk_coordinator::store::credential::{self, Added, CredentialKind};
+        let now = dusk_coordinator::state::now();
+        let kind = |worker: bool| {
+            if worker {
+                CredentialKind::Worker
+            } else {
+                CredentialKind::Client
+            }
+        };
+        match self {
+            Self::Add(t) => {
+                if let Some(why) = dusk_coordinator::store::bad_worker_name(&t.name) {
+                    return Err(format!("NAME: {why}"));
+                }
+                let store = t.store.open().await?;
+                let token = credential::new_token();
+                let hash = credential::hash(&token);
+                match store
+                    .add_credential(kind(t.worker), &t.name, &hash, (now, false))
+                    .await
+                    .map_err(|e| e.to_string())?
+                {
+                    Added::Added => {
+                        println!("{token}");
+                        Ok(())
+                    }
+                    _ => Err(format!(
+                        "{} has a live token already: revoke it first",
+                        t.name
+                    )),
+                }
+            }
+            Self::Revoke(t) => {
+                let store = t.store.open().await?;
+                if store
+                    .revoke_credential(kind(t.worker), &t.name, now)
+                    .await
+                    .map_err(|e| e.to_string())?
+                {
+                    println!("revoked {}'s token", t.name);
+                    Ok(())
+                } else {
+                    Err(format!("{} has no live token", t.name))
+                }
+            }
+            Self::List(flags) => {
+                let store = flags.open().await?;
+                for c in store.credentials().await.map_err(|e| e.to_string())? {
+                    let state = match c.revoked {
+                        Some(at) => format!("revoked {}", stamp(at)),
+                        None => "live".into(),
+                    };
+                    println!(
+                        "{:<6}  {:<24}  issued {}  {state}",
+                        c.kind.as_str(),
+                        c.name,
+                        stamp(c.created)
+                    );
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Unix seconds as UTC `YYYY-MM-DD HH:MM`.
+fn stamp(unix: f64) -> String {
+    let secs = unix as i64;
+    let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil from days (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}",
+        rest / 3600,
+        rest % 3600 / 60
+    )
+}
+
+#[derive(Debug, Args)]
+struct WebhookSecret {
+    #[command(flatten)]
+    store: StoreFlags,
+}
+
+impl WebhookSecret {
+    async fn run(self) -> Result<(), String> {
+        let store = self.store.open().await?;
         println!(
             "{}",
             dusk_coordinator::notify::secret(store.as_ref()).await?
@@ -188,6 +316,11 @@ struct Serve {
     /// upgrading a farm's workers (deploy/README.md).
     #[arg(long, env = "DUSK_REQUIRE_LEASE_SECRETS")]
     require_lease_secrets: bool,
+    /// Refuse the shared worker token except to register: every worker
+    /// acts with a credential of its own (deploy/README.md, "Upgrading
+    /// workers to their own credentials").
+    #[arg(long, env = "DUSK_REQUIRE_WORKER_CREDENTIALS")]
+    require_worker_credentials: bool,
     /// Remove jobs that ended (done, failed or cancelled) more than this
     /// many days ago, with their frames [default: keep them until
     /// deleted].
@@ -337,6 +470,7 @@ impl Serve {
                 max_event_streams: self.max_event_streams as usize,
                 max_lease_waits: self.max_lease_waits as usize,
                 require_lease_secrets: self.require_lease_secrets,
+                require_worker_credentials: self.require_worker_credentials,
                 retain_days: self.retain_days,
                 verify_fraction: self.verify_fraction,
                 event_window: dusk_coordinator::store::EventWindow {
@@ -376,6 +510,7 @@ fn main() -> ExitCode {
                 .map_err(|e| e.to_string())
         }),
         (Some(Command::WebhookSecret(w)), _) => runtime.block_on(w.run()),
+        (Some(Command::Token(t)), _) => runtime.block_on(t.run()),
         (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {

@@ -116,18 +116,18 @@ pub async fn open(config: &Config) -> Result<AppState, StartError> {
         dir: config.data.clone(),
         source,
     })?;
-    let tokens = Tokens {
-        client: token(
+    let tokens = Tokens::new(
+        token(
             config.client_token_file.as_deref(),
             "DUSK_CLIENT_TOKEN",
             config.data.join("client.token"),
         )?,
-        worker: token(
+        token(
             config.worker_token_file.as_deref(),
             "DUSK_WORKER_TOKEN",
             config.data.join("worker.token"),
         )?,
-    };
+    );
     crate::spool::clear(&config.data);
     let store = store::open_with(&config.database_url(), config.settings.database_pool).await?;
     let objects = Objects::open(config.objects.as_deref(), &config.data, &config.s3)?;

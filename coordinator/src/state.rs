@@ -65,6 +65,9 @@ pub struct Settings {
     /// (`--require-lease-secrets`: every worker is of the protocol with
     /// secrets).
     pub require_lease_secrets: bool,
+    /// Refuse the shared worker token except to register a worker
+    /// (`--require-worker-credentials`: every worker has its own).
+    pub require_worker_credentials: bool,
     /// Remove jobs that ended this many days ago (`--retain-days`; `None`
     /// keeps them until deleted).
     pub retain_days: Option<f64>,
@@ -89,6 +92,7 @@ impl Default for Settings {
             require_lease_secrets: false,
             retain_days: None,
             verify_fraction: 0.0,
+            require_worker_credentials: false,
         }
     }
 }

@@ -32,6 +32,12 @@ pub struct Args {
     /// [default: the token itself from $DUSK_WORKER_TOKEN].
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// Act with a credential of this worker's own, kept in FILE: on first
+    /// start the worker registers with the shared worker token and writes
+    /// the credential there (mode 0600); revoking it shuts out this worker
+    /// alone [default: act with the shared worker token].
+    #[arg(long, env = "DUSK_WORKER_CREDENTIAL_FILE", value_name = "FILE")]
+    pub credential_file: Option<PathBuf>,
     /// A PEM CA certificate (or a bundle of them) to trust for https://
     /// coordinators, added to the built-in web roots: the CA that signed
     /// the coordinator's --tls-cert.

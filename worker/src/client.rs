@@ -447,6 +447,38 @@ impl Client {
         self.post_ok(&path, &held.body())
     }
 
+    /// `POST /v1/workers/register`: a credential of this worker's own
+    /// (sent with the shared worker token), or `None` from a coordinator
+    /// older than credentials (it has no such route: 404 or 405).
+    pub fn register(&self, worker: &str) -> Result<Option<String>, ClientError> {
+        #[derive(Deserialize)]
+        struct Registered {
+            credential: String,
+        }
+        let path = "/v1/workers/register";
+        let call = format!("POST {path}");
+        let body = json!({ "worker": worker });
+        match self.send(&call, |base| self.http.post(url(base, path)).json(&body)) {
+            Ok((status, bytes)) => {
+                parse::<Registered>(&call, status, &bytes).map(|r| Some(r.credential))
+            }
+            Err(e) if matches!(e.status(), Some(404 | 405)) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// This client acting with `token` instead (the same connections and
+    /// choice of replica).
+    pub fn with_token(&self, token: &str) -> Result<Self, BuildError> {
+        let mut auth =
+            HeaderValue::from_str(&format!("Bearer {token}")).map_err(|_| BuildError::Token)?;
+        auth.set_sensitive(true);
+        Ok(Self {
+            auth,
+            ..self.clone()
+        })
+    }
+
     fn post_ok(&self, path: &str, body: &serde_json::Value) -> Result<(), ClientError> {
         let call = format!("POST {path}");
         self.send(&call, |base| self.http.post(url(base, path)).json(body))

@@ -15,6 +15,7 @@ mod assets;
 mod backoff;
 mod chain;
 mod client;
+mod credential;
 mod failover;
 #[cfg(debug_assertions)]
 mod faults;
@@ -36,6 +37,7 @@ use args::{Args, ArgsError};
 use assets::{AssetCache, AssetError};
 use chain::full_message;
 use client::{BuildError, Client};
+use credential::CredentialError;
 use frames::{CACHED_FRAMES, FrameCache};
 use render::{CACHED_JOBS, SceneCache};
 use shutdown::Shutdown;
@@ -61,6 +63,8 @@ enum StartError {
     WarmUp(#[source] std::io::Error),
     #[error(transparent)]
     Fatal(#[from] FatalError),
+    #[error(transparent)]
+    Credential(#[from] CredentialError),
 }
 
 fn main() -> ExitCode {
@@ -93,7 +97,12 @@ fn run(args: &Args) -> Result<(), StartError> {
         Some(file) => format!("built-in + {} from {}", ca.len(), file.display()),
         None => "built-in".to_string(),
     };
-    let client = Client::with_ca(&bases, &token, ca)?;
+    let shared = Client::with_ca(&bases, &token, ca)?;
+    let name = args.worker_name();
+    let client = match &args.credential_file {
+        Some(file) => credential::obtain(&shared, &name, file)?,
+        None => shared,
+    };
     let threads = args.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads as usize)
@@ -115,7 +124,6 @@ fn run(args: &Args) -> Result<(), StartError> {
         })
         .map_err(StartError::WarmUp)?;
     let shutdown = Shutdown::install(client.clone()).map_err(StartError::Signals)?;
-    let name = args.worker_name();
     tracing::info!(
         name,
         coordinator = client.bases().join(","),

@@ -113,10 +113,7 @@ impl Farm {
             .expect("a tokio runtime");
         remove_stale_farms();
         let dir = std::env::temp_dir().join(format!("{FARM_PREFIX}{}", std::process::id()));
-        let tokens = Tokens {
-            client: "client-token".into(),
-            worker: "worker-token".into(),
-        };
+        let tokens = Tokens::new("client-token".into(), "worker-token".into());
         let state = runtime.block_on(seeded(&dir, tokens.clone()));
         Self {
             runtime,

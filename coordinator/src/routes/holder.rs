@@ -25,6 +25,9 @@ pub struct Claim<'a> {
     pub secret: Option<&'a str>,
     /// The worker a failure names.
     pub worker: Option<&'a str>,
+    /// The worker whose own credential the request carries (`None`: the
+    /// shared worker token).
+    pub identity: Option<&'a str>,
 }
 
 /// Refuses a request that names lease (`task`, `epoch`) with the wrong
@@ -68,14 +71,16 @@ fn verdict(holder: &LeaseHolder, claim: Claim<'_>, required: bool) -> Result<(),
         }
         _ => {}
     }
-    if let Some(worker) = claim.worker
-        && !holder.worker.is_empty()
-        && worker != holder.worker
-    {
-        return Err(refused(&format!(
-            "the lease went to worker {:?}, not {worker:?}",
-            holder.worker
-        )));
+    for (who, worker) in [("", claim.worker), ("this credential's ", claim.identity)] {
+        if let Some(worker) = worker
+            && !holder.worker.is_empty()
+            && worker != holder.worker
+        {
+            return Err(refused(&format!(
+                "the lease went to worker {:?}, not {who}{worker:?}",
+                holder.worker
+            )));
+        }
     }
     Ok(())
 }
@@ -107,7 +112,27 @@ mod tests {
             epoch,
             secret,
             worker,
+            identity: None,
         }
+    }
+
+    #[test]
+    fn a_workers_own_credential_acts_only_under_its_own_leases() {
+        let h = holder(Some("ab12"));
+        let mine = Claim {
+            identity: Some("render-1"),
+            ..claim(3, Some("ab12"), None)
+        };
+        assert!(verdict(&h, mine, true).is_ok());
+        let theirs = Claim {
+            identity: Some("render-2"),
+            ..claim(3, Some("ab12"), None)
+        };
+        let e = verdict(&h, theirs, true).unwrap_err();
+        assert!(
+            e.to_string().contains("this credential's \"render-2\""),
+            "{e}"
+        );
     }
 
     #[test]

@@ -89,7 +89,7 @@ async fn live(s: &Shared, record: &JobRecord) -> Result<view::Live, ApiError> {
 }
 
 pub async fn submit(
-    _: ClientAuth,
+    ClientAuth(submitter): ClientAuth,
     State(state): State<AppState>,
     headers: HeaderMap,
     raw: Body,
@@ -105,6 +105,14 @@ pub async fn submit(
         .notify
         .destination(prepared.job.notify.as_deref())?;
     prepared.check_assets(&state.objects).await?;
+    if let Some(name) = submitter {
+        // A person's own token names the submitter; what the body claims
+        // (`user@host` from the client) is kept beside it.
+        prepared.job.submitted_by = Some(match prepared.job.submitted_by.take() {
+            Some(claim) if claim != name => format!("{name} ({claim})"),
+            _ => name,
+        });
+    }
     let job = &prepared.job;
     let (id, new) = state.store.create_job(job).await?;
     if new {

@@ -63,6 +63,8 @@ pub fn router(state: AppState) -> Router {
             "/v1/workers/{name}/quarantine",
             delete(workers::lift_quarantine),
         )
+        .route("/v1/workers/register", post(workers::register))
+        .route("/v1/workers/{name}/credential", delete(workers::revoke))
         .route("/v1/lease", post(worker::lease))
         .route("/v1/tasks/{task}/heartbeat", post(worker::heartbeat))
         .route("/v1/tasks/{task}/tile", put(worker::upload_tile))

@@ -32,14 +32,18 @@ pub async fn sign_in(
     raw_body: Body,
 ) -> Result<Response, ApiError> {
     let body: SignIn = body::json(&headers, raw_body, 4 << 10).await?;
-    match state.tokens.role(body.token.trim()) {
+    let who = state
+        .tokens
+        .principal(body.token.trim(), &*state.store)
+        .await?;
+    match who.map(|p| p.role) {
         Some(Role::Client) => {}
         Some(Role::Worker) => {
             return Err(ApiError::Forbidden(
                 "the worker token cannot sign in: use the client token",
             ));
         }
-        None => return Err(ApiError::Unauthorized("unknown token")),
+        None => return Err(ApiError::Unauthorized("unknown or revoked token")),
     }
     let t = now();
     let (cookie, session) = session::start(t);

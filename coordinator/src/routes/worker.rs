@@ -70,7 +70,7 @@ const MAX_FEATURES: usize = 32;
 const MAX_WAIT: f64 = 60.0;
 
 pub async fn lease(
-    _: WorkerAuth,
+    WorkerAuth(me): WorkerAuth,
     State(state): State<AppState>,
     headers: HeaderMap,
     raw: Body,
@@ -78,6 +78,14 @@ pub async fn lease(
     let request: LeaseRequest = body::json(&headers, raw, SMALL).await?;
     if let Some(why) = bad_worker_name(&request.worker) {
         return Err(ApiError::BadRequest(why));
+    }
+    if let Some(me) = &me
+        && *me != request.worker
+    {
+        return Err(ApiError::WrongWorker(format!(
+            "this credential is worker {me:?}'s: it cannot ask for work as {:?}",
+            request.worker
+        )));
     }
     // A job is pinned to the build of its first lease: an empty or odd
     // one would pin it to no real worker.
@@ -247,18 +255,19 @@ struct EpochRequest {
 }
 
 impl EpochRequest {
-    fn claim(&self, task: i64) -> holder::Claim<'_> {
+    fn claim<'a>(&'a self, task: i64, identity: &'a Option<String>) -> holder::Claim<'a> {
         holder::Claim {
             task,
             epoch: self.epoch,
             secret: self.lease_secret.as_deref(),
             worker: None,
+            identity: identity.as_deref(),
         }
     }
 }
 
 pub async fn heartbeat(
-    _: WorkerAuth,
+    WorkerAuth(me): WorkerAuth,
     State(state): State<AppState>,
     Path(raw): Path<String>,
     headers: HeaderMap,
@@ -266,7 +275,7 @@ pub async fn heartbeat(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
-    holder::check(&state, request.claim(task)).await?;
+    holder::check(&state, request.claim(task, &me)).await?;
     let seconds = state.settings.lease_seconds;
     if is_check(task) {
         let drain = state
@@ -292,7 +301,7 @@ pub async fn heartbeat(
 }
 
 pub async fn release(
-    _: WorkerAuth,
+    WorkerAuth(me): WorkerAuth,
     State(state): State<AppState>,
     Path(raw): Path<String>,
     headers: HeaderMap,
@@ -300,7 +309,7 @@ pub async fn release(
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let task = body::id("task", &raw)?;
     let request: EpochRequest = body::json(&headers, raw_body, SMALL).await?;
-    holder::check(&state, request.claim(task)).await?;
+    holder::check(&state, request.claim(task, &me)).await?;
     if is_check(task) {
         let end = CheckEnd::Released;
         state
@@ -335,7 +344,7 @@ struct FailRequest {
 }
 
 pub async fn fail(
-    _: WorkerAuth,
+    WorkerAuth(me): WorkerAuth,
     State(state): State<AppState>,
     Path(raw): Path<String>,
     headers: HeaderMap,
@@ -353,6 +362,7 @@ pub async fn fail(
         epoch: request.epoch,
         secret: request.lease_secret.as_deref(),
         worker: Some(&request.worker),
+        identity: me.as_deref(),
     };
     holder::check(&state, claim).await?;
     if is_check(task) {
@@ -447,7 +457,7 @@ async fn tile_at(state: &AppState, task: i64, epoch: i64) -> Result<events::Tile
 }
 
 pub async fn upload_tile(
-    _: WorkerAuth,
+    WorkerAuth(me): WorkerAuth,
     State(state): State<AppState>,
     Path(raw): Path<String>,
     RawQuery(query): RawQuery,
@@ -463,6 +473,7 @@ pub async fn upload_tile(
         epoch: query.epoch,
         secret: query.lease_secret.as_deref(),
         worker: None,
+        identity: me.as_deref(),
     };
     holder::check(&state, claim).await?;
     let tile = body::read(&headers, raw_body, state.settings.bodies.tile).await?;

@@ -6,14 +6,19 @@
 //! from those rows and the time ([`WorkerRecord::state`]), never kept.
 
 use axum::Json;
+use axum::body::Body;
 use axum::extract::{Path, RawQuery, State};
+use axum::http::{HeaderMap, StatusCode};
+use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::body;
 use super::page::PageRequest;
-use crate::auth::ClientAuth;
+use crate::auth::{ClientAuth, SharedWorkerAuth};
 use crate::error::ApiError;
 use crate::state::{AppState, now};
-use crate::store::{Page, WorkerRecord, WorkerState};
+use crate::store::credential::{self, Added, CredentialKind};
+use crate::store::{Page, WorkerRecord, WorkerState, bad_worker_name};
 
 /// A worker's JSON (API.md, `GET /v1/workers`).
 pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
@@ -44,6 +49,75 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
         "quarantined": w.quarantined,
         "quarantine": w.quarantine_evidence.as_deref().map(evidence),
     })
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Registration {
+    worker: String,
+}
+
+/// `POST /v1/workers/register {"worker": NAME}`, with the shared worker
+/// token: a credential of the worker's own (`201`), shown this once. Its
+/// leases belong to it, and revoking it shuts out this worker alone.
+pub async fn register(
+    _: SharedWorkerAuth,
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    raw: Body,
+) -> Result<(StatusCode, Json<Value>), ApiError> {
+    let request: Registration = body::json(&headers, raw, 4 << 10).await?;
+    let name = request.worker;
+    if let Some(why) = bad_worker_name(&name) {
+        return Err(ApiError::BadRequest(why));
+    }
+    let token = credential::new_token();
+    let hash = credential::hash(&token);
+    let at = (now(), true);
+    match state
+        .store
+        .add_credential(CredentialKind::Worker, &name, &hash, at)
+        .await?
+    {
+        Added::Added => {
+            tracing::info!(worker = %name, "worker registered");
+            let answer = json!({ "worker": name, "credential": token });
+            Ok((StatusCode::CREATED, Json(answer)))
+        }
+        Added::Live => Err(ApiError::Conflict(format!(
+            "worker {name:?} is registered already: it keeps the credential it was given \
+             (dusk-worker --credential-file); if that is lost, revoke it (`dusk revoke-worker \
+             {name}`) and issue another (`dusk-coordinator token add --worker {name}`)"
+        ))),
+        Added::Revoked => Err(ApiError::Revoked(format!(
+            "worker {name:?}'s credential was revoked, and a revoked worker cannot register \
+             again: an operator issues it another (`dusk-coordinator token add --worker {name}`)"
+        ))),
+    }
+}
+
+/// `DELETE /v1/workers/{name}/credential`: revokes the worker's own
+/// credential; its requests are refused within a few seconds
+/// ([`crate::auth::NAMED_CACHE_SECONDS`]) and its lease lapses to others.
+pub async fn revoke(
+    _: ClientAuth,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Json<Value>, ApiError> {
+    let revoked = state
+        .store
+        .revoke_credential(CredentialKind::Worker, &name, now())
+        .await?;
+    if !revoked {
+        return Err(ApiError::NotFound(format!(
+            "worker {name:?} has no credential of its own to revoke"
+        )));
+    }
+    tracing::info!(worker = %name, "worker credential revoked");
+    state
+        .events
+        .publish(crate::events::worker(&name, "revoked"));
+    Ok(Json(json!({ "worker": name, "revoked": true })))
 }
 
 /// A quarantine's evidence as stored (JSON), or the text itself should it

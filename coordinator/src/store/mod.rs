@@ -40,6 +40,7 @@
 //! Schemas are versioned ([`schema`]) and migrated on start.
 
 pub mod check;
+pub mod credential;
 pub mod dashboard;
 pub mod delivery;
 pub mod events;
@@ -342,6 +343,29 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// Lets a quarantined worker lease again; whether it was quarantined
     /// ([`StoreError::NoSuchWorker`] for a worker never seen).
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError>;
+
+    // Named credentials ([`credential`]).
+
+    /// Stores a credential (its token's hash) for `name`, unless the name
+    /// has a live one of that kind, or (with `never_issued`) had one ever.
+    async fn add_credential(
+        &self,
+        kind: credential::CredentialKind,
+        name: &str,
+        hash: &str,
+        (now, never_issued): (f64, bool),
+    ) -> Result<credential::Added, StoreError>;
+    /// Revokes `name`'s live credential of `kind`; whether it had one.
+    async fn revoke_credential(
+        &self,
+        kind: credential::CredentialKind,
+        name: &str,
+        now: f64,
+    ) -> Result<bool, StoreError>;
+    /// The live credential whose token hashes to `hash`, if any.
+    async fn credential(&self, hash: &str) -> Result<Option<credential::Credential>, StoreError>;
+    /// Every credential ever issued, live and revoked, by kind and name.
+    async fn credentials(&self) -> Result<Vec<credential::CredentialRecord>, StoreError>;
 
     /// Task counts by state over all jobs, and tasks queued in runnable
     /// jobs (the queue depth).

@@ -88,6 +88,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0010_checks.sql"),
         postgres: include_str!("postgres/migrations/0010_checks.sql"),
     },
+    Migration {
+        version: 11,
+        compatible_from: 10,
+        sqlite: include_str!("sqlite/migrations/0011_credentials.sql"),
+        postgres: include_str!("postgres/migrations/0011_credentials.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

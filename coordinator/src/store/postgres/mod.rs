@@ -26,6 +26,7 @@
 
 mod attempts;
 mod checks;
+mod credentials;
 mod dashboard;
 mod deliveries;
 mod events;
@@ -452,6 +453,38 @@ impl Store for PostgresStore {
 
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError> {
         self.lift_quarantine(name).await
+    }
+
+    async fn add_credential(
+        &self,
+        kind: crate::store::credential::CredentialKind,
+        name: &str,
+        hash: &str,
+        at: (f64, bool),
+    ) -> Result<crate::store::credential::Added, StoreError> {
+        self.add_credential(kind, name, hash, at).await
+    }
+
+    async fn revoke_credential(
+        &self,
+        kind: crate::store::credential::CredentialKind,
+        name: &str,
+        now: f64,
+    ) -> Result<bool, StoreError> {
+        self.revoke_credential(kind, name, now).await
+    }
+
+    async fn credential(
+        &self,
+        hash: &str,
+    ) -> Result<Option<crate::store::credential::Credential>, StoreError> {
+        self.credential(hash).await
+    }
+
+    async fn credentials(
+        &self,
+    ) -> Result<Vec<crate::store::credential::CredentialRecord>, StoreError> {
+        self.credentials().await
     }
 
     async fn lease_holder(

@@ -10,6 +10,7 @@
 
 mod attempts;
 mod checks;
+mod credentials;
 mod dashboard;
 mod deliveries;
 mod events;
@@ -474,6 +475,41 @@ impl Store for SqliteStore {
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError> {
         let name = name.to_owned();
         self.run(move |q| q.lift_quarantine(&name)).await
+    }
+
+    async fn add_credential(
+        &self,
+        kind: super::credential::CredentialKind,
+        name: &str,
+        hash: &str,
+        at: (f64, bool),
+    ) -> Result<super::credential::Added, StoreError> {
+        let (name, hash) = (name.to_owned(), hash.to_owned());
+        self.run(move |q| q.add_credential(kind, &name, &hash, at))
+            .await
+    }
+
+    async fn revoke_credential(
+        &self,
+        kind: super::credential::CredentialKind,
+        name: &str,
+        now: f64,
+    ) -> Result<bool, StoreError> {
+        let name = name.to_owned();
+        self.run(move |q| q.revoke_credential(kind, &name, now))
+            .await
+    }
+
+    async fn credential(
+        &self,
+        hash: &str,
+    ) -> Result<Option<super::credential::Credential>, StoreError> {
+        let hash = hash.to_owned();
+        self.run(move |q| q.credential(&hash)).await
+    }
+
+    async fn credentials(&self) -> Result<Vec<super::credential::CredentialRecord>, StoreError> {
+        self.run(|q| q.credentials()).await
     }
 
     async fn lease_holder(
