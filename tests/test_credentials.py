@@ -124,10 +124,7 @@ def test_a_workers_own_credential_holds_its_leases_and_is_revoked_alone(
     assert r.status_code == 403 and r.json()["error"]["code"] == "not_lease_holder"
     assert call(coordinator, "POST", path, creds["w2"], **beat).status_code == 200
 
-    r = call(
-        coordinator, "DELETE", "/v1/workers/w2/credential", coordinator.token("client")
-    )
-    assert r.status_code == 200, r.text
+    assert "revoked" in dusk(coordinator, "revoke-worker", "w2").stdout
     refused_within(coordinator, creds["w2"], path="/v1/jobs/1/scene")
     r = call(coordinator, "POST", "/v1/workers/register", shared, worker="w2")
     assert r.status_code == 403 and r.json()["error"]["code"] == "revoked"

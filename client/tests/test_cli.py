@@ -226,6 +226,29 @@ def test_status_shows_the_coordinators_warning(
     assert "warning  no worker has asked for work" in capsys.readouterr().out
 
 
+def test_status_shows_how_much_was_verified(
+    mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    verification = {"sampled": 14, "matched": 11, "mismatched": 1, "pending": 2}
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(verification=verification))
+    assert cli.main(["status", "7"]) == 0
+    line = next(
+        x for x in capsys.readouterr().out.splitlines() if x.startswith("verified")
+    )
+    assert line == (
+        "verified 11 of 14 sampled tiles rendered again and identical, "
+        "1 different, 2 waiting for another worker"
+    )
+
+
+def test_status_says_nothing_of_verification_with_nothing_sampled(
+    mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mock.get(f"{URL}/v1/jobs/7", json=job_json(verification={"sampled": 0}))
+    assert cli.main(["status", "7"]) == 0
+    assert "verified" not in capsys.readouterr().out
+
+
 def test_status_shows_no_time_for_a_frame_not_started(
     mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -1,4 +1,5 @@
-"""The ``dusk workers``, ``dusk drain`` and ``dusk unquarantine`` commands:
+"""The ``dusk workers``, ``dusk drain``, ``dusk revoke-worker`` and ``dusk
+unquarantine`` commands:
 the farm's workers as a table (with the evidence against a quarantined
 one), asking one to finish its task and exit, and letting a quarantined
 one work again.
@@ -38,6 +39,15 @@ def cmd_workers(args: argparse.Namespace, ctx: HasClient) -> int:
         print(json.dumps({"workers": [w.raw for w in workers]}, indent=2))
     else:
         print(format_workers(workers, time.time()))
+    return 0
+
+
+def cmd_revoke_worker(args: argparse.Namespace, ctx: HasClient) -> int:
+    ctx.client().revoke_worker(args.name)
+    print(
+        f"worker {printable(args.name)}'s credential revoked: it is refused within "
+        "seconds and cannot register again under that name"
+    )
     return 0
 
 
@@ -150,6 +160,12 @@ COMMANDS: Commands = [
         "ask a worker to finish its task, take no more and exit",
         _args_drain,
         cmd_drain,
+    ),
+    (
+        "revoke-worker",
+        "revoke a worker's own credential (it alone is shut out)",
+        _args_drain,
+        cmd_revoke_worker,
     ),
     (
         "unquarantine",

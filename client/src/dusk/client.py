@@ -385,6 +385,13 @@ class Client:
             log.debug("listing workers: %s", err)
             return None
 
+    def revoke_worker(self, name: str) -> None:
+        """Revoke a worker's own credential: it is refused within seconds
+        and cannot register again under its name; no other worker is
+        disturbed."""
+        route = f"/v1/workers/{quote(name, safe='')}/credential"
+        self.http.json("DELETE", route, retry=True)
+
     def unquarantine(self, name: str) -> WorkerStatus:
         """Let a quarantined worker take work again (once its machine or
         build is mended); the worker as it is now."""
