@@ -7,7 +7,7 @@
 //!
 //! ```sh
 //! cargo bench -p dusk-coordinator --bench load -- [--workers 32] [--tasks 4000]
-//!     [--tile N] [--waiters N] [--stored N]
+//!     [--tile N] [--size N] [--waiters N] [--stored N]
 //!     [--database postgres://USER@HOST:PORT/DB] [--objects s3://BUCKET[/PREFIX]]
 //!     [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]
 //! ```
@@ -15,8 +15,10 @@
 //! Each simulated worker leases a task, sends it one heartbeat and
 //! uploads its tile; lease, heartbeat and upload latencies are reported.
 //!
-//! - `--tile N`: the job's 16×16 frames split into N×N tiles (`--tasks`
-//!   counts frames then: `--tasks 10000 --tile 4` is 160,000 tasks).
+//! - `--tile N`: the job's frames split into N×N tiles (`--tasks`
+//!   counts frames then: `--tasks 10000 --size 64 --tile 16` is 160,000
+//!   tasks, of tiles the coordinator's least size).
+//! - `--size N`: frames of N×N pixels (16 by default).
 //! - `--waiters N`: N more simulated workers, of a build no job is pinned
 //!   to, wait for work the whole run (60 s long polls, asked again at
 //!   once): idle workers, as a farm's are between jobs.
@@ -85,6 +87,8 @@ struct Options {
     workers: usize,
     tasks: usize,
     tile: Option<usize>,
+    /// The frames' side, pixels.
+    size: usize,
     waiters: usize,
     stored: usize,
     database: Option<String>,
@@ -100,7 +104,7 @@ struct Options {
 
 fn usage(message: &str) -> ! {
     eprintln!(
-        "load: {message}\nusage: load [--workers N] [--tasks N] [--tile N] [--waiters N] \
+        "load: {message}\nusage: load [--workers N] [--tasks N] [--tile N] [--size N] [--waiters N] \
          [--stored N] [--database URL] [--objects URL] \
          [--replicas N] [--pg-set NAME=VALUE]... [--watch NAME=PID]... [--no-events] [--json]"
     );
@@ -113,6 +117,7 @@ impl Options {
             workers: 32,
             tasks: 4000,
             tile: None,
+            size: 16,
             waiters: 0,
             stored: 0,
             database: None,
@@ -139,6 +144,7 @@ impl Options {
                 "--workers" => o.workers = number(value()),
                 "--tasks" => o.tasks = number(value()),
                 "--tile" => o.tile = Some(number(value())),
+                "--size" => o.size = number(value()),
                 "--waiters" => o.waiters = number(value()),
                 "--stored" => o.stored = number(value()),
                 "--replicas" => o.replicas = number(value()),
@@ -493,19 +499,18 @@ fn cpu_now(watch: &[(String, u32)]) -> Vec<(String, f64)> {
     parts
 }
 
-/// Submits a job of `frames` 16×16 frames of `scene` (split into tiles of
-/// `tile`, if given); its id.
+/// Submits a job of `frames` frames of `size`×`size` of `scene` (split
+/// into tiles of `tile`, if given); its id.
 async fn submit(
     http: &reqwest::Client,
-    url: &str,
-    token: &str,
+    (url, token): (&str, &str),
     scene: &Value,
-    frames: usize,
+    (frames, size): (usize, usize),
     tile: Option<usize>,
 ) -> i64 {
     let mut body = json!({
         "scene": scene,
-        "overrides": {"width": 16, "height": 16, "numFrames": frames, "timeIncrement": 0.001},
+        "overrides": {"width": size, "height": size, "numFrames": frames, "timeIncrement": 0.001},
         "name": "load",
     });
     if let Some(tile) = tile {
@@ -526,12 +531,15 @@ async fn submit(
         .unwrap_or_else(|| panic!("{submitted}"))
 }
 
-/// A grey PNG of every tile size a 16×16 frame split into `tile`s has.
+/// A grey PNG of every tile size a `size`×`size` frame split into
+/// `tile`s has.
 fn tile_pngs(
     tile: Option<usize>,
+    size: usize,
 ) -> std::sync::Arc<std::collections::HashMap<(u64, u64), Vec<u8>>> {
-    let t = tile.unwrap_or(16).min(16) as u32;
-    let sizes = [t, 16 - (16 / t) * t].into_iter().filter(|&n| n > 0);
+    let size = size as u32;
+    let t = tile.map_or(size, |t| t as u32).min(size);
+    let sizes = [t, size - (size / t) * t].into_iter().filter(|&n| n > 0);
     let mut pngs = std::collections::HashMap::new();
     for w in sizes.clone() {
         for h in sizes.clone() {
@@ -696,15 +704,8 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
     let scene: Value = serde_json::from_str(&std::fs::read_to_string(scene_file).unwrap()).unwrap();
     let http = reqwest::Client::new();
     if o.stored > 0 {
-        let stored = submit(
-            &http,
-            &replicas[0].url,
-            &client_token,
-            &scene,
-            o.stored,
-            None,
-        )
-        .await;
+        let at = (replicas[0].url.as_str(), client_token.as_str());
+        let stored = submit(&http, at, &scene, (o.stored, 16), None).await;
         let cancelled = http
             .post(format!("{}/v1/jobs/{stored}/cancel", replicas[0].url))
             .bearer_auth(&client_token)
@@ -713,16 +714,9 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
             .unwrap();
         assert!(cancelled.status().is_success(), "cancelling job {stored}");
     }
-    let job = submit(
-        &http,
-        &replicas[0].url,
-        &client_token,
-        &scene,
-        o.tasks,
-        o.tile,
-    )
-    .await;
-    let tiles_per_frame = o.tile.map_or(1, |t| 16usize.div_ceil(t).pow(2));
+    let at = (replicas[0].url.as_str(), client_token.as_str());
+    let job = submit(&http, at, &scene, (o.tasks, o.size), o.tile).await;
+    let tiles_per_frame = o.tile.map_or(1, |t| o.size.div_ceil(t).pow(2));
     let total_tasks = o.tasks * tiles_per_frame;
     drop(http);
     stop(replicas).await;
@@ -755,7 +749,7 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     }
-    let tiles = tile_pngs(o.tile);
+    let tiles = tile_pngs(o.tile, o.size);
     let uploaded = std::sync::Arc::new(AtomicU64::new(0));
     let http = reqwest::Client::new();
     let cpu_before = cpu_now(&o.watch);
@@ -908,8 +902,8 @@ async fn run(o: Options, base: PathBuf, sim: tokio::runtime::Handle) {
         "sqlite"
     };
     let split = o.tile.map_or_else(
-        || "16×16 frames".to_string(),
-        |t| format!("{} frames of 16×16 in {t}×{t} tiles", o.tasks),
+        || format!("{0}×{0} frames", o.size),
+        |t| format!("{} frames of {1}×{1} in {t}×{t} tiles", o.tasks, o.size),
     );
     println!(
         "{} idle workers waiting throughout; {} tasks of a cancelled job stored; \
