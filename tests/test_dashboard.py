@@ -39,16 +39,16 @@ class Farm:
     """A coordinator of the test's own; the test starts workers when it
     wants tiles to flow, so a job can be watched from its first tile."""
 
-    def __init__(self, data: Path) -> None:
-        self.coordinator = Coordinator(data).start()
+    def __init__(self, data: Path, env: dict[str, str] | None = None) -> None:
+        self.coordinator = Coordinator(data, env=env or {}).start()
         self.workers: list[Worker] = []
 
     @property
     def url(self) -> str:
         return self.coordinator.url
 
-    def start_worker(self, name: str) -> Worker:
-        worker = Worker(self.coordinator, name).start()
+    def start_worker(self, name: str, env: dict[str, str] | None = None) -> Worker:
+        worker = Worker(self.coordinator, name, env=env or {}).start()
         self.workers.append(worker)
         return worker
 
@@ -88,8 +88,10 @@ def browser() -> Iterator[Browser]:
 
 
 @pytest.fixture
-def farm(tmp_path: Path) -> Iterator[Farm]:
-    f = Farm(tmp_path / "farm")
+def farm(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Farm]:
+    """The test's farm; a test parametrized indirectly gives the
+    coordinator's environment."""
+    f = Farm(tmp_path / "farm", getattr(request, "param", None))
     yield f
     f.stop()
 
@@ -448,6 +450,38 @@ def test_a_worker_is_drained_from_the_page(farm: Farm, signed_in: Page) -> None:
     expect(row).to_contain_text("offline")
     expect(row).to_contain_text("drained")
     expect(row.get_by_role("button", name="Drain w1")).to_have_count(0)
+
+
+@pytest.mark.parametrize("farm", [{"DUSK_VERIFY_FRACTION": "1"}], indirect=True)
+def test_a_quarantined_worker_shows_why_and_is_let_back(
+    farm: Farm, signed_in: Page
+) -> None:
+    page = signed_in
+    job = farm.submit("--frames", "0-19x5")
+    faulty = farm.start_worker("w-bad", env={"DUSK_FAULT_CORRUPT_TILES": "1"})
+
+    def state(name: str) -> dict[str, Any]:
+        listed = farm.api("GET", "/v1/workers").json()["workers"]
+        return next((w for w in listed if w["name"] == name), {})
+
+    wait_until("its first tiles", lambda: state("w-bad").get("tiles_done", 0) >= 3)
+    farm.start_worker("w1")
+    farm.start_worker("w2")
+    wait_until(
+        "w-bad quarantined", lambda: state("w-bad").get("state") == "quarantined"
+    )
+    faulty.kill(signal.SIGTERM)
+    page.goto("/workers")
+    row = page.locator("tr[data-worker='w-bad']")
+    expect(row).to_contain_text("quarantined")
+    evidence = state("w-bad")["quarantine"]
+    expect(row).to_contain_text(f"job {evidence['job']}, frame {evidence['frame']}")
+    expect(row).to_contain_text("a third render of the tile")
+    expect(page.locator("tr[data-worker='w1']")).not_to_contain_text("quarantined")
+    row.get_by_role("button", name="Let w-bad take work again").click()
+    expect(row).not_to_contain_text("quarantined")
+    assert state("w-bad")["quarantined"] is None
+    wait_until("the job done", lambda: farm.job(job)["state"] == "done")
 
 
 def test_requeue_and_delete_ask_first(farm: Farm, signed_in: Page) -> None:

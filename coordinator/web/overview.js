@@ -10,7 +10,7 @@ import { progress } from "./jobui.js";
 import { ago, badge, duration, errorBox, h, loading, note, number, replace, throttle } from "./ui.js";
 
 const JOB_STATES = ["running", "queued", "paused", "done", "failed", "cancelled"];
-const WORKER_STATES = ["rendering", "idle", "draining", "drained", "offline"];
+const WORKER_STATES = ["rendering", "idle", "draining", "drained", "offline", "quarantined"];
 
 export function mount(root, { events }) {
   document.title = "Farm · dusk";
@@ -92,7 +92,7 @@ export function mount(root, { events }) {
         t.runnable ?? t.queued ?? 0,
       ),
       card("Jobs", JOB_STATES.map((s) => [s, j[s] || 0, `state-${s}`]), (j.running || 0) + (j.queued || 0) + (j.paused || 0)),
-      card("Workers", WORKER_STATES.filter((s) => s !== "drained" || w[s]).map((s) => [s, w[s] || 0, `state-${s}`]), (w.rendering || 0) + (w.idle || 0) + (w.draining || 0)),
+      card("Workers", WORKER_STATES.filter((s) => (s !== "drained" && s !== "quarantined") || w[s]).map((s) => [s, w[s] || 0, `state-${s}`]), (w.rendering || 0) + (w.idle || 0) + (w.draining || 0)),
     );
     cards.querySelector(".card:nth-child(1) .big").after(h("p", { class: "help" }, "tasks waiting for a worker"));
     cards.querySelector(".card:nth-child(2) .big").after(h("p", { class: "help" }, "active (running, queued or paused)"));

@@ -73,7 +73,7 @@ export function mount(root, { events }) {
       "tr",
       { dataset: { worker: w.name } },
       h("th", { scope: "row" }, w.name, w.host && w.host !== w.name ? h("div", { class: "help" }, `on ${w.host}`) : null),
-      h("td", {}, badge(w.state), w.drained && w.state === "offline" ? h("div", { class: "help" }, "drained") : null),
+      h("td", {}, badge(w.state), w.drained && w.state === "offline" ? h("div", { class: "help" }, "drained") : null, quarantine(w)),
       h("td", {}, task),
       h("td", { class: "build" }, w.build || "–"),
       h("td", {}, w.tags && w.tags.length ? w.tags.map((tag) => h("span", { class: "tag" }, tag)) : "–"),
@@ -110,8 +110,43 @@ export function mount(root, { events }) {
             )
           : w.state === "draining"
             ? h("span", { class: "help" }, "draining…")
-            : null,
+            : w.state === "quarantined"
+              ? h(
+                  "button",
+                  {
+                    type: "button",
+                    class: "button small",
+                    "aria-label": `Let ${w.name} take work again`,
+                    dataset: { unquarantine: w.name },
+                    onclick: async (e) => {
+                      const btn = e.currentTarget;
+                      btn.disabled = true;
+                      try {
+                        await api(`/v1/workers/${encodeURIComponent(w.name)}/quarantine`, { method: "DELETE" });
+                        toast(`${w.name} may take work again.`);
+                        refresh();
+                      } catch (err) {
+                        toast(`Could not lift ${w.name}'s quarantine: ${err.message}`, "error");
+                        btn.disabled = false;
+                      }
+                    },
+                  },
+                  "Allow again",
+                )
+              : null,
       ),
+    );
+  }
+
+  // Why a worker is quarantined: the tile a third render disagreed on.
+  function quarantine(w) {
+    const e = w.quarantine;
+    if (w.state !== "quarantined" || !e) return null;
+    return h(
+      "div",
+      { class: "help" },
+      h("a", { href: `/jobs/${e.job}/frames/${e.frame}` }, `job ${e.job}, frame ${e.frame}`),
+      `: a third render of the tile at ${e.rect[0]},${e.rect[1]} agreed with another worker, not with it`,
     );
   }
 
