@@ -37,6 +37,9 @@ enum Command {
     /// Print the farm's webhook signing secret (made and stored on first
     /// use; every replica on the database signs with it).
     WebhookSecret(WebhookSecret),
+    /// Print the API's OpenAPI 3.1 document (as served at
+    /// /v1/openapi.json and committed as coordinator/openapi.json).
+    Openapi,
 }
 
 #[derive(Debug, Args)]
@@ -361,6 +364,10 @@ fn main() -> ExitCode {
                 .map_err(|e| e.to_string())
         }),
         (Some(Command::WebhookSecret(w)), _) => runtime.block_on(w.run()),
+        (Some(Command::Openapi), _) => {
+            print!("{}", dusk_coordinator::routes::openapi::json());
+            Ok(())
+        }
         (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {

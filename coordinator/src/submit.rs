@@ -37,9 +37,22 @@ impl Default for JobLimits {
 }
 
 /// The body of `POST /v1/jobs` (coordinator/API.md).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "scene": {
+        "materials": {"red": {"kd": [0.8, 0.1, 0.1], "ks": [0.5, 0.5, 0.5], "shininess": 40}},
+        "root": {"children": [{"type": "sphere", "mat": "red"}]},
+        "lights": [{"pos": [5, 5, 5]}],
+        "camera": {"pos": [0, 0, 5]},
+    },
+    "overrides": {"width": 32, "height": 32},
+    "split": {"tile": 16},
+    "name": "example",
+}))]
 pub struct JobRequest {
+    /// The renderer's scene JSON (scenes/README.md).
+    #[schema(value_type = Object)]
     pub scene: Value,
     #[serde(default)]
     pub assets: BTreeMap<String, String>,
@@ -66,7 +79,7 @@ pub struct JobRequest {
 
 /// The scene values a job may override (job over scene over defaults);
 /// the ones given are kept with the job, as they were given.
-#[derive(Debug, Default, Deserialize, Serialize)]
+#[derive(Debug, Default, Deserialize, Serialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields, rename_all = "camelCase")]
 pub struct Overrides {
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -89,7 +102,7 @@ pub struct Overrides {
 }
 
 /// `"frame"` or `{"tile": N}` (and no other field).
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum Split {
     Tile(TileSize),
@@ -97,7 +110,7 @@ pub enum Split {
 }
 
 /// `{"tile": N}`.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TileSize {
     pub tile: u32,
@@ -109,7 +122,7 @@ impl Default for Split {
     }
 }
 
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum SplitName {
     Frame,

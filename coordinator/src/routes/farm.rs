@@ -11,6 +11,13 @@ use crate::auth::ClientAuth;
 use crate::error::ApiError;
 use crate::state::{AppState, now};
 
+#[utoipa::path(
+    get,
+    path = "/v1/farm",
+    tag = "farm",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    responses((status = 200, description = "The farm at a glance", body = crate::routes::openapi::schemas::Farm)),
+)]
 pub async fn show(_: ClientAuth, State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
     let farm = state
         .store

@@ -44,6 +44,14 @@ async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
 
 /// `GET /v1/jobs/{id}/frames?limit=&after=`: a page of a job's frames, in
 /// frame order (API.md, "Lists").
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/frames",
+    tag = "frames",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id"), ("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before")),
+    responses((status = 200, description = "A page of the job's frames, in frame order", body = crate::routes::openapi::schemas::FramePage), (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn frames(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -87,6 +95,14 @@ async fn live(s: &Shared, record: &JobRecord) -> Result<view::Live, ApiError> {
     })
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    request_body = crate::submit::JobRequest,
+    responses((status = 201, description = "Queued: the job", body = crate::routes::openapi::schemas::Job), (status = 200, description = "A submission with this `client_token` exists: that job", body = crate::routes::openapi::schemas::Job), (status = 400, description = "A bad body, scene, frame list or asset", body = crate::routes::openapi::schemas::Error), (status = 413, description = "A body, frame count, resolution or tile count over its limit", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn submit(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -128,6 +144,14 @@ pub async fn submit(
 }
 
 /// `GET /v1/jobs/{id}/notifications`: the job's end deliveries.
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/notifications",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "The deliveries of the job's ends, oldest first", body = crate::routes::openapi::schemas::Notifications), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn notifications(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -145,6 +169,14 @@ pub async fn notifications(
 
 /// A page of jobs, newest first (API.md, "Lists"), each with its rate and
 /// workers: a fixed number of reads, whatever the page's length.
+#[utoipa::path(
+    get,
+    path = "/v1/jobs",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before"), ("state" = Option<String>, Query, description = "Only jobs in this state: queued, running, paused, done, failed or cancelled"), ("name" = Option<String>, Query, description = "Only jobs whose name contains this (ASCII letters without case)")),
+    responses((status = 200, description = "A page of jobs, newest first, without their frames", body = crate::routes::openapi::schemas::JobPage), (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn list(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -196,6 +228,14 @@ fn job_filter(mut extra: HashMap<String, String>) -> Result<JobFilter, ApiError>
     Ok(JobFilter { state, name })
 }
 
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "The job, with its first 1,000 frames", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn show(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -205,13 +245,23 @@ pub async fn show(
     Ok(Json(job_view(&state, id).await?))
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"priority": 1, "name": "edited"}))]
 struct Edit {
     priority: Option<i64>,
     name: Option<String>,
 }
 
+#[utoipa::path(
+    patch,
+    path = "/v1/jobs/{id}",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    request_body = Edit,
+    responses((status = 200, description = "The job", body = crate::routes::openapi::schemas::Job), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn edit(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -281,6 +331,14 @@ async fn changed(state: &AppState, id: i64, change: &str) -> Result<Json<Value>,
     Ok(Json(view))
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs/{id}/cancel",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "Cancelled: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn cancel(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -289,6 +347,14 @@ pub async fn cancel(
     change_job(&state, &raw, Change::Cancel).await
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs/{id}/pause",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "Paused: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn pause(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -297,6 +363,14 @@ pub async fn pause(
     change_job(&state, &raw, Change::Pause).await
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs/{id}/resume",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "Running again: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn resume(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -305,6 +379,14 @@ pub async fn resume(
     change_job(&state, &raw, Change::Resume).await
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs/{id}/retry",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "Queued again: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn retry(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -313,8 +395,9 @@ pub async fn retry(
     change_job(&state, &raw, Change::Retry).await
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"frames": "0"}))]
 struct Requeue {
     /// A frame list, as in a submission (`3,10-12`).
     frames: String,
@@ -322,6 +405,15 @@ struct Requeue {
 
 /// Renders frames of a job again, in any state; says so plainly when no
 /// worker that could take them has asked for work lately.
+#[utoipa::path(
+    post,
+    path = "/v1/jobs/{id}/requeue",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    request_body = Requeue,
+    responses((status = 200, description = "The frames are queued again", body = crate::routes::openapi::schemas::Requeued), (status = 400, description = "A bad body, or a frame list that does not parse (`bad_frames`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job, or a frame the job lacks", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn requeue(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -366,6 +458,14 @@ fn requeue_warning(record: &JobRecord, workers: &WorkerBuilds) -> Option<String>
     })
 }
 
+#[utoipa::path(
+    delete,
+    path = "/v1/jobs/{id}",
+    tag = "jobs",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, description = "The job's id")),
+    responses((status = 204, description = "Deleted, with its tasks, records, tiles and frames"), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn delete(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -398,6 +498,14 @@ async fn job_frame(
     Ok((job, frame))
 }
 
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/frames/{frame}",
+    tag = "frames",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id"), ("frame" = String, Path, example = "0", description = "The frame's number, optionally with `.png` or `.exr`")),
+    responses((status = 200, description = "The assembled frame in the job's format", content(("image/png"), ("image/x-exr"))), (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The frame is not finished yet", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn frame(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -427,8 +535,9 @@ pub async fn frame(
 }
 
 /// The query of a thumbnail request.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 struct ThumbnailQuery {
     size: Option<u32>,
     /// Which generation the asker expects (the view's `thumbnail_url`
@@ -438,6 +547,14 @@ struct ThumbnailQuery {
     generation: Option<i64>,
 }
 
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/frames/{frame}/thumbnail",
+    tag = "frames",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id"), ("frame" = String, Path, example = "0", description = "The frame's number, optionally with `.png` or `.exr`"), ThumbnailQuery),
+    responses((status = 200, description = "An 8-bit sRGB PNG of the frame (so far)", content(("image/png"))), (status = 400, description = "A size out of range, or another parameter", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn thumbnail(
     _: ClientAuth,
     State(state): State<AppState>,

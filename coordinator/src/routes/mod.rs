@@ -6,6 +6,7 @@ pub(crate) mod body;
 mod farm;
 mod holder;
 mod jobs;
+pub mod openapi;
 mod page;
 mod plan;
 mod session;
@@ -29,6 +30,7 @@ pub fn router(state: AppState) -> Router {
     Router::new()
         .route("/v1/health", get(health))
         .route("/v1/ready", get(ready))
+        .route("/v1/openapi.json", get(openapi::spec))
         .route(
             "/v1/assets/{sha256}",
             put(assets::upload)
@@ -81,11 +83,26 @@ pub fn router(state: AppState) -> Router {
 }
 
 /// The dashboard, at `/`.
+#[utoipa::path(
+    get,
+    path = "/",
+    tag = "dashboard",
+    security(()),
+    responses((status = 200, description = "The dashboard's page", content(("text/html")))),
+)]
 async fn page(State(state): State<AppState>) -> Response {
     state.web.index()
 }
 
 /// One of the dashboard's files.
+#[utoipa::path(
+    get,
+    path = "/assets/{hash}/{file}",
+    tag = "dashboard",
+    security(()),
+    params(("hash" = String, Path, description = "The hash of the page's files, as the page names it"), ("file" = String, Path, description = "A script, style or image of the page")),
+    responses((status = 200, description = "The file", content(("text/javascript"), ("text/css"), ("image/svg+xml"), ("image/png"))), (status = 404, description = "Another hash or no such file", body = crate::routes::openapi::schemas::Error)),
+)]
 async fn asset(
     State(state): State<AppState>,
     AxumPath((hash, file)): AxumPath<(String, String)>,
@@ -108,6 +125,13 @@ async fn method_not_allowed(method: Method, uri: Uri) -> Response {
     ApiError::MethodNotAllowed(format!("{} does not take {method}", uri.path())).into_response()
 }
 
+#[utoipa::path(
+    get,
+    path = "/v1/health",
+    tag = "health",
+    security(()),
+    responses((status = 200, description = "The process is up", body = crate::routes::openapi::schemas::Health)),
+)]
 async fn health() -> axum::Json<serde_json::Value> {
     axum::Json(serde_json::json!({
         "status": "ok",
@@ -121,6 +145,13 @@ const READY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
 /// 200 when the store and the objects answer, else 503 naming the one
 /// that does not (a load balancer takes the replica out of rotation
 /// without restarting it).
+#[utoipa::path(
+    get,
+    path = "/v1/ready",
+    tag = "health",
+    security(()),
+    responses((status = 200, description = "The store and the objects answer", body = crate::routes::openapi::schemas::Ready), (status = 503, description = "A dependency is down (`not_ready`)", body = crate::routes::openapi::schemas::Error)),
+)]
 async fn ready(
     axum::extract::State(state): axum::extract::State<AppState>,
 ) -> Result<axum::Json<serde_json::Value>, ApiError> {

@@ -15,7 +15,7 @@ use crate::session;
 use crate::state::{AppState, now};
 use crate::store::Session;
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SignIn {
     token: String,
@@ -26,6 +26,14 @@ fn answer(s: &Session) -> serde_json::Value {
 }
 
 /// `POST /v1/session {"token": …}`: the client token starts a session.
+#[utoipa::path(
+    post,
+    path = "/v1/session",
+    tag = "dashboard",
+    security(()),
+    request_body = SignIn,
+    responses((status = 200, description = "Signed in: the session, and its cookie in Set-Cookie", body = crate::routes::openapi::schemas::Session), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 401, description = "An unknown token", body = crate::routes::openapi::schemas::Error), (status = 403, description = "The worker token cannot sign in", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn sign_in(
     State(state): State<AppState>,
     headers: HeaderMap,
@@ -56,6 +64,13 @@ pub async fn sign_in(
 }
 
 /// `GET /v1/session`: the live session's CSRF token and expiry.
+#[utoipa::path(
+    get,
+    path = "/v1/session",
+    tag = "dashboard",
+    security(("dashboard_session" = [])),
+    responses((status = 200, description = "The live session", body = crate::routes::openapi::schemas::Session), (status = 401, description = "No live session", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn show(
     State(state): State<AppState>,
     headers: HeaderMap,
@@ -72,6 +87,13 @@ pub async fn show(
 }
 
 /// `DELETE /v1/session`: ends the session and clears the cookie.
+#[utoipa::path(
+    delete,
+    path = "/v1/session",
+    tag = "dashboard",
+    security(("dashboard_session" = [])),
+    responses((status = 204, description = "Signed out, the cookie cleared")),
+)]
 pub async fn sign_out(
     _: ClientAuth,
     State(state): State<AppState>,

@@ -28,6 +28,14 @@ use crate::store::{
 /// Small JSON bodies of the worker protocol.
 const SMALL: usize = 64 << 10;
 
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/scene",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    params(("id" = i64, Path, example = 1, description = "The job's id")),
+    responses((status = 200, description = "The job's effective scene (the renderer's scene JSON)", body = Object), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn scene(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -38,8 +46,9 @@ pub async fn scene(
     Ok(([(header::CONTENT_TYPE, "application/json")], scene))
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"worker": "w1", "build": "b", "features": ["drain", "formats"]}))]
 struct LeaseRequest {
     worker: String,
     build: String,
@@ -68,6 +77,14 @@ const MAX_FEATURES: usize = 32;
 /// The longest long poll.
 const MAX_WAIT: f64 = 60.0;
 
+#[utoipa::path(
+    post,
+    path = "/v1/lease",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    request_body = LeaseRequest,
+    responses((status = 200, description = "A task, or (to a worker that listed `drain`) the drain answer", body = crate::routes::openapi::schemas::LeaseAnswer), (status = 204, description = "Nothing this worker may take (within the wait)"), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 503, description = "Past `--max-lease-waits` with nothing free (`busy`, with Retry-After)", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn lease(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -227,8 +244,9 @@ async fn try_lease(state: &AppState, worker: WorkerId<'_>) -> Result<Option<Resp
     ))
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"epoch": 1}))]
 struct EpochRequest {
     epoch: i64,
     /// The lease's secret (optional: workers before secrets send none).
@@ -247,6 +265,15 @@ impl EpochRequest {
     }
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/tasks/{task}/heartbeat",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    params(("task" = i64, Path, example = 1, description = "The task's id")),
+    request_body = EpochRequest,
+    responses((status = 200, description = "The lease is extended", body = crate::routes::openapi::schemas::Heartbeat), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn heartbeat(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -274,6 +301,15 @@ pub async fn heartbeat(
     Ok(Json(json!({ "lease_seconds": seconds, "drain": drain })))
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/tasks/{task}/release",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    params(("task" = i64, Path, example = 1, description = "The task's id")),
+    request_body = EpochRequest,
+    responses((status = 200, description = "Given back without counting a failure", body = crate::routes::openapi::schemas::Empty), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn release(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -294,8 +330,9 @@ pub async fn release(
     Ok(Json(json!({})))
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"epoch": 1, "worker": "w1", "message": "failed"}))]
 struct FailRequest {
     epoch: i64,
     worker: String,
@@ -309,6 +346,15 @@ struct FailRequest {
     lease_secret: Option<String>,
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/tasks/{task}/fail",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    params(("task" = i64, Path, example = 1, description = "The task's id")),
+    request_body = FailRequest,
+    responses((status = 200, description = "Recorded: the task goes back to the queue, or fails its job", body = crate::routes::openapi::schemas::Empty), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn fail(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -355,8 +401,9 @@ pub async fn fail(
 }
 
 /// The query of a tile upload.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 struct TileQuery {
     epoch: i64,
     wall_seconds: f64,
@@ -411,6 +458,15 @@ async fn tile_at(state: &AppState, task: i64, epoch: i64) -> Result<events::Tile
     })
 }
 
+#[utoipa::path(
+    put,
+    path = "/v1/tasks/{task}/tile",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    params(("task" = i64, Path, example = 1, description = "The task's id"), TileQuery),
+    request_body(description = "The tile in the lease's format, exactly the task's size", content(("image/png"), ("image/x-exr"))),
+    responses((status = 200, description = "Accepted (or accepted before)", body = crate::routes::openapi::schemas::TileAccepted), (status = 400, description = "Not a tile of this task (`bad_tile`), or a bad parameter", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error), (status = 413, description = "Over the tile limit", body = crate::routes::openapi::schemas::Error)),
+)]
 pub async fn upload_tile(
     _: WorkerAuth,
     State(state): State<AppState>,
@@ -463,6 +519,13 @@ pub async fn upload_tile(
     ))
 }
 
+#[utoipa::path(
+    get,
+    path = "/metrics",
+    tags = ["metrics", "worker protocol"],
+    security(("client_token" = []), ("worker_token" = []), ("dashboard_session" = [])),
+    responses((status = 200, description = "Prometheus text format", content(("text/plain")))),
+)]
 pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Response, ApiError> {
     let (counts, depth) = state.store.task_totals().await?;
     let jobs = state.store.job_totals().await?;
