@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-flood bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive fuzz fuzz-build clean
+.PHONY: openapi openapi-check demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-flood bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive fuzz fuzz-build clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -65,7 +65,7 @@ build:
 test-bins:
 	$(CARGO) build --profile test --workspace --bins --locked
 
-test: tools postgres chromium lint manifests unit scenes-check client-tests e2e
+test: tools postgres chromium lint manifests unit scenes-check openapi-check client-tests e2e
 
 # The real services the tests run against (no mocks): an S3-compatible
 # object store (s3s-fs, built from crates.io into the project-local .tools/;
@@ -114,6 +114,19 @@ scenes-check: venv
 	$(PYTHON) scenes/tools/cityscape_assets.py --check
 	$(VENV)/bin/dusk scene scenes/cityscape.py | cmp - scenes/cityscape.json || \
 		(echo "scenes/cityscape.json is out of date: run $(VENV)/bin/dusk scene scenes/cityscape.py -o scenes/cityscape.json" >&2; exit 1)
+
+# The API's OpenAPI 3.1 document (coordinator/openapi.json), generated from
+# the routes' attributes by `dusk-coordinator openapi` (the same document
+# GET /v1/openapi.json serves): `make openapi` writes it, `openapi-check`
+# (in make test) fails when the committed one is stale. tests/test_openapi.py
+# (in e2e) runs schemathesis with it against a live coordinator.
+OPENAPI := coordinator/openapi.json
+openapi: test-bins
+	$(E2E_BIN)/dusk-coordinator openapi > $(OPENAPI).tmp && mv $(OPENAPI).tmp $(OPENAPI)
+
+openapi-check: test-bins
+	$(E2E_BIN)/dusk-coordinator openapi | cmp - $(OPENAPI) || \
+		(echo "$(OPENAPI) is out of date: run make openapi" >&2; exit 1)
 
 # The Python client's unit tests (a faked coordinator).
 client-tests: venv
