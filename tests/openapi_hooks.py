@@ -25,8 +25,9 @@ WAIT = 0.1
 def before_call(context: Any, case: Any, kwargs: dict[str, Any]) -> None:
     tags = case.operation.definition.raw.get("tags") or []
     role = "WORKER" if WORKER_TAG in tags else "CLIENT"
-    token = os.environ[f"DUSK_OPENAPI_{role}_TOKEN"]
-    case.headers = {**(case.headers or {}), "Authorization": f"Bearer {token}"}
+    token = os.environ.get(f"DUSK_OPENAPI_{role}_TOKEN")
+    if token is not None:
+        case.headers = {**(case.headers or {}), "Authorization": f"Bearer {token}"}
     if case.operation.path == "/v1/lease" and isinstance(case.body, dict):
         wait = case.body.get("wait_seconds")
         if (

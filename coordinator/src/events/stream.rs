@@ -42,7 +42,11 @@ const BUFFER: usize = 64;
     tag = "dashboard",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("Last-Event-ID" = Option<i64>, Header, description = "Replay the events after this one")),
-    responses((status = 200, description = "Server-Sent Events (API.md, \"GET /v1/events\")", content(("text/event-stream"))), (status = 400, description = "A malformed Last-Event-ID", body = crate::routes::openapi::schemas::Error), (status = 503, description = "This replica serves as many streams as it may", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Server-Sent Events (API.md, \"GET /v1/events\")", content(("text/event-stream"))),
+        (status = 400, description = "A malformed Last-Event-ID", body = crate::routes::openapi::schemas::Error),
+        (status = 503, description = "This replica serves as many streams as it may", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn events(
     _: ClientAuth,

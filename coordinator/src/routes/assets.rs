@@ -43,9 +43,15 @@ const TURN_WAIT: Duration = Duration::from_secs(30);
     path = "/v1/assets/{sha256}",
     tag = "assets",
     security(("client_token" = []), ("dashboard_session" = [])),
-    params(("sha256" = String, Path, example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
+    params(("sha256" = String, Path, pattern = "^[0-9a-f]{64}$", example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
     request_body(description = "The mesh file's bytes (OBJ)", content(("application/octet-stream"))),
-    responses((status = 201, description = "Stored", body = crate::routes::openapi::schemas::AssetStored), (status = 200, description = "It was already there", body = crate::routes::openapi::schemas::AssetStored), (status = 400, description = "Not its hash, or not a mesh the renderer can load (`bad_asset`)", body = crate::routes::openapi::schemas::Error), (status = 413, description = "Over the asset limit", body = crate::routes::openapi::schemas::Error), (status = 503, description = "Waited 30 s for a turn (`busy`), or the objects are down", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 201, description = "Stored", body = crate::routes::openapi::schemas::AssetStored),
+        (status = 200, description = "It was already there", body = crate::routes::openapi::schemas::AssetStored),
+        (status = 400, description = "Not its hash, or not a mesh the renderer can load (`bad_asset`)", body = crate::routes::openapi::schemas::Error),
+        (status = 413, description = "Over the asset limit", body = crate::routes::openapi::schemas::Error),
+        (status = 503, description = "Waited 30 s for a turn (`busy`), or the objects are down", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn upload(
     _: ClientAuth,
@@ -100,8 +106,12 @@ pub async fn upload(
     path = "/v1/assets/{sha256}",
     tag = "assets",
     security(("client_token" = []), ("dashboard_session" = [])),
-    params(("sha256" = String, Path, example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
-    responses((status = 200, description = "The coordinator has it"), (status = 404, description = "It has not"), (status = 400, description = "Not a SHA-256 (`bad_asset`)")),
+    params(("sha256" = String, Path, pattern = "^[0-9a-f]{64}$", example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
+    responses(
+        (status = 200, description = "The coordinator has it"),
+        (status = 404, description = "It has not"),
+        (status = 400, description = "Not a SHA-256 (`bad_asset`)"),
+    ),
 )]
 pub async fn check(
     _: ClientAuth,
@@ -121,8 +131,12 @@ pub async fn check(
     path = "/v1/assets/{sha256}",
     tags = ["assets", "worker protocol"],
     security(("worker_token" = [])),
-    params(("sha256" = String, Path, example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
-    responses((status = 200, description = "The bytes", content(("application/octet-stream"))), (status = 400, description = "Not a SHA-256 (`bad_asset`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such asset", body = crate::routes::openapi::schemas::Error)),
+    params(("sha256" = String, Path, pattern = "^[0-9a-f]{64}$", example = "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855", description = "The SHA-256 of the asset's bytes, 64 lowercase hex digits")),
+    responses(
+        (status = 200, description = "The bytes", content(("application/octet-stream"))),
+        (status = 400, description = "Not a SHA-256 (`bad_asset`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such asset", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn download(
     _: WorkerAuth,

@@ -17,7 +17,10 @@ use crate::store::{AttemptRecord, TaskHistory};
     tag = "frames",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id"), ("frame" = u32, Path, example = 0, description = "The frame's number")),
-    responses((status = 200, description = "The frame's tasks in tile order, each with its attempts", body = crate::routes::openapi::schemas::FrameAttempts), (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The frame's tasks in tile order, each with its attempts", body = crate::routes::openapi::schemas::FrameAttempts),
+        (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn list(
     _: ClientAuth,

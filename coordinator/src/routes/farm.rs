@@ -16,7 +16,9 @@ use crate::state::{AppState, now};
     path = "/v1/farm",
     tag = "farm",
     security(("client_token" = []), ("dashboard_session" = [])),
-    responses((status = 200, description = "The farm at a glance", body = crate::routes::openapi::schemas::Farm)),
+    responses(
+        (status = 200, description = "The farm at a glance", body = crate::routes::openapi::schemas::Farm),
+    ),
 )]
 pub async fn show(_: ClientAuth, State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
     let farm = state

@@ -50,7 +50,11 @@ async fn job_view(s: &Shared, id: i64) -> Result<Value, ApiError> {
     tag = "frames",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id"), ("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before")),
-    responses((status = 200, description = "A page of the job's frames, in frame order", body = crate::routes::openapi::schemas::FramePage), (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "A page of the job's frames, in frame order", body = crate::routes::openapi::schemas::FramePage),
+        (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn frames(
     _: ClientAuth,
@@ -101,7 +105,12 @@ async fn live(s: &Shared, record: &JobRecord) -> Result<view::Live, ApiError> {
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     request_body = crate::submit::JobRequest,
-    responses((status = 201, description = "Queued: the job", body = crate::routes::openapi::schemas::Job), (status = 200, description = "A submission with this `client_token` exists: that job", body = crate::routes::openapi::schemas::Job), (status = 400, description = "A bad body, scene, frame list or asset", body = crate::routes::openapi::schemas::Error), (status = 413, description = "A body, frame count, resolution or tile count over its limit", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 201, description = "Queued: the job", body = crate::routes::openapi::schemas::Job),
+        (status = 200, description = "A submission with this `client_token` exists: that job", body = crate::routes::openapi::schemas::Job),
+        (status = 400, description = "A bad body, scene, frame list or asset", body = crate::routes::openapi::schemas::Error),
+        (status = 413, description = "A body, frame count, resolution or tile count over its limit", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn submit(
     _: ClientAuth,
@@ -150,7 +159,10 @@ pub async fn submit(
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "The deliveries of the job's ends, oldest first", body = crate::routes::openapi::schemas::Notifications), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The deliveries of the job's ends, oldest first", body = crate::routes::openapi::schemas::Notifications),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn notifications(
     _: ClientAuth,
@@ -175,7 +187,10 @@ pub async fn notifications(
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before"), ("state" = Option<String>, Query, description = "Only jobs in this state: queued, running, paused, done, failed or cancelled"), ("name" = Option<String>, Query, description = "Only jobs whose name contains this (ASCII letters without case)")),
-    responses((status = 200, description = "A page of jobs, newest first, without their frames", body = crate::routes::openapi::schemas::JobPage), (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "A page of jobs, newest first, without their frames", body = crate::routes::openapi::schemas::JobPage),
+        (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn list(
     _: ClientAuth,
@@ -234,7 +249,10 @@ fn job_filter(mut extra: HashMap<String, String>) -> Result<JobFilter, ApiError>
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "The job, with its first 1,000 frames", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The job, with its first 1,000 frames", body = crate::routes::openapi::schemas::Job),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn show(
     _: ClientAuth,
@@ -260,7 +278,11 @@ struct Edit {
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
     request_body = Edit,
-    responses((status = 200, description = "The job", body = crate::routes::openapi::schemas::Job), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The job", body = crate::routes::openapi::schemas::Job),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn edit(
     _: ClientAuth,
@@ -337,7 +359,11 @@ async fn changed(state: &AppState, id: i64, change: &str) -> Result<Json<Value>,
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "Cancelled: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Cancelled: the job", body = crate::routes::openapi::schemas::Job),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn cancel(
     _: ClientAuth,
@@ -353,7 +379,11 @@ pub async fn cancel(
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "Paused: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Paused: the job", body = crate::routes::openapi::schemas::Job),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn pause(
     _: ClientAuth,
@@ -369,7 +399,11 @@ pub async fn pause(
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "Running again: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Running again: the job", body = crate::routes::openapi::schemas::Job),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn resume(
     _: ClientAuth,
@@ -385,7 +419,11 @@ pub async fn resume(
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "Queued again: the job", body = crate::routes::openapi::schemas::Job), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Queued again: the job", body = crate::routes::openapi::schemas::Job),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The job is not in a state that allows it", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn retry(
     _: ClientAuth,
@@ -400,6 +438,7 @@ pub async fn retry(
 #[schema(example = json!({"frames": "0"}))]
 struct Requeue {
     /// A frame list, as in a submission (`3,10-12`).
+    #[schema(min_length = 1)]
     frames: String,
 }
 
@@ -412,7 +451,11 @@ struct Requeue {
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
     request_body = Requeue,
-    responses((status = 200, description = "The frames are queued again", body = crate::routes::openapi::schemas::Requeued), (status = 400, description = "A bad body, or a frame list that does not parse (`bad_frames`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job, or a frame the job lacks", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The frames are queued again", body = crate::routes::openapi::schemas::Requeued),
+        (status = 400, description = "A bad body, or a frame list that does not parse (`bad_frames`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such job, or a frame the job lacks", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn requeue(
     _: ClientAuth,
@@ -464,7 +507,10 @@ fn requeue_warning(record: &JobRecord, workers: &WorkerBuilds) -> Option<String>
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, description = "The job's id")),
-    responses((status = 204, description = "Deleted, with its tasks, records, tiles and frames"), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 204, description = "Deleted, with its tasks, records, tiles and frames"),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn delete(
     _: ClientAuth,
@@ -504,7 +550,11 @@ async fn job_frame(
     tag = "frames",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id"), ("frame" = String, Path, example = "0", description = "The frame's number, optionally with `.png` or `.exr`")),
-    responses((status = 200, description = "The assembled frame in the job's format", content(("image/png"), ("image/x-exr"))), (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The frame is not finished yet", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The assembled frame in the job's format", content(("image/png"), ("image/x-exr"))),
+        (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The frame is not finished yet", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn frame(
     _: ClientAuth,
@@ -539,6 +589,8 @@ pub async fn frame(
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 struct ThumbnailQuery {
+    /// Pixels on the longest side (default 256).
+    #[param(minimum = 16, maximum = 1024)]
     size: Option<u32>,
     /// Which generation the asker expects (the view's `thumbnail_url`
     /// names it, so a requeued frame's new image has a new URL); the
@@ -553,7 +605,11 @@ struct ThumbnailQuery {
     tag = "frames",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id"), ("frame" = String, Path, example = "0", description = "The frame's number, optionally with `.png` or `.exr`"), ThumbnailQuery),
-    responses((status = 200, description = "An 8-bit sRGB PNG of the frame (so far)", content(("image/png"))), (status = 400, description = "A size out of range, or another parameter", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "An 8-bit sRGB PNG of the frame (so far)", content(("image/png"))),
+        (status = 400, description = "A size out of range, or another parameter", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such job or frame", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn thumbnail(
     _: ClientAuth,

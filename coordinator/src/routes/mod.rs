@@ -101,7 +101,10 @@ async fn page(State(state): State<AppState>) -> Response {
     tag = "dashboard",
     security(()),
     params(("hash" = String, Path, description = "The hash of the page's files, as the page names it"), ("file" = String, Path, description = "A script, style or image of the page")),
-    responses((status = 200, description = "The file", content(("text/javascript"), ("text/css"), ("image/svg+xml"), ("image/png"))), (status = 404, description = "Another hash or no such file", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The file", content(("text/javascript"), ("text/css"), ("image/svg+xml"), ("image/png"))),
+        (status = 404, description = "Another hash or no such file", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 async fn asset(
     State(state): State<AppState>,
@@ -130,7 +133,9 @@ async fn method_not_allowed(method: Method, uri: Uri) -> Response {
     path = "/v1/health",
     tag = "health",
     security(()),
-    responses((status = 200, description = "The process is up", body = crate::routes::openapi::schemas::Health)),
+    responses(
+        (status = 200, description = "The process is up", body = crate::routes::openapi::schemas::Health),
+    ),
 )]
 async fn health() -> axum::Json<serde_json::Value> {
     axum::Json(serde_json::json!({
@@ -150,7 +155,10 @@ const READY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
     path = "/v1/ready",
     tag = "health",
     security(()),
-    responses((status = 200, description = "The store and the objects answer", body = crate::routes::openapi::schemas::Ready), (status = 503, description = "A dependency is down (`not_ready`)", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The store and the objects answer", body = crate::routes::openapi::schemas::Ready),
+        (status = 503, description = "A dependency is down (`not_ready`)", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 async fn ready(
     axum::extract::State(state): axum::extract::State<AppState>,

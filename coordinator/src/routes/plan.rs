@@ -16,7 +16,11 @@ use crate::state::AppState;
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "What `dusk-render explain` prints for the job's scene", body = crate::routes::openapi::schemas::Plan), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error), (status = 409, description = "A mesh asset the scene uses is gone", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "What `dusk-render explain` prints for the job's scene", body = crate::routes::openapi::schemas::Plan),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "A mesh asset the scene uses is gone", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn show(
     _: ClientAuth,

@@ -32,7 +32,12 @@ fn answer(s: &Session) -> serde_json::Value {
     tag = "dashboard",
     security(()),
     request_body = SignIn,
-    responses((status = 200, description = "Signed in: the session, and its cookie in Set-Cookie", body = crate::routes::openapi::schemas::Session), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 401, description = "An unknown token", body = crate::routes::openapi::schemas::Error), (status = 403, description = "The worker token cannot sign in", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Signed in: the session, and its cookie in Set-Cookie", body = crate::routes::openapi::schemas::Session),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 401, description = "An unknown token", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "The worker token cannot sign in", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn sign_in(
     State(state): State<AppState>,
@@ -69,7 +74,10 @@ pub async fn sign_in(
     path = "/v1/session",
     tag = "dashboard",
     security(("dashboard_session" = [])),
-    responses((status = 200, description = "The live session", body = crate::routes::openapi::schemas::Session), (status = 401, description = "No live session", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The live session", body = crate::routes::openapi::schemas::Session),
+        (status = 401, description = "No live session", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn show(
     State(state): State<AppState>,

@@ -18,7 +18,10 @@ use crate::state::AppState;
     tag = "jobs",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "The job's frames with when each was sent out and finished", body = crate::routes::openapi::schemas::Timeline), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The job's frames with when each was sent out and finished", body = crate::routes::openapi::schemas::Timeline),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn show(
     _: ClientAuth,

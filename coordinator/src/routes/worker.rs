@@ -34,7 +34,10 @@ const SMALL: usize = 64 << 10;
     tag = "worker protocol",
     security(("worker_token" = [])),
     params(("id" = i64, Path, example = 1, description = "The job's id")),
-    responses((status = 200, description = "The job's effective scene (the renderer's scene JSON)", body = Object), (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The job's effective scene (the renderer's scene JSON)", body = Object),
+        (status = 404, description = "No such job", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn scene(
     _: WorkerAuth,
@@ -50,24 +53,33 @@ pub async fn scene(
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"worker": "w1", "build": "b", "features": ["drain", "formats"]}))]
 struct LeaseRequest {
+    /// 1 to 128 printable ASCII characters without spaces or `"`.
+    #[schema(pattern = "^[!#-~]{1,128}$")]
     worker: String,
+    /// The worker's renderer build, 1 to 128 bytes without control
+    /// characters.
+    #[schema(min_length = 1, max_length = 128)]
     build: String,
     /// The worker's pools: it is given only jobs whose required tags it
     /// all has (optional: a worker without tags, or of a protocol from
     /// before tags, sends none).
     #[serde(default)]
+    #[schema(max_items = 32)]
     tags: Vec<String>,
     /// Long poll: how long to hold the request open for work to appear.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 60)]
     wait_seconds: f64,
     /// The machine the worker runs on, for `GET /v1/workers` (optional:
     /// workers from before it send none).
     #[serde(default)]
+    #[schema(max_length = 255)]
     host: Option<String>,
     /// The protocol features the worker understands; unknown ones are
     /// ignored. `drain`: it obeys a `{"drain": true}` lease answer;
     /// `formats`: it renders tiles in the lease's `format`.
     #[serde(default)]
+    #[schema(max_items = 32)]
     features: Vec<String>,
 }
 
@@ -83,7 +95,12 @@ const MAX_WAIT: f64 = 60.0;
     tag = "worker protocol",
     security(("worker_token" = [])),
     request_body = LeaseRequest,
-    responses((status = 200, description = "A task, or (to a worker that listed `drain`) the drain answer", body = crate::routes::openapi::schemas::LeaseAnswer), (status = 204, description = "Nothing this worker may take (within the wait)"), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 503, description = "Past `--max-lease-waits` with nothing free (`busy`, with Retry-After)", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "A task, or (to a worker that listed `drain`) the drain answer", body = crate::routes::openapi::schemas::LeaseAnswer),
+        (status = 204, description = "Nothing this worker may take (within the wait)"),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 503, description = "Past `--max-lease-waits` with nothing free (`busy`, with Retry-After)", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn lease(
     _: WorkerAuth,
@@ -272,7 +289,13 @@ impl EpochRequest {
     security(("worker_token" = [])),
     params(("task" = i64, Path, example = 1, description = "The task's id")),
     request_body = EpochRequest,
-    responses((status = 200, description = "The lease is extended", body = crate::routes::openapi::schemas::Heartbeat), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "The lease is extended", body = crate::routes::openapi::schemas::Heartbeat),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "Another lease secret (`not_lease_holder`), or the client token (`forbidden`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn heartbeat(
     _: WorkerAuth,
@@ -308,7 +331,13 @@ pub async fn heartbeat(
     security(("worker_token" = [])),
     params(("task" = i64, Path, example = 1, description = "The task's id")),
     request_body = EpochRequest,
-    responses((status = 200, description = "Given back without counting a failure", body = crate::routes::openapi::schemas::Empty), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Given back without counting a failure", body = crate::routes::openapi::schemas::Empty),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "Another lease secret (`not_lease_holder`), or the client token (`forbidden`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn release(
     _: WorkerAuth,
@@ -335,6 +364,8 @@ pub async fn release(
 #[schema(example = json!({"epoch": 1, "worker": "w1", "message": "failed"}))]
 struct FailRequest {
     epoch: i64,
+    /// The worker the lease went to.
+    #[schema(pattern = "^[!#-~]{1,128}$")]
     worker: String,
     message: String,
     /// The worker's render log of the attempt (optional: workers from
@@ -353,7 +384,13 @@ struct FailRequest {
     security(("worker_token" = [])),
     params(("task" = i64, Path, example = 1, description = "The task's id")),
     request_body = FailRequest,
-    responses((status = 200, description = "Recorded: the task goes back to the queue, or fails its job", body = crate::routes::openapi::schemas::Empty), (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Recorded: the task goes back to the queue, or fails its job", body = crate::routes::openapi::schemas::Empty),
+        (status = 400, description = "A malformed or wrong-typed body", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "Another lease secret (`not_lease_holder`), or the client token (`forbidden`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn fail(
     _: WorkerAuth,
@@ -408,6 +445,8 @@ struct TileQuery {
     epoch: i64,
     wall_seconds: f64,
     cpu_seconds: f64,
+    /// A decimal integer below 2¹²⁸.
+    #[param(pattern = "^[0-9]{1,39}$")]
     variance: String,
     pixels: u64,
     passes: u32,
@@ -465,7 +504,14 @@ async fn tile_at(state: &AppState, task: i64, epoch: i64) -> Result<events::Tile
     security(("worker_token" = [])),
     params(("task" = i64, Path, example = 1, description = "The task's id"), TileQuery),
     request_body(description = "The tile in the lease's format, exactly the task's size", content(("image/png"), ("image/x-exr"))),
-    responses((status = 200, description = "Accepted (or accepted before)", body = crate::routes::openapi::schemas::TileAccepted), (status = 400, description = "Not a tile of this task (`bad_tile`), or a bad parameter", body = crate::routes::openapi::schemas::Error), (status = 403, description = "Another lease secret, or the worker token missing (`not_lease_holder`, `forbidden`)", body = crate::routes::openapi::schemas::Error), (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error), (status = 413, description = "Over the tile limit", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Accepted (or accepted before)", body = crate::routes::openapi::schemas::TileAccepted),
+        (status = 400, description = "Not a tile of this task (`bad_tile`), or a bad parameter", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "Another lease secret (`not_lease_holder`), or the client token (`forbidden`)", body = crate::routes::openapi::schemas::Error),
+        (status = 404, description = "No such task", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The epoch is not the task's live lease (`stale_lease`): stop", body = crate::routes::openapi::schemas::Error),
+        (status = 413, description = "Over the tile limit", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn upload_tile(
     _: WorkerAuth,

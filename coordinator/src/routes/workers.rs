@@ -49,7 +49,10 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
     tag = "workers",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before")),
-    responses((status = 200, description = "A page of workers, by name", body = crate::routes::openapi::schemas::WorkerPage), (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "A page of workers, by name", body = crate::routes::openapi::schemas::WorkerPage),
+        (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn list(
     _: ClientAuth,
@@ -75,7 +78,11 @@ pub async fn list(
     tag = "workers",
     security(("client_token" = []), ("dashboard_session" = [])),
     params(("name" = String, Path, example = "w1", description = "The worker's name (`dusk-worker --name`)")),
-    responses((status = 200, description = "Asked to drain: the worker", body = crate::routes::openapi::schemas::Worker), (status = 404, description = "No worker of that name has asked for work", body = crate::routes::openapi::schemas::Error), (status = 409, description = "The worker is offline, or older than drain", body = crate::routes::openapi::schemas::Error)),
+    responses(
+        (status = 200, description = "Asked to drain: the worker", body = crate::routes::openapi::schemas::Worker),
+        (status = 404, description = "No worker of that name has asked for work", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The worker is offline, or older than drain", body = crate::routes::openapi::schemas::Error),
+    ),
 )]
 pub async fn drain(
     _: ClientAuth,
