@@ -364,10 +364,9 @@ fn main() -> ExitCode {
                 .map_err(|e| e.to_string())
         }),
         (Some(Command::WebhookSecret(w)), _) => runtime.block_on(w.run()),
-        (Some(Command::Openapi), _) => {
-            print!("{}", dusk_coordinator::routes::openapi::json());
-            Ok(())
-        }
+        (Some(Command::Openapi), _) => dusk_coordinator::routes::openapi::json()
+            .map(|text| print!("{text}"))
+            .map_err(|e| format!("the OpenAPI document: {e}")),
         (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {

@@ -24,6 +24,8 @@ use utoipa::openapi::security::{ApiKey, ApiKeyValue, Http, HttpAuthScheme, Secur
 use utoipa::openapi::{Components, OpenApi as Document, RefOr, Response, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
+use crate::error::ApiError;
+
 use super::{assets, attempts, farm, jobs, plan, session, timeline, worker, workers};
 
 /// The security scheme of the client token (`Authorization: Bearer`).
@@ -100,18 +102,18 @@ pub const SESSION: &str = "dashboard_session";
 pub struct ApiDoc;
 
 /// The document as JSON, formatted as committed (a final newline).
-pub fn json() -> String {
-    let mut text = ApiDoc::openapi()
-        .to_pretty_json()
-        .expect("the OpenAPI document is plain JSON");
+pub fn json() -> Result<String, serde_json::Error> {
+    let mut text = ApiDoc::openapi().to_pretty_json()?;
     text.push('\n');
-    text
+    Ok(text)
 }
 
 /// The document, made once per process.
-fn cached() -> &'static str {
-    static JSON: OnceLock<String> = OnceLock::new();
-    JSON.get_or_init(json)
+fn cached() -> Result<&'static str, ApiError> {
+    static JSON: OnceLock<Result<String, String>> = OnceLock::new();
+    JSON.get_or_init(|| json().map_err(|e| e.to_string()))
+        .as_deref()
+        .map_err(|e| ApiError::internal("the OpenAPI document", e))
 }
 
 /// This document.
@@ -122,8 +124,8 @@ fn cached() -> &'static str {
     security(()),
     responses((status = 200, description = "This OpenAPI 3.1 document", content_type = "application/json")),
 )]
-pub async fn spec() -> impl IntoResponse {
-    ([(header::CONTENT_TYPE, "application/json")], cached())
+pub async fn spec() -> Result<impl IntoResponse, ApiError> {
+    Ok(([(header::CONTENT_TYPE, "application/json")], cached()?))
 }
 
 /// The three ways to authenticate (API.md, "Authentication").
@@ -192,9 +194,10 @@ fn operation_id(method: &str, path: &str) -> String {
         .filter(|w| !w.is_empty())
         .map(str::to_string)
         .collect();
-    match words.is_empty() {
-        true => format!("{method}_page"),
-        false => format!("{method}_{}", words.join("_")),
+    if words.is_empty() {
+        format!("{method}_page")
+    } else {
+        format!("{method}_{}", words.join("_"))
     }
 }
 
@@ -266,7 +269,7 @@ mod tests {
 
     #[test]
     fn the_document_is_openapi_3_1_with_the_three_schemes() {
-        let doc: serde_json::Value = serde_json::from_str(&json()).unwrap();
+        let doc: serde_json::Value = serde_json::from_str(&json().unwrap()).unwrap();
         assert!(doc["openapi"].as_str().unwrap().starts_with("3.1"));
         let schemes = &doc["components"]["securitySchemes"];
         for scheme in [CLIENT, WORKER, SESSION] {
