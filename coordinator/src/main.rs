@@ -42,6 +42,9 @@ enum Command {
     /// worker's own credential; revoking one shuts out that one alone.
     #[command(subcommand)]
     Token(TokenCommand),
+    /// Print the API's OpenAPI 3.1 document (as served at
+    /// /v1/openapi.json and committed as coordinator/openapi.json).
+    Openapi,
 }
 
 #[derive(Debug, Subcommand)]
@@ -511,6 +514,9 @@ fn main() -> ExitCode {
         }),
         (Some(Command::WebhookSecret(w)), _) => runtime.block_on(w.run()),
         (Some(Command::Token(t)), _) => runtime.block_on(t.run()),
+        (Some(Command::Openapi), _) => dusk_coordinator::routes::openapi::json()
+            .map(|text| print!("{text}"))
+            .map_err(|e| format!("the OpenAPI document: {e}")),
         (None, serve) => match serve.config() {
             Ok(config) => runtime.block_on(run(config)).map_err(|e| e.to_string()),
             Err(e) => {

@@ -51,12 +51,28 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
     })
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(example = json!({"worker": "w1"}))]
 pub struct Registration {
+    /// 1 to 128 printable ASCII characters without spaces or `"`.
+    #[schema(pattern = "^[!#-~]{1,128}$")]
     worker: String,
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/workers/register",
+    tag = "worker protocol",
+    security(("worker_token" = [])),
+    request_body = Registration,
+    responses(
+        (status = 201, description = "The worker's own credential, shown this once", body = crate::routes::openapi::schemas::Registered),
+        (status = 400, description = "A bad worker name", body = crate::routes::openapi::schemas::Error),
+        (status = 403, description = "A credential of its own, or a revoked name", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The name has a live credential", body = crate::routes::openapi::schemas::Error),
+    ),
+)]
 /// `POST /v1/workers/register {"worker": NAME}`, with the shared worker
 /// token: a credential of the worker's own (`201`), shown this once. Its
 /// leases belong to it, and revoking it shuts out this worker alone.
@@ -96,6 +112,17 @@ pub async fn register(
     }
 }
 
+#[utoipa::path(
+    delete,
+    path = "/v1/workers/{name}/credential",
+    tag = "workers",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("name" = String, Path, example = "w1", description = "The worker's name (`dusk-worker --name`)")),
+    responses(
+        (status = 200, description = "Revoked", body = crate::routes::openapi::schemas::Revoked),
+        (status = 404, description = "The worker has no credential of its own", body = crate::routes::openapi::schemas::Error),
+    ),
+)]
 /// `DELETE /v1/workers/{name}/credential`: revokes the worker's own
 /// credential; its requests are refused within a few seconds
 /// ([`crate::auth::NAMED_CACHE_SECONDS`]) and its lease lapses to others.
@@ -126,6 +153,17 @@ fn evidence(text: &str) -> Value {
     serde_json::from_str(text).unwrap_or_else(|_| Value::String(text.to_owned()))
 }
 
+#[utoipa::path(
+    delete,
+    path = "/v1/workers/{name}/quarantine",
+    tag = "workers",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("name" = String, Path, example = "w1", description = "The worker's name (`dusk-worker --name`)")),
+    responses(
+        (status = 200, description = "The worker, no longer quarantined", body = crate::routes::openapi::schemas::Worker),
+        (status = 404, description = "No worker of that name has asked for work", body = crate::routes::openapi::schemas::Error),
+    ),
+)]
 /// `DELETE /v1/workers/{name}/quarantine`: the worker may lease again
 /// (after its machine or build is mended). Its tiles accepted before were
 /// already rendered again.
@@ -147,6 +185,17 @@ pub async fn lift_quarantine(
     Ok(Json(view(&record, t, state.settings.lease_seconds)))
 }
 
+#[utoipa::path(
+    get,
+    path = "/v1/workers",
+    tag = "workers",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("limit" = Option<u32>, Query, minimum = 1, maximum = 1000, description = "Items a page (default 100)"), ("after" = Option<String>, Query, description = "The `next` cursor of the page before")),
+    responses(
+        (status = 200, description = "A page of workers, by name", body = crate::routes::openapi::schemas::WorkerPage),
+        (status = 400, description = "A bad parameter or cursor", body = crate::routes::openapi::schemas::Error),
+    ),
+)]
 pub async fn list(
     _: ClientAuth,
     State(state): State<AppState>,
@@ -165,6 +214,18 @@ pub async fn list(
     Ok(Json(json!({ "workers": workers, "next": next })))
 }
 
+#[utoipa::path(
+    post,
+    path = "/v1/workers/{name}/drain",
+    tag = "workers",
+    security(("client_token" = []), ("dashboard_session" = [])),
+    params(("name" = String, Path, example = "w1", description = "The worker's name (`dusk-worker --name`)")),
+    responses(
+        (status = 200, description = "Asked to drain: the worker", body = crate::routes::openapi::schemas::Worker),
+        (status = 404, description = "No worker of that name has asked for work", body = crate::routes::openapi::schemas::Error),
+        (status = 409, description = "The worker is offline, or older than drain", body = crate::routes::openapi::schemas::Error),
+    ),
+)]
 pub async fn drain(
     _: ClientAuth,
     State(state): State<AppState>,
