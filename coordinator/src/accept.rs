@@ -32,6 +32,9 @@ use crate::store::{
     Acceptor, PendingFrame, Standing, StoreError, TileCost, TileReport, UploadTarget,
 };
 
+/// How often a frame whose write met a full disk is tried again, seconds.
+const FULL_RETRY_SECONDS: f64 = 2.0;
+
 /// A frame whose last tile is in, to encode and store.
 #[derive(Debug)]
 pub struct FinishFrame {
@@ -164,6 +167,35 @@ impl FinishFrame {
         }
     }
 
+    /// [`Self::run`], tried again every [`FULL_RETRY_SECONDS`] while the
+    /// disk is full, for as long as this replica's assembly claim lasts
+    /// (after that any replica's sweep takes the frame over). Each try
+    /// after the first reads the tiles back from the objects.
+    pub async fn run_retrying(self, s: &Shared) -> Result<(), ApiError> {
+        let (job, frame, generation) = (self.job, self.frame, self.generation);
+        let (format, size) = (
+            self.canvas.pixels.format(),
+            (self.canvas.width, self.canvas.height),
+        );
+        let mut result = self.run(s).await;
+        let tries = (crate::store::ASSEMBLY_CLAIM_SECONDS * 0.8 / FULL_RETRY_SECONDS) as u32;
+        for _ in 0..tries {
+            let Err(ApiError::InsufficientStorage(why)) = &result else {
+                break;
+            };
+            tracing::warn!(job, frame, "writing the frame: {why}; trying again");
+            tokio::time::sleep(std::time::Duration::from_secs_f64(FULL_RETRY_SECONDS)).await;
+            let again = Self {
+                job,
+                frame,
+                generation,
+                canvas: Canvas::blank(format, size.0, size.1),
+            };
+            result = again.run(s).await;
+        }
+        result
+    }
+
     /// Reads the tiles the canvas lacks, encodes and stores the frame,
     /// deletes its tiles (and thumbnails of it in progress), marks it
     /// written. Each step can be done again:
@@ -255,19 +287,33 @@ async fn assemble(
 
 /// Claims and finishes the frames whose tiles are all in but which no
 /// replica is storing (a restart, a replica killed mid-assembly, a store
-/// or storage blip). Every replica runs it periodically; claims keep two
-/// from doing the same frame. At start (`starting`), a replica also takes
-/// back the claims its previous run under the same name held.
+/// or storage blip, a full disk). Every replica runs it periodically;
+/// claims keep two from doing the same frame. At start (`starting`), a
+/// replica also takes back the claims its previous run under the same
+/// name held. A frame that cannot be finished now (its write met a full
+/// disk, say) does not hold up the others; it stays unwritten, its tiles
+/// kept, and is claimed again once its claim lapses. The first such
+/// error is returned, after every claimed frame was tried.
 pub async fn finish_pending(s: &Shared, starting: bool) -> Result<usize, ApiError> {
     let pending = s
         .store
         .claim_pending_frames(&s.replica, now(), starting)
         .await?;
+    let mut first_error = None;
     for p in &pending {
-        let format = s.formats.get(&*s.store, p.job).await?;
-        FinishFrame::pending(s, p, format).run(s).await?;
+        let finished = match s.formats.get(&*s.store, p.job).await {
+            Ok(format) => FinishFrame::pending(s, p, format).run(s).await,
+            Err(e) => Err(e.into()),
+        };
+        if let Err(e) = finished {
+            tracing::warn!(job = p.job, frame = p.frame, "finishing the frame: {e}");
+            first_error.get_or_insert(e);
+        }
     }
-    Ok(pending.len())
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(pending.len()),
+    }
 }
 
 #[cfg(test)]

@@ -57,6 +57,10 @@ pub enum ApiError {
     /// `/v1/ready`: a dependency is down.
     #[error("not ready: {0}")]
     NotReady(String),
+    /// A write met a full disk (the database's, the data folder's): the
+    /// change was not made; ask again once there is room.
+    #[error("{0}")]
+    InsufficientStorage(String),
 }
 
 impl ApiError {
@@ -77,6 +81,7 @@ impl ApiError {
             Self::Unavailable(_) | Self::NotReady(_) | Self::Busy(_) => {
                 StatusCode::SERVICE_UNAVAILABLE
             }
+            Self::InsufficientStorage(_) => StatusCode::INSUFFICIENT_STORAGE,
         }
     }
 
@@ -99,12 +104,23 @@ impl ApiError {
             Self::Unavailable(_) => "unavailable",
             Self::NotReady(_) => "not_ready",
             Self::Busy(_) => "busy",
+            Self::InsufficientStorage(_) => "insufficient_storage",
         }
     }
 
     /// A disk or other fault of the coordinator itself.
     pub fn internal(what: &str, e: impl std::fmt::Display) -> Self {
         Self::Internal(format!("{what}: {e}"))
+    }
+
+    /// An I/O error of the coordinator's own disk: `507` when the disk is
+    /// full (it passes), else a fault.
+    pub fn io(what: &str, e: &std::io::Error) -> Self {
+        if crate::disk::is_full(e) {
+            Self::InsufficientStorage(format!("{what}: the disk is full: {e}"))
+        } else {
+            Self::internal(what, e)
+        }
     }
 }
 
@@ -150,6 +166,7 @@ impl ApiError {
             StatusCode::METHOD_NOT_ALLOWED => Self::MethodNotAllowed(message),
             StatusCode::PAYLOAD_TOO_LARGE => Self::TooLarge(message),
             StatusCode::CONFLICT => Self::Conflict(message),
+            StatusCode::INSUFFICIENT_STORAGE => Self::InsufficientStorage(message),
             s if s.is_server_error() => Self::Internal(message),
             _ => Self::BadRequest(message),
         }
@@ -167,6 +184,7 @@ impl From<StoreError> for ApiError {
             StoreError::EmptyJob(_) => Self::BadFrames(e.to_string()),
             StoreError::WrongState { .. } => Self::Conflict(e.to_string()),
             StoreError::Unavailable { .. } => Self::Unavailable(e.to_string()),
+            StoreError::Full { .. } => Self::InsufficientStorage(e.to_string()),
             StoreError::Database { .. } | StoreError::Schema(_) => Self::Internal(e.to_string()),
         }
     }
@@ -182,6 +200,7 @@ impl From<ObjectError> for ApiError {
     fn from(e: ObjectError) -> Self {
         match e {
             ObjectError::Unavailable { .. } => Self::Unavailable(format!("objects: {e}")),
+            ObjectError::Full { .. } => Self::InsufficientStorage(format!("objects: {e}")),
             ObjectError::Config(_) => Self::Internal(format!("objects: {e}")),
         }
     }
@@ -201,7 +220,10 @@ impl IntoResponse for ApiError {
             )];
             return (status, retry, Json(body)).into_response();
         }
-        if status.is_server_error() {
+        if let Self::InsufficientStorage(_) = self {
+            // A condition that passes, met by every write until it does.
+            tracing::warn!(code = self.code(), "{self}");
+        } else if status.is_server_error() {
             tracing::error!(code = self.code(), "{self}");
         } else {
             tracing::debug!(code = self.code(), "{self}");
@@ -242,6 +264,34 @@ mod tests {
             body(unsupported).await["error"]["message"],
             "Unsupported Media Type"
         );
+    }
+
+    #[tokio::test]
+    async fn a_full_disk_is_a_named_507_not_a_fault() {
+        let full = std::io::Error::from_raw_os_error(28);
+        let e = ApiError::io("writing a spool file", &full);
+        assert_eq!(e.status(), StatusCode::INSUFFICIENT_STORAGE);
+        let answer = e.into_response();
+        assert_eq!(answer.status(), StatusCode::INSUFFICIENT_STORAGE);
+        let error = &body(answer).await["error"];
+        assert_eq!(error["code"], "insufficient_storage");
+        assert!(
+            error["message"]
+                .as_str()
+                .unwrap()
+                .starts_with("writing a spool file: the disk is full"),
+            "{error}"
+        );
+        let other = ApiError::io(
+            "writing a spool file",
+            &std::io::Error::from_raw_os_error(5),
+        );
+        assert_eq!(other.code(), "internal");
+        let store = StoreError::Full {
+            store: "sqlite",
+            message: "database or disk is full".into(),
+        };
+        assert_eq!(ApiError::from(store).code(), "insufficient_storage");
     }
 
     #[tokio::test]

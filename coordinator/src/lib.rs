@@ -17,6 +17,7 @@
 pub mod accept;
 pub mod assembly;
 pub mod auth;
+pub mod disk;
 pub mod error;
 pub mod events;
 pub mod formats;

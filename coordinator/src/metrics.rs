@@ -294,6 +294,26 @@ pub fn render_connections(counters: &crate::server::connections::Counters) -> St
     ])
 }
 
+/// The data folder: the bytes it holds and the bytes free on its
+/// filesystem, as the background sampler last measured them
+/// ([`crate::disk`]; zeros until its first measure, moments after start).
+pub fn render_data(usage: crate::disk::Measure) -> String {
+    render_scalars(&[
+        (
+            "dusk_data_bytes",
+            "gauge",
+            "Bytes the data folder's files take on disk (sampled every few seconds).",
+            usage.bytes,
+        ),
+        (
+            "dusk_data_free_bytes",
+            "gauge",
+            "Bytes free on the data folder's filesystem (sampled every few seconds); writes are refused with 507 at 0.",
+            usage.free,
+        ),
+    ])
+}
+
 /// The lease requests waiting for work at this replica, and their cap.
 pub fn render_lease_waits(waiting: usize, max: usize) -> String {
     render_scalars(&[

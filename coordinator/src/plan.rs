@@ -90,8 +90,7 @@ fn scratch(job: i64) -> Result<Scratch, ApiError> {
     static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("dusk-plan-{}-{job}-{n}", std::process::id()));
-    crate::private::create_dir_all(&dir)
-        .map_err(|e| ApiError::internal("making a plan folder", e))?;
+    crate::private::create_dir_all(&dir).map_err(|e| ApiError::io("making a plan folder", &e))?;
     Ok(Scratch(dir))
 }
 
@@ -122,5 +121,5 @@ async fn compute(store: &dyn Store, objects: &Objects, job: i64) -> Result<Strin
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), ApiError> {
-    std::fs::write(dir.join(name), bytes).map_err(|e| ApiError::internal("writing a mesh asset", e))
+    std::fs::write(dir.join(name), bytes).map_err(|e| ApiError::io("writing a mesh asset", &e))
 }

@@ -206,6 +206,11 @@ pub async fn run(mut config: Config) -> Result<(), StartError> {
         "coordinator listening"
     );
     tokio::spawn(sweep(state.clone()));
+    let sampler = crate::disk::Sampler {
+        dir: state.data.clone(),
+        usage: state.disk.clone(),
+    };
+    tokio::spawn(sampler.run());
     tokio::spawn(crate::notify::run(state.clone()));
     tokio::spawn(crate::events::hub::run(state.clone()));
     let events = state.clone();

@@ -3,7 +3,8 @@
 //! way, so that an upload costs a buffer, not its size. The file is
 //! removed when the [`Spooled`] is dropped, unless it was handed on
 //! ([`Spooled::into_path`]); files a crash left are removed at start
-//! ([`clear`]).
+//! ([`clear`]). A full disk refuses the upload with `507` and leaves no
+//! partial file (the [`Spooled`] is dropped with its file).
 
 use std::path::{Path, PathBuf};
 
@@ -39,10 +40,10 @@ impl Spooled {
     /// past `limit` bytes, `400` if the client hangs up first.
     pub async fn receive(data: &Path, body: Body, limit: usize) -> Result<Self, ApiError> {
         let dir = folder(data);
-        crate::private::create_dir_all(&dir).map_err(|e| ApiError::internal("the spool", e))?;
+        crate::private::create_dir_all(&dir).map_err(|e| ApiError::io("the spool", &e))?;
         let path = dir.join(format!("{}.part", crate::objects::local::unique()));
-        let file = crate::private::create_file(&path)
-            .map_err(|e| ApiError::internal("a spool file", e))?;
+        let file =
+            crate::private::create_file(&path).map_err(|e| ApiError::io("a spool file", &e))?;
         let mut spooled = Self {
             path: Some(path),
             sha256: String::new(),
@@ -64,11 +65,11 @@ impl Spooled {
             hash.update(&chunk);
             file.write_all(&chunk)
                 .await
-                .map_err(|e| ApiError::internal("writing a spool file", e))?;
+                .map_err(|e| ApiError::io("writing a spool file", &e))?;
         }
         file.flush()
             .await
-            .map_err(|e| ApiError::internal("writing a spool file", e))?;
+            .map_err(|e| ApiError::io("writing a spool file", &e))?;
         spooled.sha256 = hash.finalize().iter().map(|b| format!("{b:02x}")).collect();
         Ok(spooled)
     }

@@ -117,6 +117,8 @@ pub struct Shared {
     pub lease_waits: crate::lease_waits::LeaseWaits,
     /// What this replica's connections did (for `/metrics`).
     pub connections: Arc<crate::server::connections::Counters>,
+    /// The data folder's size and room left, as last sampled.
+    pub disk: Arc<crate::disk::Usage>,
 }
 
 /// The state handed to axum (cheap to clone).
@@ -157,6 +159,7 @@ impl AppState {
             seen: SeenThrottle::default(),
             plans: crate::plan::PlanCache::default(),
             connections: Arc::default(),
+            disk: Arc::default(),
             lease_waits,
             asset_uploads: tokio::sync::Semaphore::new(crate::routes::assets::MAX_ASSET_UPLOADS),
         }))

@@ -155,7 +155,7 @@ async fn frame_srgb8(
 }
 
 /// The thumbnail of `frame` at `size`: the stored one, or made now and
-/// stored (unless a tile vanished while it was made).
+/// stored (unless a tile vanished while it was made, or the disk is full).
 pub async fn thumbnail(
     s: &Shared,
     job: &JobRecord,
@@ -177,7 +177,19 @@ pub async fn thumbnail(
     .await?
     .into();
     if whole {
-        s.objects.put(&key, png.clone()).await?;
+        match s.objects.put(&key, png.clone()).await {
+            Ok(()) => {}
+            // A cache: on a full disk the thumbnail is served all the
+            // same, and stored by a later request once there is room.
+            Err(e @ crate::objects::ObjectError::Full { .. }) => {
+                tracing::warn!(
+                    job = job.id,
+                    frame = frame.frame,
+                    "keeping a thumbnail: {e}"
+                );
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
     Ok(png)
 }

@@ -695,6 +695,17 @@ mod tests {
     }
 
     #[test]
+    fn a_full_coordinator_disk_is_retried_like_a_503_and_loses_no_lease() {
+        let body = br#"{"error": {"code": "insufficient_storage", "message": "objects: data folder: the disk is full"}}"#;
+        let e = api_error("PUT /v1/tasks/812/tile", 507, body);
+        assert_eq!(e.code(), Some("insufficient_storage"));
+        // Backed off and asked again (perhaps of another replica), the
+        // lease kept: neither a lost lease nor the task's failure.
+        assert!(e.is_retryable() && e.fails_over());
+        assert!(!e.lease_lost() && !e.is_auth());
+    }
+
+    #[test]
     fn lease_answer_parses() {
         let body = br#"{ "task": 812, "job": 7, "frame": 12, "time": 16.54,
             "rect": [128, 0, 128, 128], "epoch": 1, "lease_seconds": 30.0 }"#;

@@ -1,7 +1,8 @@
 //! Objects as files under a folder (by default the data folder): each
 //! written whole to a temporary name, synced, renamed into place and the
 //! folder synced, so a crash leaves the old object or the new, never half
-//! of one. Keys are checked to stay inside the folder.
+//! of one (nor a temporary: a write that fails, on a full disk say,
+//! removes its own). Keys are checked to stay inside the folder.
 
 use std::fs::{self, File};
 use std::io::Write;
@@ -23,6 +24,18 @@ fn io(e: impl std::fmt::Display) -> ObjectError {
     ObjectError::Unavailable {
         storage: STORAGE,
         message: e.to_string(),
+    }
+}
+
+/// An I/O error of a write: [`ObjectError::Full`] when the disk is full.
+fn write_error(e: std::io::Error) -> ObjectError {
+    if crate::disk::is_full(&e) {
+        ObjectError::Full {
+            storage: STORAGE,
+            message: e.to_string(),
+        }
+    } else {
+        io(e)
     }
 }
 
@@ -60,13 +73,13 @@ impl LocalObjects {
 
     pub async fn put(&self, key: &str, bytes: Bytes) -> Result<(), ObjectError> {
         let file = self.path(key)?;
-        Self::blocking(move || write_atomic(&file, &bytes).map_err(io)).await
+        Self::blocking(move || write_atomic(&file, &bytes).map_err(write_error)).await
     }
 
     pub async fn put_file(&self, key: &str, source: &Path) -> Result<(), ObjectError> {
         let file = self.path(key)?;
         let source = source.to_path_buf();
-        Self::blocking(move || move_atomic(&source, &file).map_err(io)).await
+        Self::blocking(move || move_atomic(&source, &file).map_err(write_error)).await
     }
 
     pub async fn get(&self, key: &str) -> Result<Option<Bytes>, ObjectError> {

@@ -36,6 +36,13 @@ pub enum ObjectError {
         storage: &'static str,
         message: String,
     },
+    /// The storage's disk is full: the object was not written (a `507`;
+    /// workers retry, and the sweep retries a frame's assembly).
+    #[error("{storage}: the disk is full: {message}")]
+    Full {
+        storage: &'static str,
+        message: String,
+    },
     /// The storage's configuration is wrong (at start).
     #[error("{0}")]
     Config(String),

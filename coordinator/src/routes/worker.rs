@@ -449,7 +449,7 @@ pub async fn upload_tile(
         let background = state.clone();
         tokio::spawn(async move {
             let (job, frame) = (finish.job, finish.frame);
-            if let Err(e) = finish.run(&background).await {
+            if let Err(e) = finish.run_retrying(&background).await {
                 tracing::error!(
                     job,
                     frame,
@@ -473,6 +473,7 @@ pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Respon
     let mut text = state.metrics.render(now(), &tasks, depth, &jobs);
     text.push_str(&state.events.metrics());
     text.push_str(&crate::metrics::render_connections(&state.connections));
+    text.push_str(&crate::metrics::render_data(state.disk.get()));
     text.push_str(&crate::metrics::render_lease_waits(
         state.lease_waits.waiting(),
         state.lease_waits.max(),

@@ -102,6 +102,13 @@ pub enum StoreError {
         store: &'static str,
         message: String,
     },
+    /// The database's disk is full: the change was not made; it can be
+    /// asked again once there is room.
+    #[error("{store}: the disk is full: {message}")]
+    Full {
+        store: &'static str,
+        message: String,
+    },
     /// The database's schema is one this binary cannot work with.
     #[error("{0}")]
     Schema(String),

@@ -83,6 +83,12 @@ fn server_unavailable(code: &SqlState) -> bool {
 impl From<tokio_postgres::Error> for StoreError {
     fn from(e: tokio_postgres::Error) -> Self {
         match e.code() {
+            Some(code) if *code == SqlState::DISK_FULL => Self::Full {
+                store: STORE,
+                message: e
+                    .as_db_error()
+                    .map_or_else(|| e.to_string(), |d| d.to_string()),
+            },
             Some(code) if server_unavailable(code) => Self::Unavailable {
                 store: STORE,
                 message: e

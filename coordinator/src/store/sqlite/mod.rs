@@ -37,6 +37,14 @@ const STORE: &str = "sqlite";
 
 impl From<rusqlite::Error> for StoreError {
     fn from(e: rusqlite::Error) -> Self {
+        // SQLITE_FULL: a write of the database, its WAL or its shared
+        // memory met a full disk; the transaction was rolled back.
+        if e.sqlite_error_code() == Some(rusqlite::ErrorCode::DiskFull) {
+            return Self::Full {
+                store: STORE,
+                message: e.to_string(),
+            };
+        }
         Self::Database {
             store: STORE,
             message: e.to_string(),
