@@ -65,12 +65,15 @@ class Coordinator:
     worker_token_file: Path | None = None
     #: The process's open-file limit (soft and hard), if lowered.
     nofile: int | None = None
+    #: Where its log goes (default DATA/coordinator.log); elsewhere for a
+    #: data folder on a disk that fills.
+    log_file: Path | None = None
     proc: subprocess.Popen[str] | None = None
     url: str = ""
 
     @property
     def log(self) -> Path:
-        return self.data / "coordinator.log"
+        return self.log_file or self.data / "coordinator.log"
 
     def start(self) -> Coordinator:
         self.data.mkdir(parents=True, exist_ok=True)
@@ -274,11 +277,12 @@ def submit(
     return int(out.strip().splitlines()[-1])
 
 
-def lease_as(coordinator: Coordinator, worker: str) -> dict[str, Any]:
-    """One lease by hand, as worker `worker` (build "b"), without waiting."""
+def lease_as(coordinator: Coordinator, worker: str, build: str = "b") -> dict[str, Any]:
+    """One lease by hand, as worker `worker` of `build`, without waiting
+    (a job runs on the build that leased it first)."""
     r = requests.post(
         f"{coordinator.url}/v1/lease",
-        json={"worker": worker, "build": "b"},
+        json={"worker": worker, "build": build},
         headers=coordinator.auth("worker"),
         timeout=10,
     )
