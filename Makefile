@@ -145,6 +145,20 @@ test-infra: venv test-bins tools postgres
 test-multihost: venv test-bins tools postgres
 	DUSK_REQUIRE_SERVICES=1 DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) -m pytest -q tests/test_multihost.py
 
+# The chaos soak (tests/soak/soak.py; not in make test): ROUNDS rounds of
+# tiled animations, alternately on the embedded SQLite store and on
+# PostgreSQL with 2 coordinator replicas, each round killing coordinators
+# and workers at random (SIGKILL, then started again), restarting
+# PostgreSQL (its rounds) and filling the data disk (a small tmpfs: needs
+# root, else skipped) under it, then checking the frames against a local
+# render, every acceptance record and every acknowledged job. About a
+# minute a round here; figures in RELIABILITY.md, "Chaos soak".
+ROUNDS ?= 4
+SOAK_FLAGS ?=
+.PHONY: soak
+soak: venv test-bins postgres
+	DUSK_BIN=$(CURDIR)/$(E2E_BIN) $(VENV_PY) tests/soak/soak.py --rounds $(ROUNDS) $(SOAK_FLAGS)
+
 # A worker of the previous release against the current coordinator and
 # client (tests/test_compat.py): tests/compat/build_old_worker.sh builds
 # dusk-worker of COMPAT_COMMIT once, in a git worktree under .tools/compat/

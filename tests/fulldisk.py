@@ -54,9 +54,10 @@ class Tmpfs:
         self.mounted = True
         return self
 
-    def fill(self) -> int:
-        """Writes the ballast until the filesystem refuses a byte more;
-        the bytes written."""
+    def fill(self, leave: int = 0) -> int:
+        """Writes the ballast until the filesystem refuses a byte more,
+        then gives `leave` bytes of it back (room for a small write, not
+        a large one); the bytes the ballast holds."""
         written = 0
         with open(self.ballast, "ab", buffering=0) as f:
             for chunk in (1 << 20, 64 << 10, 4096, 512, 1):
@@ -68,6 +69,9 @@ class Tmpfs:
                         if e.errno != errno.ENOSPC:
                             raise
                         break
+            if leave:
+                written = max(0, written - leave)
+                f.truncate(written)
         return written
 
     def free(self) -> None:
