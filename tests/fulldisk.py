@@ -74,6 +74,11 @@ class Tmpfs:
                 f.truncate(written)
         return written
 
+    def give_back(self, size: int) -> None:
+        """Shortens the ballast by `size` bytes (a page is 4096)."""
+        with open(self.ballast, "r+b") as f:
+            f.truncate(max(0, f.seek(0, 2) - size))
+
     def free(self) -> None:
         """Removes the ballast."""
         self.ballast.unlink(missing_ok=True)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import random
 import re
 import signal
 import sqlite3
@@ -205,4 +206,60 @@ def test_a_full_data_disk_refuses_writes_loses_nothing_and_recovers(
     finally:
         for w in workers:
             w.kill(signal.SIGTERM)
+        coordinator.kill(signal.SIGTERM)
+
+
+def test_a_frame_whose_write_meets_a_full_disk_is_written_once_there_is_room(
+    disk: Tmpfs, tmp_path: Path
+) -> None:
+    coordinator = Coordinator(disk.folder, log_file=tmp_path / "coordinator.log")
+    coordinator.start()
+    try:
+        job = submit(coordinator, str(KEYFRAMES), "--frames", "0", *JOB)
+        leases = [lease_as(coordinator, f"hand{i}") for i in range(4)]
+        # Noise: tiles of a page each (they fit), a frame of three (not).
+        rng = random.Random(7)
+        tiles = {}
+        for lease in leases:
+            _, _, w, h = lease["rect"]
+            image = Image.frombytes("RGB", (w, h), rng.randbytes(w * h * 3))
+            png = io.BytesIO()
+            image.save(png, "PNG")
+            tiles[lease["task"]] = (lease["rect"], image)
+            if lease is not leases[-1]:
+                assert upload_tile(coordinator, lease, png.getvalue()).ok
+        # Room for the last tile and its record, a page at a time, and no
+        # more: the frame's write then meets the full disk.
+        disk.fill()
+        for _ in range(64):
+            last = upload_tile(coordinator, leases[-1], png.getvalue())
+            if last.status_code != 507:
+                break
+            disk.give_back(4096)
+        assert last.status_code == 200, last.text
+        assert last.json()["frame_done"] is True
+        wait_until(
+            "the frame's write to meet the full disk",
+            lambda: "writing the frame" in coordinator.log.read_text(),
+            timeout=10,
+        )
+        # Not written, nor lost: its tiles wait, the job is not failed.
+        assert coordinator.get(f"/v1/jobs/{job}/frames/0").status_code == 409
+        assert coordinator.job(job)["state"] == "running"
+        assert list((disk.folder / "jobs" / str(job) / "tiles").rglob("*.png"))
+
+        disk.free()
+        wait_until(
+            "the frame to be written once there is room",
+            lambda: coordinator.job(job)["state"] == "done",
+            timeout=10,
+            poll=0.2,
+        )
+        frame = coordinator.get(f"/v1/jobs/{job}/frames/0")
+        assert frame.status_code == 200
+        written = Image.open(io.BytesIO(frame.content)).convert("RGB")
+        for (x, y, w, h), image in tiles.values():
+            assert written.crop((x, y, x + w, y + h)).tobytes() == image.tobytes()
+        assert "trying again" in coordinator.log.read_text()
+    finally:
         coordinator.kill(signal.SIGTERM)
