@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import os
 import random
 import re
 import signal
@@ -40,7 +41,18 @@ from farm import (
 from fulldisk import NOT_ROOT, Tmpfs, can_mount
 from PIL import Image
 
-pytestmark = pytest.mark.skipif(not can_mount(), reason=NOT_ROOT)
+
+@pytest.fixture(autouse=True)
+def root() -> None:
+    """Mounting needs root: without it the test is skipped when run by
+    hand, and fails under `make test` (DUSK_REQUIRE_SERVICES=1), as the
+    other services' tests do, so CI can never pass without running it."""
+    if can_mount():
+        return
+    if os.environ.get("DUSK_REQUIRE_SERVICES") == "1":
+        pytest.fail(f"{NOT_ROOT} (DUSK_REQUIRE_SERVICES=1)", pytrace=False)
+    pytest.skip(NOT_ROOT)
+
 
 KEYFRAMES = ROOT / "scenes" / "keyframes.json"
 SIZE = "64x64"

@@ -154,9 +154,7 @@ pub fn load_or_create(file: &Path) -> std::io::Result<String> {
             Ok(token)
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            let mut bytes = [0u8; 32];
-            getrandom::fill(&mut bytes).map_err(|e| std::io::Error::other(e.to_string()))?;
-            let token: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+            let token = credential::new_token();
             let mut f = std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)

@@ -17,8 +17,6 @@
 //! them; each replica caches a lookup for a few seconds
 //! ([`crate::auth`]), so a revocation takes effect within that.
 
-use sha2::{Digest, Sha256};
-
 /// Whose a credential is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CredentialKind {
@@ -74,17 +72,12 @@ pub enum Added {
 
 /// A new token: 32 random bytes in hex.
 pub fn new_token() -> String {
-    let mut bytes = [0u8; 32];
-    getrandom::fill(&mut bytes).expect("the system's random numbers");
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    super::model::random_hex(32)
 }
 
-/// What the store keeps of `token`.
+/// What the store keeps of `token`: its SHA-256.
 pub fn hash(token: &str) -> String {
-    Sha256::digest(token.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    crate::objects::sha256_hex(token.as_bytes())
 }
 
 #[cfg(test)]

@@ -413,9 +413,15 @@ pub struct Lease {
 
 /// A new lease secret: 128 random bits as 32 hex digits.
 pub fn lease_secret() -> String {
-    let mut bytes = [0u8; 16];
-    getrandom::fill(&mut bytes).expect("the system's random numbers");
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    random_hex(16)
+}
+
+/// `bytes` random bytes from the system, in hex: the secrets and tokens
+/// the coordinator makes.
+pub fn random_hex(bytes: usize) -> String {
+    let mut buffer = vec![0u8; bytes];
+    getrandom::fill(&mut buffer).expect("the system's random numbers");
+    buffer.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Who holds a task's live lease, as the store has it.
