@@ -27,6 +27,10 @@ pub struct RenderPlan {
     /// Lens grid side without anti-aliasing, if the camera has a lens.
     pub depth_of_field: Option<u32>,
     pub sky: bool,
+    /// Surfaces lit by the sky's irradiance (`"ambientLight": "sky"`).
+    pub sky_light: bool,
+    /// The planet's ground below the horizon (`sky.groundAlbedo` > 0).
+    pub ground: bool,
     pub fog: bool,
     pub keyframes: bool,
     pub mesh_files: usize,
@@ -68,6 +72,8 @@ impl RenderPlan {
                 .then_some(scene.glossy_samples),
             depth_of_field: scene.camera.has_lens().then_some(scene.dof_samples),
             sky,
+            sky_light: scene.sky.as_ref().is_some_and(|s| s.sky_light),
+            ground: scene.sky.as_ref().is_some_and(|s| s.ground.is_some()),
             fog: scene.sky.as_ref().is_some_and(|s| s.fog),
             keyframes: scene.is_animated(),
             mesh_files: scene.mesh_files,
@@ -107,6 +113,22 @@ impl fmt::Display for RenderPlan {
             None => writeln!(f, "glossy:          no (skipped)")?,
         }
         writeln!(f, "sky:             {}", on(self.sky))?;
+        if self.sky_light {
+            writeln!(
+                f,
+                "sky light:       yes, projected once a frame (4,096 sky directions; no rays)"
+            )?;
+        } else {
+            writeln!(f, "sky light:       no (constant ambient)")?;
+        }
+        if self.ground {
+            writeln!(
+                f,
+                "planet ground:   yes, lit by the sun and the sky (a table built once a scene)"
+            )?;
+        } else {
+            writeln!(f, "planet ground:   no (black below the horizon)")?;
+        }
         writeln!(f, "fog:             {}", on(self.fog))?;
         writeln!(
             f,

@@ -21,7 +21,7 @@ use crate::mesh::{MeshError, TriangleMesh, parse_obj};
 pub(crate) use crate::primitive::SpawnedFrom;
 use crate::primitive::{Geometry, Primitive};
 use crate::sampler::sobol;
-use crate::scene::{Background, Material, Node, NodeKind, Scene};
+use crate::scene::{AmbientLight, Background, Material, Node, NodeKind, Scene};
 use crate::sky::{FogExtent, SkyModel};
 
 /// A material in the form the shader uses.
@@ -126,7 +126,8 @@ pub struct PreparedScene {
     animation: Option<Arc<AnimatedNodes>>,
     pub(crate) materials: Vec<SurfaceMaterial>,
     pub(crate) lights: Vec<PointLight>,
-    pub(crate) ambient: Vec3,
+    /// The constant ambient light, or None for the sky's (`"sky"`).
+    pub(crate) ambient: Option<Vec3>,
     pub(crate) background: Background,
     /// The sky, if the scene has one.
     pub sky: Option<SkyModel>,
@@ -223,9 +224,15 @@ impl PreparedScene {
                     falloff: l.falloff,
                 })
                 .collect(),
-            ambient: scene.ambient_light.into(),
+            ambient: match scene.ambient_light {
+                AmbientLight::Constant(c) => Some(c.into()),
+                AmbientLight::Sky => None,
+            },
             background: r.background,
-            sky: scene.sky.as_ref().map(SkyModel::new),
+            sky: scene
+                .sky
+                .as_ref()
+                .map(|s| SkyModel::new(s).with_sky_light(scene.ambient_light == AmbientLight::Sky)),
             camera: Camera::new(&scene.camera, r.width, r.height),
             width: r.width,
             height: r.height,

@@ -246,7 +246,8 @@ impl Frame<'_> {
         self.trace(&ray, Some(from), path, stats)
     }
 
-    /// Ambient plus Phong light from every visible point light and the sun.
+    /// Ambient (constant, or the sky's light at the shading normal) plus
+    /// Phong light from every visible point light and the sun.
     /// Lights below the geometric surface (`facing`) are not seen; the Phong
     /// terms use the shading normal.
     fn direct_light(
@@ -258,7 +259,12 @@ impl Frame<'_> {
         to_viewer: Vec3,
         stats: &mut RayStats,
     ) -> Vec3 {
-        let mut color = m.kd * self.scene.ambient;
+        let mut color = m.kd
+            * match (self.scene.ambient, &self.sky) {
+                (Some(constant), _) => constant,
+                (None, Some(sky)) => sky.ambient(shading),
+                (None, None) => Vec3::ZERO,
+            };
         if let Some(sky) = self.sky.as_ref().filter(|s| s.sun_light != Vec3::ZERO) {
             let l = sky.sun.as_vec3();
             if facing.dot(l) > 0.0 {

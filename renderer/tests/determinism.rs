@@ -19,7 +19,7 @@ fn small_refractions() -> Scene {
 
 /// Renders the frame as a grid of tiles of at most `tw`×`th` (uneven at the
 /// edges) and reassembles it.
-fn tiled(prepared: &PreparedScene, tw: u32, th: u32) -> (Vec<Vec3>, RayStats) {
+pub(crate) fn tiled(prepared: &PreparedScene, tw: u32, th: u32) -> (Vec<Vec3>, RayStats) {
     let (w, h) = (prepared.width, prepared.height);
     let mut frame = vec![Vec3::NAN; (w * h) as usize];
     let mut stats = RayStats::default();
@@ -39,7 +39,7 @@ fn tiled(prepared: &PreparedScene, tw: u32, th: u32) -> (Vec<Vec3>, RayStats) {
     (frame, stats)
 }
 
-fn bits(pixels: &[Vec3]) -> Vec<u32> {
+pub(crate) fn bits(pixels: &[Vec3]) -> Vec<u32> {
     pixels
         .iter()
         .flat_map(|p| p.to_array().map(f32::to_bits))

@@ -15,6 +15,7 @@ fn a_matte_static_scene_does_only_direct_light() {
     );
     let plan = RenderPlan::of(&PreparedScene::new(&s).unwrap());
     assert!(!plan.keyframes && !plan.sky && !plan.fog && !plan.reflection && !plan.refraction);
+    assert!(!plan.sky_light && !plan.ground);
     assert_eq!((plan.glossy, plan.depth_of_field), (None, None));
     let (_, tile) = render(&s);
     let st = tile.stats;
@@ -44,4 +45,28 @@ fn each_feature_shows_in_the_plan_when_used() {
     assert!(load("keyframes.json").keyframes);
     assert!(load("phong.json").mesh_triangles > 0);
     assert_eq!(load("aa.json").aa, 3);
+    // The default sky has a ground; a constant ambient needs no sky light.
+    let fog = load("fog.json");
+    assert!(fog.ground && !fog.sky_light);
+}
+
+#[test]
+fn sky_light_and_the_ground_are_left_out_unless_asked_for() {
+    let plan = |ambient: &str, albedo: &str| {
+        let s = scene(&format!(
+            r#"{{"root": {{}}, "ambientLight": {ambient}, "sky": {{"groundAlbedo": {albedo}}}}}"#
+        ));
+        let prepared = PreparedScene::new(&s).unwrap();
+        let sky = prepared.sky.as_ref().unwrap();
+        let plan = RenderPlan::of(&prepared);
+        assert_eq!(plan.sky_light, sky.sky_light);
+        assert_eq!(plan.ground, sky.ground.is_some());
+        (plan.sky_light, plan.ground, plan.to_string())
+    };
+    let (light, ground, text) = plan(r#""sky""#, "0.3");
+    assert!(light && ground);
+    assert!(text.contains("sky light:       yes") && text.contains("planet ground:   yes"));
+    let (light, ground, text) = plan("[0.3, 0.3, 0.3]", "0");
+    assert!(!light && !ground);
+    assert!(text.contains("sky light:       no") && text.contains("planet ground:   no"));
 }

@@ -15,4 +15,5 @@ mod keyframes;
 mod meshes;
 mod plan;
 mod sky;
+mod sky_light;
 mod validation;

@@ -22,7 +22,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use super::values::{Background, Rotations, Scale};
+use super::values::{Albedo, AmbientLight, Background, Rotations, Scale};
 
 /// RGB triple in linear units.
 pub type Rgb = [f32; 3];
@@ -41,9 +41,10 @@ pub struct Scene {
     /// Point lights.
     #[serde(default)]
     pub lights: Vec<Light>,
-    /// Ambient light, multiplied by each surface's `kd`.
+    /// Ambient light, multiplied by each surface's `kd`: a colour, or
+    /// `"sky"` for the frame's sky irradiance.
     #[serde(default = "defaults::ambient")]
-    pub ambient_light: Rgb,
+    pub ambient_light: AmbientLight,
     #[serde(default)]
     pub camera: Camera,
     #[serde(default)]
@@ -393,6 +394,10 @@ pub struct SkySettings {
     /// aerial-perspective table, or by marching every path.
     #[serde(default)]
     pub fog_method: FogMethod,
+    /// Reflectance of the planet's ground below the horizon (0: the
+    /// ground is black, as before issue 19).
+    #[serde(default = "defaults::ground_albedo")]
+    pub ground_albedo: Albedo,
 }
 
 /// How fog is evaluated under the `table` sky method (the `seed` and
@@ -447,7 +452,7 @@ impl Default for ToneMapSettings {
 
 /// Default values, one function each so that serde and `Default` agree.
 pub(crate) mod defaults {
-    use super::Rgb;
+    use super::{Albedo, AmbientLight, Rgb};
 
     pub fn kd() -> Rgb {
         [0.8, 0.8, 0.8]
@@ -455,8 +460,14 @@ pub(crate) mod defaults {
     pub fn ior() -> f32 {
         1.5
     }
-    pub fn ambient() -> Rgb {
-        [0.1, 0.1, 0.1]
+    pub fn ambient() -> AmbientLight {
+        AmbientLight::Constant([0.1, 0.1, 0.1])
+    }
+    /// Grey 0.3: about the Earth's mean (Bond) albedo, so that the ground
+    /// under a default sky is neither black nor bright; land alone is
+    /// darker (0.1-0.25) and a scene should set its own ground's kd.
+    pub fn ground_albedo() -> Albedo {
+        Albedo([0.3; 3])
     }
     pub fn light_color() -> Rgb {
         [1.0, 1.0, 1.0]

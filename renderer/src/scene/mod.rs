@@ -18,7 +18,7 @@ pub use format::{
     Scene, SkyMethod, SkySettings, SunLightModel, ToneMapSettings,
 };
 pub use validate::{MAX_AA, MAX_IMAGE_SIDE, MAX_NODE_DEPTH, MAX_PASSES, MAX_TRACE_DEPTH};
-pub use values::{Background, Rotation, Rotations, Scale};
+pub use values::{Albedo, AmbientLight, Background, Rotation, Rotations, Scale};
 
 impl Scene {
     /// Parses and validates a scene from JSON text.

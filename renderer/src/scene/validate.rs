@@ -12,7 +12,7 @@ use super::format::{
     Camera, Light, Material, Node, NodeKind, RenderSettings, Scene, SkyMethod, SkySettings,
     ToneMapSettings,
 };
-use super::values::Background;
+use super::values::{AmbientLight, Background};
 
 /// Deepest node nesting accepted (the root is depth 0).
 pub const MAX_NODE_DEPTH: usize = 48;
@@ -35,7 +35,7 @@ pub fn validate(scene: &Scene) -> Check {
     for (i, light) in scene.lights.iter().enumerate() {
         check_light(&format!("lights[{i}]"), light)?;
     }
-    non_negative("ambientLight", &scene.ambient_light)?;
+    check_ambient(scene)?;
     check_camera(&scene.camera)?;
     check_render(&scene.render)?;
     if let Some(sky) = &scene.sky {
@@ -230,7 +230,19 @@ fn check_adaptive(r: &RenderSettings) -> Check {
     Ok(())
 }
 
+fn check_ambient(scene: &Scene) -> Check {
+    match scene.ambient_light {
+        AmbientLight::Constant(c) => non_negative("ambientLight", &c),
+        AmbientLight::Sky if scene.sky.is_none() => Err(SceneError::invalid(
+            "ambientLight",
+            "\"sky\" takes the light of the scene's sky, and the scene has no `sky`",
+        )),
+        AmbientLight::Sky => Ok(()),
+    }
+}
+
 fn check_sky(s: &SkySettings) -> Check {
+    in_range3("sky.groundAlbedo", &s.ground_albedo.0, 0.0, 1.0)?;
     in_range64("sky.timeOfDay", s.time_of_day, -48.0, 48.0)?;
     in_range64("sky.sunIntensity", s.sun_intensity, 0.0, 1e6)?;
     in_range64("sky.mieG", s.mie_g, 0.0, 0.9999)?;

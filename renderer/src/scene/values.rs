@@ -1,7 +1,8 @@
 //! Scene values that take more than one JSON shape.
 //!
-//! `rot` is one `[axis, degrees]` or a list of them, `sca` a number or a
-//! triple, `background` a colour or a gradient. Each is read from the JSON
+//! `rot` is one `[axis, degrees]` or a list of them, `sca` and
+//! `groundAlbedo` a number or a triple, `background` a colour or a
+//! gradient, `ambientLight` a colour or `"sky"`. Each is read from the JSON
 //! value by hand so that a wrong shape gets a message saying which shapes
 //! are allowed, instead of serde's "did not match any variant".
 
@@ -47,6 +48,20 @@ impl Default for Background {
     }
 }
 
+/// The light every surface gets besides its lights: a constant colour (the
+/// seed's), or the frame's sky through its irradiance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AmbientLight {
+    Constant([f32; 3]),
+    /// `"sky"`: the sky's irradiance at the surface's normal, which needs
+    /// a `sky` section.
+    Sky,
+}
+
+/// A reflectance: grey (one number) or per channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Albedo(pub [f32; 3]);
+
 const ROT_SHAPE: &str =
     "expected [axis, degrees] or a list of them, with axis \"x\", \"y\", \"z\" or [x, y, z]";
 
@@ -69,6 +84,32 @@ impl<'de> Deserialize<'de> for Scale {
             _ => return Err(D::Error::custom("expected a number or [x, y, z]")),
         };
         Ok(Scale(scale))
+    }
+}
+
+impl<'de> Deserialize<'de> for AmbientLight {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const SHAPE: &str = "expected [r, g, b] or \"sky\"";
+        match Value::deserialize(d)? {
+            Value::String(s) if s == "sky" => Ok(AmbientLight::Sky),
+            Value::String(s) => Err(D::Error::custom(format!("unknown ambient {s:?}; {SHAPE}"))),
+            v @ Value::Array(_) => triple(&v, "colour")
+                .map(AmbientLight::Constant)
+                .map_err(D::Error::custom),
+            _ => Err(D::Error::custom(SHAPE)),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Albedo {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let value = Value::deserialize(d)?;
+        let albedo = match &value {
+            Value::Number(_) => [number(&value, "albedo").map_err(D::Error::custom)?; 3],
+            Value::Array(_) => triple(&value, "albedo").map_err(D::Error::custom)?,
+            _ => return Err(D::Error::custom("expected a number or [r, g, b]")),
+        };
+        Ok(Albedo(albedo))
     }
 }
 
@@ -231,6 +272,22 @@ mod tests {
         assert_eq!(s.0, [1.0, 2.0, 3.0]);
         assert!(serde_json::from_str::<Scale>("\"big\"").is_err());
         assert!(serde_json::from_str::<Scale>("[1, 2]").is_err());
+    }
+
+    #[test]
+    fn ambient_colour_or_sky() {
+        let a: AmbientLight = serde_json::from_str("[0.3, 0.3, 0.3]").unwrap();
+        assert_eq!(a, AmbientLight::Constant([0.3; 3]));
+        let a: AmbientLight = serde_json::from_str(r#""sky""#).unwrap();
+        assert_eq!(a, AmbientLight::Sky);
+        let e = serde_json::from_str::<AmbientLight>(r#""skies""#).unwrap_err();
+        assert!(e.to_string().contains("unknown ambient \"skies\""), "{e}");
+        assert!(serde_json::from_str::<AmbientLight>("0.3").is_err());
+        let g: Albedo = serde_json::from_str("0.3").unwrap();
+        assert_eq!(g.0, [0.3; 3]);
+        let g: Albedo = serde_json::from_str("[0.1, 0.2, 0.3]").unwrap();
+        assert_eq!(g.0, [0.1, 0.2, 0.3]);
+        assert!(serde_json::from_str::<Albedo>(r#""grey""#).is_err());
     }
 
     #[test]

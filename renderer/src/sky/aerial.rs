@@ -192,6 +192,7 @@ impl AerialTable {
             rayleigh,
             mie,
             view_depth: at_end.depth,
+            ..Default::default()
         };
         Some(Scatter {
             inscatter: sums.radiance(&self.atm, d.dot(self.sun)),

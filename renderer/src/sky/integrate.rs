@@ -86,15 +86,23 @@ pub struct ScatterSums {
     /// Σ transmittance × Mie density × length.
     pub mie: DVec3,
     pub view_depth: OpticalDepth,
+    /// Where the ray meets the planet's ground, if it does within its
+    /// length.
+    pub ground_distance: Option<f64>,
+    /// The planet's ground seen at its end, through the air (radiance; 0
+    /// until [`super::GroundLight::add_seen`] sets it).
+    pub ground: DVec3,
 }
 
 impl ScatterSums {
-    /// The in-scattered radiance for a view at cosine `mu` to the sun.
+    /// The radiance arriving from the ray for a view at cosine `mu` to the
+    /// sun: the in-scattered light, plus the ground seen, if any.
     pub fn radiance(&self, atm: &Atmosphere, mu: f64) -> DVec3 {
         let phase_r = rayleigh(mu);
         let phase_m = cornette_shanks(mu, atm.mie_g);
         atm.sun_intensity
             * (self.rayleigh * atm.rayleigh * phase_r + self.mie * (atm.mie * phase_m))
+            + self.ground
     }
 }
 
@@ -128,6 +136,8 @@ pub fn scatter_sums(
         rayleigh: sum_r,
         mie: sum_m,
         view_depth,
+        ground_distance: (segment.hits_ground && segment.end <= t_max).then_some(segment.end),
+        ground: DVec3::ZERO,
     })
 }
 

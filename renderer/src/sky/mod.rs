@@ -7,6 +7,10 @@
 //! "sky": { "timeOfDay": 17.0, "method": "table", "turbidity": 1, "fog": true, "fogScale": 10 }
 //! ```
 //!
+//! Below the horizon rays meet the planet's ground ([`GroundLight`],
+//! `groundAlbedo`), and with `"ambientLight": "sky"` surfaces are lit by
+//! the frame's sky ([`SkyIrradiance`]).
+//!
 //! The scene origin is on the ground; scene units are metres of altitude.
 //! [`SkyModel`] is built once per scene; [`FrameSky`] once per frame time
 //! (the sun's direction and light). A scene without `sky` builds neither
@@ -15,18 +19,24 @@
 mod aerial;
 mod atmosphere;
 pub mod fog_study;
+mod ground;
 mod integrate;
+mod irradiance;
 mod phase;
 pub mod study;
 mod sun;
 mod transmittance;
 mod view_table;
 
+use std::sync::Arc;
+
 use glam::{DVec3, Vec3};
 
 pub use aerial::{AerialTable, FogExtent};
 pub use atmosphere::{Atmosphere, PLANET_RADIUS, TOP_RADIUS};
+pub use ground::GroundLight;
 pub use integrate::{Method, Scatter, ScatterSums, scatter, scatter_sums};
+pub use irradiance::SkyIrradiance;
 pub use phase::{cornette_shanks, rayleigh};
 pub use sun::{SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction};
 pub use transmittance::{TransmittanceTable, optical_depth_to_top, optical_depth_to_top_with};
@@ -59,6 +69,12 @@ pub struct SkyModel {
     pub sun_light: SunLightModel,
     pub fog: bool,
     pub fog_scale: f64,
+    /// The planet's ground, unless its albedo is 0 (a black ground, as
+    /// before issue 19, costs nothing).
+    pub ground: Option<Arc<GroundLight>>,
+    /// Whether frames project their sky's irradiance for surfaces
+    /// (`"ambientLight": "sky"`); see [`SkyModel::with_sky_light`].
+    pub sky_light: bool,
 }
 
 impl SkyModel {
@@ -87,12 +103,13 @@ impl SkyModel {
                 view: s.fog_samples.unwrap_or(2048),
             },
         };
-        if matches!(method, Method::Table { .. }) {
-            // Build the shared table now, not inside the first pixel.
-            TransmittanceTable::shared();
-        }
+        // Build the shared table now, not inside the first pixel (the
+        // ground's light reads it whatever the method).
+        TransmittanceTable::shared();
+        let atmosphere = Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity);
+        let albedo = glam::Vec3::from(s.ground_albedo.0).as_dvec3();
         Self {
-            atmosphere: Atmosphere::new(s.turbidity, s.mie_g, s.sun_intensity),
+            atmosphere,
             method,
             fog_method,
             fog_table: matches!(method, Method::Table { .. }) && s.fog_method == FogMethod::Table,
@@ -101,7 +118,16 @@ impl SkyModel {
             sun_light: s.sun_light,
             fog: s.fog,
             fog_scale: s.fog_scale,
+            ground: (albedo != DVec3::ZERO)
+                .then(|| Arc::new(GroundLight::new(&atmosphere, albedo))),
+            sky_light: false,
         }
+    }
+
+    /// The model with its frames' sky irradiance projected (`on`) or not.
+    pub fn with_sky_light(mut self, on: bool) -> Self {
+        self.sky_light = on;
+        self
     }
 
     /// The sky of a frame: [`SkyModel::at`], with the fog's
@@ -111,7 +137,7 @@ impl SkyModel {
         let mut sky = self.at(time_of_day, eye_altitude);
         if self.fog && self.fog_table {
             let table = AerialTable::build(&self.atmosphere, sky.sun, extent);
-            sky.aerial = Some(std::sync::Arc::new(table));
+            sky.aerial = Some(Arc::new(table));
         }
         sky
     }
@@ -140,19 +166,34 @@ impl SkyModel {
             }
         };
         let view = self.sky_view.then(|| {
-            std::sync::Arc::new(SkyViewTable::build(&self.atmosphere, self.method, eye, sun))
+            Arc::new(SkyViewTable::build_over(
+                &self.atmosphere,
+                self.method,
+                eye,
+                sun,
+                self.ground.clone(),
+            ))
         });
         let toward_sun = self
             .atmosphere
             .transmittance(optical_depth_to_top(PLANET_RADIUS + eye, sun.y));
-        FrameSky {
+        let mut frame = FrameSky {
             model: self.clone(),
             sun,
             sun_light: light.as_vec3(),
             view,
             aerial: None,
             toward_sun,
+            irradiance: None,
+        };
+        if self.sky_light {
+            let eye_point = glam::Vec3::new(0.0, eye as f32, 0.0);
+            let sky = &frame;
+            let irradiance =
+                SkyIrradiance::project(|d| sky.arriving(eye_point, d.as_vec3(), false).as_dvec3());
+            frame.irradiance = Some(irradiance);
         }
+        frame
     }
 }
 
@@ -165,11 +206,13 @@ pub struct FrameSky {
     /// Colour of the sun as a distant light on surfaces.
     pub sun_light: Vec3,
     /// The sky-view table, if the model uses one.
-    pub view: Option<std::sync::Arc<SkyViewTable>>,
+    pub view: Option<Arc<SkyViewTable>>,
     /// The fog's aerial-perspective table, if the frame has one.
-    pub aerial: Option<std::sync::Arc<AerialTable>>,
+    pub aerial: Option<Arc<AerialTable>>,
     /// Transmittance from the eye toward the sun (for the sun's disc).
     toward_sun: DVec3,
+    /// The sky's irradiance for surfaces, if the model projects it.
+    pub irradiance: Option<SkyIrradiance>,
 }
 
 impl FrameSky {
@@ -183,24 +226,54 @@ impl FrameSky {
         )
     }
 
-    /// Radiance of the sky seen along a ray leaving the scene. With the
-    /// sky-view table, rays see the sky of the eye's altitude (within a
-    /// scene of tens of metres the difference is far below the table's
-    /// accuracy), except where the table does not hold it (see
-    /// [`SkyViewTable::sums`]); otherwise the ray's own origin is used.
+    /// Radiance of the sky seen along a ray leaving the scene: the sky, or
+    /// below the horizon the planet's ground through the air, plus the
+    /// sun's disc if the model draws it. With the sky-view table, rays see
+    /// the sky of the eye's altitude (within a scene of tens of metres the
+    /// difference is far below the table's accuracy), except where the
+    /// table does not hold it (see [`SkyViewTable::sums`]); otherwise the
+    /// ray's own origin is used.
     pub fn radiance(&self, origin: Vec3, dir: Vec3) -> Vec3 {
+        self.arriving(origin, dir, self.model.sun_disc)
+    }
+
+    /// Sky light on a surface of unit normal `n` and reflectance 1 (E/π),
+    /// or 0 if the model does not project it.
+    #[inline]
+    pub fn ambient(&self, n: Vec3) -> Vec3 {
+        self.irradiance.map_or(Vec3::ZERO, |e| e.ambient(n))
+    }
+
+    /// [`FrameSky::radiance`], with the sun's disc only if `disc`.
+    fn arriving(&self, origin: Vec3, dir: Vec3, disc: bool) -> Vec3 {
         let d = dir.as_dvec3();
         let atm = &self.model.atmosphere;
         let (p, h) = Self::locate(origin);
         let looked_up = self.view.as_ref().and_then(|table| table.sums(h, d));
-        let (mut l, toward) = match looked_up {
-            Some(sums) => (sums.radiance(atm, d.dot(self.sun)), self.toward_sun),
+        let (mut l, toward, on_ground) = match looked_up {
+            Some(sums) => (
+                sums.radiance(atm, d.dot(self.sun)),
+                self.toward_sun,
+                d.y < 0.0 && sums.ground != DVec3::ZERO,
+            ),
             None => {
-                let s = scatter(atm, self.model.method, p, h, d, f64::INFINITY, self.sun);
-                (s.inscatter, s.transmittance)
+                let Some(mut sums) =
+                    scatter_sums(atm, self.model.method, p, h, d, f64::INFINITY, self.sun)
+                else {
+                    return Vec3::ZERO;
+                };
+                if let Some(ground) = &self.model.ground {
+                    ground.add_seen(&mut sums, atm, p, d, self.sun);
+                }
+                let transmittance = atm.transmittance(sums.view_depth);
+                (
+                    sums.radiance(atm, d.dot(self.sun)),
+                    transmittance,
+                    sums.ground_distance.is_some(),
+                )
             }
         };
-        if self.model.sun_disc && d.dot(self.sun) > libm::cos(SUN_ANGULAR_RADIUS) {
+        if disc && !on_ground && d.dot(self.sun) > libm::cos(SUN_ANGULAR_RADIUS) {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
             l += atm.sun_intensity / solid_angle * toward;
         }

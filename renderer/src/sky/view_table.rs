@@ -25,11 +25,13 @@
 //! always do.
 
 use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::Arc;
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
+use super::ground::GroundLight;
 use super::integrate::{Method, ScatterSums, scatter_sums};
 
 const AZIMUTHS: usize = 192;
@@ -58,6 +60,9 @@ pub struct SkyViewTable {
     /// down) then azimuth.
     log_rayleigh: Vec<Vec3>,
     log_mie: Vec<Vec3>,
+    /// ln(ground seen + TINY): the planet's ground at the end of rays that
+    /// meet it, through the air (0 above the limb or without a ground).
+    log_ground: Vec<Vec3>,
     /// Per cell, indexed by its first row and azimuth: whether lookups in
     /// it are integrated directly (the guard above).
     direct: Vec<bool>,
@@ -66,6 +71,7 @@ pub struct SkyViewTable {
     method: Method,
     h: f64,
     sun: DVec3,
+    ground: Option<Arc<GroundLight>>,
 }
 
 /// Where a direction falls in the table: its half's first row, the cell's
@@ -95,14 +101,17 @@ fn corners_spread(atm: &Atmosphere, corners: &[ScatterSums; 4]) -> bool {
         let hi = l.iter().copied().fold(0.0, f64::max);
         hi > MAX_CORNER_RATIO * lo
     };
-    spread(|c| c.rayleigh, atm.rayleigh) || spread(|c| c.mie, DVec3::splat(atm.mie))
+    spread(|c| c.rayleigh, atm.rayleigh)
+        || spread(|c| c.mie, DVec3::splat(atm.mie))
+        || spread(|c| c.ground, DVec3::ONE)
 }
 
 /// Whether `table`'s sums are too far from the integrated `exact` ones:
 /// any channel of the Rayleigh or the Mie sum, weighted by its scattering
-/// coefficient, off by more than [`GUARD_TOLERANCE`] of itself. Radiance
-/// is a non-negative combination of the two, so it is then within the
-/// tolerance too, in luminance and per channel.
+/// coefficient, or of the ground seen, off by more than
+/// [`GUARD_TOLERANCE`] of itself. Radiance is a non-negative combination
+/// of the three, so it is then within the tolerance too, in luminance and
+/// per channel.
 fn misses(atm: &Atmosphere, table: &ScatterSums, exact: &ScatterSums) -> bool {
     let check = |looked: DVec3, exact: DVec3, beta: DVec3| {
         let floor = GUARD_FLOOR * scattered_luminance(exact, beta);
@@ -112,6 +121,7 @@ fn misses(atm: &Atmosphere, table: &ScatterSums, exact: &ScatterSums) -> bool {
     };
     check(table.rayleigh, exact.rayleigh, atm.rayleigh)
         || check(table.mie, exact.mie, DVec3::splat(atm.mie))
+        || check(table.ground, exact.ground, DVec3::ONE)
 }
 
 /// The direction of azimuth `phi` and elevation `e` (radians): the
@@ -153,8 +163,19 @@ impl SkyViewTable {
     pub const CELLS: usize = 2 * HALF_ROWS * AZIMUTHS;
 
     /// Builds the table for an eye at altitude `h` (metres) with the sun in
-    /// direction `sun`, on the current rayon pool.
+    /// direction `sun`, on the current rayon pool, over a black ground.
     pub fn build(atm: &Atmosphere, method: Method, h: f64, sun: DVec3) -> Self {
+        Self::build_over(atm, method, h, sun, None)
+    }
+
+    /// [`SkyViewTable::build`] over the planet's `ground`, if any.
+    pub fn build_over(
+        atm: &Atmosphere,
+        method: Method,
+        h: f64,
+        sun: DVec3,
+        ground: Option<Arc<GroundLight>>,
+    ) -> Self {
         let cells = Self::CELLS;
         let split = |i: usize| {
             (
@@ -166,22 +187,26 @@ impl SkyViewTable {
         let mut table = Self {
             log_rayleigh: Vec::new(),
             log_mie: Vec::new(),
+            log_ground: Vec::new(),
             direct: vec![false; cells],
             atm: *atm,
             method,
             h,
             sun,
+            ground,
         };
-        let corners: Vec<(Vec3, Vec3)> = (0..cells)
+        let corners: Vec<[Vec3; 3]> = (0..cells)
             .into_par_iter()
             .map(|i| {
                 let (half, row, a) = split(i);
                 let s = table.integrate(table_direction(half, row as f64, a as f64));
                 let ln = |v: DVec3| (v + DVec3::splat(TINY)).as_vec3().map(libm::logf);
-                (ln(s.rayleigh), ln(s.mie))
+                [ln(s.rayleigh), ln(s.mie), ln(s.ground)]
             })
             .collect();
-        (table.log_rayleigh, table.log_mie) = corners.into_iter().unzip();
+        table.log_rayleigh = corners.iter().map(|c| c[0]).collect();
+        table.log_mie = corners.iter().map(|c| c[1]).collect();
+        table.log_ground = corners.iter().map(|c| c[2]).collect();
         // The cell below the horizon that the planet's limb crosses: rays
         // above it graze past the ground into space, rays below it end on
         // the ground, which no interpolation bridges. (Lookups between the
@@ -238,10 +263,10 @@ impl SkyViewTable {
         self.direct.iter().filter(|&&d| d).count()
     }
 
-    /// The sums integrated toward `d` from the eye.
+    /// The sums integrated toward `d` from the eye, with the ground seen.
     fn integrate(&self, d: DVec3) -> ScatterSums {
         let p = DVec3::new(0.0, PLANET_RADIUS + self.h, 0.0);
-        scatter_sums(
+        let mut sums = scatter_sums(
             &self.atm,
             self.method,
             p,
@@ -250,7 +275,11 @@ impl SkyViewTable {
             f64::INFINITY,
             self.sun,
         )
-        .unwrap_or_default()
+        .unwrap_or_default();
+        if let Some(ground) = &self.ground {
+            ground.add_seen(&mut sums, &self.atm, p, d, self.sun);
+        }
+        sums
     }
 
     /// Where unit direction `d` falls in the table.
@@ -293,7 +322,8 @@ impl SkyViewTable {
         ScatterSums {
             rayleigh: lerp(&self.log_rayleigh),
             mie: lerp(&self.log_mie),
-            view_depth: Default::default(),
+            ground: lerp(&self.log_ground),
+            ..Default::default()
         }
     }
 

@@ -1,0 +1,180 @@
+//! Sky light on surfaces (`"ambientLight": "sky"`, issue 19): the frame's
+//! sky irradiance as a function of the surface normal, from order-2
+//! spherical harmonics (Ramamoorthi and Hanrahan 2001).
+//!
+//! The radiance arriving at the eye from every direction, sky above and
+//! the planet's ground below (without the sun's disc, whose light is the
+//! sun's direct term), is projected once per frame onto the nine real SH
+//! functions Y_lm, l ≤ 2. The irradiance of a surface of normal n is then
+//! E(n) = Σ Â_l·L_lm·Y_lm(n) with Â₀ = π, Â₁ = 2π/3, Â₂ = π/4: a
+//! quadratic in n, nine multiply-adds per shading point. Order 2 holds
+//! irradiance to about 1% on average, since the cosine lobe filters out
+//! what it drops (Ramamoorthi and Hanrahan measured under 3% at worst on
+//! their environments); a uniform sky is exact.
+//!
+//! A surface gets kd·E(n)/π, on the scale of the sun's Phong term
+//! (dusk's ÷π convention, `sunlight`): a uniform sky of radiance L lights
+//! a white surface exactly as `"ambientLight": [L, L, L]` does.
+//!
+//! Occlusion is not handled: like the seed's constant ambient, sky light
+//! reaches every surface whatever stands above it, so a street between
+//! towers gets the open sky's. Ambient occlusion would cost rays at every
+//! hit; it is left out (scenes/README.md).
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use glam::{DVec3, Vec3};
+
+/// Elevation rows per hemisphere (squared spacing, dense at the horizon,
+/// where the sky is brightest and changes fastest) and azimuths of the
+/// projection's quadrature: 4,096 directions a frame.
+const ROWS: usize = 32;
+const AZIMUTHS: usize = 64;
+
+/// The frame's sky irradiance, ready to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SkyIrradiance {
+    /// Â_l·L_lm/π per basis function, in the order of [`basis`].
+    coefficients: [Vec3; 9],
+}
+
+/// The nine real, orthonormal SH functions of order ≤ 2 at unit vector
+/// `n` (any labelling of the axes gives an orthonormal basis).
+fn basis(n: DVec3) -> [f64; 9] {
+    let (x, y, z) = (n.x, n.y, n.z);
+    [
+        0.282_094_791_773_878_1,
+        0.488_602_511_902_919_9 * y,
+        0.488_602_511_902_919_9 * z,
+        0.488_602_511_902_919_9 * x,
+        1.092_548_430_592_079_2 * x * y,
+        1.092_548_430_592_079_2 * y * z,
+        0.315_391_565_252_52 * (3.0 * z * z - 1.0),
+        1.092_548_430_592_079_2 * x * z,
+        0.546_274_215_296_039_6 * (x * x - y * y),
+    ]
+}
+
+/// Â_l / π for each basis function's band l (the convolution with the
+/// clamped cosine, with the ÷π of the surface's reflectance).
+const BAND_WEIGHTS: [f64; 9] = [
+    1.0,
+    2.0 / 3.0,
+    2.0 / 3.0,
+    2.0 / 3.0,
+    0.25,
+    0.25,
+    0.25,
+    0.25,
+    0.25,
+];
+
+impl SkyIrradiance {
+    /// Projects `radiance` (arriving from unit direction d) onto the
+    /// basis: the midpoint rule on the cells of a latitude-longitude grid
+    /// whose rows are spaced as the square of the elevation, each cell
+    /// weighted by its exact solid angle. The sum runs in a fixed order,
+    /// so the result depends on nothing but `radiance`.
+    pub fn project(radiance: impl Fn(DVec3) -> DVec3) -> Self {
+        let mut sums = [DVec3::ZERO; 9];
+        let d_phi = 2.0 * PI / AZIMUTHS as f64;
+        for row in 0..ROWS {
+            let e_at = |k: f64| FRAC_PI_2 * (k / ROWS as f64).powi(2);
+            let (e0, e1, e) = (
+                e_at(row as f64),
+                e_at(row as f64 + 1.0),
+                e_at(row as f64 + 0.5),
+            );
+            let solid_angle = (libm::sin(e1) - libm::sin(e0)) * d_phi;
+            for sign in [1.0, -1.0] {
+                for a in 0..AZIMUTHS {
+                    let phi = (a as f64 + 0.5) * d_phi;
+                    let d = DVec3::new(
+                        libm::sin(phi) * libm::cos(e),
+                        sign * libm::sin(e),
+                        -libm::cos(phi) * libm::cos(e),
+                    );
+                    let l = radiance(d) * solid_angle;
+                    for (sum, y) in sums.iter_mut().zip(basis(d)) {
+                        *sum += l * y;
+                    }
+                }
+            }
+        }
+        let mut coefficients = [Vec3::ZERO; 9];
+        for ((c, sum), w) in coefficients.iter_mut().zip(sums).zip(BAND_WEIGHTS) {
+            *c = (sum * w).as_vec3();
+        }
+        Self { coefficients }
+    }
+
+    /// E(n)/π for unit normal `n`: the light a surface of kd 1 reflects,
+    /// never negative (order 2 can ring below 0 facing away from a bright
+    /// horizon) and never NaN.
+    #[inline]
+    pub fn ambient(&self, n: Vec3) -> Vec3 {
+        let y = basis(n.as_dvec3());
+        let mut e = Vec3::ZERO;
+        for (c, y) in self.coefficients.iter().zip(y) {
+            e += *c * y as f32;
+        }
+        Vec3::select(e.is_finite_mask(), e.max(Vec3::ZERO), Vec3::ZERO)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_uniform_sky_gives_the_uniform_ambient_in_every_direction() {
+        let l = DVec3::new(0.3, 0.5, 0.9);
+        let sky = SkyIrradiance::project(|_| l);
+        for n in [
+            Vec3::Y,
+            -Vec3::Y,
+            Vec3::X,
+            Vec3::new(0.3, -0.5, 0.8).normalize(),
+        ] {
+            let e = sky.ambient(n);
+            for c in 0..3 {
+                let rel = (f64::from(e[c]) - l[c]).abs() / l[c];
+                assert!(rel < 1e-3, "{n}: {e} against {l}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_bright_upper_half_lights_up_facing_surfaces_most() {
+        // Radiance 1 above the horizon, 0 below: E(up) = π, E(side) = π/2,
+        // E(down) = 0; order 2 gets them within its known error.
+        let sky = SkyIrradiance::project(|d| DVec3::splat(f64::from(d.y > 0.0)));
+        let (up, side, down) = (
+            sky.ambient(Vec3::Y).x,
+            sky.ambient(Vec3::X).x,
+            sky.ambient(-Vec3::Y).x,
+        );
+        assert!((up - 1.0).abs() < 0.07, "{up}");
+        assert!((side - 0.5).abs() < 0.01, "{side}");
+        assert!(down < 0.07, "{down}");
+    }
+
+    #[test]
+    fn a_point_of_light_follows_the_cosine_law_within_order_two() {
+        // A narrow bright patch toward +x: E(n) is about its power times
+        // max(n·x, 0), which order 2 smooths but keeps ordered.
+        let sky = SkyIrradiance::project(|d| DVec3::splat(if d.x > 0.99 { 1.0 } else { 0.0 }));
+        let e = |n: Vec3| sky.ambient(n.normalize()).x;
+        assert!(e(Vec3::X) > e(Vec3::new(1.0, 1.0, 0.0)));
+        assert!(e(Vec3::new(1.0, 1.0, 0.0)) > e(Vec3::Y));
+        assert!(e(Vec3::Y) > e(-Vec3::X) && e(-Vec3::X) >= 0.0);
+    }
+
+    #[test]
+    fn nonsense_never_reaches_a_pixel() {
+        let sky = SkyIrradiance::project(|_| DVec3::splat(f64::NAN));
+        assert_eq!(sky.ambient(Vec3::Y), Vec3::ZERO);
+        let sky = SkyIrradiance::project(|d| DVec3::splat(-d.y));
+        assert!(sky.ambient(Vec3::Y).min_element() >= 0.0);
+    }
+}

@@ -1,0 +1,158 @@
+//! Sky light (`"ambientLight": "sky"`) and the planet's ground
+//! (`sky.groundAlbedo`), issue 19: the horizon without a seam, the sky's
+//! light falling with the sun, byte-identical tiles with both on.
+
+use dusk_renderer::scene::{AmbientLight, Scene};
+use dusk_renderer::sky::SkyModel;
+use dusk_renderer::{PreparedScene, Rect};
+use glam::Vec3;
+
+use crate::determinism::{bits, tiled};
+use crate::util::{assert_finite, scene};
+
+const GRASS: [f32; 3] = [0.28, 0.56, 0.24];
+
+/// A one-pixel-wide column of `rows` rows seen by a camera 50 m up looking
+/// level toward −z, `fov` degrees tall, over a ground plane of half-side
+/// `ground` (0: none) and kd [`GRASS`], under a sky at 17:00 whose ground
+/// has `albedo`, at the cityscape's fog scale.
+fn column(fov: f32, rows: u32, ground: f32, albedo: [f32; 3]) -> Vec<Vec3> {
+    let ground_node = if ground > 0.0 {
+        format!(r#"{{"type": "plane", "mat": "g", "sca": {ground}}}"#)
+    } else {
+        r#"{"type": "group"}"#.to_string()
+    };
+    let json = format!(
+        r#"{{
+        "materials": {{"g": {{"kd": {GRASS:?}}}}},
+        "root": {{"children": [{ground_node}]}},
+        "ambientLight": "sky",
+        "camera": {{"pos": [0, 50, 0], "dir": [0, 0, -1], "up": [0, 1, 0], "fov": {fov}}},
+        "render": {{"width": 1, "height": {rows}, "aa": 1}},
+        "sky": {{"timeOfDay": 17, "skyView": true, "fog": true, "fogScale": 20, "groundAlbedo": {albedo:?}}}
+    }}"#
+    );
+    let prepared = PreparedScene::new(&scene(&json)).unwrap();
+    let tile = prepared
+        .render_tile(17.0, Rect::new(0, 0, 1, rows), &|_| {})
+        .unwrap();
+    assert_finite(&tile, "column");
+    tile.pixels
+}
+
+fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// The cityscape's ground plane (10,000 units) ends 0.29° below the
+/// horizontal from 50 m; the planet's limb is 0.23° down. Below the edge
+/// the plane must render as the planet's ground would at the same
+/// directions, so that nothing marks where one ends and the other begins.
+#[test]
+fn a_ground_plane_of_the_ground_albedo_continues_into_the_planet() {
+    // 2° over 128 rows: 0.016° a row (the cityscape's pixels are 0.088°).
+    let planet = column(2.0, 128, 0.0, GRASS);
+    let plane = column(2.0, 128, 10_000.0, GRASS);
+    let black = column(2.0, 128, 0.0, [0.0; 3]);
+    let edge = 82; // the first row on the plane (−0.289°)
+    for row in edge..128 {
+        let (a, b) = (luminance(plane[row]), luminance(planet[row]));
+        assert!((a - b).abs() < 0.01 * b, "row {row}: plane {a} planet {b}");
+    }
+    // A black planet (the ground before issue 19) leaves a dark band.
+    let (a, b) = (luminance(plane[edge]), luminance(black[edge]));
+    assert!(b < 0.8 * a, "black ground {b} against the plane's {a}");
+}
+
+/// Across the horizontal (0°) the sky goes on: the two rows beside it
+/// differ by no more than the sky changes over the three rows above them,
+/// with a ground plane and without.
+#[test]
+fn the_horizontal_has_no_band() {
+    for ground in [0.0, 10_000.0] {
+        let px = column(2.0, 128, ground, GRASS);
+        let l: Vec<f32> = px.iter().map(|&p| luminance(p)).collect();
+        let across = (l[63] - l[64]).abs();
+        let above = (l[60] - l[63]).abs();
+        assert!(
+            across <= above,
+            "ground {ground}: {across} across against {above} above"
+        );
+    }
+}
+
+/// Sky light of a level surface facing up (E/π, luminance) at `time`.
+fn sky_light_up(time: f64) -> f32 {
+    let s = scene(r#"{"root": {}, "ambientLight": "sky", "sky": {"skyView": true}}"#);
+    let model = SkyModel::new(s.sky.as_ref().unwrap()).with_sky_light(true);
+    luminance(model.at(time, 50.0).ambient(Vec3::Y))
+}
+
+#[test]
+fn sky_light_falls_below_a_hundredth_of_noons_twelve_degrees_after_sunset() {
+    // 18:48 puts the sun 12° below the horizon (the seed's clock).
+    let (noon, night) = (sky_light_up(12.0), sky_light_up(18.8));
+    assert!(noon > 0.0);
+    assert!(night < 0.01 * noon, "{night} against noon's {noon}");
+}
+
+/// A white diffuse box on a grey ground, lit only by the sun and the sky,
+/// from 17:30 to 18:30: its brightness falls at every step.
+#[test]
+fn a_white_box_darkens_steadily_through_twilight() {
+    let json = r#"{
+        "materials": {"white": {"kd": [1, 1, 1]}, "ground": {"kd": [0.3, 0.3, 0.3]}},
+        "root": {"children": [
+            {"type": "cube", "mat": "white", "tra": [0, 1, 0]},
+            {"type": "plane", "mat": "ground", "sca": 100}
+        ]},
+        "ambientLight": "sky",
+        "camera": {"pos": [4, 3, 6], "dir": [-4, -2, -6], "fov": 30},
+        "render": {"width": 16, "height": 16, "aa": 1},
+        "sky": {"skyView": true, "fog": false}
+    }"#;
+    let prepared = PreparedScene::new(&scene(json)).unwrap();
+    let mut last = f32::INFINITY;
+    for step in 0..=10 {
+        let time = 17.5 + f64::from(step) * 0.1;
+        let tile = prepared
+            .render_tile(time, prepared.frame_rect(), &|_| {})
+            .unwrap();
+        assert_finite(&tile, "box");
+        let mean = tile.pixels.iter().map(|&p| luminance(p)).sum::<f32>() / 256.0;
+        assert!(mean < last, "{time}: {mean} after {last}");
+        last = mean;
+    }
+}
+
+/// Everything of issue 19 on, with glossy reflections and a lens: tiles
+/// of any shape assemble into the frame bit for bit.
+#[test]
+fn tiles_with_sky_light_and_the_ground_assemble_into_the_identical_frame() {
+    let json = r#"{
+        "materials": {
+            "gloss": {"kd": [0.5, 0.5, 0.6], "reflectivity": 0.5, "glossiness": 0.1},
+            "water": {"kd": [0.02, 0.03, 0.035], "transparency": 1, "refractiveIndex": 1.33}
+        },
+        "root": {"children": [
+            {"type": "sphere", "mat": "gloss", "tra": [0, 1, 0]},
+            {"type": "cube", "mat": "water", "tra": [2, 0.2, 0], "sca": [1, 0.2, 1]}
+        ]},
+        "ambientLight": "sky",
+        "camera": {"pos": [0, 1.5, 8], "dir": [0, -0.1, -1], "fov": 70, "blurAmount": 0.05, "focalDistance": 8},
+        "render": {"width": 29, "height": 23, "aa": 2},
+        "sky": {"timeOfDay": 17.6, "skyView": true, "sunDisc": true, "fog": true, "fogScale": 20}
+    }"#;
+    let s: Scene = scene(json);
+    assert_eq!(s.ambient_light, AmbientLight::Sky);
+    let prepared = PreparedScene::new(&s).unwrap();
+    let whole = prepared
+        .render_tile(12.0, prepared.frame_rect(), &|_| {})
+        .unwrap();
+    assert_finite(&whole, "whole");
+    for (tw, th) in [(7, 5), (16, 16), (1, 23)] {
+        let (frame, stats) = tiled(&prepared, tw, th);
+        assert_eq!(bits(&frame), bits(&whole.pixels), "{tw}×{th} tiles");
+        assert_eq!(stats.total_rays(), whole.stats.total_rays());
+    }
+}
