@@ -44,6 +44,22 @@ def loose(function: Any) -> Any:
 
 FORMAT_RS = REPO / "renderer" / "src" / "scene" / "format.rs"
 
+#: Fields the builder has before this checkout's renderer does (issue 19:
+#: the renderer's side is on another branch), by serde struct. Once the
+#: renderer source has them they are checked like every other field.
+PENDING: dict[str, set[str]] = {"SkySettings": {"ground_albedo"}}
+
+
+def pending_in_renderer() -> set[str]:
+    """The PENDING fields this checkout's renderer source does not have yet."""
+    source = FORMAT_RS.read_text() if FORMAT_RS.is_file() else ""
+    return {
+        name
+        for names in PENDING.values()
+        for name in names
+        if f"pub {name}:" not in source
+    }
+
 
 def city() -> Scene:
     """The brief's example: the seed's city, as a scene script would build it."""
@@ -256,6 +272,7 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "fog": True,
             "fog_scale": 20,
             "fog_method": "march",
+            "ground_albedo": (0.28, 0.56, 0.24),
         },
         {
             "timeOfDay": 17,
@@ -272,6 +289,7 @@ FULL: list[tuple[type, dict[str, Any], dict[str, Any]]] = [
             "fog": True,
             "fogScale": 20,
             "fogMethod": "march",
+            "groundAlbedo": [0.28, 0.56, 0.24],
         },
     ),
     (
@@ -326,7 +344,9 @@ def test_the_classes_have_exactly_the_renderers_fields() -> None:
                 if not skip:
                     names.append("type" if field.group(1) == "kind" else field.group(1))
                 skip = False
-        assert sorted(f.name for f in dataclasses.fields(cls)) == sorted(names), struct
+        expected = set(names) | PENDING.get(struct, set())
+        assert len(names) == len(set(names)), struct
+        assert {f.name for f in dataclasses.fields(cls)} == expected, struct
 
 
 def test_nodes_and_their_shapes() -> None:
@@ -482,6 +502,105 @@ def test_a_node_that_contains_itself_is_refused() -> None:
         s.to_dict()
 
 
+def test_ambient_light_is_a_colour_or_the_sky() -> None:
+    assert Scene(ambient_light=(0.3, 0.3, 0.3)).to_dict()["ambientLight"] == [
+        0.3,
+        0.3,
+        0.3,
+    ]
+    assert Scene(ambient_light="sky").to_dict()["ambientLight"] == "sky"
+    assert Scene(ambientLight="sky").to_dict()["ambientLight"] == "sky"
+    s = Scene()
+    s.ambient_light = "sky"
+    assert s.to_dict() == {"root": {}, "ambientLight": "sky"}
+
+
+@pytest.mark.parametrize(
+    "value", ["Sky", "sky ", "", "constant", b"sky", (1, 1), {"r": 1}, 0.3, None]
+)
+def test_ambient_light_refuses_anything_else(value: Any) -> None:
+    if value is None:  # unset is fine: the renderer's default
+        assert "ambientLight" not in Scene(ambient_light=value).to_dict()
+        return
+    expected = r'^Scene.ambientLight: expected \[r, g, b\] or "sky", got '
+    with pytest.raises(SceneError, match=expected):
+        Scene(ambient_light=value)
+    # Set later, it is refused by its JSON path.
+    s = Scene()
+    s.ambient_light = value
+    with pytest.raises(
+        SceneError, match=r'^ambientLight: expected \[r, g, b\] or "sky"'
+    ):
+        s.to_dict()
+
+
+def test_ambient_light_components_are_numbers() -> None:
+    with pytest.raises(
+        SceneError, match=r"^Scene.ambientLight\[1\]: expected a number"
+    ):
+        Scene(ambient_light=loose((1, "2", 3)))
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        (0.3, 0.3),
+        (0, 0),
+        (1, 1),
+        ((0.28, 0.56, 0.24), [0.28, 0.56, 0.24]),
+        ([0, 1, 0.5], [0, 1, 0.5]),
+    ],
+)
+def test_ground_albedo_is_a_number_or_a_colour(value: Any, expected: Any) -> None:
+    assert Sky(ground_albedo=value).to_dict() == {"groundAlbedo": expected}
+    assert Sky(groundAlbedo=value).to_dict() == {"groundAlbedo": expected}
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (1.5, r"^Sky.groundAlbedo: must be in \[0, 1\], got 1.5"),
+        (-0.1, r"^Sky.groundAlbedo: must be in \[0, 1\], got -0.1"),
+        ((0.2, 1.2, 0.2), r"^Sky.groundAlbedo\[1\]: must be in \[0, 1\], got 1.2"),
+        ((0.2, 0.2), r"^Sky.groundAlbedo: expected a number or \[r, g, b\]"),
+        ("grass", r"^Sky.groundAlbedo: expected a number or \[r, g, b\]"),
+        (True, r"^Sky.groundAlbedo: expected a number or \[r, g, b\]"),
+        ((0.2, "0.5", 0.2), r"^Sky.groundAlbedo\[1\]: expected a number"),
+        (float("nan"), "not a finite number"),
+    ],
+)
+def test_ground_albedo_is_a_reflectance(value: Any, message: str) -> None:
+    with pytest.raises(SceneError, match=message):
+        loose(Sky)(ground_albedo=value)
+
+
+def test_ground_albedo_set_later_is_refused_by_path() -> None:
+    s = Scene(sky=Sky())
+    assert s.sky is not None
+    s.sky.ground_albedo = 2
+    with pytest.raises(SceneError, match=r"^sky.groundAlbedo: must be in \[0, 1\]"):
+        s.to_dict()
+
+
+def test_the_renderer_takes_the_sky_ambient_and_ground(tmp_path: Path) -> None:
+    """Issue 19's fields, once this checkout's renderer has them."""
+    binary = renderer_binary()
+    if binary is None:
+        pytest.skip("no dusk-render binary (cargo build first)")
+    if pending_in_renderer():
+        pytest.skip("this checkout's renderer has no sky.groundAlbedo yet")
+    s = Scene(ambient_light="sky")
+    s.material("grass", kd=(0.28, 0.56, 0.24))
+    s.add(plane(mat="grass", sca=100))
+    s.sky = Sky(time_of_day=17.5, sun_disc=True, ground_albedo=(0.28, 0.56, 0.24))
+    s.render = Render(width=16, height=16)
+    path = s.write(tmp_path / "sky_lit.json")
+    result = subprocess.run(
+        [str(binary), "explain", str(path)], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+
+
 def test_ranges_are_left_to_the_renderer() -> None:
     # Out of range, but well formed: written as given for the renderer to judge.
     assert Material(reflectivity=1.5).to_dict() == {"reflectivity": 1.5}
@@ -534,7 +653,9 @@ def test_the_renderer_accepts_a_built_scene(tmp_path: Path) -> None:
     full.lights.append(Light(**fields[Light]))
     full.camera = Camera(**fields[Camera])
     full.render = Render(**fields[Render])
-    full.sky = Sky(**fields[Sky])
+    # What this checkout's renderer does not know yet is left out.
+    pending = pending_in_renderer()
+    full.sky = Sky(**{k: v for k, v in fields[Sky].items() if k not in pending})
     full.animation = Animation(**fields[Animation])
     scenes["full"] = full
     for name, scene in scenes.items():

@@ -21,7 +21,9 @@ the camelCase names and refuses unknown ones with a TypeError that names
 the field. Only the fields that are set are written, so every default stays
 the renderer's. :meth:`Scene.to_dict` refuses what cannot be right, by its
 JSON path (``root.children[3].mat: unknown material 'glas'``, a vector
-without three numbers), and leaves range checks to the renderer.
+without three numbers), and leaves range checks to the renderer (but for
+``Sky.ground_albedo``, a reflectance in [0, 1]). ``Scene.ambient_light`` is
+a colour or ``"sky"``, light from the frame's sky.
 
 Modules: :mod:`.settings` (Material, Light, Camera, Render, ToneMap,
 Gradient, Sky, Animation), :mod:`.nodes` (Node and its constructors),

@@ -15,12 +15,24 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from .jsonfmt import dumps
 from .nodes import Node, group
 from .settings import Animation, Camera, Light, Material, Render, Sky
-from .values import SceneError, Vec3, json_field, json_object, nested, to_json, vec3
+from .values import (
+    SceneError,
+    Vec3,
+    json_field,
+    json_object,
+    nested,
+    short,
+    to_json,
+    vec3,
+)
+
+#: ``ambientLight`` as the string: light from the frame's sky.
+AmbientSky = Literal["sky"]
 
 
 def _materials(value: Any, where: str) -> Mapping[str, Any]:
@@ -34,6 +46,18 @@ def _materials(value: Any, where: str) -> Mapping[str, Any]:
                 f"{where}.{name}: expected a Material, got {type(material).__name__}"
             )
     return value
+
+
+def _ambient(value: Any, where: str) -> str | list[int | float]:
+    """``ambientLight``: a colour [r, g, b], or ``"sky"`` (the frame's sky)."""
+    if isinstance(value, str) and value == "sky":
+        return "sky"
+    items = None
+    if not isinstance(value, (str, bytes, Mapping)) and hasattr(value, "__iter__"):
+        items = list(value)
+    if items is None or len(items) != 3:
+        raise SceneError(f'{where}: expected [r, g, b] or "sky", got {short(value)}')
+    return vec3(items, where)
 
 
 def _root(value: Any, where: str) -> Node:
@@ -69,8 +93,10 @@ class Scene:
     """The root group; :meth:`add` appends to its children."""
     lights: list[Light] = json_field(default_factory=list, kind=_lights)
     """Point lights."""
-    ambient_light: Vec3 | None = json_field(default=None, kind=vec3)
-    """``ambientLight``: times each surface's kd, default (0.1, 0.1, 0.1)."""
+    ambient_light: Vec3 | AmbientSky | None = json_field(default=None, kind=_ambient)
+    """``ambientLight``: a colour times each surface's kd, default (0.1, 0.1,
+    0.1); or ``"sky"``: each surface lit by the frame's sky (its irradiance,
+    through spherical harmonics). Any other string is a SceneError."""
     camera: Camera | None = json_field(default=None, kind=nested(Camera))
     """The view; the renderer's default camera when ``None``."""
     render: Render | None = json_field(default=None, kind=nested(Render))

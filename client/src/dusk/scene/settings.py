@@ -11,7 +11,7 @@ Material(kd=(0.6, 0.9, 0.9), ks=(0.5, 0.5, 0.5), shininess=100,
 Light(pos=(-6, 10, 8), color=(0.9, 0.88, 0.85), falloff=(1, 0, 0))
 Camera(pos=(-80, 50, 160), dir=(0.5, 0, -1), up=(0, 1, 0), fov=90)
 Render(width=1024, height=1024, aa=3, background=Gradient(top=..., bottom=...))
-Sky(time_of_day=17.0, fog=True, fog_scale=20)
+Sky(time_of_day=17.0, fog=True, fog_scale=20, ground_albedo=(0.28, 0.56, 0.24))
 Animation(start_time_of_day=16.5, time_increment=0.1 / 30, num_frames=510)
 ```
 """
@@ -24,6 +24,7 @@ from typing import Any, Literal
 from .values import (
     SceneError,
     Vec3,
+    albedo,
     boolean,
     choice,
     integer,
@@ -233,6 +234,10 @@ class Sky:
     )
     """``fogMethod``: fog from the per-frame aerial-perspective table or
     marched along every path, default "table" (``method`` "table" only)."""
+    ground_albedo: float | Vec3 | None = json_field(default=None, kind=albedo)
+    """``groundAlbedo``: the planet's ground below the horizon, lit by the
+    sun and the sky: a reflectance, a number (grey) or [r, g, b], each in
+    [0, 1] (checked here). Unset, the renderer's default."""
 
     def to_dict(self, where: str = "sky") -> dict[str, Any]:
         """The sky's JSON object."""

@@ -11,7 +11,8 @@ A field's *kind* (:func:`vec3`, :func:`number`, :func:`rotations`, ...)
 turns its Python value into JSON (tuples into lists) and refuses values of
 the wrong shape or type with a :class:`SceneError` naming the JSON path,
 e.g. ``camera.pos: expected [x, y, z], got (0, 1)``. Ranges are not
-checked here: the renderer checks them and names the field just as well.
+checked here: the renderer checks them and names the field just as well
+(:func:`albedo`, a reflectance in [0, 1], is the one exception).
 """
 
 from __future__ import annotations
@@ -208,8 +209,30 @@ def vec3(value: Any, where: str) -> list[int | float]:
     """Three numbers: a point, a vector or a linear RGB colour."""
     items = _items(value)
     if items is None or len(items) != 3:
-        raise SceneError(f"{where}: expected [x, y, z], got {_short(value)}")
+        raise SceneError(f"{where}: expected [x, y, z], got {short(value)}")
     return [number(x, f"{where}[{i}]") for i, x in enumerate(items)]
+
+
+def albedo(value: Any, where: str) -> int | float | list[int | float]:
+    """A reflectance: a number (grey) or [r, g, b], each in [0, 1].
+
+    Unlike the other kinds this checks the range, so that a script's
+    mistake is named before anything is rendered or submitted.
+    """
+    if _is_number(value):
+        return _unit(number(value, where), where)
+    items = _items(value)
+    if items is None or len(items) != 3:
+        raise SceneError(f"{where}: expected a number or [r, g, b], got {short(value)}")
+    return [
+        _unit(number(x, f"{where}[{i}]"), f"{where}[{i}]") for i, x in enumerate(items)
+    ]
+
+
+def _unit(x: int | float, where: str) -> int | float:
+    if not 0 <= x <= 1:
+        raise SceneError(f"{where}: must be in [0, 1], got {x!r}")
+    return x
 
 
 def _items(value: Any) -> list[Any] | None:
@@ -227,7 +250,7 @@ def scale(value: Any, where: str) -> int | float | list[int | float]:
         return vec3(value, where)
     except SceneError:
         raise SceneError(
-            f"{where}: expected a number or [x, y, z], got {_short(value)}"
+            f"{where}: expected a number or [x, y, z], got {short(value)}"
         ) from None
 
 
@@ -242,7 +265,7 @@ def rotations(value: Any, where: str) -> list[Any]:
     """
     items = _items(value)
     if items is None:
-        raise SceneError(f"{where}: {_ROT}, got {_short(value)}")
+        raise SceneError(f"{where}: {_ROT}, got {short(value)}")
     if len(items) == 2 and _is_number(items[1]):
         return _rotation(items, where)
     return [_rotation(item, f"{where}[{i}]") for i, item in enumerate(items)]
@@ -251,7 +274,7 @@ def rotations(value: Any, where: str) -> list[Any]:
 def _rotation(pair: Any, where: str) -> list[Any]:
     items = _items(pair)
     if items is None or len(items) != 2:
-        raise SceneError(f"{where}: {_ROT}, got {_short(pair)}")
+        raise SceneError(f"{where}: {_ROT}, got {short(pair)}")
     axis, degrees = items
     if isinstance(axis, str):
         if axis not in ("x", "y", "z", "X", "Y", "Z"):
@@ -281,6 +304,7 @@ def nested(cls: type[Any]) -> Kind:
     return convert
 
 
-def _short(value: Any) -> str:
+def short(value: Any) -> str:
+    """``repr(value)``, cut to 60 characters, for error messages."""
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
