@@ -509,7 +509,7 @@ def test_ambient_light_is_a_colour_or_the_sky() -> None:
         0.3,
     ]
     assert Scene(ambient_light="sky").to_dict()["ambientLight"] == "sky"
-    assert Scene(ambientLight="sky").to_dict()["ambientLight"] == "sky"
+    assert loose(Scene)(ambientLight="sky").to_dict()["ambientLight"] == "sky"
     s = Scene()
     s.ambient_light = "sky"
     assert s.to_dict() == {"root": {}, "ambientLight": "sky"}
@@ -553,7 +553,7 @@ def test_ambient_light_components_are_numbers() -> None:
 )
 def test_ground_albedo_is_a_number_or_a_colour(value: Any, expected: Any) -> None:
     assert Sky(ground_albedo=value).to_dict() == {"groundAlbedo": expected}
-    assert Sky(groundAlbedo=value).to_dict() == {"groundAlbedo": expected}
+    assert loose(Sky)(groundAlbedo=value).to_dict() == {"groundAlbedo": expected}
 
 
 @pytest.mark.parametrize(

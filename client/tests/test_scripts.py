@@ -8,6 +8,7 @@ import re
 import subprocess
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pytest
 import responses
@@ -369,3 +370,225 @@ def test_the_readme_example_script_runs(tmp_path: Path) -> None:
             check=False,
         )
         assert result.returncode == 0, result.stderr
+
+
+# ------------------------------------------------------------ parameters
+
+LOOKS = """
+from dusk.scene import Scene, sphere
+
+
+def scene(look: str = "day", size: str = "1", *, shiny: str = "no") -> Scene:
+    if look not in ("day", "dusk"):
+        raise ValueError(f"look must be 'day' or 'dusk', got {look!r}")
+    s = Scene()
+    s.material("m", kd=(0.5, 0.5, 0.5) if look == "day" else (0.1, 0.1, 0.1))
+    s.add(sphere(mat="m", sca=float(size), name=f"{look}-{shiny}"))
+    return s
+"""
+
+
+@pytest.fixture
+def looks(tmp_path: Path) -> Path:
+    return write_script(tmp_path, "looks.py", LOOKS)
+
+
+def test_params_reach_scene_as_keyword_arguments(looks: Path) -> None:
+    default = dusk.scenes.load_scene(looks)
+    assert default["root"]["children"] == [
+        {"name": "day-no", "type": "sphere", "mat": "m", "sca": 1.0}
+    ]
+    dusk_look = dusk.scenes.load_scene(
+        looks, {"look": "dusk", "size": "2.5", "shiny": "yes"}
+    )
+    assert dusk_look["materials"]["m"]["kd"] == [0.1, 0.1, 0.1]
+    assert dusk_look["root"]["children"][0]["name"] == "dusk-yes"
+    assert dusk_look["root"]["children"][0]["sca"] == 2.5
+    # The API takes values of any type.
+    assert load_script(looks, {"size": 3}).to_dict()["root"]["children"][0]["sca"] == 3
+
+
+def test_dusk_scene_takes_repeated_params(
+    looks: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["scene", str(looks), "--param", "look=dusk", "--param", "shiny=a=b"]
+    assert cli.main(argv) == 0
+    node = json.loads(capsys.readouterr().out)["root"]["children"][0]
+    assert node["name"] == "dusk-a=b"  # the value is all after the first =
+    out = looks.parent / "out.json"
+    assert cli.main(["scene", str(looks), "--param=look=dusk", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["root"]["children"][0]["name"] == "dusk-no"
+    capsys.readouterr()
+    assert cli.main(["scene", str(looks), "--param", "shiny="]) == 0  # empty is a value
+    node = json.loads(capsys.readouterr().out)["root"]["children"][0]
+    assert node["name"] == "day-"
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (
+            ["--param", "lok=dusk"],
+            "{script}: unknown parameter 'lok' for scene(); did you mean 'look'? "
+            "(it takes 'look', 'size', 'shiny')",
+        ),
+        (
+            ["--param", "colour=red"],
+            "{script}: unknown parameter 'colour' for scene() "
+            "(it takes 'look', 'size', 'shiny')",
+        ),
+        (
+            ["--param", "look"],
+            "--param 'look': expected NAME=VALUE, e.g. --param look=seed",
+        ),
+        (
+            ["--param", "=dusk"],
+            "--param '=dusk': NAME must be a Python identifier (a parameter of "
+            "the script's scene()), got ''",
+        ),
+        (
+            ["--param", "two words=x"],
+            "--param 'two words=x': NAME must be a Python identifier (a "
+            "parameter of the script's scene()), got 'two words'",
+        ),
+        (
+            ["--param", "look=day", "--param", "look=dusk"],
+            "--param look given twice ('day' and 'dusk')",
+        ),
+        (
+            ["--param", "look=night"],
+            "{script}: line 6: ValueError: look must be 'day' or 'dusk', got 'night'",
+        ),
+    ],
+    ids=[
+        "unknown",
+        "unknown-no-hint",
+        "no-equals",
+        "no-name",
+        "bad-name",
+        "twice",
+        "refused",
+    ],
+)
+def test_bad_params_are_one_line_naming_them(
+    looks: Path,
+    capsys: pytest.CaptureFixture[str],
+    argv: list[str],
+    expected: str,
+) -> None:
+    assert cli.main(["scene", str(looks), *argv]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert one_error_line(captured.err) == expected.format(script=looks)
+
+
+def test_a_param_for_a_scene_that_takes_none(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write_script(
+        tmp_path,
+        "plain.py",
+        "from dusk.scene import Scene\ndef scene():\n    return Scene()\n",
+    )
+    assert cli.main(["scene", str(path), "--param", "look=seed"]) == 1
+    assert one_error_line(capsys.readouterr().err) == (
+        f"{path}: unknown parameter 'look' for scene() (it takes none)"
+    )
+
+
+def test_a_param_for_a_module_level_scene(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write_script(
+        tmp_path, "fixed.py", "from dusk.scene import Scene\nscene = Scene()\n"
+    )
+    assert cli.main(["scene", str(path), "--param", "look=seed"]) == 1
+    assert one_error_line(capsys.readouterr().err) == (
+        f"{path}: parameter 'look' given, but its `scene` is a Scene, not a "
+        "function, so it takes no parameters; to take some, define "
+        "`def scene(name: str = ...) -> Scene`"
+    )
+    # Without parameters it still loads.
+    assert cli.main(["scene", str(path)]) == 0
+
+
+def test_a_required_param_left_out(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write_script(
+        tmp_path,
+        "needs.py",
+        "from dusk.scene import Scene\ndef scene(look):\n    return Scene()\n",
+    )
+    assert cli.main(["scene", str(path)]) == 1
+    assert one_error_line(capsys.readouterr().err) == (
+        f"{path}: scene() needs parameter 'look': give it with --param look=VALUE"
+    )
+    assert cli.main(["scene", str(path), "--param", "look=x"]) == 0
+
+
+def test_kwargs_take_any_param(tmp_path: Path) -> None:
+    path = write_script(
+        tmp_path,
+        "any.py",
+        """
+        from dusk.scene import Scene, sphere
+        def scene(**params):
+            s = Scene()
+            for name in sorted(params):
+                s.add(sphere(name=f"{name}={params[name]}"))
+            return s
+        """,
+    )
+    children = dusk.scenes.load_scene(path, {"b": "2", "a": "1"})["root"]["children"]
+    assert [c["name"] for c in children] == ["a=1", "b=2"]
+
+
+def test_params_for_a_json_scene_are_refused(
+    scene_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert cli.main(["scene", str(scene_file), "--param", "look=seed"]) == 1
+    assert one_error_line(capsys.readouterr().err) == (
+        f"{scene_file}: parameter 'look' given, but parameters are for scene "
+        "scripts (.py), not JSON scenes"
+    )
+
+
+def test_dusk_submit_passes_params_to_the_script(
+    looks: Path, mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mock.post(f"{URL}/v1/jobs", status=201, json=job_json(21, state="queued"))
+    argv = ["submit", str(looks), "--param", "look=dusk", "--param", "size=4"]
+    assert cli.main(argv) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "21"
+    body = posted(mock.calls[-1])
+    assert body["name"] == "looks"
+    assert body["scene"]["root"]["children"][0] == {
+        "name": "dusk-no",
+        "type": "sphere",
+        "mat": "m",
+        "sca": 4.0,
+    }
+
+
+def test_dusk_submit_with_a_bad_param_sends_nothing(
+    looks: Path, mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert cli.main(["submit", str(looks), "--param", "lok=dusk"]) == 1
+    assert one_error_line(capsys.readouterr().err).startswith(
+        f"{looks}: unknown parameter 'lok' for scene()"
+    )
+    assert cli.main(["submit", str(looks), "--param", "look"]) == 1
+    assert one_error_line(capsys.readouterr().err).startswith("--param 'look'")
+    assert len(mock.calls) == 0
+
+
+def test_submit_params_only_for_scripts(
+    client: dusk.Client, mock: responses.RequestsMock, scene_file: Path
+) -> None:
+    scenes: list[Path | dict[str, Any] | Scene] = [scene_file, {"root": {}}, Scene()]
+    for scene in scenes:
+        with pytest.raises(DuskError) as caught:
+            client.submit(scene, params={"look": "seed"})
+        assert caught.value.code == "bad_param"
+    assert len(mock.calls) == 0

@@ -39,6 +39,7 @@ from .client import FORMATS, Client, Job, format_seconds
 from .errors import DuskError
 from .models import FrameStatus, JobStatus
 from .scene import dumps
+from .scene.script import parse_params
 from .scenes import load_scene, rebase_meshes
 from .text import noun, plural, printable
 from .times import TimeRange, format_time_of_day
@@ -313,6 +314,7 @@ def _args_submit(parser: argparse.ArgumentParser) -> None:
         metavar="SCENE",
         help="a scene file (.json) or a scene script (.py)",
     )
+    _param(parser)
     parser.add_argument(
         "--frames",
         metavar="LIST",
@@ -458,6 +460,19 @@ def _args_scene(parser: argparse.ArgumentParser) -> None:
         help="write the JSON here (default: standard output); mesh paths are "
         "made relative to its folder",
     )
+    _param(parser)
+
+
+def _param(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        dest="params",
+        metavar="NAME=VALUE",
+        help="a keyword argument for the script's scene(), as a string, e.g. "
+        "--param look=seed; may be repeated",
+    )
 
 
 def _video(parser: argparse.ArgumentParser) -> None:
@@ -554,8 +569,10 @@ def cmd_submit(args: argparse.Namespace, ctx: Context) -> int:
     if args.video is not None:
         check_video_name(args.video)
     times = _time_range(args)
+    params = parse_params(args.params)
     job = ctx.client().submit(
         args.scene,
+        params=params,
         frames=args.frames,
         size=args.size,
         aa=args.aa,
@@ -693,7 +710,7 @@ def _encode(paths: list[Path], video: Path, fps: float, stream: TextIO) -> None:
 
 def cmd_scene(args: argparse.Namespace, ctx: Context) -> int:
     script: Path = args.script
-    scene = load_scene(script)
+    scene = load_scene(script, parse_params(args.params))
     if args.output is None:
         sys.stdout.write(dumps(scene) + "\n")
         return 0

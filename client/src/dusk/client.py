@@ -176,6 +176,7 @@ class Client:
         notify: str | None = None,
         submitted_by: str | None = None,
         target_error: float | None = None,
+        params: Mapping[str, Any] | None = None,
     ) -> Job:
         """Upload the scene's missing meshes, then submit it as a job.
 
@@ -192,6 +193,10 @@ class Client:
         e.g. ``{"numFrames": 24}``). ``tile`` splits each frame into tiles
         of that side; one task a frame when ``None``. ``name`` defaults to
         the scene file's stem.
+
+        ``params`` are keyword arguments for a scene script's ``scene()``
+        (``{"look": "seed"}``; ``dusk submit --param look=seed``); with a
+        JSON file, a dict or a Scene they are a DuskError (``bad_param``).
 
         The submission carries a ``client_token`` (``client_token``, else a
         fresh random one) that is sent again if the POST is retried after a
@@ -233,6 +238,13 @@ class Client:
             raise TypeError(
                 f"times must be a dusk.TimeRange, not {type(times).__name__}"
             )
+        if params and not isinstance(scene, (str, os.PathLike)):
+            raise DuskError(
+                None,
+                "bad_param",
+                "params are for scene scripts (a .py path), not a "
+                f"{type(scene).__name__}",
+            )
         if isinstance(scene, Scene):
             scene_json: dict[str, Any] = _scene_json(scene)
             folder = None if base_dir is None else Path(base_dir)
@@ -241,7 +253,7 @@ class Client:
             folder = None if base_dir is None else Path(base_dir)
         elif isinstance(scene, (str, os.PathLike)):
             path = Path(scene)
-            scene_json = load_scene(path)
+            scene_json = load_scene(path, params)
             folder = path.parent if base_dir is None else Path(base_dir)
             if name is None:
                 name = path.stem

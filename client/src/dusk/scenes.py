@@ -1,17 +1,17 @@
 """Reading a scene file or scene script into the dict the coordinator takes.
 
 A scene is a JSON file (scenes/README.md) or a Python scene script
-(:mod:`dusk.scene.script`: a file defining ``def scene() -> Scene``). This
-is the one place that turns a path into a scene, so submission, ``dusk
-scene`` and ``dusk submit`` take both alike. Either way mesh paths are
-relative to the file's folder.
+(:mod:`dusk.scene.script`: a file defining ``def scene() -> Scene``, which
+may take keyword parameters). This is the one place that turns a path into
+a scene, so submission, ``dusk scene`` and ``dusk submit`` take both alike.
+Either way mesh paths are relative to the file's folder.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -19,14 +19,23 @@ from .errors import DuskError
 from .scene import SceneError, load_script
 
 
-def load_scene(path: Path) -> dict[str, Any]:
+def load_scene(path: Path, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Parse a scene file or run a scene script (``.py``); errors are DuskErrors.
 
-    For JSON only the syntax and the top-level shape are checked here; the
-    coordinator runs the renderer's full validation and names the field.
+    ``params`` are the script's ``scene()`` parameters; a JSON file takes
+    none (a DuskError, ``bad_param``). For JSON only the syntax and the
+    top-level shape are checked here; the coordinator runs the renderer's
+    full validation and names the field.
     """
     if path.suffix == ".py":
-        return load_script_scene(path)
+        return load_script_scene(path, params)
+    if params:
+        raise DuskError(
+            None,
+            "bad_param",
+            f"{path}: parameter {next(iter(params))!r} given, but parameters "
+            "are for scene scripts (.py), not JSON scenes",
+        )
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -48,14 +57,16 @@ def load_scene(path: Path) -> dict[str, Any]:
     return scene
 
 
-def load_script_scene(path: Path) -> dict[str, Any]:
-    """Run a scene script and return its scene as JSON (a dict).
+def load_script_scene(
+    path: Path, params: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """Run a scene script (its ``scene(**params)``) and return its scene as JSON.
 
     Mesh paths stay relative to the script's folder; an absolute one inside
     that folder (``Path(__file__).parent / "assets/x.obj"``) is made
     relative to it, as the renderer takes no absolute paths.
     """
-    scene = load_script(path)
+    scene = load_script(path, params)
     try:
         data = scene.to_dict()
     except (SceneError, TypeError) as err:
