@@ -114,6 +114,8 @@ scenes-check: venv
 	$(PYTHON) scenes/tools/cityscape_assets.py --check
 	$(VENV)/bin/dusk scene scenes/cityscape.py | cmp - scenes/cityscape.json || \
 		(echo "scenes/cityscape.json is out of date: run $(VENV)/bin/dusk scene scenes/cityscape.py -o scenes/cityscape.json" >&2; exit 1)
+	$(VENV)/bin/dusk scene scenes/cityscape.py --param look=seed | cmp - scenes/cityscape_seed.json || \
+		(echo "scenes/cityscape_seed.json is out of date: run $(VENV)/bin/dusk scene scenes/cityscape.py --param look=seed -o scenes/cityscape_seed.json" >&2; exit 1)
 
 # The API's OpenAPI 3.1 document (coordinator/openapi.json), generated from
 # the routes' attributes by `dusk-coordinator openapi` (the same document

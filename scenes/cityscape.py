@@ -131,7 +131,13 @@ SKYLINE = [
 ]
 
 
-def scene() -> Scene:
+#: The looks `scene(look=...)` makes.
+LOOKS = ("seed",)
+
+
+def scene(look: str = "seed") -> Scene:
+    if look not in LOOKS:
+        raise ValueError(f"unknown look {look!r}: one of {', '.join(map(repr, LOOKS))}")
     s = Scene()
     # The seed's materials, exactly.
     s.material("grass", kd=(0.28, 0.56, 0.24), ks=(0, 0, 0), shininess=0)
