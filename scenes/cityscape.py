@@ -8,7 +8,19 @@ builders' insides (floor height, slab and glass proportions, cores), the
 water, the background blocks that make a skyline, the train's materials and
 the sky and fog settings.
 
+Two looks (issue 19), `scene(look=...)`:
+
+- "seed": the scene as the seed report gives it, lit by a constant ambient
+  light (scenes/cityscape_seed.json, byte for byte the scene from before
+  the looks).
+- "physical", the default: the same scene with ambient light from the
+  frame's sky, the sun's disc, the ground below the horizon as grass,
+  asphalt roads and clear water over a dark canal bed. Every value it
+  changes is in `physical_look`, to be tuned by eye
+  (scenes/cityscape.json).
+
     dusk scene scenes/cityscape.py -o cityscape.json      # the JSON
+    dusk scene scenes/cityscape.py --param look=seed -o cityscape_seed.json
     dusk submit scenes/cityscape.py --frames 0-509x22 --size 256x256 --wait
 """
 
@@ -20,6 +32,7 @@ from collections.abc import Callable
 from dusk.scene import (
     Animation,
     Camera,
+    Material,
     Node,
     Render,
     Scene,
@@ -131,16 +144,73 @@ SKYLINE = [
 ]
 
 
+#: The seed's grass; in the physical look also the ground below the horizon.
+GRASS_KD = (0.28, 0.56, 0.24)
+#: Where the canal's water mesh (a wave grid over x, z in [-1, 1]) is placed.
+WATER_TRA = (70, 0.7, 50)
+WATER_SCA = (130, 30, 9)
+
 #: The looks `scene(look=...)` makes.
-LOOKS = ("seed",)
+LOOKS = ("physical", "seed")
 
 
-def scene(look: str = "seed") -> Scene:
+# ------------------------------------------------------ the physical look
+#
+# Issue 19: the sunset should look like one. In the seed look every surface
+# gets the same constant ambient light (0.3 grey times its kd) whatever the
+# sky does, so shadows are a flat grey, the grey road reads as shadow, and
+# the canal is a blue mirror with no depth. The physical look keeps all of
+# the seed look and changes only what is set here, in one place, so that
+# these values can be tuned by eye (they are first guesses, not measured):
+# ambient light from the frame's sky, the sun's disc, the planet's ground
+# lit as grass, asphalt for the roads and clear water over a dark canal bed.
+def physical_look(s: Scene) -> None:
+    """Turn the seed look, `s`, into the physical look."""
+    # Surfaces lit by the frame's own sky (its irradiance, through
+    # spherical harmonics) instead of a constant that ignores the sunset.
+    s.ambient_light = "sky"
+    assert s.sky is not None
+    # The sun's disc in view, and the ground below the horizon the grass
+    # of the foreground, lit by the sun and the sky.
+    s.sky.sun_disc = True
+    s.sky.ground_albedo = GRASS_KD
+    # Asphalt, darker than the seed's road and faintly blue, with a broad
+    # dull highlight: with the sky's light in the shadows it no longer reads
+    # as one.
+    s.materials["road"] = Material(
+        kd=(0.12, 0.12, 0.13), ks=(0.1, 0.1, 0.1), shininess=20
+    )
+    # Clear water: a dielectric that transmits all (transparency 1, index
+    # 1.33) and reflects only as Fresnel says (reflectivity 0), with a
+    # sharp highlight, over the dark bed below.
+    s.materials["water"] = Material(
+        kd=(0.02, 0.03, 0.035),
+        ks=(0.6, 0.6, 0.6),
+        shininess=300,
+        reflectivity=0,
+        transparency=1.0,
+        refractive_index=1.33,
+    )
+    # The canal's bed, dark silt seen through the water: a thin slab under
+    # the water's footprint from y = -0.01 to 0.03, so that its top neither
+    # z-fights the ground (y = 0) nor reaches the wave troughs (y >= 0.07).
+    s.material("canalBed", kd=(0.05, 0.06, 0.05))
+    s.add(
+        cube(
+            name="cube_canalBed",
+            mat="canalBed",
+            tra=(WATER_TRA[0], 0.01, WATER_TRA[2]),
+            sca=(WATER_SCA[0], 0.02, WATER_SCA[2]),
+        )
+    )
+
+
+def scene(look: str = "physical") -> Scene:
     if look not in LOOKS:
         raise ValueError(f"unknown look {look!r}: one of {', '.join(map(repr, LOOKS))}")
     s = Scene()
     # The seed's materials, exactly.
-    s.material("grass", kd=(0.28, 0.56, 0.24), ks=(0, 0, 0), shininess=0)
+    s.material("grass", kd=GRASS_KD, ks=(0, 0, 0), shininess=0)
     s.material("road", kd=(0.2, 0.2, 0.2), ks=(0.2, 0.2, 0.2), shininess=200)
     s.material("building", kd=(0.85, 0.8, 0.75), ks=(0.5, 0.5, 0.5), shininess=25)
     s.material(
@@ -225,8 +295,8 @@ def scene(look: str = "seed") -> Scene:
             smooth=True,
             # Waves reach ±0.021 of the y scale: the surface stays above
             # the ground in its troughs.
-            tra=(70, 0.7, 50),
-            sca=(130, 30, 9),
+            tra=WATER_TRA,
+            sca=WATER_SCA,
         )
     )
     s.add(
@@ -311,4 +381,6 @@ def scene(look: str = "seed") -> Scene:
         max_passes=8,
         exposure=0.6,
     )
+    if look == "physical":
+        physical_look(s)
     return s

@@ -17,7 +17,7 @@ import dusk
 from dusk import DuskError, cli
 from dusk.scene import Scene, load_script
 
-from .conftest import MESH_A, MESH_B, URL, job_json, posted, renderer_binary
+from .conftest import MESH_A, MESH_B, REPO, URL, job_json, posted, renderer_binary
 
 SCRIPT = """
 from dusk.scene import Scene, Camera, Light, group, cube, mesh, keyframe
@@ -592,3 +592,45 @@ def test_submit_params_only_for_scripts(
             client.submit(scene, params={"look": "seed"})
         assert caught.value.code == "bad_param"
     assert len(mock.calls) == 0
+
+
+def test_the_cityscapes_looks() -> None:
+    """scenes/cityscape.py: the seed look is the scene from before the looks
+    (make scenes-check compares the bytes); the physical look differs from
+    it only where issue 19 says."""
+    path = REPO / "scenes" / "cityscape.py"
+    if not path.is_file():
+        pytest.skip("no scenes/cityscape.py in this checkout")
+    seed = dusk.scenes.load_scene(path, {"look": "seed"})
+    physical = dusk.scenes.load_scene(path)  # the default look
+    assert physical == dusk.scenes.load_scene(path, {"look": "physical"})
+    assert seed["ambientLight"] == [0.3, 0.3, 0.3]
+    assert physical["ambientLight"] == "sky"
+    assert physical["sky"] == {
+        **seed["sky"],
+        "sunDisc": True,
+        "groundAlbedo": seed["materials"]["grass"]["kd"],
+    }
+    changed = {"road", "water", "canalBed"}
+    assert set(physical["materials"]) == set(seed["materials"]) | {"canalBed"}
+    for name in set(seed["materials"]) - changed:
+        assert physical["materials"][name] == seed["materials"][name], name
+    assert physical["materials"]["water"]["transparency"] == 1.0
+    assert physical["materials"]["water"]["reflectivity"] == 0
+    # One node more, the canal bed, under the water's footprint, its top
+    # above the ground (y = 0) and below the wave troughs (y >= 0.07).
+    seed_nodes = seed["root"]["children"]
+    nodes = physical["root"]["children"]
+    assert nodes[: len(seed_nodes)] == seed_nodes and len(nodes) == len(seed_nodes) + 1
+    bed = nodes[-1]
+    water = next(n for n in nodes if n.get("name") == "mesh_water")
+    assert (bed["type"], bed["mat"]) == ("cube", "canalBed")
+    assert [bed["tra"][0], bed["tra"][2]] == [water["tra"][0], water["tra"][2]]
+    assert [bed["sca"][0], bed["sca"][2]] == [water["sca"][0], water["sca"][2]]
+    bottom, top = bed["tra"][1] - bed["sca"][1], bed["tra"][1] + bed["sca"][1]
+    assert bottom < 0 < top <= 0.05  # no face of it in the ground's plane
+    assert top < water["tra"][1] - 0.021 * water["sca"][1]  # the troughs
+    for key in set(seed) - {"materials", "root", "ambientLight", "sky"}:
+        assert physical[key] == seed[key], key
+    with pytest.raises(DuskError, match="unknown look 'Seed'"):
+        load_script(path, {"look": "Seed"})
