@@ -283,9 +283,15 @@ $(TOOLS)/bin/cargo-fuzz:
 	$(CARGO) install cargo-fuzz --version $(CARGO_FUZZ_VERSION) --locked --root $(TOOLS)
 
 # Every seed figure rendered by dusk, lit as the seed lit them (the sun at
-# 17:00 with fog: scenes/gallery_*.json), for docs/gallery.md.
+# 17:00 with fog: scenes/gallery_*.json), for docs/gallery.md. Then the
+# cityscape's two looks side by side (issue 19): frames 0, 300 and 450
+# (16:30, 17:30, 18:00) of cityscape_seed.json and cityscape.json (the
+# physical look) at LOOK_SIZE, one animation of 3 frames a look (the scene
+# is prepared once), renamed look_LOOK_HHMM.png.
 GALLERY := docs/gallery
 CITYSCAPE_GALLERY_FRAME := 150
+LOOK_FRAMES := 0:1630 300:1730 450:1800
+LOOK_SIZE := 512x512
 gallery: build
 	@mkdir -p $(GALLERY)/keyframes
 	@for s in reflections refractions glossy; do \
@@ -303,6 +309,16 @@ gallery: build
 	$(RELEASE_BIN)/dusk-render scenes/fog.json -o $(GALLERY)/fog_on.png --quiet
 	$(RELEASE_BIN)/dusk-render scenes/gallery_phong.json -o $(GALLERY)/phong.png --quiet
 	$(RELEASE_BIN)/dusk-render animate scenes/cityscape.json --out $(GALLERY)/cityscape_%04d.png --frames $(CITYSCAPE_GALLERY_FRAME) --quiet
+	@for pair in seed:cityscape_seed physical:cityscape; do \
+		look=$${pair%%:*}; scene=scenes/$${pair##*:}.json; \
+		frames=$$(for ft in $(LOOK_FRAMES); do printf '%s,' $${ft%%:*}; done); \
+		$(RELEASE_BIN)/dusk-render animate $$scene --out $(GALLERY)/look_$${look}_%04d.png \
+			--frames $${frames%,} --size $(LOOK_SIZE) --quiet || exit 1; \
+		for ft in $(LOOK_FRAMES); do \
+			mv $(GALLERY)/look_$${look}_$$(printf %04d $${ft%%:*}).png $(GALLERY)/look_$${look}_$${ft##*:}.png || exit 1; \
+		done; \
+		echo "rendered the $$look look of the cityscape ($$scene) at $(LOOK_SIZE) -> $(GALLERY)/look_$${look}_*.png"; \
+	done
 	@echo "gallery images are in $(GALLERY)/ (shown by docs/gallery.md)"
 
 # dusk against Embree on the same 1M-triangle mesh and rays, side by side.
