@@ -16,7 +16,7 @@ FARM_DATA := out/farm
 DEMO_OUT := out/demo
 DEMO_SCENES := minimal reflections refractions glossy dof aa phong
 
-.PHONY: openapi openapi-check demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-flood bench-embree bench-cityscape accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive fuzz fuzz-build clean
+.PHONY: openapi openapi-check demo farm-demo gallery cityscape test test-infra build test-bins lint unit scenes-check e2e client-tests venv tools postgres chromium dashboard-shots bench bench-farm bench-store bench-flood bench-embree bench-cityscape bench-looks accuracy-cityscape sky-strip sky-convergence convergence accuracy-adaptive fuzz fuzz-build clean
 
 demo: build venv farm-demo
 	@mkdir -p $(DEMO_OUT)
@@ -330,6 +330,11 @@ bench-embree: venv
 # difference (BENCHMARKS.md, "The cityscape in 30 minutes").
 bench-cityscape: build venv
 	$(VENV_PY) renderer/benches/cityscape_bench.py --rounds 2
+
+# The cityscape's two looks side by side at 1024x1024, with the physical
+# look's parts each left out in turn (BENCHMARKS.md, "The physical look").
+bench-looks: build venv
+	$(VENV_PY) renderer/benches/looks_bench.py --rounds 3
 
 # The cityscape's crop error, adaptive settings against aee46dd (ACCURACY.md).
 accuracy-cityscape: build venv

@@ -383,4 +383,8 @@ def scene(look: str = "physical") -> Scene:
     )
     if look == "physical":
         physical_look(s)
+    else:
+        # The seed had no ground below the horizon: black, as before issue
+        # 19, so that the seed look renders the same bytes as it did.
+        s.sky.ground_albedo = 0
     return s

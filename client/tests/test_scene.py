@@ -44,22 +44,6 @@ def loose(function: Any) -> Any:
 
 FORMAT_RS = REPO / "renderer" / "src" / "scene" / "format.rs"
 
-#: Fields the builder has before this checkout's renderer does (issue 19:
-#: the renderer's side is on another branch), by serde struct. Once the
-#: renderer source has them they are checked like every other field.
-PENDING: dict[str, set[str]] = {"SkySettings": {"ground_albedo"}}
-
-
-def pending_in_renderer() -> set[str]:
-    """The PENDING fields this checkout's renderer source does not have yet."""
-    source = FORMAT_RS.read_text() if FORMAT_RS.is_file() else ""
-    return {
-        name
-        for names in PENDING.values()
-        for name in names
-        if f"pub {name}:" not in source
-    }
-
 
 def city() -> Scene:
     """The brief's example: the seed's city, as a scene script would build it."""
@@ -344,7 +328,7 @@ def test_the_classes_have_exactly_the_renderers_fields() -> None:
                 if not skip:
                     names.append("type" if field.group(1) == "kind" else field.group(1))
                 skip = False
-        expected = set(names) | PENDING.get(struct, set())
+        expected = set(names)
         assert len(names) == len(set(names)), struct
         assert {f.name for f in dataclasses.fields(cls)} == expected, struct
 
@@ -583,12 +567,10 @@ def test_ground_albedo_set_later_is_refused_by_path() -> None:
 
 
 def test_the_renderer_takes_the_sky_ambient_and_ground(tmp_path: Path) -> None:
-    """Issue 19's fields, once this checkout's renderer has them."""
+    """Issue 19's fields: the renderer takes what the builder writes."""
     binary = renderer_binary()
     if binary is None:
         pytest.skip("no dusk-render binary (cargo build first)")
-    if pending_in_renderer():
-        pytest.skip("this checkout's renderer has no sky.groundAlbedo yet")
     s = Scene(ambient_light="sky")
     s.material("grass", kd=(0.28, 0.56, 0.24))
     s.add(plane(mat="grass", sca=100))
@@ -653,9 +635,7 @@ def test_the_renderer_accepts_a_built_scene(tmp_path: Path) -> None:
     full.lights.append(Light(**fields[Light]))
     full.camera = Camera(**fields[Camera])
     full.render = Render(**fields[Render])
-    # What this checkout's renderer does not know yet is left out.
-    pending = pending_in_renderer()
-    full.sky = Sky(**{k: v for k, v in fields[Sky].items() if k not in pending})
+    full.sky = Sky(**fields[Sky])
     full.animation = Animation(**fields[Animation])
     scenes["full"] = full
     for name, scene in scenes.items():

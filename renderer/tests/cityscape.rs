@@ -9,8 +9,48 @@ use dusk_renderer::scene::{self, Scene};
 use dusk_renderer::{PreparedScene, Rect};
 
 fn cityscape() -> Scene {
-    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cityscape.json");
-    scene::load(&file).expect("scenes/cityscape.json loads")
+    load("cityscape.json")
+}
+
+fn load(name: &str) -> Scene {
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name);
+    scene::load(&file).unwrap_or_else(|e| panic!("scenes/{name} loads: {e}"))
+}
+
+/// Mean linear luminance of the lower half of `scene` at `time`, 48×48.
+fn lower_half_luminance(scene: &Scene, time: f64) -> f64 {
+    let mut scene = scene.clone();
+    scene.render.width = 48;
+    scene.render.height = 48;
+    scene.validate().unwrap();
+    let prepared = PreparedScene::new(&scene).unwrap();
+    let tile = prepared
+        .render_tile(time, Rect::new(0, 0, 48, 48), &|_| {})
+        .unwrap();
+    let lower = &tile.pixels[24 * 48..];
+    lower
+        .iter()
+        .map(|p| f64::from(0.2126 * p.x + 0.7152 * p.y + 0.0722 * p.z))
+        .sum::<f64>()
+        / lower.len() as f64
+}
+
+/// Issue 19: with the physical look the city goes dark after sunset; the
+/// seed's constant ambient keeps it lit. At 18:48 the sun is 12° down.
+#[test]
+fn the_physical_look_falls_dark_after_sunset_and_the_seed_look_does_not() {
+    let ratio =
+        |scene: &Scene| lower_half_luminance(scene, 18.8) / lower_half_luminance(scene, 17.0);
+    let physical = ratio(&cityscape());
+    let seed = ratio(&load("cityscape_seed.json"));
+    assert!(
+        physical < 0.05,
+        "physical look: 18:48 is {physical} of 17:00"
+    );
+    assert!(seed > 0.2, "seed look: 18:48 is {seed} of 17:00");
+    println!("lower half at 18:48 against 17:00: physical {physical:.4}, seed {seed:.4}");
 }
 
 /// The origins of the train's two meshes (body and glass) at `time`.
