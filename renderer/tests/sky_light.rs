@@ -156,3 +156,57 @@ fn tiles_with_sky_light_and_the_ground_assemble_into_the_identical_frame() {
         assert_eq!(stats.total_rays(), whole.stats.total_rays());
     }
 }
+
+/// The projection against the irradiance integrated directly
+/// (E(n)/π = ∫ L(d)·max(n·d, 0) dω / π over a 256 × 512 grid of the same
+/// radiance) for the real sky over a grey ground, through the afternoon:
+/// within 3.5% facing up (2.7% at worst, 17:30) and 2% facing sideways
+/// (ACCURACY.md, "Sky light"). Bands 0-2 alone were 7% off facing up:
+/// the sunlit ground below is a step at the horizon they ring on.
+#[test]
+fn sky_light_is_close_to_the_directly_integrated_irradiance() {
+    let s = scene(r#"{"root": {}, "ambientLight": "sky", "sky": {"skyView": true}}"#);
+    let model = SkyModel::new(s.sky.as_ref().unwrap()).with_sky_light(true);
+    let eye = Vec3::new(0.0, 50.0, 0.0);
+    let normals = [
+        ("up", Vec3::Y, 0.035),
+        ("toward the sun", -Vec3::Z, 0.02),
+        ("away", Vec3::Z, 0.02),
+        ("across", Vec3::X, 0.02),
+    ];
+    for time in [12.0, 16.5, 17.5, 18.0] {
+        let frame = model.at(time, 50.0);
+        let (rows, cols) = (256, 512);
+        let mut direct = [0.0f64; 4];
+        for i in 0..rows {
+            let (e0, e1) = (
+                -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / rows as f64,
+                -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * (i + 1) as f64 / rows as f64,
+            );
+            let e = 0.5 * (e0 + e1);
+            let weight = (libm::sin(e1) - libm::sin(e0)) * 2.0 * std::f64::consts::PI / cols as f64;
+            for j in 0..cols {
+                let phi = 2.0 * std::f64::consts::PI * (j as f64 + 0.5) / cols as f64;
+                let d = Vec3::new(
+                    (libm::sin(phi) * libm::cos(e)) as f32,
+                    libm::sin(e) as f32,
+                    (-libm::cos(phi) * libm::cos(e)) as f32,
+                );
+                let l = f64::from(luminance(frame.radiance(eye, d)));
+                for (k, (_, n, _)) in normals.iter().enumerate() {
+                    direct[k] += l * f64::from(n.dot(d).max(0.0)) * weight;
+                }
+            }
+        }
+        for (k, (name, n, tolerance)) in normals.iter().enumerate() {
+            let exact = direct[k] / std::f64::consts::PI;
+            let sh = f64::from(luminance(frame.ambient(*n)));
+            let error = (sh - exact).abs() / exact;
+            println!(
+                "{time:5}: {name:15} SH {sh:.4e} direct {exact:.4e} error {:.2}%",
+                error * 100.0
+            );
+            assert!(error < *tolerance, "{time} {name}: {sh} against {exact}");
+        }
+    }
+}

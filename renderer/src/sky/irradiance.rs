@@ -1,16 +1,19 @@
 //! Sky light on surfaces (`"ambientLight": "sky"`, issue 19): the frame's
-//! sky irradiance as a function of the surface normal, from order-2
-//! spherical harmonics (Ramamoorthi and Hanrahan 2001).
+//! sky irradiance as a function of the surface normal, from spherical
+//! harmonics (Ramamoorthi and Hanrahan 2001).
 //!
 //! The radiance arriving at the eye from every direction, sky above and
 //! the planet's ground below (without the sun's disc, whose light is the
-//! sun's direct term), is projected once per frame onto the nine real SH
-//! functions Y_lm, l ≤ 2. The irradiance of a surface of normal n is then
-//! E(n) = Σ Â_l·L_lm·Y_lm(n) with Â₀ = π, Â₁ = 2π/3, Â₂ = π/4: a
-//! quadratic in n, nine multiply-adds per shading point. Order 2 holds
-//! irradiance to about 1% on average, since the cosine lobe filters out
-//! what it drops (Ramamoorthi and Hanrahan measured under 3% at worst on
-//! their environments); a uniform sky is exact.
+//! sun's direct term), is projected once per frame onto the real SH
+//! functions Y_lm of bands 0, 1, 2 and 4. The irradiance of a surface of
+//! normal n is then E(n) = Σ Â_l·L_lm·Y_lm(n), with Â₀ = π, Â₁ = 2π/3,
+//! Â₂ = π/4, Â₃ = 0 and Â₄ = −π/24: a polynomial in n, 18 multiply-adds
+//! per shading point. Ramamoorthi and Hanrahan stop at band 2, which
+//! keeps natural environments' irradiance within a few percent. Here the
+//! sunlit ground below the horizon is up to 5× brighter than the sky, a
+//! step that bands 0-2 ring on: upward surfaces came out 7% too bright at
+//! 17:30. Band 4 brings that to 2.7%, and sideways surfaces to 1.3%
+//! (`renderer/tests/sky_light.rs`, ACCURACY.md). A uniform sky is exact.
 //!
 //! A surface gets kd·E(n)/π, on the scale of the sun's Phong term
 //! (dusk's ÷π convention, `sunlight`): a uniform sky of radiance L lights
@@ -35,13 +38,18 @@ const AZIMUTHS: usize = 64;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SkyIrradiance {
     /// Â_l·L_lm/π per basis function, in the order of [`basis`].
-    coefficients: [Vec3; 9],
+    coefficients: [Vec3; FUNCTIONS],
 }
 
-/// The nine real, orthonormal SH functions of order ≤ 2 at unit vector
-/// `n` (any labelling of the axes gives an orthonormal basis).
-fn basis(n: DVec3) -> [f64; 9] {
+/// Basis functions used: bands 0, 1, 2 and 4. Band 3 is left out because
+/// the clamped cosine's Â₃ is 0, so it adds nothing to irradiance.
+const FUNCTIONS: usize = 18;
+
+/// The real, orthonormal SH functions of bands 0, 1, 2 and 4 at unit
+/// vector `n`. Any labelling of the axes gives an orthonormal basis.
+fn basis(n: DVec3) -> [f64; FUNCTIONS] {
     let (x, y, z) = (n.x, n.y, n.z);
+    let (x2, y2, z2) = (x * x, y * y, z * z);
     [
         0.282_094_791_773_878_1,
         0.488_602_511_902_919_9 * y,
@@ -49,15 +57,25 @@ fn basis(n: DVec3) -> [f64; 9] {
         0.488_602_511_902_919_9 * x,
         1.092_548_430_592_079_2 * x * y,
         1.092_548_430_592_079_2 * y * z,
-        0.315_391_565_252_52 * (3.0 * z * z - 1.0),
+        0.315_391_565_252_52 * (3.0 * z2 - 1.0),
         1.092_548_430_592_079_2 * x * z,
-        0.546_274_215_296_039_6 * (x * x - y * y),
+        0.546_274_215_296_039_6 * (x2 - y2),
+        2.5033429417967 * x * y * (x2 - y2),
+        1.77013076977993 * (3.0 * x2 - y2) * y * z,
+        0.94617469575756 * x * y * (7.0 * z2 - 1.0),
+        0.669046543557289 * y * z * (7.0 * z2 - 3.0),
+        0.105785546915204 * (35.0 * z2 * z2 - 30.0 * z2 + 3.0),
+        0.669046543557289 * x * z * (7.0 * z2 - 3.0),
+        0.47308734787878 * (x2 - y2) * (7.0 * z2 - 1.0),
+        1.77013076977993 * (x2 - 3.0 * y2) * x * z,
+        0.625835735449176 * (x2 * (x2 - 3.0 * y2) - y2 * (3.0 * x2 - y2)),
     ]
 }
 
 /// Â_l / π for each basis function's band l (the convolution with the
-/// clamped cosine, with the ÷π of the surface's reflectance).
-const BAND_WEIGHTS: [f64; 9] = [
+/// clamped cosine, with the ÷π of the surface's reflectance): 1, 2/3, 1/4
+/// and −1/24.
+const BAND_WEIGHTS: [f64; FUNCTIONS] = [
     1.0,
     2.0 / 3.0,
     2.0 / 3.0,
@@ -67,6 +85,15 @@ const BAND_WEIGHTS: [f64; 9] = [
     0.25,
     0.25,
     0.25,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
+    -1.0 / 24.0,
 ];
 
 impl SkyIrradiance {
@@ -76,7 +103,7 @@ impl SkyIrradiance {
     /// weighted by its exact solid angle. The sum runs in a fixed order,
     /// so the result depends on nothing but `radiance`.
     pub fn project(radiance: impl Fn(DVec3) -> DVec3) -> Self {
-        let mut sums = [DVec3::ZERO; 9];
+        let mut sums = [DVec3::ZERO; FUNCTIONS];
         let d_phi = 2.0 * PI / AZIMUTHS as f64;
         for row in 0..ROWS {
             let e_at = |k: f64| FRAC_PI_2 * (k / ROWS as f64).powi(2);
@@ -101,7 +128,7 @@ impl SkyIrradiance {
                 }
             }
         }
-        let mut coefficients = [Vec3::ZERO; 9];
+        let mut coefficients = [Vec3::ZERO; FUNCTIONS];
         for ((c, sum), w) in coefficients.iter_mut().zip(sums).zip(BAND_WEIGHTS) {
             *c = (sum * w).as_vec3();
         }
@@ -109,8 +136,8 @@ impl SkyIrradiance {
     }
 
     /// E(n)/π for unit normal `n`: the light a surface of kd 1 reflects,
-    /// never negative (order 2 can ring below 0 facing away from a bright
-    /// horizon) and never NaN.
+    /// never negative (a truncated series can ring below 0 facing away
+    /// from a bright horizon) and never NaN.
     #[inline]
     pub fn ambient(&self, n: Vec3) -> Vec3 {
         let y = basis(n.as_dvec3());
@@ -125,6 +152,18 @@ impl SkyIrradiance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_basis_is_orthonormal_under_the_quadrature() {
+        for k in 0..FUNCTIONS {
+            let sky = SkyIrradiance::project(|d| DVec3::splat(basis(d)[k]));
+            for (j, (c, w)) in sky.coefficients.iter().zip(BAND_WEIGHTS).enumerate() {
+                let inner = f64::from(c.x) / w;
+                let want = if j == k { 1.0 } else { 0.0 };
+                assert!((inner - want).abs() < 2e-3, "<Y{k}, Y{j}> = {inner}");
+            }
+        }
+    }
 
     #[test]
     fn a_uniform_sky_gives_the_uniform_ambient_in_every_direction() {
@@ -147,7 +186,7 @@ mod tests {
     #[test]
     fn a_bright_upper_half_lights_up_facing_surfaces_most() {
         // Radiance 1 above the horizon, 0 below: E(up) = π, E(side) = π/2,
-        // E(down) = 0; order 2 gets them within its known error.
+        // E(down) = 0; the truncated series gets them within its error.
         let sky = SkyIrradiance::project(|d| DVec3::splat(f64::from(d.y > 0.0)));
         let (up, side, down) = (
             sky.ambient(Vec3::Y).x,
@@ -160,9 +199,9 @@ mod tests {
     }
 
     #[test]
-    fn a_point_of_light_follows_the_cosine_law_within_order_two() {
+    fn a_point_of_light_follows_the_cosine_law_smoothed() {
         // A narrow bright patch toward +x: E(n) is about its power times
-        // max(n·x, 0), which order 2 smooths but keeps ordered.
+        // max(n·x, 0), which the series smooths but keeps ordered.
         let sky = SkyIrradiance::project(|d| DVec3::splat(if d.x > 0.99 { 1.0 } else { 0.0 }));
         let e = |n: Vec3| sky.ambient(n.normalize()).x;
         assert!(e(Vec3::X) > e(Vec3::new(1.0, 1.0, 0.0)));
