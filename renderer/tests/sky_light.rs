@@ -159,13 +159,17 @@ fn tiles_with_sky_light_and_the_ground_assemble_into_the_identical_frame() {
 
 /// The projection against the irradiance integrated directly
 /// (E(n)/π = ∫ L(d)·max(n·d, 0) dω / π over a 256 × 512 grid of the same
-/// radiance) for the real sky over a grey ground, through the afternoon:
+/// radiance) for the real sky over a grey 0.3 ground, through the afternoon:
 /// within 3.5% facing up (2.7% at worst, 17:30) and 2% facing sideways
 /// (ACCURACY.md, "Sky light"). Bands 0-2 alone were 7% off facing up:
 /// the sunlit ground below is a step at the horizon they ring on.
 #[test]
 fn sky_light_is_close_to_the_directly_integrated_irradiance() {
-    let s = scene(r#"{"root": {}, "ambientLight": "sky", "sky": {"skyView": true}}"#);
+    // A 0.3 ground (3x the default): the brighter the ground, the larger
+    // the step at the horizon and the error.
+    let s = scene(
+        r#"{"root": {}, "ambientLight": "sky", "sky": {"skyView": true, "groundAlbedo": 0.3}}"#,
+    );
     let model = SkyModel::new(s.sky.as_ref().unwrap()).with_sky_light(true);
     let eye = Vec3::new(0.0, 50.0, 0.0);
     let normals = [

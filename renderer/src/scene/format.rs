@@ -463,11 +463,13 @@ pub(crate) mod defaults {
     pub fn ambient() -> AmbientLight {
         AmbientLight::Constant([0.1, 0.1, 0.1])
     }
-    /// Grey 0.3: about the Earth's mean (Bond) albedo, so that the ground
-    /// under a default sky is neither black nor bright; land alone is
-    /// darker (0.1-0.25) and a scene should set its own ground's kd.
+    /// Grey 0.1, the ground Bruneton 2017's demo precomputes its sky over
+    /// and the dark end of land (0.1-0.25): lit, but not brighter than the
+    /// sky it meets (a 0.3 ground is about 5x the noon sky's radiance under
+    /// single scattering, and clips at the sky's exposure). A scene with a
+    /// ground of its own sets its kd here.
     pub fn ground_albedo() -> Albedo {
-        Albedo([0.3; 3])
+        Albedo([0.1; 3])
     }
     pub fn light_color() -> Rgb {
         [1.0, 1.0, 1.0]
