@@ -56,7 +56,7 @@ farm-demo: build venv
 cityscape: build venv
 	deploy/local/farm.sh --data out/farm-cityscape --workers 2 --threads 1 -- \
 		$(VENV)/bin/dusk submit scenes/cityscape.py --name cityscape \
-		--client-token cityscape-1024-frames --wait --out out/cityscape --video out/cityscape.mp4
+		--client-token cityscape-1024-physical --wait --out out/cityscape --video out/cityscape.mp4
 	@echo "the cityscape is in out/cityscape/ and out/cityscape.mp4"
 
 build:
