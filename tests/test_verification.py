@@ -27,6 +27,7 @@ from farm import (
     submit,
     wait_until,
 )
+from test_events import open_stream
 
 KEYFRAMES = ROOT / "scenes" / "keyframes.json"
 FRAMES = ("0-19x5", "48x40")
@@ -36,6 +37,18 @@ def worker(c: Coordinator, name: str) -> dict[str, Any] | None:
     r = c.get("/v1/workers")
     r.raise_for_status()
     return next((w for w in r.json()["workers"] if w["name"] == name), None)
+
+
+def metrics(c: Coordinator) -> dict[str, float]:
+    """The unlabelled series of `/metrics`, by name."""
+    r = c.get("/metrics")
+    r.raise_for_status()
+    values = {}
+    for line in r.text.splitlines():
+        name, _, value = line.partition(" ")
+        if not line.startswith("#") and "{" not in name:
+            values[name] = float(value)
+    return values
 
 
 def settled(c: Coordinator, job: int) -> bool:
@@ -49,6 +62,7 @@ def test_a_faulty_worker_is_caught_quarantined_and_its_frames_rendered_again(
     tmp_path: Path,
 ) -> None:
     c = Coordinator(tmp_path / "farm", args=["--verify-fraction", "1"]).start()
+    stream = open_stream(c)
     faulty = Worker(c, "faulty", env={"DUSK_FAULT_CORRUPT_TILES": "1"})
     honest = [Worker(c, f"honest-{i}") for i in (1, 2)]
     try:
@@ -78,6 +92,21 @@ def test_a_faulty_worker_is_caught_quarantined_and_its_frames_rendered_again(
             lambda: (worker(c, "faulty") or {}).get("state") == "quarantined",
             timeout=120,
         )
+        # The quarantine's requeue tells open pages as a requeue does.
+        stream.wait_for(
+            "the quarantine's requeue event",
+            lambda e: e.kind == "job"
+            and e.data["job"] == job
+            and e.data["change"] == "requeued"
+            and e.data["state"] in ("queued", "running"),
+            timeout=10,
+        )
+        stream.wait_for(
+            "the quarantine event",
+            lambda e: e.kind == "worker"
+            and e.data == {"name": "faulty", "change": "quarantined"},
+            timeout=10,
+        )
         wait_until("verification settled", lambda: settled(c, job), timeout=180)
 
         # The evidence names the tile and its three renders; the honest
@@ -102,6 +131,15 @@ def test_a_faulty_worker_is_caught_quarantined_and_its_frames_rendered_again(
         assert v["matched"] > 0 and v["undecided"] == 0, v
         assert "verified" in dusk(c, "status", str(job)).stdout
 
+        # /metrics counts the same (one replica decided everything).
+        m = metrics(c)
+        assert m["dusk_checks_sampled_total"] == v["sampled"], m
+        assert m["dusk_checks_matched_total"] == v["matched"], m
+        assert m["dusk_checks_mismatched_total"] == v["mismatched"], m
+        assert m["dusk_checks_dropped_total"] == v["dropped"], m
+        assert m["dusk_workers_quarantined_total"] == v["convicted"], m
+        assert m["dusk_checks_pending"] == 0, m
+
         # No more work for it: what it had was fenced and given to others.
         done_then = record["tiles_done"]
         assert record["task"] is None
@@ -119,6 +157,7 @@ def test_a_faulty_worker_is_caught_quarantined_and_its_frames_rendered_again(
         assert "may take work again" in out
         assert worker(c, "faulty")["state"] != "quarantined"
     finally:
+        stream.close()
         for w in [faulty, *honest]:
             w.kill(signal.SIGTERM)
         c.kill(signal.SIGTERM)

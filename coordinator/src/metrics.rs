@@ -7,6 +7,8 @@ use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write;
 use std::sync::Mutex;
 
+use crate::store::check::Verdict;
+
 /// The window rates are measured over, seconds.
 const WINDOW: f64 = 60.0;
 /// A worker not heard from for this long is forgotten, its series with it
@@ -27,9 +29,25 @@ pub struct WorkerCounts {
     pub build: String,
 }
 
+/// What this replica's checks came to ([`crate::verify`]): each is
+/// counted once, by the replica whose request or sweep decided it.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct CheckCounts {
+    /// Accepted tiles queued for a check.
+    pub sampled: u64,
+    /// First re-renders that matched the accepted tile, and that did not.
+    pub matched: u64,
+    pub mismatched: u64,
+    /// Checks given up after failing or lapsing too often.
+    pub dropped: u64,
+    /// Third renders that convicted a worker, quarantining it.
+    pub quarantined: u64,
+}
+
 #[derive(Debug, Default)]
 struct Inner {
     tiles_total: u64,
+    checks: CheckCounts,
     /// Notification attempts by result: delivered, retry, failed.
     notifications: BTreeMap<&'static str, u64>,
     recent: VecDeque<f64>,
@@ -123,6 +141,73 @@ impl Metrics {
     /// or `failed`).
     pub fn notification(&self, result: &'static str) {
         *self.lock().notifications.entry(result).or_default() += 1;
+    }
+
+    /// Counts an accepted tile queued for a check.
+    pub fn check_sampled(&self) {
+        self.lock().checks.sampled += 1;
+    }
+
+    /// Counts how a check ended (a round-1 render matching or not, a
+    /// conviction, or a drop).
+    pub fn check_ended(&self, verdict: &Verdict) {
+        let mut m = self.lock();
+        let c = &mut m.checks;
+        match verdict {
+            Verdict::Match => c.matched += 1,
+            Verdict::Mismatch => c.mismatched += 1,
+            Verdict::Convicted { .. } => c.quarantined += 1,
+            Verdict::Dropped => c.dropped += 1,
+            Verdict::Undecided => {}
+        }
+    }
+
+    /// Counts `n` checks dropped by this replica's sweep.
+    pub fn checks_dropped(&self, n: usize) {
+        self.lock().checks.dropped += n as u64;
+    }
+
+    /// This replica's check counters, and the checks pending in the store.
+    pub fn render_checks(&self, pending: i64) -> String {
+        let c = self.lock().checks;
+        render_scalars(&[
+            (
+                "dusk_checks_sampled_total",
+                "counter",
+                "Accepted tiles this replica queued for a check (a render by another worker).",
+                c.sampled,
+            ),
+            (
+                "dusk_checks_matched_total",
+                "counter",
+                "Checks whose render matched the accepted tile, decided by this replica.",
+                c.matched,
+            ),
+            (
+                "dusk_checks_mismatched_total",
+                "counter",
+                "Checks whose render differed from the accepted tile (a third render decides), decided by this replica.",
+                c.mismatched,
+            ),
+            (
+                "dusk_checks_dropped_total",
+                "counter",
+                "Checks this replica dropped after they failed or lapsed too often.",
+                c.dropped,
+            ),
+            (
+                "dusk_workers_quarantined_total",
+                "counter",
+                "Workers a third render convicted at this replica (quarantined).",
+                c.quarantined,
+            ),
+            (
+                "dusk_checks_pending",
+                "gauge",
+                "Checks queued or rendering, over the farm (from the store).",
+                u64::try_from(pending).unwrap_or(0),
+            ),
+        ])
     }
 
     /// The Prometheus text exposition, with the queue's gauges given.
@@ -344,6 +429,35 @@ mod tests {
         }
         assert!((rate(Some(&m.lock().recent), 105.0) - 2.0).abs() < 1e-9);
         assert_eq!(rate(Some(&m.lock().recent), 500.0), 0.0, "nothing recent");
+    }
+
+    #[test]
+    fn checks_are_counted_by_how_they_ended() {
+        let m = Metrics::default();
+        m.check_sampled();
+        m.check_sampled();
+        m.check_ended(&Verdict::Match);
+        m.check_ended(&Verdict::Mismatch);
+        m.check_ended(&Verdict::Convicted {
+            worker: "w".into(),
+            requeued: vec![1],
+        });
+        m.check_ended(&Verdict::Undecided);
+        m.check_ended(&Verdict::Dropped);
+        m.checks_dropped(2);
+        let text = m.render_checks(4);
+        for line in [
+            "dusk_checks_sampled_total 2",
+            "dusk_checks_matched_total 1",
+            "dusk_checks_mismatched_total 1",
+            "dusk_checks_dropped_total 3",
+            "dusk_workers_quarantined_total 1",
+            "dusk_checks_pending 4",
+            "# TYPE dusk_checks_pending gauge",
+            "# TYPE dusk_checks_dropped_total counter",
+        ] {
+            assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
+        }
     }
 
     #[test]

@@ -275,6 +275,14 @@ async fn sweep(state: AppState) {
             }
             Err(e) => tracing::error!("expiring leases: {e}"),
         }
+        match state.store.drop_lapsed_checks(now()).await {
+            Ok(0) => {}
+            Ok(n) => {
+                state.metrics.checks_dropped(n);
+                tracing::info!(checks = n, "checks dropped: their leases lapsed too often");
+            }
+            Err(e) => tracing::error!("dropping lapsed checks: {e}"),
+        }
         if round % PRUNE_EVERY == 0
             && let Err(e) = state
                 .store

@@ -49,7 +49,10 @@ pub async fn sample(s: &Shared, place: &TaskPlace, worker: &str, pixels: &Pixels
         now: now(),
     };
     match s.store.add_check(&check).await {
-        Ok(true) => tracing::debug!(task = place.task, "tile sampled for a check"),
+        Ok(true) => {
+            s.metrics.check_sampled();
+            tracing::debug!(task = place.task, "tile sampled for a check");
+        }
         Ok(false) => tracing::debug!(task = place.task, "checks queue full: tile not sampled"),
         Err(e) => tracing::warn!(task = place.task, "queuing a check: {e}"),
     }
@@ -73,6 +76,9 @@ pub async fn take_render(s: &Shared, check: i64, epoch: i64, bytes: Bytes) -> Re
         .store
         .end_check(check, epoch, &CheckEnd::Rendered(digest), now())
         .await?;
+    if let Some(verdict) = &verdict {
+        s.metrics.check_ended(verdict);
+    }
     match verdict {
         Some(Verdict::Mismatch) => tracing::warn!(
             job = lease.job,
@@ -80,8 +86,9 @@ pub async fn take_render(s: &Shared, check: i64, epoch: i64, bytes: Bytes) -> Re
             worker = %lease.worker,
             "a check's render differs from the accepted tile: a third render decides"
         ),
-        Some(Verdict::Convicted { worker }) => {
+        Some(Verdict::Convicted { worker, requeued }) => {
             s.events.publish(events::worker(&worker, "quarantined"));
+            publish_requeued(s, &requeued).await;
         }
         Some(Verdict::Undecided) => tracing::error!(
             job = lease.job,
@@ -89,9 +96,20 @@ pub async fn take_render(s: &Shared, check: i64, epoch: i64, bytes: Bytes) -> Re
             "three renders of one tile all differ: no worker quarantined (is the renderer \
              deterministic on this build?)"
         ),
-        Some(Verdict::Match) | None => {}
+        Some(Verdict::Match | Verdict::Dropped) | None => {}
     }
     Ok(())
+}
+
+/// The events a requeue publishes (`POST /v1/jobs/{id}/requeue`), for
+/// the jobs a quarantine requeued frames of: open pages reload the job
+/// and its tiles.
+async fn publish_requeued(s: &Shared, jobs: &[i64]) {
+    for &job in jobs {
+        let state = s.store.job(job).await.ok().map(|r| r.state);
+        s.events
+            .publish(events::job(job, "requeued", state.as_deref()));
+    }
 }
 
 #[cfg(test)]

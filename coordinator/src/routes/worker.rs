@@ -450,10 +450,13 @@ pub async fn fail(
     holder::check(&state, claim).await?;
     if is_check(task) {
         let end = CheckEnd::Failed;
-        state
+        let verdict = state
             .store
             .end_check(task, request.epoch, &end, now())
             .await?;
+        if let Some(verdict) = &verdict {
+            state.metrics.check_ended(verdict);
+        }
         state.metrics.failed(&request.worker, now());
         tracing::warn!(task, worker = %request.worker, "a check failed: {message}");
         return Ok(Json(json!({})));
@@ -632,7 +635,9 @@ pub async fn metrics(_: AnyAuth, State(state): State<AppState>) -> Result<Respon
         .iter()
         .map(|&st| (st.as_str(), counts.get(st)))
         .collect();
+    let pending = state.store.checks_pending().await?;
     let mut text = state.metrics.render(now(), &tasks, depth, &jobs);
+    text.push_str(&state.metrics.render_checks(pending));
     text.push_str(&state.events.metrics());
     text.push_str(&crate::metrics::render_connections(&state.connections));
     text.push_str(&crate::metrics::render_data(state.disk.get()));

@@ -30,6 +30,7 @@ pub fn view(w: &WorkerRecord, now: f64, lease_seconds: f64) -> Value {
             "tile": t.tile,
             "rect": t.rect,
             "since": t.since,
+            "check": t.check,
         })
     });
     json!({

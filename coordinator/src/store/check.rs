@@ -85,7 +85,8 @@ pub enum CheckEnd {
     Failed,
 }
 
-/// What a round's render showed.
+/// How a check ended: what a round's render showed, or that it was given
+/// up.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Verdict {
     /// It matches the accepted tile.
@@ -93,12 +94,16 @@ pub enum Verdict {
     /// It does not: a third render is queued to decide.
     Mismatch,
     /// Round 2 agreed with one of the two: the other's worker is
-    /// quarantined.
-    Convicted { worker: String },
+    /// quarantined, and `requeued` are the jobs whose frames that
+    /// requeued (none if it was quarantined already), for their events.
+    Convicted { worker: String, requeued: Vec<i64> },
     /// Round 2 matched neither: three different renders of one tile, so
     /// no majority (a renderer that is not deterministic, or two faulty
     /// workers). Recorded; no one is quarantined.
     Undecided,
+    /// Failed or lapsed [`MAX_CHECK_ATTEMPTS`] times: dropped, saying
+    /// nothing about the tile's worker.
+    Dropped,
 }
 
 impl Verdict {
@@ -109,6 +114,7 @@ impl Verdict {
             Self::Mismatch => "mismatch",
             Self::Convicted { .. } => "convicted",
             Self::Undecided => "undecided",
+            Self::Dropped => "dropped",
         }
     }
 }
@@ -121,7 +127,7 @@ impl Verdict {
         match verdict {
             None | Some(Self::Mismatch) => 1,
             Some(Self::Convicted { .. }) => usize::MAX,
-            Some(Self::Match | Self::Undecided) => 0,
+            Some(Self::Match | Self::Undecided | Self::Dropped) => 0,
         }
     }
 }
@@ -146,9 +152,11 @@ pub fn decide(expected: &str, digest: &str, disagreement: Option<&Disagreement>)
         None => Verdict::Mismatch,
         Some(d) if digest == d.expected => Verdict::Convicted {
             worker: d.verifier.clone(),
+            requeued: Vec::new(),
         },
         Some(d) if digest == d.found => Verdict::Convicted {
             worker: d.origin.clone(),
+            requeued: Vec::new(),
         },
         Some(_) => Verdict::Undecided,
     }
@@ -244,11 +252,17 @@ mod tests {
         let d = disagreement();
         assert_eq!(
             decide("E", "E", Some(&d)),
-            Verdict::Convicted { worker: "b".into() }
+            Verdict::Convicted {
+                worker: "b".into(),
+                requeued: vec![]
+            }
         );
         assert_eq!(
             decide("E", "F", Some(&d)),
-            Verdict::Convicted { worker: "a".into() }
+            Verdict::Convicted {
+                worker: "a".into(),
+                requeued: vec![]
+            }
         );
         assert_eq!(decide("E", "G", Some(&d)), Verdict::Undecided);
     }

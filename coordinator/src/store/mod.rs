@@ -337,7 +337,8 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// requeues every frame holding its accepted tiles, flagged suspect,
     /// all in one transaction); a release or failure queues the check
     /// again (dropped after [`check::MAX_CHECK_ATTEMPTS`] failures). The
-    /// verdict, for a render.
+    /// verdict, for a render; [`check::Verdict::Dropped`] for the failure
+    /// that drops it; `None` when it is queued again.
     async fn end_check(
         &self,
         check: i64,
@@ -347,6 +348,13 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     ) -> Result<Option<check::Verdict>, StoreError>;
     /// How much of a job was verified.
     async fn verification(&self, job: i64) -> Result<check::Verification, StoreError>;
+    /// Drops the checks whose lease lapsed for the last time
+    /// ([`check::MAX_CHECK_ATTEMPTS`]); how many. The sweep runs it (a
+    /// lease request only queues lapsed checks again), so each drop is
+    /// counted once, by the replica that made it.
+    async fn drop_lapsed_checks(&self, now: f64) -> Result<usize, StoreError>;
+    /// Checks not yet ended (queued or leased), over every job.
+    async fn checks_pending(&self) -> Result<i64, StoreError>;
     /// Lets a quarantined worker lease again; whether it was quarantined
     /// ([`StoreError::NoSuchWorker`] for a worker never seen).
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError>;

@@ -302,9 +302,12 @@ pub struct CurrentTask {
     pub tile: u32,
     pub epoch: i64,
     /// When the lease began (unknown for a lease an older coordinator
-    /// granted).
+    /// granted, and for a check's: checks keep no lease start).
     pub since: Option<f64>,
     pub lease_expires: f64,
+    /// Whether the lease is a check's ([`super::check`]): `task` is the
+    /// check's id, and its tile was accepted already.
+    pub check: bool,
 }
 
 /// Where a worker stands, from its record and the time.
@@ -826,6 +829,7 @@ mod tests {
             epoch: 1,
             since: None,
             lease_expires,
+            check: false,
         }
     }
 

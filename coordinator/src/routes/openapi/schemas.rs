@@ -347,8 +347,14 @@ pub struct WorkerTask {
     pub frame: u32,
     pub tile: i64,
     pub rect: [u32; 4],
+    /// When the lease began; `null` for a check's, and for a lease an
+    /// older coordinator granted.
     #[schema(required = true)]
     pub since: Option<f64>,
+    /// Whether the lease is a check's (its tile rendered again to verify
+    /// a worker; `task` is the check's id). Absent from coordinators
+    /// older than the field.
+    pub check: Option<bool>,
 }
 
 /// A worker, as `GET /v1/workers` shows it.

@@ -28,15 +28,29 @@ const PICK_CHECK: &str = "WITH pick AS (
         c.x, c.y, c.w, c.h, c.epoch";
 
 /// Returns lapsed check leases to the queue inside `tx`, counting the
-/// attempt (a check lapsed too often is dropped); how many.
+/// attempt; how many. A lease lapsing for the last time is left to
+/// [`drop_lapsed`], which the sweep runs, so that every drop is counted
+/// by the replica that makes it.
 pub(super) async fn expire(tx: &Transaction<'_>, now: f64) -> Result<usize, StoreError> {
     let n = tx
         .execute(
             "UPDATE checks SET attempts = attempts + 1, worker = NULL, lease_expires = NULL,
-                state = CASE WHEN attempts + 1 >= $2 THEN 'done' ELSE 'queued' END,
-                outcome = CASE WHEN attempts + 1 >= $2 THEN 'dropped' ELSE NULL END,
-                ended = CASE WHEN attempts + 1 >= $2 THEN $1::DOUBLE PRECISION END
-             WHERE state = 'leased' AND lease_expires < $1",
+                state = 'queued'
+             WHERE state = 'leased' AND lease_expires < $1 AND attempts + 1 < $2",
+            &[&now, &MAX_CHECK_ATTEMPTS],
+        )
+        .await?;
+    Ok(n as usize)
+}
+
+/// Drops the checks whose lease lapsed for the [`MAX_CHECK_ATTEMPTS`]th
+/// time, inside `tx`; how many.
+async fn drop_lapsed(tx: &Transaction<'_>, now: f64) -> Result<usize, StoreError> {
+    let n = tx
+        .execute(
+            "UPDATE checks SET attempts = attempts + 1, worker = NULL, lease_expires = NULL,
+                state = 'done', outcome = 'dropped', ended = $1
+             WHERE state = 'leased' AND lease_expires < $1 AND attempts + 1 >= $2",
             &[&now, &MAX_CHECK_ATTEMPTS],
         )
         .await?;
@@ -89,13 +103,13 @@ pub(super) async fn lease(
 /// Quarantines `worker` inside `tx` (nothing if it already is): its
 /// leases are fenced, and every frame holding one of its accepted tiles
 /// in a job that can still use it is rendered again and flagged
-/// `suspect`. How many frames were requeued.
+/// `suspect`. How many frames were requeued, and their jobs.
 async fn quarantine(
     tx: &Transaction<'_>,
     worker: &str,
     why: &str,
     now: f64,
-) -> Result<usize, StoreError> {
+) -> Result<(usize, Vec<i64>), StoreError> {
     let marked = tx
         .execute(
             "INSERT INTO workers (name, build, last_seen, quarantined, quarantine_evidence)
@@ -107,7 +121,7 @@ async fn quarantine(
         )
         .await?;
     if marked == 0 {
-        return Ok(0);
+        return Ok((0, Vec::new()));
     }
     tx.execute(
         "UPDATE attempts a SET outcome = 'cancelled', ended = $2,
@@ -154,7 +168,9 @@ async fn quarantine(
         }
     }
     announce(tx, queued).await?;
-    Ok(frames.len())
+    let mut jobs: Vec<i64> = frames.iter().map(|r| r.get(0)).collect();
+    jobs.dedup();
+    Ok((frames.len(), jobs))
 }
 
 /// A leased check's row, as [`PostgresStore::end_check`] reads it.
@@ -281,11 +297,23 @@ impl PostgresStore {
                     )
                     .await?;
                     announce(&tx, usize::from(!dropped)).await?;
-                    None
+                    dropped.then_some(Verdict::Dropped)
                 }
                 CheckEnd::Rendered(digest) => Some(judge(&tx, check, &row, digest, now).await?),
             }
         })
+    }
+
+    pub(super) async fn drop_lapsed_checks(&self, now: f64) -> Result<usize, StoreError> {
+        transaction!(self, |tx| { drop_lapsed(&tx, now).await? })
+    }
+
+    pub(super) async fn checks_pending(&self) -> Result<i64, StoreError> {
+        let client = self.pool.get().await?;
+        let row = client
+            .query_one("SELECT COUNT(*) FROM checks WHERE state != 'done'", &[])
+            .await?;
+        Ok(row.get(0))
     }
 
     pub(super) async fn verification(&self, job: i64) -> Result<Verification, StoreError> {
@@ -354,7 +382,7 @@ async fn judge(
         }
         None => None,
     };
-    let verdict = decide(&row.expected, digest, disagreement.as_ref());
+    let mut verdict = decide(&row.expected, digest, disagreement.as_ref());
     // The check keeps its worker: the evidence, and round 2's exclusion.
     tx.execute(
         "UPDATE checks SET state = 'done', lease_expires = NULL, digest = $2, outcome = $3,
@@ -363,8 +391,8 @@ async fn judge(
         &[&check, &digest, &verdict.as_str(), &now],
     )
     .await?;
-    match &verdict {
-        Verdict::Match | Verdict::Undecided => {}
+    match &mut verdict {
+        Verdict::Match | Verdict::Undecided | Verdict::Dropped => {}
         Verdict::Mismatch => {
             let third = NewCheck {
                 job: row.job,
@@ -378,7 +406,7 @@ async fn judge(
             insert(tx, &third, (2, Some(check), Some(&row.worker))).await?;
             announce(tx, 1).await?;
         }
-        Verdict::Convicted { worker } => {
+        Verdict::Convicted { worker, requeued } => {
             let d = disagreement.as_ref().expect("only round 2 convicts");
             let why = evidence(
                 (row.job, row.frame, row.rect),
@@ -386,7 +414,8 @@ async fn judge(
                 (&row.worker, digest),
                 worker,
             );
-            let frames = quarantine(tx, worker, &why, now).await?;
+            let (frames, jobs) = quarantine(tx, worker, &why, now).await?;
+            *requeued = jobs;
             tracing::warn!(
                 worker = %worker,
                 job = row.job,

@@ -457,6 +457,14 @@ impl Store for PostgresStore {
         self.verification(job).await
     }
 
+    async fn drop_lapsed_checks(&self, now: f64) -> Result<usize, StoreError> {
+        self.drop_lapsed_checks(now).await
+    }
+
+    async fn checks_pending(&self) -> Result<i64, StoreError> {
+        self.checks_pending().await
+    }
+
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError> {
         self.lift_quarantine(name).await
     }

@@ -8,22 +8,29 @@ use crate::store::{
     WorkerId, WorkerRecord,
 };
 
-/// A worker's row with its latest live lease (at `$1`) and its tiles since
-/// `$2`; the caller adds the `WHERE` (on `w`, with `$3`) and the order.
-/// Names compare bytewise (`COLLATE "C"`), as on SQLite, so pages are the
-/// same on both stores.
+/// A worker's row with its latest live lease (at `$1`), a task's or a
+/// check's, and its tiles since `$2`; the caller adds the `WHERE` (on
+/// `w`, with `$3`) and the order. Names compare bytewise (`COLLATE "C"`),
+/// as on SQLite, so pages are the same on both stores.
 const WORKER_VIEW: &str = r#"SELECT w.name, w.build, w.host, w.tags, w.last_seen, w.drains,
         w.drain_requested, w.drained, w.tiles_done, w.failures, w.quarantined, w.quarantine_evidence,
         c.id, c.job_id, c.frame, c.x, c.y, c.w, c.h, c.epoch, c.since, c.lease_expires,
-        c.tile, c.width, r.n, r.mean
+        c.tile, c.width, r.n, r.mean, c.is_check
     FROM workers w
     LEFT JOIN LATERAL (
-        SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, t.epoch,
-            CASE WHEN t.leased_epoch = t.epoch THEN t.leased_at END AS since,
-            t.lease_expires, j.tile, j.width
-        FROM tasks t JOIN jobs j ON j.id = t.job_id
-        WHERE t.state = 'leased' AND t.worker = w.name AND t.lease_expires >= $1
-        ORDER BY t.lease_expires DESC, t.id DESC LIMIT 1) c ON true
+        SELECT l.*, j.tile, j.width FROM (
+            SELECT t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, t.epoch,
+                CASE WHEN t.leased_epoch = t.epoch THEN t.leased_at END AS since,
+                t.lease_expires, false AS is_check
+            FROM tasks t
+            WHERE t.state = 'leased' AND t.worker = w.name AND t.lease_expires >= $1
+            UNION ALL
+            SELECT k.id, k.job_id, k.frame, k.x, k.y, k.w, k.h, k.epoch,
+                NULL::DOUBLE PRECISION, k.lease_expires, true
+            FROM checks k
+            WHERE k.state = 'leased' AND k.worker = w.name AND k.lease_expires >= $1) l
+        JOIN jobs j ON j.id = l.job_id
+        ORDER BY l.lease_expires DESC, l.id DESC LIMIT 1) c ON true
     LEFT JOIN LATERAL (
         SELECT COUNT(*) AS n, AVG(a.wall_seconds) AS mean FROM acceptances a
         WHERE a.worker = w.name AND a.accepted_at >= $2) r ON true"#;
@@ -41,6 +48,7 @@ fn record(r: &tokio_postgres::Row) -> WorkerRecord {
             epoch: r.get(19),
             since: r.get(20),
             lease_expires: r.get(21),
+            check: r.get(26),
         }
     });
     WorkerRecord {

@@ -25,14 +25,25 @@ const NEXT_CHECK: &str = "SELECT c.id, c.job_id, c.frame, c.x, c.y, c.w, c.h, c.
      ORDER BY c.id LIMIT 1";
 
 /// Returns lapsed check leases to the queue inside `tx`, counting the
-/// attempt (a check lapsed too often is dropped).
+/// attempt; how many. A lease lapsing for the last time is left to
+/// [`drop_lapsed`], which the sweep runs, so that every drop is counted
+/// by the replica that makes it.
 pub(super) fn expire(tx: &Transaction<'_>, now: f64) -> rusqlite::Result<usize> {
     tx.execute(
         "UPDATE checks SET attempts = attempts + 1, worker = NULL, lease_expires = NULL,
-            state = CASE WHEN attempts + 1 >= ?2 THEN 'done' ELSE 'queued' END,
-            outcome = CASE WHEN attempts + 1 >= ?2 THEN 'dropped' ELSE NULL END,
-            ended = CASE WHEN attempts + 1 >= ?2 THEN ?1 ELSE NULL END
-         WHERE state = 'leased' AND lease_expires < ?1",
+            state = 'queued'
+         WHERE state = 'leased' AND lease_expires < ?1 AND attempts + 1 < ?2",
+        params![now, MAX_CHECK_ATTEMPTS],
+    )
+}
+
+/// Drops the checks whose lease lapsed for the [`MAX_CHECK_ATTEMPTS`]th
+/// time, inside `tx`; how many.
+fn drop_lapsed(tx: &Transaction<'_>, now: f64) -> rusqlite::Result<usize> {
+    tx.execute(
+        "UPDATE checks SET attempts = attempts + 1, worker = NULL, lease_expires = NULL,
+            state = 'done', outcome = 'dropped', ended = ?1
+         WHERE state = 'leased' AND lease_expires < ?1 AND attempts + 1 >= ?2",
         params![now, MAX_CHECK_ATTEMPTS],
     )
 }
@@ -93,13 +104,13 @@ pub(super) fn lease(
 /// Quarantines `worker` inside `tx` (nothing if it already is): its
 /// leases are fenced, and every frame holding one of its accepted tiles
 /// in a job that can still use it is rendered again and flagged
-/// `suspect`. How many frames were requeued.
+/// `suspect`. How many frames were requeued, and their jobs.
 fn quarantine(
     tx: &Transaction<'_>,
     worker: &str,
     why: &str,
     now: f64,
-) -> Result<usize, StoreError> {
+) -> Result<(usize, Vec<i64>), StoreError> {
     let marked = tx.execute(
         "INSERT INTO workers (name, build, last_seen, quarantined, quarantine_evidence)
          VALUES (?1, '', 0, ?2, ?3)
@@ -109,7 +120,7 @@ fn quarantine(
         params![worker, now, why],
     )?;
     if marked == 0 {
-        return Ok(0);
+        return Ok((0, Vec::new()));
     }
     tx.execute(
         "UPDATE attempts SET outcome = 'cancelled', ended = ?2,
@@ -149,7 +160,9 @@ fn quarantine(
             jobs::run_again(tx, *job)?;
         }
     }
-    Ok(frames.len())
+    let mut jobs: Vec<i64> = frames.iter().map(|(job, _, _)| *job).collect();
+    jobs.dedup();
+    Ok((frames.len(), jobs))
 }
 
 impl SqliteQueue {
@@ -271,12 +284,31 @@ impl SqliteQueue {
                      WHERE id = ?1",
                     params![check, attempts, dropped, now],
                 )?;
-                None
+                dropped.then_some(Verdict::Dropped)
             }
             CheckEnd::Rendered(digest) => Some(judge(&tx, check, &row, digest, now)?),
         };
         tx.commit()?;
         Ok(verdict)
+    }
+
+    /// Drops the checks whose lease lapsed for the last time; how many.
+    pub fn drop_lapsed_checks(&mut self, now: f64) -> Result<usize, StoreError> {
+        let tx = self
+            .db
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let dropped = drop_lapsed(&tx, now)?;
+        tx.commit()?;
+        Ok(dropped)
+    }
+
+    /// Checks not yet ended (queued or leased), over every job.
+    pub fn checks_pending(&self) -> Result<i64, StoreError> {
+        Ok(self.db.query_row(
+            "SELECT COUNT(*) FROM checks WHERE state != 'done'",
+            [],
+            |r| r.get(0),
+        )?)
     }
 
     /// How much of a job was verified.
@@ -379,7 +411,7 @@ fn judge(
         )?),
         None => None,
     };
-    let verdict = decide(&row.expected, digest, disagreement.as_ref());
+    let mut verdict = decide(&row.expected, digest, disagreement.as_ref());
     // The check keeps its worker: the evidence, and round 2's exclusion.
     tx.execute(
         "UPDATE checks SET state = 'done', lease_expires = NULL, digest = ?2, outcome = ?3,
@@ -387,8 +419,8 @@ fn judge(
          WHERE id = ?1",
         params![check, digest, verdict.as_str(), now],
     )?;
-    match &verdict {
-        Verdict::Match | Verdict::Undecided => {}
+    match &mut verdict {
+        Verdict::Match | Verdict::Undecided | Verdict::Dropped => {}
         Verdict::Mismatch => {
             let third = NewCheck {
                 job: row.job,
@@ -401,7 +433,7 @@ fn judge(
             };
             insert(tx, &third, (2, Some(check), Some(&row.worker)))?;
         }
-        Verdict::Convicted { worker } => {
+        Verdict::Convicted { worker, requeued } => {
             let d = disagreement.as_ref().expect("only round 2 convicts");
             let why = evidence(
                 (row.job, row.frame, row.rect),
@@ -409,7 +441,8 @@ fn judge(
                 (&row.worker, digest),
                 worker,
             );
-            let frames = quarantine(tx, worker, &why, now)?;
+            let (frames, jobs) = quarantine(tx, worker, &why, now)?;
+            *requeued = jobs;
             tracing::warn!(
                 worker = %worker,
                 job = row.job,

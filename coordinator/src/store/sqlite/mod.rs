@@ -476,6 +476,14 @@ impl Store for SqliteStore {
         .await
     }
 
+    async fn drop_lapsed_checks(&self, now: f64) -> Result<usize, StoreError> {
+        self.run(move |q| q.drop_lapsed_checks(now)).await
+    }
+
+    async fn checks_pending(&self) -> Result<i64, StoreError> {
+        self.run(|q| q.checks_pending()).await
+    }
+
     async fn verification(&self, job: i64) -> Result<super::check::Verification, StoreError> {
         self.run(move |q| q.verification(job)).await
     }

@@ -9,8 +9,9 @@ use crate::store::{
     WorkerRecord,
 };
 
-/// A worker's row with its latest live lease (at `?1`) and its tiles since
-/// `?2`; the caller adds the `WHERE` (on `w`) and the order.
+/// A worker's row with its latest live task lease and check lease (at
+/// `?1`) and its tiles since `?2`; the caller adds the `WHERE` (on `w`)
+/// and the order. [`record`] shows the later of the two leases.
 const WORKER_VIEW: &str = "SELECT w.name, w.build, w.host, w.tags, w.last_seen, w.drains,
         w.drain_requested, w.drained, w.tiles_done, w.failures, w.quarantined, w.quarantine_evidence,
         t.id, t.job_id, t.frame, t.x, t.y, t.w, t.h, t.epoch,
@@ -18,31 +19,58 @@ const WORKER_VIEW: &str = "SELECT w.name, w.build, w.host, w.tags, w.last_seen, 
         j.tile, j.width,
         (SELECT COUNT(*) FROM acceptances a WHERE a.worker = w.name AND a.accepted_at >= ?2),
         (SELECT AVG(a.wall_seconds) FROM acceptances a
-         WHERE a.worker = w.name AND a.accepted_at >= ?2)
+         WHERE a.worker = w.name AND a.accepted_at >= ?2),
+        k.id, k.job_id, k.frame, k.x, k.y, k.w, k.h, k.epoch, NULL, k.lease_expires,
+        kj.tile, kj.width
     FROM workers w
     LEFT JOIN tasks t ON t.id = (
         SELECT l.id FROM tasks l
         WHERE l.state = 'leased' AND l.worker = w.name AND l.lease_expires >= ?1
         ORDER BY l.lease_expires DESC, l.id DESC LIMIT 1)
-    LEFT JOIN jobs j ON j.id = t.job_id";
+    LEFT JOIN jobs j ON j.id = t.job_id
+    LEFT JOIN checks k ON k.id = (
+        SELECT l.id FROM checks l
+        WHERE l.state = 'leased' AND l.worker = w.name AND l.lease_expires >= ?1
+        ORDER BY l.lease_expires DESC, l.id DESC LIMIT 1)
+    LEFT JOIN jobs kj ON kj.id = k.job_id";
+
+/// The live lease in [`WORKER_VIEW`]'s columns from `at` on (task, job,
+/// frame, rect, epoch, since, lease expiry, the job's tile split and
+/// width): a task's, or a check's.
+fn lease_at(
+    r: &rusqlite::Row<'_>,
+    at: usize,
+    check: bool,
+) -> rusqlite::Result<Option<CurrentTask>> {
+    let Some(task) = r.get::<_, Option<i64>>(at)? else {
+        return Ok(None);
+    };
+    let rect = [
+        r.get(at + 3)?,
+        r.get(at + 4)?,
+        r.get(at + 5)?,
+        r.get(at + 6)?,
+    ];
+    let split = TileSplit::from_column(r.get(at + 10)?);
+    Ok(Some(CurrentTask {
+        task,
+        job: r.get(at + 1)?,
+        frame: r.get(at + 2)?,
+        rect,
+        tile: split.tile_index(r.get(at + 11)?, rect[0], rect[1]),
+        epoch: r.get(at + 7)?,
+        since: r.get(at + 8)?,
+        lease_expires: r.get(at + 9)?,
+        check,
+    }))
+}
 
 fn record(r: &rusqlite::Row<'_>) -> rusqlite::Result<WorkerRecord> {
-    let task = match r.get::<_, Option<i64>>(12)? {
-        None => None,
-        Some(task) => {
-            let rect = [r.get(15)?, r.get(16)?, r.get(17)?, r.get(18)?];
-            let split = TileSplit::from_column(r.get(22)?);
-            Some(CurrentTask {
-                task,
-                job: r.get(13)?,
-                frame: r.get(14)?,
-                rect,
-                tile: split.tile_index(r.get(23)?, rect[0], rect[1]),
-                epoch: r.get(19)?,
-                since: r.get(20)?,
-                lease_expires: r.get(21)?,
-            })
-        }
+    // The later of its task's and its check's lease (a task's on a tie).
+    let task = match (lease_at(r, 12, false)?, lease_at(r, 26, true)?) {
+        (Some(t), Some(c)) if c.lease_expires > t.lease_expires => Some(c),
+        (Some(t), _) => Some(t),
+        (None, c) => c,
     };
     Ok(WorkerRecord {
         name: r.get(0)?,

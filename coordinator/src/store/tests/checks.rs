@@ -10,6 +10,8 @@ on_both_stores!(
     a_faulty_checker_is_the_one_convicted,
     a_check_that_keeps_failing_is_dropped_and_says_nothing,
     a_lapsed_check_goes_back_to_the_queue,
+    a_check_lapsing_too_often_is_dropped_by_the_sweep,
+    a_worker_rendering_a_check_shows_it_and_is_seen_by_its_heartbeats,
     a_quarantine_is_lifted_by_name,
 );
 
@@ -121,8 +123,10 @@ async fn a_third_render_convicts_and_quarantines_the_faulty_worker(db: Db) {
     assert_eq!(
         d,
         Some(Verdict::Convicted {
-            worker: "bad".into()
-        })
+            worker: "bad".into(),
+            requeued: vec![j],
+        }),
+        "its frames' job requeued (not the job it held a lease of)"
     );
     // Quarantined: no leases, shown with the evidence.
     assert_eq!(
@@ -178,8 +182,10 @@ async fn a_faulty_checker_is_the_one_convicted(db: Db) {
     assert_eq!(
         v,
         Some(Verdict::Convicted {
-            worker: "liar".into()
-        })
+            worker: "liar".into(),
+            requeued: vec![],
+        }),
+        "none of its tiles were accepted"
     );
     assert_ne!(
         q.lease(w("a"), 4.0, 30.0).await.unwrap(),
@@ -196,13 +202,15 @@ async fn a_check_that_keeps_failing_is_dropped_and_says_nothing(db: Db) {
     let q = db.open().await;
     let j = create(&*q, &job(1, TileSplit::Frame)).await;
     render_and_sample(&*q, "a", "E").await;
-    for attempt in 0..check::MAX_CHECK_ATTEMPTS {
-        let c = check_for(&*q, "b", 2.0 + attempt as f64).await.unwrap();
+    for attempt in 1..=check::MAX_CHECK_ATTEMPTS {
+        let c = check_for(&*q, "b", 1.0 + attempt as f64).await.unwrap();
+        let last = attempt == check::MAX_CHECK_ATTEMPTS;
         assert_eq!(
             q.end_check(c.task, c.epoch, &CheckEnd::Failed, 2.0)
                 .await
                 .unwrap(),
-            None
+            last.then_some(Verdict::Dropped),
+            "the last failure drops it"
         );
     }
     assert!(check_for(&*q, "b", 9.0).await.is_none());
@@ -227,6 +235,70 @@ async fn a_lapsed_check_goes_back_to_the_queue(db: Db) {
             .await,
         Err(StoreError::Stale { .. })
     ));
+}
+
+async fn a_check_lapsing_too_often_is_dropped_by_the_sweep(db: Db) {
+    let q = db.open().await;
+    let j = create(&*q, &job(1, TileSplit::Frame)).await;
+    render_and_sample(&*q, "a", "E").await;
+    assert_eq!(q.checks_pending().await.unwrap(), 1);
+    let mut at = 2.0;
+    for _ in 1..check::MAX_CHECK_ATTEMPTS {
+        check_for(&*q, "b", at).await.unwrap();
+        at += 40.0;
+        assert_eq!(q.drop_lapsed_checks(at).await.unwrap(), 0, "not yet");
+        // A lease request queues the lapsed check again.
+    }
+    check_for(&*q, "b", at).await.unwrap();
+    at += 40.0;
+    assert!(
+        check_for(&*q, "c", at).await.is_none(),
+        "a lease lapsing for the last time is not leased again"
+    );
+    assert_eq!(q.checks_pending().await.unwrap(), 1, "until the sweep");
+    assert_eq!(q.drop_lapsed_checks(at).await.unwrap(), 1);
+    assert_eq!(q.drop_lapsed_checks(at).await.unwrap(), 0, "once");
+    assert_eq!(q.checks_pending().await.unwrap(), 0);
+    let v = q.verification(j).await.unwrap();
+    assert_eq!((v.sampled, v.dropped, v.pending), (1, 1, 0));
+}
+
+async fn a_worker_rendering_a_check_shows_it_and_is_seen_by_its_heartbeats(db: Db) {
+    let q = db.open().await;
+    let j = create(&*q, &job(1, TileSplit::Frame)).await;
+    for name in ["a", "b"] {
+        q.worker_seen(w(name), 1.0).await.unwrap();
+    }
+    render_and_sample(&*q, "a", "E").await;
+    let c = check_for(&*q, "b", 2.0).await.unwrap();
+    let b = q.worker("b", 3.0).await.unwrap().unwrap();
+    let held = b.task.expect("the check it holds");
+    assert!(held.check);
+    assert_eq!((held.task, held.job, held.frame), (c.task, j, 0));
+    assert_eq!((held.rect, held.tile, held.since), (c.rect, 0, None));
+    assert_eq!(b.state(3.0, 30.0), WorkerState::Rendering);
+    // A check longer than a lease period: its heartbeats keep the worker
+    // seen, as a task's do.
+    q.check_heartbeat(c.task, c.epoch, 50.0, 30.0)
+        .await
+        .unwrap();
+    let b = q.worker("b", 70.0).await.unwrap().unwrap();
+    assert_eq!(b.state(70.0, 30.0), WorkerState::Rendering);
+    assert_eq!(b.heard(30.0), 50.0);
+    let listed = q
+        .workers(
+            Page {
+                after: None,
+                limit: 10,
+            },
+            70.0,
+        )
+        .await
+        .unwrap();
+    let b = listed.iter().find(|w| w.name == "b").unwrap();
+    assert!(b.task.is_some_and(|t| t.check && t.task == c.task));
+    let a = listed.iter().find(|w| w.name == "a").unwrap();
+    assert!(a.task.is_none(), "a holds nothing");
 }
 
 async fn a_quarantine_is_lifted_by_name(db: Db) {
