@@ -69,7 +69,8 @@ struct TokenName {
     store: StoreFlags,
 }
 
-/// Where the store is, for the commands that open it.
+/// Where the store is, for the commands that open it beside a coordinator
+/// that may be serving it (`token`, `webhook-secret`).
 #[derive(Debug, Args)]
 struct StoreFlags {
     /// The data folder (for the default database).
@@ -87,7 +88,8 @@ impl StoreFlags {
             (None, Some(data)) => format!("sqlite:{}", data.join("dusk.sqlite").display()),
             (None, None) => return Err("--data DIR or --database URL is required".into()),
         };
-        dusk_coordinator::store::open(&url)
+        // Beside a coordinator that may be serving it: no startup recovery.
+        dusk_coordinator::store::open_beside(&url)
             .await
             .map_err(|e| e.to_string())
     }

@@ -495,18 +495,46 @@ pub(crate) fn rate(n: i64, first: Option<f64>, now: f64) -> f64 {
     }
 }
 
+/// Who opens a store, and so what opening it may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Opening {
+    /// The coordinator that serves it. The embedded store has one
+    /// coordinator, so at open it takes back what that coordinator's last
+    /// run held (the frames it was assembling).
+    Serve,
+    /// A command run beside a coordinator that may be serving it
+    /// (`dusk-coordinator token`, `webhook-secret`): it migrates the schema
+    /// if need be, and touches nothing a running coordinator holds.
+    Beside,
+}
+
 /// Opens the store a `--database` URL names: `sqlite:PATH` or
-/// `postgres://USER[:PASS]@HOST:PORT/DB` (with the default pool).
+/// `postgres://USER[:PASS]@HOST:PORT/DB` (with the default pool), to
+/// serve it.
 pub async fn open(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     open_with(url, DEFAULT_POOL).await
 }
 
 /// Like [`open`], with `pool` connections to a PostgreSQL store.
 pub async fn open_with(url: &str, pool: usize) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    open_as(url, pool, Opening::Serve).await
+}
+
+/// Opens the store at `url` for a command beside a running coordinator
+/// ([`Opening::Beside`]).
+pub async fn open_beside(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    open_as(url, DEFAULT_POOL, Opening::Beside).await
+}
+
+async fn open_as(
+    url: &str,
+    pool: usize,
+    opening: Opening,
+) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     if let Some(path) = url.strip_prefix("sqlite:") {
         let path = path.strip_prefix("//").unwrap_or(path);
         Ok(std::sync::Arc::new(
-            SqliteStore::open(std::path::Path::new(path)).await?,
+            SqliteStore::open_as(std::path::Path::new(path), opening).await?,
         ))
     } else if url.starts_with("postgres://") || url.starts_with("postgresql://") {
         Ok(std::sync::Arc::new(

@@ -120,6 +120,7 @@ on_both_stores!(
     a_snapshot_copies_into_another_store_exactly,
     a_job_goes_only_to_workers_with_every_tag_it_requires,
     a_restarted_replica_takes_back_its_own_claims_at_once,
+    a_command_beside_a_running_coordinator_leaves_its_claims,
     workers_are_listed_with_their_task_and_counts_in_pages,
     a_worker_asked_to_drain_is_told_so_and_then_shown_offline,
     every_lease_leaves_an_attempt_with_its_outcome_and_log,
@@ -1005,6 +1006,34 @@ async fn a_restarted_replica_takes_back_its_own_claims_at_once(db: Db) {
         [j],
         "r1 restarted"
     );
+}
+
+async fn a_command_beside_a_running_coordinator_leaves_its_claims(db: Db) {
+    let q = db.open().await;
+    let j = create(&*q, &job(1, TileSplit::Frame)).await;
+    let l = lease(&*q, "w", 0.0, 10.0).await.unwrap();
+    let by = Acceptor {
+        replica: "r1",
+        now: 100.0,
+    };
+    q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+    // r1 is assembling the frame (its claim lasts until 130) when an
+    // operator issues a token: the command opens the store beside it.
+    let beside = open_beside(&db.url).await.unwrap();
+    beside.credentials().await.unwrap();
+    drop(beside);
+    assert!(
+        q.claim_pending_frames("r2", 110.0, false)
+            .await
+            .unwrap()
+            .is_empty(),
+        "the running coordinator's claim stands"
+    );
+    // The coordinator restarting takes it back at once, as before.
+    drop(q);
+    let q = db.open().await;
+    let back = q.claim_pending_frames("r1", 110.0, true).await.unwrap();
+    assert_eq!(back.iter().map(|p| p.job).collect::<Vec<_>>(), [j]);
 }
 
 /// A worker that names its host and obeys drain answers.

@@ -6,7 +6,9 @@
 //! row locks. The connection sits behind a mutex and every call runs on
 //! tokio's blocking pool, since SQLite's calls (with their fsyncs) must not
 //! stall the async runtime. One coordinator owns the file: at open it drops
-//! the assembly claims its last run left, and finishes those frames itself.
+//! the assembly claims its last run left, and finishes those frames itself
+//! (a command opening it beside a running coordinator, [`Opening::Beside`],
+//! leaves them).
 
 mod attempts;
 mod checks;
@@ -30,9 +32,9 @@ use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use super::schema::{self, VERSION_TABLE};
 use super::{
     Acceptance, AcceptedBy, Acceptor, AttemptResult, Delivery, DoneTile, EventPage, EventWindow,
-    FrameRecord, JobRecord, Leased, NewEvent, NewJob, Page, PendingFrame, SeenWorker, Session,
-    Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters, WorkerId,
-    WorkerRecord, Written,
+    FrameRecord, JobRecord, Leased, NewEvent, NewJob, Opening, Page, PendingFrame, SeenWorker,
+    Session, Store, StoreError, TaskCounts, TaskHistory, TileReport, UploadTarget, Waiters,
+    WorkerId, WorkerRecord, Written,
 };
 
 const STORE: &str = "sqlite";
@@ -63,35 +65,47 @@ pub struct SqliteQueue {
 }
 
 impl SqliteQueue {
-    /// Opens (creating and migrating if needed) the database at `path`.
-    pub fn open(path: &Path) -> Result<Self, StoreError> {
+    /// Opens (creating and migrating if needed) the database at `path`, as
+    /// `opening` says.
+    pub fn open_as(path: &Path, opening: Opening) -> Result<Self, StoreError> {
         // Private from the first byte: its WAL and shared memory follow.
         crate::private::touch(path).map_err(|e| StoreError::Database {
             store: STORE,
             message: format!("cannot create {}: {e}", path.display()),
             retry: false,
         })?;
-        Self::init(Connection::open(path)?)
+        Self::init(Connection::open(path)?, opening)
     }
 
     /// A queue that lives in memory (tests).
     pub fn in_memory() -> Result<Self, StoreError> {
-        Self::init(Connection::open_in_memory()?)
+        Self::init(Connection::open_in_memory()?, Opening::Serve)
     }
 
-    fn init(db: Connection) -> Result<Self, StoreError> {
+    fn init(db: Connection, opening: Opening) -> Result<Self, StoreError> {
         db.pragma_update(None, "journal_mode", "WAL")?;
         db.pragma_update(None, "synchronous", "FULL")?;
         db.pragma_update(None, "foreign_keys", "ON")?;
         db.busy_timeout(std::time::Duration::from_secs(10))?;
         let mut queue = Self { db };
         queue.migrate()?;
-        queue.db.execute(
+        if opening == Opening::Serve {
+            queue.recover()?;
+        }
+        Ok(queue)
+    }
+
+    /// The startup recovery of the coordinator that owns the file: the
+    /// assembly claims its last run left are dropped, so that it finishes
+    /// those frames itself at once. Never done beside a running
+    /// coordinator ([`Opening::Beside`]), whose claims they are.
+    fn recover(&mut self) -> Result<(), StoreError> {
+        self.db.execute(
             "UPDATE frames SET assembly_replica = NULL, assembly_expires = NULL
              WHERE written = 0 AND assembly_expires IS NOT NULL",
             [],
         )?;
-        Ok(queue)
+        Ok(())
     }
 
     /// Brings the schema to this binary's version (or refuses it).
@@ -239,10 +253,16 @@ pub struct SqliteStore {
 }
 
 impl SqliteStore {
-    /// Opens (creating and migrating if needed) the database at `path`.
+    /// Opens (creating and migrating if needed) the database at `path`, to
+    /// serve it.
     pub async fn open(path: &Path) -> Result<Self, StoreError> {
+        Self::open_as(path, Opening::Serve).await
+    }
+
+    /// Opens the database at `path` as `opening` says.
+    pub async fn open_as(path: &Path, opening: Opening) -> Result<Self, StoreError> {
         let path = path.to_path_buf();
-        let queue = tokio::task::spawn_blocking(move || SqliteQueue::open(&path))
+        let queue = tokio::task::spawn_blocking(move || SqliteQueue::open_as(&path, opening))
             .await
             .map_err(|e| StoreError::Database {
                 store: STORE,
