@@ -95,6 +95,45 @@ def test_a_persons_own_token_names_their_jobs_and_is_revoked_alone(
     assert coordinator.get("/v1/jobs").status_code == 200
 
 
+def test_a_dashboard_session_made_with_a_persons_token_is_theirs_until_revoked(
+    coordinator: Coordinator,
+) -> None:
+    issued = token_command(coordinator, "add", "bea")
+    assert issued.returncode == 0, issued.stderr
+    bea = issued.stdout.strip()
+    browser = requests.Session()
+    r = browser.post(f"{coordinator.url}/v1/session", json={"token": bea}, timeout=30)
+    assert r.status_code == 200, r.text
+    browser.headers["X-Dusk-CSRF"] = r.json()["csrf"]
+    # A job submitted through the dashboard's session is hers.
+    scene = (ROOT / "scenes" / "minimal.json").read_text()
+    r = browser.post(
+        f"{coordinator.url}/v1/jobs",
+        data=f'{{"scene": {scene}, "name": "from the page"}}',
+        headers={"Content-Type": "application/json"},
+        timeout=30,
+    )
+    assert r.status_code == 201, r.text
+    assert coordinator.job(r.json()["id"])["submitted_by"] == "bea"
+
+    # Revoking her token ends the session, on every route.
+    assert token_command(coordinator, "revoke", "bea").returncode == 0
+    wait_until(
+        "the session of the revoked token refused",
+        lambda: browser.get(f"{coordinator.url}/v1/jobs", timeout=30).status_code
+        == 401,
+        timeout=15,
+        poll=0.5,
+    )
+    assert browser.get(f"{coordinator.url}/v1/session", timeout=30).status_code == 401
+    # The shared token's sessions are undisturbed.
+    other = requests.Session()
+    token = coordinator.token("client")
+    r = other.post(f"{coordinator.url}/v1/session", json={"token": token}, timeout=30)
+    assert r.status_code == 200
+    assert other.get(f"{coordinator.url}/v1/jobs", timeout=30).status_code == 200
+
+
 def test_a_workers_own_credential_holds_its_leases_and_is_revoked_alone(
     coordinator: Coordinator,
 ) -> None:

@@ -12,10 +12,11 @@
 //! its leases). Lookups are cached per replica for
 //! [`NAMED_CACHE_SECONDS`], so a revocation takes effect within that.
 //!
-//! A dashboard session ([`crate::session`]) stands for the client token:
-//! a request without an `Authorization` header may carry the session
-//! cookie instead, and then any change it asks for must carry the
-//! session's CSRF token.
+//! A dashboard session ([`crate::session`]) stands for the client token
+//! it was made with (the shared one, or a person's own, under their name
+//! and only while it is live): a request without an `Authorization`
+//! header may carry the session cookie instead, and then any change it
+//! asks for must carry the session's CSRF token.
 
 use std::collections::HashMap;
 use std::io::Write;
@@ -101,12 +102,22 @@ impl Tokens {
         if token.is_empty() || token.len() > 256 {
             return Ok(None);
         }
-        let hash = credential::hash(token);
-        let found = match self.cached(&hash) {
+        self.named(&credential::hash(token), store).await
+    }
+
+    /// Who the named credential with SHA-256 `hash` stands for, while it
+    /// is live (looked up in `store`, cached): a token's, or a dashboard
+    /// session's made with one.
+    pub async fn named(
+        &self,
+        hash: &str,
+        store: &dyn Store,
+    ) -> Result<Option<Principal>, StoreError> {
+        let found = match self.cached(hash) {
             Some(found) => found,
             None => {
-                let found = store.credential(&hash).await?;
-                self.remember(hash, found.clone());
+                let found = store.credential(hash).await?;
+                self.remember(hash.to_owned(), found.clone());
                 found
             }
         };
@@ -206,6 +217,7 @@ async fn principal_of(parts: &Parts, state: &AppState) -> Result<Principal, ApiE
         .ok_or(ApiError::Unauthorized(
             "the dashboard session has expired or ended: sign in again",
         ))?;
+    let who = session_principal(&live, state).await?;
     if !parts.method.is_safe() {
         let given = parts
             .headers
@@ -217,10 +229,27 @@ async fn principal_of(parts: &Parts, state: &AppState) -> Result<Principal, ApiE
             ));
         }
     }
-    Ok(Principal {
-        role: Role::Client,
-        name: None,
-    })
+    Ok(who)
+}
+
+/// Who a live dashboard session acts for: the client, under the name of
+/// the person's own token it was made with, while that token is live.
+pub async fn session_principal(
+    live: &crate::store::Session,
+    state: &AppState,
+) -> Result<Principal, ApiError> {
+    let Some(hash) = &live.credential else {
+        return Ok(Principal {
+            role: Role::Client,
+            name: None,
+        });
+    };
+    match state.tokens.named(hash, &*state.store).await? {
+        Some(who) if who.role == Role::Client => Ok(who),
+        _ => Err(ApiError::Unauthorized(
+            "the token this dashboard session was made with was revoked: sign in again",
+        )),
+    }
 }
 
 /// A request with a client token: the shared one (or a dashboard

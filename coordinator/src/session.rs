@@ -6,6 +6,11 @@
 //! it from `POST /v1/session` or `GET /v1/session`) can send: a form or
 //! link on another site cannot. Tokens never go in URLs; the bearer token
 //! of scripts needs no CSRF token (no browser sends it by itself).
+//!
+//! A session made with a person's own client token keeps its hash: the
+//! session acts under their name, and ends when the token is revoked
+//! (checked at each use through [`crate::auth::Tokens`]'s cache, so within
+//! [`crate::auth::NAMED_CACHE_SECONDS`], as for the token itself).
 
 use axum::http::{HeaderMap, HeaderValue, header};
 use sha2::{Digest, Sha256};
@@ -21,14 +26,17 @@ pub const CSRF_HEADER: &str = "x-dusk-csrf";
 /// How long a session lasts, seconds: a working day.
 pub const SESSION_SECONDS: f64 = 12.0 * 3600.0;
 
-/// A new session at `now`: the cookie's value and the session to store.
-pub fn start(now: f64) -> (String, Session) {
+/// A new session at `now`, made with the named client token whose hash is
+/// `credential` (`None`: the shared one): the cookie's value and the
+/// session to store.
+pub fn start(now: f64, credential: Option<String>) -> (String, Session) {
     let cookie = random_hex::<32>();
     let session = Session {
         id: id_of(&cookie),
         csrf: random_hex::<16>(),
         created: now,
         expires: now + SESSION_SECONDS,
+        credential,
     };
     (cookie, session)
 }
@@ -87,12 +95,12 @@ mod tests {
 
     #[test]
     fn a_session_is_stored_by_the_hash_of_its_cookie() {
-        let (cookie, session) = start(100.0);
+        let (cookie, session) = start(100.0, None);
         assert_eq!(cookie.len(), 64);
         assert_eq!(session.id, id_of(&cookie));
         assert_ne!(session.id, cookie, "the store never holds the cookie");
         assert_eq!(session.expires, 100.0 + SESSION_SECONDS);
-        let (other, _) = start(100.0);
+        let (other, _) = start(100.0, None);
         assert_ne!(cookie, other);
     }
 
@@ -130,7 +138,7 @@ mod tests {
 
     #[test]
     fn csrf_tokens_must_match_exactly() {
-        let (_, s) = start(0.0);
+        let (_, s) = start(0.0, None);
         assert!(csrf_matches(&s, Some(&s.csrf.clone())));
         assert!(!csrf_matches(&s, Some("")));
         assert!(!csrf_matches(&s, None));

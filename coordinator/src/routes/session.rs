@@ -9,11 +9,12 @@ use serde::Deserialize;
 use serde_json::json;
 
 use super::body;
-use crate::auth::{ClientAuth, Role};
+use crate::auth::{ClientAuth, Principal, Role};
 use crate::error::ApiError;
 use crate::session;
 use crate::state::{AppState, now};
 use crate::store::Session;
+use crate::store::credential;
 
 #[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -45,21 +46,25 @@ pub async fn sign_in(
     raw_body: Body,
 ) -> Result<Response, ApiError> {
     let body: SignIn = body::json(&headers, raw_body, 4 << 10).await?;
-    let who = state
-        .tokens
-        .principal(body.token.trim(), &*state.store)
-        .await?;
-    match who.map(|p| p.role) {
-        Some(Role::Client) => {}
-        Some(Role::Worker) => {
+    let token = body.token.trim();
+    let who = state.tokens.principal(token, &*state.store).await?;
+    let named = match who {
+        Some(Principal {
+            role: Role::Client,
+            name,
+        }) => name.is_some(),
+        Some(Principal {
+            role: Role::Worker, ..
+        }) => {
             return Err(ApiError::Forbidden(
                 "the worker token cannot sign in: use the client token",
             ));
         }
         None => return Err(ApiError::Unauthorized("unknown or revoked token")),
-    }
+    };
     let t = now();
-    let (cookie, session) = session::start(t);
+    // A person's own token: the session is theirs while the token lives.
+    let (cookie, session) = session::start(t, named.then(|| credential::hash(token)));
     state.store.create_session(&session).await?;
     let secure = state.settings.secure_cookies;
     Ok((
@@ -95,6 +100,7 @@ pub async fn show(
         .ok_or(ApiError::Unauthorized(
             "the dashboard session has expired or ended: sign in again",
         ))?;
+    crate::auth::session_principal(&live, &state).await?;
     Ok(Json(answer(&live)))
 }
 

@@ -13,4 +13,8 @@ pub struct Session {
     pub csrf: String,
     pub created: f64,
     pub expires: f64,
+    /// The SHA-256 of the person's own client token it was made with
+    /// ([`super::credential`]; `None`: the shared client token): the
+    /// session is theirs, and ends when that token is revoked.
+    pub credential: Option<String>,
 }

@@ -9,8 +9,9 @@ impl PostgresStore {
         self.retrying(|client| async move {
             client
                 .execute(
-                    "INSERT INTO sessions (id, csrf, created, expires) VALUES ($1, $2, $3, $4)",
-                    &[&s.id, &s.csrf, &s.created, &s.expires],
+                    "INSERT INTO sessions (id, csrf, created, expires, credential)
+                     VALUES ($1, $2, $3, $4, $5)",
+                    &[&s.id, &s.csrf, &s.created, &s.expires, &s.credential],
                 )
                 .await?;
             Ok(())
@@ -22,7 +23,8 @@ impl PostgresStore {
         let client = self.pool.get().await?;
         let statement = client
             .prepare_cached(
-                "SELECT id, csrf, created, expires FROM sessions WHERE id = $1 AND expires > $2",
+                "SELECT id, csrf, created, expires, credential FROM sessions
+                 WHERE id = $1 AND expires > $2",
             )
             .await?;
         let row = client.query_opt(&statement, &[&id, &now]).await?;
@@ -31,6 +33,7 @@ impl PostgresStore {
             csrf: r.get(1),
             created: r.get(2),
             expires: r.get(3),
+            credential: r.get(4),
         }))
     }
 

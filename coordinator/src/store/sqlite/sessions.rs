@@ -8,8 +8,9 @@ use crate::store::{Session, StoreError};
 impl SqliteQueue {
     pub fn create_session(&mut self, s: &Session) -> Result<(), StoreError> {
         self.db.execute(
-            "INSERT INTO sessions (id, csrf, created, expires) VALUES (?1, ?2, ?3, ?4)",
-            params![s.id, s.csrf, s.created, s.expires],
+            "INSERT INTO sessions (id, csrf, created, expires, credential)
+             VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![s.id, s.csrf, s.created, s.expires, s.credential],
         )?;
         Ok(())
     }
@@ -18,7 +19,8 @@ impl SqliteQueue {
         Ok(self
             .db
             .query_row(
-                "SELECT id, csrf, created, expires FROM sessions WHERE id = ?1 AND expires > ?2",
+                "SELECT id, csrf, created, expires, credential FROM sessions
+                 WHERE id = ?1 AND expires > ?2",
                 params![id, now],
                 |r| {
                     Ok(Session {
@@ -26,6 +28,7 @@ impl SqliteQueue {
                         csrf: r.get(1)?,
                         created: r.get(2)?,
                         expires: r.get(3)?,
+                        credential: r.get(4)?,
                     })
                 },
             )

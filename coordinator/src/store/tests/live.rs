@@ -26,9 +26,18 @@ async fn a_session_is_found_by_its_id_until_it_expires_or_ends(db: Db) {
         csrf: "cs".into(),
         created: 100.0,
         expires: 200.0,
+        credential: None,
     };
     q.create_session(&s).await.unwrap();
     assert_eq!(q.session(&s.id, 150.0).await.unwrap(), Some(s.clone()));
+    // A session made with a person's own token keeps the token's hash.
+    let theirs = Session {
+        id: "cd".repeat(32),
+        credential: Some("12".repeat(32)),
+        ..s.clone()
+    };
+    q.create_session(&theirs).await.unwrap();
+    assert_eq!(q.session(&theirs.id, 150.0).await.unwrap(), Some(theirs));
     assert_eq!(q.session(&s.id, 200.0).await.unwrap(), None, "expired");
     assert_eq!(q.session("cd", 150.0).await.unwrap(), None, "unknown");
     // Another replica on the database honours it.
