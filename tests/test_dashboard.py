@@ -471,6 +471,11 @@ def test_a_quarantined_worker_shows_why_and_is_let_back(
         "w-bad quarantined", lambda: state("w-bad").get("state") == "quarantined"
     )
     faulty.kill(signal.SIGTERM)
+    # The job page says what `dusk status` does of its verification.
+    page.goto(f"/jobs/{job}")
+    verified = page.locator("[data-verification]")
+    expect(verified).to_contain_text("sampled tiles rendered again and identical")
+    expect(verified).to_contain_text("convicted a worker")
     page.goto("/workers")
     row = page.locator("tr[data-worker='w-bad']")
     expect(row).to_contain_text("quarantined")

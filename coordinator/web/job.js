@@ -134,6 +134,7 @@ export function mount(root, { params, events, navigate }) {
         job.build ? `Rendered by ${job.build}` : "No worker has leased from it yet",
         job.requires && job.requires.length ? ` · requires ${job.requires.join(", ")}` : "",
       ),
+      verificationLine(job.verification),
       actions(job, (updated, action) => {
         if (action === "delete") navigate("/jobs");
         else if (updated) {
@@ -142,6 +143,33 @@ export function mount(root, { params, events, navigate }) {
           refreshJob();
         } else refreshJob();
       }),
+    );
+  }
+
+  /**
+   * How much of the job was verified by re-rendering (what `dusk status`
+   * prints as `verified …`): nothing from a coordinator without
+   * verification, or with no tile sampled yet.
+   */
+  function verificationLine(v) {
+    if (!v || !v.sampled) return null;
+    const parts = [`${v.matched || 0} of ${v.sampled} sampled tiles rendered again and identical`];
+    for (const [key, what] of [
+      ["mismatched", "different"],
+      ["pending", "waiting for another worker"],
+      ["dropped", "dropped"],
+      ["convicted", "convicted a worker"],
+      ["undecided", "undecided"],
+      ["suspect_frames", "suspect frames rendering again"],
+    ]) {
+      if (v[key]) parts.push(`${v[key]} ${what}`);
+    }
+    const alarm = v.mismatched || v.convicted || v.undecided || v.suspect_frames;
+    return h(
+      "p",
+      { class: alarm ? "verify-line message warning" : "help verify-line", "data-verification": "" },
+      h("strong", {}, "Verified: "),
+      parts.join(" · "),
     );
   }
 

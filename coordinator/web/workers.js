@@ -66,7 +66,11 @@ export function mount(root, { events }) {
   function row(w) {
     const t = w.task;
     const task = t
-      ? h("a", { href: `/jobs/${t.job}/frames/${t.frame}` }, `job ${t.job}, frame ${t.frame}`, t.tile ? `, tile ${t.tile}` : "", t.since ? h("span", { class: "help" }, ` (${ago(t.since).replace(" ago", "")})`) : null)
+      ? [
+          // A check renders an accepted tile again, to verify a worker.
+          t.check ? "checking " : "",
+          h("a", { href: `/jobs/${t.job}/frames/${t.frame}` }, `job ${t.job}, frame ${t.frame}`, t.tile || t.check ? `, tile ${t.tile}` : "", t.since ? h("span", { class: "help" }, ` (${ago(t.since).replace(" ago", "")})`) : null),
+        ]
       : "–";
     const canDrain = w.state === "idle" || w.state === "rendering";
     return h(
