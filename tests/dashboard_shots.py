@@ -6,6 +6,12 @@ farm overview, jobs, one job, workers) in light and dark mode into
 docs/dashboard/ with Debian's Chromium. A last, larger job is left
 running while the pages are taken, so they show a farm at work.
 
+A third worker is a faulty machine (`DUSK_FAULT_CORRUPT_TILES=1`, a fault
+switch of test builds, as tests/test_dashboard.py -k quarantined uses):
+with a share of the tiles checked by re-rendering, it is caught and
+quarantined before the pages are taken, so they show its badge and
+evidence, and the job pages their verification.
+
 Usage: DUSK_BIN=target/debug .venv/bin/python tests/dashboard_shots.py --out docs/dashboard
 """
 
@@ -28,6 +34,10 @@ from playwright.sync_api import Page, sync_playwright  # noqa: E402
 
 SCENES = ROOT / "scenes"
 VIEWPORT = {"width": 1366, "height": 860}
+# Enough checks to catch the faulty worker within its first few tiles,
+# few enough not to slow the sample renders much.
+VERIFY_FRACTION = "0.3"
+FAULTY = {"DUSK_FAULT_CORRUPT_TILES": "1"}
 
 
 def main() -> int:
@@ -36,8 +46,12 @@ def main() -> int:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="dusk-shots-") as tmp:
-        coordinator = Coordinator(Path(tmp) / "farm").start()
-        workers = [Worker(coordinator, f"render-{i}").start() for i in (1, 2)]
+        coordinator = Coordinator(
+            Path(tmp) / "farm", args=["--verify-fraction", VERIFY_FRACTION]
+        ).start()
+        # The faulty machine first, so that the first tiles are its own.
+        workers = [Worker(coordinator, "render-3", env=FAULTY).start()]
+        workers += [Worker(coordinator, f"render-{i}").start() for i in (1, 2)]
         try:
             shoot(coordinator, args.out)
         finally:
@@ -62,6 +76,11 @@ def shoot(coordinator: Coordinator, out: Path) -> None:
         *("--size", "256x192", "--tile", "64", "--name", "reflections"),
     )
     job(str(SCENES / "dof.json"), "--size", "192x144", "--name", "depth of field")
+    wait_until(
+        "the faulty worker quarantined",
+        lambda: worker_state(coordinator, "render-3") == "quarantined",
+        timeout=300,
+    )
     wait_until(
         "the sample renders",
         lambda: all(coordinator.job(j)["state"] == "done" for j in (animation, still)),
@@ -115,6 +134,12 @@ def shoot(coordinator: Coordinator, out: Path) -> None:
                 print("the page logged problems:", *log.problems, sep="\n  ")
             context.close()
         browser.close()
+
+
+def worker_state(coordinator: Coordinator, name: str) -> str | None:
+    r = coordinator.get("/v1/workers")
+    r.raise_for_status()
+    return next((w["state"] for w in r.json()["workers"] if w["name"] == name), None)
 
 
 def coordinator_post(coordinator: Coordinator, path: str) -> int:

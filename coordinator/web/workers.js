@@ -78,7 +78,7 @@ export function mount(root, { events }) {
       { dataset: { worker: w.name } },
       h("th", { scope: "row" }, w.name, w.host && w.host !== w.name ? h("div", { class: "help" }, `on ${w.host}`) : null),
       h("td", {}, badge(w.state), w.drained && w.state === "offline" ? h("div", { class: "help" }, "drained") : null, quarantine(w)),
-      h("td", {}, task),
+      h("td", { class: "task" }, task),
       h("td", { class: "build" }, w.build || "–"),
       h("td", {}, w.tags && w.tags.length ? w.tags.map((tag) => h("span", { class: "tag" }, tag)) : "–"),
       h("td", { class: "time", dataset: { seen: w.last_seen } }, ago(w.last_seen)),
@@ -148,7 +148,7 @@ export function mount(root, { events }) {
     if (w.state !== "quarantined" || !e) return null;
     return h(
       "div",
-      { class: "help" },
+      { class: "help evidence" },
       h("a", { href: `/jobs/${e.job}/frames/${e.frame}` }, `job ${e.job}, frame ${e.frame}`),
       `: a third render of the tile at ${e.rect[0]},${e.rect[1]} agreed with another worker, not with it`,
     );
