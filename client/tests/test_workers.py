@@ -132,6 +132,26 @@ def test_the_workers_table_and_drain_commands(
 
 
 @pytest.mark.usefixtures("fake_coordinator_env")
+def test_a_worker_rendering_a_check_is_marked(
+    client: dusk.Client,
+    mock: responses.RequestsMock,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    check = {"task": 1 << 40, "job": 7, "frame": 12, "tile": 3, "check": True}
+    check.update(rect=[128, 0, 128, 128], since=None)
+    mock.get(
+        f"{URL}/v1/workers",
+        json={"workers": [worker_json("a", task=check)], "next": None},
+    )
+    assert cli.main(["workers"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split()[:5] == ["a", "rendering", "render-7", "7/12/3", "(check)"]
+    task = client.workers()[0].task
+    assert task is not None and task.check
+    assert not dusk.WorkerTask.from_json(worker_json("b")["task"]).check
+
+
+@pytest.mark.usefixtures("fake_coordinator_env")
 def test_an_empty_farm_says_so(
     mock: responses.RequestsMock, capsys: pytest.CaptureFixture[str]
 ) -> None:

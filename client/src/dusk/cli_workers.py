@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from .client import format_seconds
 from .commands import Commands, HasClient
-from .models import WorkerStatus
+from .models import WorkerStatus, WorkerTask
 from .text import printable
 
 
@@ -88,6 +88,12 @@ COLUMNS = (
 )
 
 
+def _task(task: WorkerTask) -> str:
+    """JOB/FRAME/TILE, marked when it is a check of an accepted tile."""
+    where = f"{task.job}/{task.frame}/{task.tile}"
+    return f"{where} (check)" if task.check else where
+
+
 def format_workers(workers: Sequence[WorkerStatus], now: float) -> str:
     """The workers as a table: what each is doing, since when, what it has
     done and its mean seconds per tile over the last hour."""
@@ -101,7 +107,7 @@ def format_workers(workers: Sequence[WorkerStatus], now: float) -> str:
                 printable(w.name),
                 w.state,
                 printable(w.host or "-"),
-                "-" if task is None else f"{task.job}/{task.frame}/{task.tile}",
+                "-" if task is None else _task(task),
                 _ago(now, task.since if task else None, suffix=""),
                 _ago(now, w.last_seen, suffix=" ago"),
                 str(w.tiles_done),

@@ -190,7 +190,10 @@ WORKER_STATES = ("idle", "rendering", "draining", "offline", "quarantined")
 @dataclass(frozen=True)
 class WorkerTask:
     """The task a worker holds: which tile of which frame of which job, and
-    since when (``None`` when the coordinator that leased it did not say)."""
+    since when (``None`` when the coordinator that leased it did not say).
+    ``check``: it is a check's lease, the tile rendered again to verify a
+    worker (``task`` is the check's id; ``False`` from coordinators that
+    do not say)."""
 
     task: int
     job: int
@@ -198,6 +201,7 @@ class WorkerTask:
     tile: int
     rect: tuple[int, int, int, int] | None = None
     since: float | None = None
+    check: bool = False
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> WorkerTask:
@@ -213,6 +217,7 @@ class WorkerTask:
                 else (int(rect[0]), int(rect[1]), int(rect[2]), int(rect[3]))
             ),
             since=_opt_float(data.get("since")),
+            check=data.get("check") is True,
         )
 
 
