@@ -337,7 +337,8 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// requeues every frame holding its accepted tiles, flagged suspect,
     /// all in one transaction); a release or failure queues the check
     /// again (dropped after [`check::MAX_CHECK_ATTEMPTS`] failures). The
-    /// verdict, for a render.
+    /// verdict, for a render; [`check::Verdict::Dropped`] for the failure
+    /// that drops it; `None` when it is queued again.
     async fn end_check(
         &self,
         check: i64,
@@ -347,6 +348,13 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     ) -> Result<Option<check::Verdict>, StoreError>;
     /// How much of a job was verified.
     async fn verification(&self, job: i64) -> Result<check::Verification, StoreError>;
+    /// Drops the checks whose lease lapsed for the last time
+    /// ([`check::MAX_CHECK_ATTEMPTS`]); how many. The sweep runs it (a
+    /// lease request only queues lapsed checks again), so each drop is
+    /// counted once, by the replica that made it.
+    async fn drop_lapsed_checks(&self, now: f64) -> Result<usize, StoreError>;
+    /// Checks not yet ended (queued or leased), over every job.
+    async fn checks_pending(&self) -> Result<i64, StoreError>;
     /// Lets a quarantined worker lease again; whether it was quarantined
     /// ([`StoreError::NoSuchWorker`] for a worker never seen).
     async fn lift_quarantine(&self, name: &str) -> Result<bool, StoreError>;
@@ -487,18 +495,46 @@ pub(crate) fn rate(n: i64, first: Option<f64>, now: f64) -> f64 {
     }
 }
 
+/// Who opens a store, and so what opening it may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Opening {
+    /// The coordinator that serves it. The embedded store has one
+    /// coordinator, so at open it takes back what that coordinator's last
+    /// run held (the frames it was assembling).
+    Serve,
+    /// A command run beside a coordinator that may be serving it
+    /// (`dusk-coordinator token`, `webhook-secret`): it migrates the schema
+    /// if need be, and touches nothing a running coordinator holds.
+    Beside,
+}
+
 /// Opens the store a `--database` URL names: `sqlite:PATH` or
-/// `postgres://USER[:PASS]@HOST:PORT/DB` (with the default pool).
+/// `postgres://USER[:PASS]@HOST:PORT/DB` (with the default pool), to
+/// serve it.
 pub async fn open(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     open_with(url, DEFAULT_POOL).await
 }
 
 /// Like [`open`], with `pool` connections to a PostgreSQL store.
 pub async fn open_with(url: &str, pool: usize) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    open_as(url, pool, Opening::Serve).await
+}
+
+/// Opens the store at `url` for a command beside a running coordinator
+/// ([`Opening::Beside`]).
+pub async fn open_beside(url: &str) -> Result<std::sync::Arc<dyn Store>, StoreError> {
+    open_as(url, DEFAULT_POOL, Opening::Beside).await
+}
+
+async fn open_as(
+    url: &str,
+    pool: usize,
+    opening: Opening,
+) -> Result<std::sync::Arc<dyn Store>, StoreError> {
     if let Some(path) = url.strip_prefix("sqlite:") {
         let path = path.strip_prefix("//").unwrap_or(path);
         Ok(std::sync::Arc::new(
-            SqliteStore::open(std::path::Path::new(path)).await?,
+            SqliteStore::open_as(std::path::Path::new(path), opening).await?,
         ))
     } else if url.starts_with("postgres://") || url.starts_with("postgresql://") {
         Ok(std::sync::Arc::new(
