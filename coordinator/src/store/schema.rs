@@ -94,6 +94,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0011_credentials.sql"),
         postgres: include_str!("postgres/migrations/0011_credentials.sql"),
     },
+    Migration {
+        version: 12,
+        compatible_from: 11,
+        sqlite: include_str!("sqlite/migrations/0012_job_counts.sql"),
+        postgres: include_str!("postgres/migrations/0012_job_counts.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.

@@ -1403,6 +1403,7 @@ async fn jobs_are_listed_newest_first_in_pages_with_their_rates(db: Db) {
 }
 
 mod checks;
+mod counts;
 mod credentials;
 mod dashboard;
 mod deliveries;

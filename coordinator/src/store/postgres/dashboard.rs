@@ -41,28 +41,12 @@ impl PostgresStore {
             sql += &format!(" AND strpos({ASCII_LOWER}, ${}) > 0", args.len());
         }
         sql += " ORDER BY id DESC LIMIT $2";
-        let mut records: Vec<JobRecord> = client
+        Ok(client
             .query(&sql, &args)
             .await?
             .iter()
             .map(job_from_row)
-            .collect();
-        let index: std::collections::HashMap<i64, usize> =
-            records.iter().enumerate().map(|(i, r)| (r.id, i)).collect();
-        let ids: Vec<i64> = records.iter().map(|r| r.id).collect();
-        for r in client
-            .query(
-                "SELECT job_id, state, COUNT(*) FROM tasks WHERE job_id = ANY($1)
-                 GROUP BY job_id, state",
-                &[&ids],
-            )
-            .await?
-        {
-            if let Some(&i) = index.get(&r.get::<_, i64>(0)) {
-                records[i].tasks.add(r.get(1), r.get(2));
-            }
-        }
-        Ok(records)
+            .collect())
     }
 
     pub(super) async fn overrides(&self, job: i64) -> Result<Option<String>, StoreError> {
@@ -117,8 +101,8 @@ impl PostgresStore {
         Ok(frames)
     }
 
-    /// The farm overview at `now`: six statements, each over an index
-    /// range or the workers' table.
+    /// The farm overview at `now`: five statements, each over an index
+    /// range, the jobs' counts or the workers' table.
     pub(super) async fn farm(
         &self,
         now: f64,
@@ -131,27 +115,20 @@ impl PostgresStore {
             .iter()
             .map(|r| (r.get(0), r.get(1)))
             .collect();
-        // Queued tasks by their job's state: one pass over the queued
-        // range of `tasks_by_state` (state, job_id), jobs joined per job.
-        let (mut queued, mut runnable) = (0, 0);
-        for r in client
-            .query(
-                "SELECT j.state, c.n FROM (SELECT job_id, COUNT(*) AS n FROM tasks
-                    WHERE state = 'queued' GROUP BY job_id) c JOIN jobs j ON j.id = c.job_id",
+        // Queued tasks by their job's state, and leased ones: the jobs'
+        // counts (schema 12), 8 rows a job.
+        let sums: Vec<Option<i64>> = client
+            .query_one(
+                "SELECT ARRAY[SUM(c.queued),
+                    SUM(c.queued) FILTER (WHERE j.state IN ('queued', 'running')),
+                    SUM(c.leased)]::BIGINT[]
+                 FROM job_counts c JOIN jobs j ON j.id = c.job_id",
                 &[],
             )
             .await?
-        {
-            let (state, n): (String, i64) = (r.get(0), r.get(1));
-            queued += n;
-            if state == "queued" || state == "running" {
-                runnable += n;
-            }
-        }
-        let leased: i64 = client
-            .query_one("SELECT COUNT(*) FROM tasks WHERE state = 'leased'", &[])
-            .await?
             .get(0);
+        let n = |i: usize| sums.get(i).copied().flatten().unwrap_or(0);
+        let (queued, runnable, leased) = (n(0), n(1), n(2));
         let lease_of: std::collections::HashMap<String, f64> = client
             .query(
                 "SELECT worker, MAX(lease_expires) FROM tasks

@@ -11,12 +11,13 @@ use crate::store::delivery::{
     AttemptResult, DELIVERY_COLUMNS, Delivery, JobEnd, Next, WEBHOOK_SECRET,
 };
 
-/// Queues the end of job `$1` at `$2` for its URL, if it names one.
+/// Queues the end of job `$1` at `$2` for its URL, if it names one; its
+/// frames counted by its `job_counts` rows.
 const ENQUEUE: &str = "INSERT INTO deliveries (job_id, url, job_name, state, error, frames_done,
         frames_total, finished_at, next_attempt)
      SELECT id, notify, name, state, error,
-        (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written),
-        (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id), $2, $2
+        (SELECT COALESCE(SUM(frames_written), 0) FROM job_counts WHERE job_id = jobs.id),
+        (SELECT COALESCE(SUM(frames), 0) FROM job_counts WHERE job_id = jobs.id), $2, $2
      FROM jobs WHERE id = $1 AND notify IS NOT NULL";
 
 /// Queues the end of `job` (which the caller's transaction just ended),

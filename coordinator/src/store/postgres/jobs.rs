@@ -13,13 +13,21 @@ use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileS
 /// Rows a single insert statement carries.
 const CHUNK: usize = 20_000;
 
+/// A job's columns, its counts last: the sums of its 8 `job_counts`
+/// rows (schema 12, kept by triggers), read by primary key whatever the
+/// job's size, as one array (tasks queued, leased, done, failed,
+/// cancelled; frames, frames written).
 pub(super) const JOB_COLUMNS: &str =
-    "id, name, priority, state, error, created, width, height, tile, build,
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written), requires, notify, submitted_by,
-    started, ended";
+    "id, name, priority, state, error, created, width, height, tile, build, requires, notify,
+    submitted_by, started, ended,
+    (SELECT ARRAY[SUM(queued), SUM(leased), SUM(done), SUM(failed), SUM(cancelled), SUM(frames),
+        SUM(frames_written)]::BIGINT[] FROM job_counts WHERE job_id = jobs.id)";
 
 pub(super) fn job_from_row(r: &Row) -> JobRecord {
+    // A job without counts' rows (it has 8 from its insert on) reads as
+    // zeros, not as no job.
+    let counts: Vec<Option<i64>> = r.get(15);
+    let n = |i: usize| counts.get(i).copied().flatten().unwrap_or(0);
     JobRecord {
         id: r.get(0),
         name: r.get(1),
@@ -31,14 +39,20 @@ pub(super) fn job_from_row(r: &Row) -> JobRecord {
         height: u32_of(r.get(7)),
         split: TileSplit::from_column(u32_of(r.get(8))),
         build: r.get(9),
-        tasks: TaskCounts::default(),
-        frames_total: r.get(10),
-        frames_done: r.get(11),
-        requires: r.get(12),
-        notify: r.get(13),
-        submitted_by: r.get(14),
-        started: r.get(15),
-        ended: r.get(16),
+        tasks: TaskCounts {
+            queued: n(0),
+            leased: n(1),
+            done: n(2),
+            failed: n(3),
+            cancelled: n(4),
+        },
+        frames_total: n(5),
+        frames_done: n(6),
+        requires: r.get(10),
+        notify: r.get(11),
+        submitted_by: r.get(12),
+        started: r.get(13),
+        ended: r.get(14),
     }
 }
 
@@ -183,17 +197,7 @@ impl PostgresStore {
             )
             .await?
             .ok_or(StoreError::NoSuchJob(job))?;
-        let mut record = job_from_row(&row);
-        for r in client
-            .query(
-                "SELECT state, COUNT(*) FROM tasks WHERE job_id = $1 GROUP BY state",
-                &[&job],
-            )
-            .await?
-        {
-            record.tasks.add(r.get(0), r.get(1));
-        }
-        Ok(record)
+        Ok(job_from_row(&row))
     }
 
     pub(super) async fn frames(
@@ -325,7 +329,7 @@ impl PostgresStore {
             tx.execute(RESUME, &[&job]).await?;
             let queued: i64 = tx
                 .query_one(
-                    "SELECT COUNT(*) FROM tasks WHERE job_id = $1 AND state = 'queued'",
+                    "SELECT COALESCE(SUM(queued), 0)::BIGINT FROM job_counts WHERE job_id = $1",
                     &[&job],
                 )
                 .await?
@@ -445,24 +449,30 @@ impl PostgresStore {
         })
     }
 
+    /// Task counts by state over all jobs, and the queue depth: sums of
+    /// the jobs' counts (schema 12), 8 rows a job rather than a row a
+    /// task.
     pub(super) async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
         let client = self.pool.get().await?;
-        let mut counts = TaskCounts::default();
-        for r in client
-            .query("SELECT state, COUNT(*) FROM tasks GROUP BY state", &[])
-            .await?
-        {
-            counts.add(r.get(0), r.get(1));
-        }
-        let depth = client
+        let r = client
             .query_one(
-                "SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
-                 WHERE t.state = 'queued' AND j.state IN ('queued', 'running')",
+                "SELECT ARRAY[SUM(c.queued), SUM(c.leased), SUM(c.done), SUM(c.failed),
+                    SUM(c.cancelled),
+                    SUM(c.queued) FILTER (WHERE j.state IN ('queued', 'running'))]::BIGINT[]
+                 FROM job_counts c JOIN jobs j ON j.id = c.job_id",
                 &[],
             )
-            .await?
-            .get(0);
-        Ok((counts, depth))
+            .await?;
+        let sums: Vec<Option<i64>> = r.get(0);
+        let n = |i: usize| sums.get(i).copied().flatten().unwrap_or(0);
+        let counts = TaskCounts {
+            queued: n(0),
+            leased: n(1),
+            done: n(2),
+            failed: n(3),
+            cancelled: n(4),
+        };
+        Ok((counts, n(5)))
     }
 
     pub(super) async fn job_totals(&self) -> Result<Vec<(String, i64)>, StoreError> {

@@ -94,35 +94,26 @@ impl SqliteQueue {
         Ok(frames)
     }
 
-    /// The farm overview at `now`: six statements, each over an index
-    /// range or the workers' table.
+    /// The farm overview at `now`: five statements, each over an index
+    /// range, the jobs' counts or the workers' table.
     pub fn farm(&self, now: f64, lease_seconds: f64) -> Result<FarmOverview, StoreError> {
         let db = &self.db;
         let jobs = db
             .prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?
             .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
             .collect::<Result<_, _>>()?;
-        // Queued tasks by their job's state: one pass over the queued
-        // range of `tasks_by_state` (state, job_id), jobs joined per job.
-        let (mut queued, mut runnable) = (0, 0);
-        {
-            let mut q = db.prepare(
-                "SELECT j.state, c.n FROM (SELECT job_id, COUNT(*) AS n FROM tasks
-                    WHERE state = 'queued' GROUP BY job_id) c JOIN jobs j ON j.id = c.job_id",
-            )?;
-            let mut rows = q.query([])?;
-            while let Some(r) = rows.next()? {
-                let (state, n): (String, i64) = (r.get(0)?, r.get(1)?);
-                queued += n;
-                if state == "queued" || state == "running" {
-                    runnable += n;
-                }
-            }
-        }
-        let leased: i64 = db.query_row(
-            "SELECT COUNT(*) FROM tasks WHERE state = 'leased'",
+        // Queued tasks by their job's state, and leased ones: the jobs'
+        // counts (schema 12), a row a job.
+        let (queued, runnable, leased) = db.query_row(
+            "SELECT IFNULL(SUM(c.queued), 0),
+                IFNULL(SUM(CASE WHEN j.state IN ('queued', 'running') THEN c.queued END), 0),
+                IFNULL(SUM(c.leased), 0)
+             FROM job_counts c JOIN jobs j ON j.id = c.job_id",
             [],
-            |r| r.get(0),
+            |r| {
+                let n = |i| r.get::<_, i64>(i);
+                Ok((n(0)?, n(1)?, n(2)?))
+            },
         )?;
         let leases: Vec<(String, f64)> = db
             .prepare(

@@ -7,13 +7,12 @@ use super::SqliteQueue;
 use crate::store::StoreError;
 use crate::store::delivery::{AttemptResult, DELIVERY_COLUMNS, Delivery, JobEnd, WEBHOOK_SECRET};
 
-/// Queues the end of job `?1` at `?2` for its URL, if it names one.
+/// Queues the end of job `?1` at `?2` for its URL, if it names one; its
+/// frames counted by its `job_counts` row.
 const ENQUEUE: &str = "INSERT INTO deliveries (job_id, url, job_name, state, error, frames_done,
         frames_total, finished_at, next_attempt)
-     SELECT id, notify, name, state, error,
-        (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-        (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id), ?2, ?2
-     FROM jobs WHERE id = ?1 AND notify IS NOT NULL";
+     SELECT id, notify, name, state, error, IFNULL(c.frames_written, 0), IFNULL(c.frames, 0), ?2, ?2
+     FROM jobs LEFT JOIN job_counts c ON c.job_id = jobs.id WHERE id = ?1 AND notify IS NOT NULL";
 
 /// Queues the end of `job` (which the caller's transaction just ended),
 /// due at once. The time is the wall clock's, not a caller's: it is what

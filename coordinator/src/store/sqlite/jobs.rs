@@ -2,7 +2,7 @@
 //! the user's changes (priority, cancel, retry, delete).
 
 use dusk_renderer::ErrorSums;
-use rusqlite::{Connection, OptionalExtension, Params, TransactionBehavior, params};
+use rusqlite::{OptionalExtension, TransactionBehavior, params};
 
 use super::{SqliteQueue, attempts};
 use crate::order::preview_order;
@@ -10,20 +10,20 @@ use crate::store::{
     FrameRecord, JobRecord, NewJob, PendingFrame, StoreError, TaskCounts, TileSplit, Written,
 };
 
-/// Task counts by state from a query of `state, COUNT(*)` rows.
-pub(super) fn task_counts(
-    db: &Connection,
-    sql: &str,
-    p: impl Params,
-) -> Result<TaskCounts, StoreError> {
-    let mut counts = TaskCounts::default();
-    let mut q = db.prepare(sql)?;
-    let mut rows = q.query(p)?;
-    while let Some(row) = rows.next()? {
-        let state: String = row.get(0)?;
-        counts.add(&state, row.get(1)?);
-    }
-    Ok(counts)
+/// A job's task counts and frames (total, written) from the columns of
+/// [`JOB_SUMMARY`] that start at `first`.
+fn counts_from_row(
+    r: &rusqlite::Row<'_>,
+    first: usize,
+) -> rusqlite::Result<(TaskCounts, i64, i64)> {
+    let tasks = TaskCounts {
+        queued: r.get(first)?,
+        leased: r.get(first + 1)?,
+        done: r.get(first + 2)?,
+        failed: r.get(first + 3)?,
+        cancelled: r.get(first + 4)?,
+    };
+    Ok((tasks, r.get(first + 5)?, r.get(first + 6)?))
 }
 
 /// A frame's columns, and whether any of its tasks failed. That test walks
@@ -36,16 +36,16 @@ pub(super) const FRAME_COLUMNS: &str = "frame, time, tiles_total, tiles_done, wr
     EXISTS (SELECT 1 FROM tasks t INDEXED BY tasks_by_state
             WHERE t.state = 'failed' AND t.job_id = frames.job_id AND t.frame = frames.frame)";
 
-/// A job's task counts by state (`?1` the job): one count a state, each a
-/// range of the covering index `tasks_by_state`, where grouping the job's
-/// tasks by state read every row of it (22 ms against 3 ms for 32,640
-/// tasks).
-const JOB_TASK_COUNTS: &str = "
-    SELECT 'queued', COUNT(*) FROM tasks WHERE state = 'queued' AND job_id = ?1
-    UNION ALL SELECT 'leased', COUNT(*) FROM tasks WHERE state = 'leased' AND job_id = ?1
-    UNION ALL SELECT 'done', COUNT(*) FROM tasks WHERE state = 'done' AND job_id = ?1
-    UNION ALL SELECT 'failed', COUNT(*) FROM tasks WHERE state = 'failed' AND job_id = ?1
-    UNION ALL SELECT 'cancelled', COUNT(*) FROM tasks WHERE state = 'cancelled' AND job_id = ?1";
+/// A job's record (`?1` the job): its row and its counts' row (schema
+/// 12, kept by triggers), each by its primary key, whatever the job's
+/// size. The counts' row is left-joined: a job has one from its insert
+/// on, but a missing one would read as zeros, not as no job.
+const JOB_SUMMARY: &str =
+    "SELECT id, name, priority, state, error, created, width, height, tile, build,
+        requires, notify, submitted_by, started, ended,
+        IFNULL(c.queued, 0), IFNULL(c.leased, 0), IFNULL(c.done, 0), IFNULL(c.failed, 0),
+        IFNULL(c.cancelled, 0), IFNULL(c.frames, 0), IFNULL(c.frames_written, 0)
+     FROM jobs LEFT JOIN job_counts c ON c.job_id = jobs.id WHERE id = ?1";
 
 pub(super) fn frame_from_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<FrameRecord> {
     let variance: String = r.get(7)?;
@@ -153,42 +153,33 @@ impl SqliteQueue {
 
     /// A job's record.
     pub fn job(&self, job: i64) -> Result<JobRecord, StoreError> {
-        let mut record = self
-            .db
-            .query_row(
-                "SELECT id, name, priority, state, error, created, width, height, tile, build,
-                    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id),
-                    (SELECT COUNT(*) FROM frames WHERE job_id = jobs.id AND written = 1),
-                    requires, notify, submitted_by, started, ended
-                 FROM jobs WHERE id = ?1",
-                params![job],
-                |r| {
-                    Ok(JobRecord {
-                        id: r.get(0)?,
-                        name: r.get(1)?,
-                        priority: r.get(2)?,
-                        state: r.get(3)?,
-                        error: r.get(4)?,
-                        created: r.get(5)?,
-                        width: r.get(6)?,
-                        height: r.get(7)?,
-                        split: TileSplit::from_column(r.get(8)?),
-                        build: r.get(9)?,
-                        tasks: TaskCounts::default(),
-                        frames_total: r.get(10)?,
-                        frames_done: r.get(11)?,
-                        requires: super::tags_of(&r.get::<_, String>(12)?),
-                        notify: r.get(13)?,
-                        submitted_by: r.get(14)?,
-                        started: r.get(15)?,
-                        ended: r.get(16)?,
-                    })
-                },
-            )
+        self.db
+            .prepare_cached(JOB_SUMMARY)?
+            .query_row(params![job], |r| {
+                let (tasks, frames_total, frames_done) = counts_from_row(r, 15)?;
+                Ok(JobRecord {
+                    id: r.get(0)?,
+                    name: r.get(1)?,
+                    priority: r.get(2)?,
+                    state: r.get(3)?,
+                    error: r.get(4)?,
+                    created: r.get(5)?,
+                    width: r.get(6)?,
+                    height: r.get(7)?,
+                    split: TileSplit::from_column(r.get(8)?),
+                    build: r.get(9)?,
+                    tasks,
+                    frames_total,
+                    frames_done,
+                    requires: super::tags_of(&r.get::<_, String>(10)?),
+                    notify: r.get(11)?,
+                    submitted_by: r.get(12)?,
+                    started: r.get(13)?,
+                    ended: r.get(14)?,
+                })
+            })
             .optional()?
-            .ok_or(StoreError::NoSuchJob(job))?;
-        record.tasks = task_counts(&self.db, JOB_TASK_COUNTS, params![job])?;
-        Ok(record)
+            .ok_or(StoreError::NoSuchJob(job))
     }
 
     /// Up to `limit` of a job's frames in frame order, after `after`.
@@ -297,7 +288,7 @@ impl SqliteQueue {
             "only a paused job can be resumed",
         )?;
         let queued: i64 = tx.query_row(
-            "SELECT COUNT(*) FROM tasks WHERE job_id = ?1 AND state = 'queued'",
+            "SELECT IFNULL(SUM(queued), 0) FROM job_counts WHERE job_id = ?1",
             params![job],
             |r| r.get(0),
         )?;
@@ -543,33 +534,47 @@ pub(super) fn run_again(tx: &rusqlite::Transaction<'_>, job: i64) -> Result<(), 
 mod tests {
     use super::*;
 
+    /// The query plan of `sql` with `?1` = 1, one line a step.
+    fn plan(queue: &SqliteQueue, sql: &str) -> String {
+        let mut plan = queue
+            .db
+            .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+            .expect("plan");
+        let text: Vec<String> = plan
+            .query_map(params![1i64], |r| r.get::<_, String>(3))
+            .expect("rows")
+            .map(|r| r.expect("row"))
+            .collect();
+        text.join("\n")
+    }
+
     #[test]
     fn a_jobs_status_reads_indexes_in_ranges_and_sorts_nothing() {
         // GET /v1/jobs/{id}, polled by every waiting client: its counts
         // and its frames' failed flags must not read every tile.
         let queue = SqliteQueue::in_memory().expect("store");
-        for sql in [
-            JOB_TASK_COUNTS.to_string(),
-            format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = ?1 ORDER BY frame"),
-        ] {
-            let mut plan = queue
-                .db
-                .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
-                .expect("plan");
-            let text: Vec<String> = plan
-                .query_map(params![1i64], |r| r.get::<_, String>(3))
-                .expect("rows")
-                .map(|r| r.expect("row"))
-                .collect();
-            let text = text.join("\n");
-            assert!(
-                text.contains("tasks_by_state (state=? AND job_id=?)"),
-                "{text}"
-            );
-            assert!(
-                !text.contains("tasks_by_frame") && !text.contains("TEMP B-TREE"),
-                "{text}"
-            );
-        }
+        let frames = plan(
+            &queue,
+            &format!("SELECT {FRAME_COLUMNS} FROM frames WHERE job_id = ?1 ORDER BY frame"),
+        );
+        assert!(
+            frames.contains("tasks_by_state (state=? AND job_id=?)"),
+            "{frames}"
+        );
+        assert!(
+            !frames.contains("tasks_by_frame") && !frames.contains("TEMP B-TREE"),
+            "{frames}"
+        );
+        // The summary reads two rows by their keys, no task or frame.
+        let summary = plan(&queue, JOB_SUMMARY);
+        assert!(
+            summary.contains("SEARCH jobs USING INTEGER PRIMARY KEY")
+                && summary.contains("SEARCH c USING INTEGER PRIMARY KEY"),
+            "{summary}"
+        );
+        assert!(
+            !summary.contains("tasks") && !summary.contains("frames"),
+            "{summary}"
+        );
     }
 }

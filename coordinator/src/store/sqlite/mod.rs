@@ -153,20 +153,27 @@ impl SqliteQueue {
         Ok(expired)
     }
 
-    /// Task counts by state over all jobs, and the queue depth.
+    /// Task counts by state over all jobs, and the queue depth: sums of
+    /// the jobs' counts (schema 12), a row a job rather than a task.
     pub fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
-        let counts = jobs::task_counts(
-            &self.db,
-            "SELECT state, COUNT(*) FROM tasks GROUP BY state",
+        Ok(self.db.query_row(
+            "SELECT IFNULL(SUM(c.queued), 0), IFNULL(SUM(c.leased), 0), IFNULL(SUM(c.done), 0),
+                IFNULL(SUM(c.failed), 0), IFNULL(SUM(c.cancelled), 0),
+                IFNULL(SUM(CASE WHEN j.state IN ('queued', 'running') THEN c.queued END), 0)
+             FROM job_counts c JOIN jobs j ON j.id = c.job_id",
             [],
-        )?;
-        let depth = self.db.query_row(
-            "SELECT COUNT(*) FROM tasks t JOIN jobs j ON j.id = t.job_id
-             WHERE t.state = 'queued' AND j.state IN ('queued', 'running')",
-            [],
-            |r| r.get(0),
-        )?;
-        Ok((counts, depth))
+            |r| {
+                let n = |i| r.get::<_, i64>(i);
+                let counts = TaskCounts {
+                    queued: n(0)?,
+                    leased: n(1)?,
+                    done: n(2)?,
+                    failed: n(3)?,
+                    cancelled: n(4)?,
+                };
+                Ok((counts, n(5)?))
+            },
+        )?)
     }
 
     /// Jobs by state over all jobs.
