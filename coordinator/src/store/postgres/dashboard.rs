@@ -116,7 +116,7 @@ impl PostgresStore {
             .map(|r| (r.get(0), r.get(1)))
             .collect();
         // Queued tasks by their job's state, and leased ones: the jobs'
-        // counts (schema 12), 8 rows a job.
+        // counts (schema 12), 9 rows a job.
         let sums: Vec<Option<i64>> = client
             .query_one(
                 "SELECT ARRAY[SUM(c.queued),

@@ -13,7 +13,7 @@ use crate::store::{FrameRecord, JobRecord, NewJob, StoreError, TaskCounts, TileS
 /// Rows a single insert statement carries.
 const CHUNK: usize = 20_000;
 
-/// A job's columns, its counts last: the sums of its 8 `job_counts`
+/// A job's columns, its counts last: the sums of its 9 `job_counts`
 /// rows (schema 12, kept by triggers), read by primary key whatever the
 /// job's size, as one array (tasks queued, leased, done, failed,
 /// cancelled; frames, frames written).
@@ -450,7 +450,7 @@ impl PostgresStore {
     }
 
     /// Task counts by state over all jobs, and the queue depth: sums of
-    /// the jobs' counts (schema 12), 8 rows a job rather than a row a
+    /// the jobs' counts (schema 12), 9 rows a job rather than a row a
     /// task.
     pub(super) async fn task_totals(&self) -> Result<(TaskCounts, i64), StoreError> {
         let client = self.pool.get().await?;

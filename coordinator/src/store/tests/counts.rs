@@ -227,12 +227,12 @@ async fn back_to_schema_11(db: &Db) {
          DROP TRIGGER job_counts_task_moved; DROP TRIGGER job_counts_task_deleted;
          DROP TRIGGER job_counts_frame_inserted; DROP TRIGGER job_counts_frame_written;
          DROP TRIGGER job_counts_frame_deleted; DROP TABLE job_counts;
-         DELETE FROM dusk_schema WHERE version = 12;",
+         DROP INDEX frames_suspect; DELETE FROM dusk_schema WHERE version = 12;",
         "DROP TABLE job_counts CASCADE;
          DROP FUNCTION job_counts_open, job_counts_tasks_inserted, job_counts_tasks_updated,
             job_counts_tasks_deleted, job_counts_frames_inserted, job_counts_frames_deleted,
             job_counts_frame_written CASCADE;
-         DELETE FROM dusk_schema WHERE version = 12;",
+         DROP INDEX frames_suspect; DELETE FROM dusk_schema WHERE version = 12;",
     )
     .await;
 }

@@ -5,13 +5,18 @@
 -- one made by a binary of schema 11 during a rolling upgrade, which
 -- knows nothing of this table. Additive only: schema 11 still runs on it.
 --
--- Each job has 8 rows (`shard`, a task's id % 8, a frame's number % 8),
--- summed on read: concurrent leases of one job, on any replica, update
+-- Each job has 8 rows for its tasks (`shard`, a task's id % 8), summed
+-- on read: concurrent leases of one job, on any replica, update
 -- different rows, where one row a job would make each wait for the
--- previous lease's commit. A job's rows are made with it (and go with
--- it: ON DELETE CASCADE), so the triggers on tasks and frames only
--- update rows, and one that fires after its job's rows went (a job's
--- delete) changes nothing.
+-- previous lease's commit. Its frames are counted in a ninth row (shard
+-- 8) that no lease or upload touches: a frame is marked written while
+-- its job's row is locked (mark_written), and waiting there for a row a
+-- lease holds, while that lease waits for the job's row to check its
+-- attempt's foreign key, is a deadlock (measured: one every few leases
+-- with the frames in the tasks' rows). A job's rows are made with it
+-- (and go with it: ON DELETE CASCADE), so the triggers on tasks and
+-- frames only update rows, and one that fires after its job's rows went
+-- (a job's delete) changes nothing.
 --
 -- The triggers on tasks are statement-level, over transition tables:
 -- inserting a job's 100,000 tasks, or cancelling them, is one grouped
@@ -36,7 +41,7 @@ CREATE TABLE job_counts (
 
 CREATE FUNCTION job_counts_open() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
-    INSERT INTO job_counts (job_id, shard) SELECT NEW.id, s FROM generate_series(0, 7) AS s;
+    INSERT INTO job_counts (job_id, shard) SELECT NEW.id, s FROM generate_series(0, 8) AS s;
     RETURN NULL;
 END $$;
 CREATE TRIGGER job_counts_open AFTER INSERT ON jobs
@@ -44,8 +49,22 @@ CREATE TRIGGER job_counts_open AFTER INSERT ON jobs
 
 -- Adds the changes `deltas` (rows of job_counts: a job, a shard, what
 -- to add) to the counts, summed by row first; rows nothing changes in
--- are left unlocked.
-CREATE FUNCTION job_counts_add(deltas job_counts[]) RETURNS void LANGUAGE sql AS $$
+-- are left unlocked. The jobs' rows are key-share locked first, as the
+-- foreign key checks of the statement's own inserts (attempts,
+-- acceptances) lock them, so that no transaction holds a counts' row
+-- while it waits for a job's: a lease holding one while it queued behind
+-- mark_written's lock of the job, which waited for an upload's key-share
+-- lock, whose upload waited for the lease's counts' row, deadlocked.
+CREATE FUNCTION job_counts_add(deltas job_counts[]) RETURNS void LANGUAGE plpgsql AS $$
+BEGIN
+    -- plpgsql, not sql: its statements' plans are kept for the session,
+    -- where a sql function's are made again at every call (a trigger's
+    -- cost, at every lease and heartbeat).
+    PERFORM 1 FROM jobs WHERE id IN (
+        SELECT job_id FROM unnest(deltas)
+        WHERE (queued, leased, done, failed, cancelled, frames, frames_written)
+            <> (0, 0, 0, 0, 0, 0, 0))
+    ORDER BY id FOR KEY SHARE;
     UPDATE job_counts c SET queued = c.queued + d.queued, leased = c.leased + d.leased,
         done = c.done + d.done, failed = c.failed + d.failed,
         cancelled = c.cancelled + d.cancelled, frames = c.frames + d.frames,
@@ -56,8 +75,8 @@ CREATE FUNCTION job_counts_add(deltas job_counts[]) RETURNS void LANGUAGE sql AS
           FROM unnest(deltas) GROUP BY job_id, shard) d
     WHERE c.job_id = d.job_id AND c.shard = d.shard
       AND (d.queued, d.leased, d.done, d.failed, d.cancelled, d.frames, d.frames_written)
-          <> (0, 0, 0, 0, 0, 0, 0)
-$$;
+          <> (0, 0, 0, 0, 0, 0, 0);
+END $$;
 
 -- `n` tasks of job `job` in `state` (n < 0: leaving it), as a delta.
 CREATE FUNCTION job_counts_tasks(job BIGINT, task BIGINT, state TEXT, n BIGINT)
@@ -84,6 +103,12 @@ CREATE TRIGGER job_counts_tasks_inserted AFTER INSERT ON tasks
 
 CREATE FUNCTION job_counts_tasks_updated() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
+    -- Most updates (heartbeats, the lease query's expiry of nothing)
+    -- change no task's state.
+    IF NOT EXISTS (SELECT 1 FROM new_rows n JOIN old_rows o ON o.id = n.id
+                   WHERE n.state IS DISTINCT FROM o.state) THEN
+        RETURN NULL;
+    END IF;
     PERFORM job_counts_add(ARRAY(
         SELECT job_counts_tasks(job_id, id % 8, state, COUNT(*)) FROM new_rows
         GROUP BY job_id, id % 8, state
@@ -107,17 +132,18 @@ CREATE TRIGGER job_counts_tasks_deleted AFTER DELETE ON tasks
     REFERENCING OLD TABLE AS old_rows
     FOR EACH STATEMENT EXECUTE FUNCTION job_counts_tasks_deleted();
 
--- `n` frames of job `job` of which `written` are written, as a delta.
-CREATE FUNCTION job_counts_frames(job BIGINT, frame BIGINT, n BIGINT, written BIGINT)
+-- `n` frames of job `job` of which `written` are written, as a delta of
+-- its frames' row.
+CREATE FUNCTION job_counts_frames(job BIGINT, n BIGINT, written BIGINT)
 RETURNS job_counts LANGUAGE sql IMMUTABLE AS $$
-    SELECT job, (frame % 8)::SMALLINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, n, written
+    SELECT job, 8::SMALLINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, 0::BIGINT, n, written
 $$;
 
 CREATE FUNCTION job_counts_frames_inserted() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
     PERFORM job_counts_add(ARRAY(
-        SELECT job_counts_frames(job_id, frame % 8, COUNT(*), COUNT(*) FILTER (WHERE written))
-        FROM new_rows GROUP BY job_id, frame % 8));
+        SELECT job_counts_frames(job_id, COUNT(*), COUNT(*) FILTER (WHERE written))
+        FROM new_rows GROUP BY job_id));
     RETURN NULL;
 END $$;
 CREATE TRIGGER job_counts_frames_inserted AFTER INSERT ON frames
@@ -127,8 +153,8 @@ CREATE TRIGGER job_counts_frames_inserted AFTER INSERT ON frames
 CREATE FUNCTION job_counts_frames_deleted() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
     PERFORM job_counts_add(ARRAY(
-        SELECT job_counts_frames(job_id, frame % 8, -COUNT(*), -COUNT(*) FILTER (WHERE written))
-        FROM old_rows GROUP BY job_id, frame % 8));
+        SELECT job_counts_frames(job_id, -COUNT(*), -COUNT(*) FILTER (WHERE written))
+        FROM old_rows GROUP BY job_id));
     RETURN NULL;
 END $$;
 CREATE TRIGGER job_counts_frames_deleted AFTER DELETE ON frames
@@ -138,7 +164,7 @@ CREATE TRIGGER job_counts_frames_deleted AFTER DELETE ON frames
 CREATE FUNCTION job_counts_frame_written() RETURNS trigger LANGUAGE plpgsql AS $$
 BEGIN
     UPDATE job_counts SET frames_written = frames_written + CASE WHEN NEW.written THEN 1 ELSE -1 END
-    WHERE job_id = NEW.job_id AND shard = NEW.frame % 8;
+    WHERE job_id = NEW.job_id AND shard = 8;
     RETURN NULL;
 END $$;
 CREATE TRIGGER job_counts_frame_written AFTER UPDATE OF written ON frames
@@ -146,10 +172,14 @@ CREATE TRIGGER job_counts_frame_written AFTER UPDATE OF written ON frames
     EXECUTE FUNCTION job_counts_frame_written();
 
 -- The counts of the jobs there already.
-INSERT INTO job_counts (job_id, shard) SELECT id, s FROM jobs, generate_series(0, 7) AS s;
+INSERT INTO job_counts (job_id, shard) SELECT id, s FROM jobs, generate_series(0, 8) AS s;
 SELECT job_counts_add(ARRAY(
     SELECT job_counts_tasks(job_id, id % 8, state, COUNT(*)) FROM tasks
     GROUP BY job_id, id % 8, state));
 SELECT job_counts_add(ARRAY(
-    SELECT job_counts_frames(job_id, frame % 8, COUNT(*), COUNT(*) FILTER (WHERE written))
-    FROM frames GROUP BY job_id, frame % 8));
+    SELECT job_counts_frames(job_id, COUNT(*), COUNT(*) FILTER (WHERE written))
+    FROM frames GROUP BY job_id));
+
+-- The job's view also counts its suspect frames (store/check.rs): read
+-- from the few there are (usually none), not from every frame of the job.
+CREATE INDEX frames_suspect ON frames(job_id) WHERE suspect;

@@ -83,3 +83,7 @@ UPDATE job_counts SET (queued, leased, done, failed, cancelled) = (
     FROM tasks WHERE tasks.job_id = job_counts.job_id);
 UPDATE job_counts SET (frames, frames_written) = (
     SELECT COUNT(*), TOTAL(written != 0) FROM frames WHERE frames.job_id = job_counts.job_id);
+
+-- The job's view also counts its suspect frames (store/check.rs): read
+-- from the few there are (usually none), not from every frame of the job.
+CREATE INDEX frames_suspect ON frames(job_id) WHERE suspect = 1;
