@@ -100,6 +100,12 @@ pub const MIGRATIONS: &[Migration] = &[
         sqlite: include_str!("sqlite/migrations/0012_session_credentials.sql"),
         postgres: include_str!("postgres/migrations/0012_session_credentials.sql"),
     },
+    Migration {
+        version: 13,
+        compatible_from: 12,
+        sqlite: include_str!("sqlite/migrations/0013_job_counts.sql"),
+        postgres: include_str!("postgres/migrations/0013_job_counts.sql"),
+    },
 ];
 
 /// The schema this binary works with: its last migration.
