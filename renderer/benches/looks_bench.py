@@ -71,7 +71,10 @@ def main() -> int:
     for _ in range(args.rounds):
         for frame in frames:
             for name, file, extra in VARIANTS:
-                out = args.out / f"{name.replace(' ', '_').replace(',', '')}-{frame:04d}.png"
+                out = (
+                    args.out
+                    / f"{name.replace(' ', '_').replace(',', '')}-{frame:04d}.png"
+                )
                 took = render(args.binary, SCENES / file, frame, extra, out)
                 seconds.setdefault((name, frame), []).append(took)
     names = [name for name, _, _ in VARIANTS]
