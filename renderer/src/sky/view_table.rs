@@ -3,7 +3,8 @@
 //! sky-view table).
 //!
 //! The table holds, for 192 azimuths × 108 elevations, the scattering sums
-//! before the phase functions ([`ScatterSums`]); a lookup interpolates
+//! before the phase functions ([`ScatterSums`]), and below the limb the
+//! planet's ground seen through the air ([`GroundLight`]); a lookup interpolates
 //! their logarithms bilinearly (interpolating radiance itself errs by tens
 //! of percent in twilight) and applies the exact Rayleigh and Mie phase
 //! functions for the view's angle to the sun, so the sharp Mie peak is not
