@@ -46,6 +46,7 @@ use super::atmosphere::{
     Atmosphere, MIE_SCALE_HEIGHT, OpticalDepth, PLANET_RADIUS, RAYLEIGH_SCALE_HEIGHT, air_segment,
     altitude, density,
 };
+use super::fast;
 use super::integrate::{Scatter, ScatterSums, lit_pieces};
 use super::luminance;
 use super::transmittance::TransmittanceTable;
@@ -196,7 +197,7 @@ impl AerialTable {
         };
         Some(Scatter {
             inscatter: sums.radiance(&self.atm, d.dot(self.sun)),
-            transmittance: self.atm.transmittance(at_end.depth),
+            transmittance: self.atm.transmittance_f32(at_end.depth),
         })
     }
 
@@ -225,7 +226,7 @@ impl AerialTable {
     fn cumulative(&self, corners: &Corners, t: f64) -> Cumulative {
         let reach = self.extent.reach;
         let x = (t / reach).clamp(0.0, 1.0).sqrt() * DISTANCES as f64;
-        let i = (x.floor() as usize).min(DISTANCES - 1);
+        let i = (fast::floor(x) as usize).min(DISTANCES - 1);
         let (t0, t1) = (node_distance(i, reach), node_distance(i + 1, reach));
         let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
         // The two nodes lie side by side, so each corner is one run of
@@ -303,7 +304,7 @@ fn node_distance(i: usize, reach: f64) -> f64 {
 /// A fractional index into `n` nodes: the lower node (so that it and the
 /// next exist) and the weight of the next.
 fn split(x: f64, n: usize) -> (usize, f64) {
-    let i = (x.floor().max(0.0) as usize).min(n - 2);
+    let i = (fast::floor(x).max(0.0) as usize).min(n - 2);
     (i, (x - i as f64).clamp(0.0, 1.0))
 }
 
@@ -324,27 +325,7 @@ fn azimuth_from(d: DVec3, sun: (f64, f64)) -> f64 {
     if len2 < 1e-24 || sun == (0.0, 0.0) {
         return 0.0;
     }
-    fast_acos(((d.x * sun.0 + d.z * sun.1) / len2.sqrt()).clamp(-1.0, 1.0))
-}
-
-/// acos(c) within 2e-8 radians (Abramowitz and Stegun 4.4.46), without
-/// `acos`'s argument reduction: it only places a lookup between azimuth
-/// nodes 11° apart, where 2e-8 is nothing, and it is continuous.
-fn fast_acos(c: f64) -> f64 {
-    const A: [f64; 8] = [
-        1.570_796_305_0,
-        -0.214_598_801_6,
-        0.088_978_987_4,
-        -0.050_174_304_6,
-        0.030_891_881_0,
-        -0.017_088_125_6,
-        0.006_670_090_1,
-        -0.001_262_491_1,
-    ];
-    let x = c.abs();
-    let poly = A.iter().rev().fold(0.0, |acc, &a| acc * x + a);
-    let angle = (1.0 - x).max(0.0).sqrt() * poly;
-    if c < 0.0 { PI - angle } else { angle }
+    fast::acos(((d.x * sun.0 + d.z * sun.1) / len2.sqrt()).clamp(-1.0, 1.0))
 }
 
 /// The direction of elevation row `row` and azimuth node `az` (to the
@@ -593,15 +574,6 @@ mod tests {
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 1_001.0).is_none());
         assert!(table.fog(p(101.0), 101.0, DVec3::X, 10.0).is_none());
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 0.0).unwrap() == Scatter::NONE);
-    }
-
-    #[test]
-    fn the_fast_arc_cosine_is_within_its_bound() {
-        for i in 0..=20_000 {
-            let c = -1.0 + i as f64 / 10_000.0;
-            let err = (fast_acos(c) - libm::acos(c)).abs();
-            assert!(err < 5e-8, "acos({c}): off by {err}");
-        }
     }
 
     #[test]

@@ -16,6 +16,8 @@
 
 use glam::DVec3;
 
+use super::fast;
+
 /// Planet radius (m), Bruneton 2017.
 pub const PLANET_RADIUS: f64 = 6_360_000.0;
 /// Radius of the top of the atmosphere (m), Bruneton 2017.
@@ -60,6 +62,15 @@ impl Atmosphere {
         let tau = self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie);
         DVec3::new(libm::exp(-tau.x), libm::exp(-tau.y), libm::exp(-tau.z))
     }
+
+    /// [`Atmosphere::transmittance`] through the f32 [`fast::exp`] (within
+    /// 2 ulp of f32, and at least 1.2e-38): for a per-ray lookup whose
+    /// result ends in an f32 pixel.
+    #[inline]
+    pub fn transmittance_f32(&self, depth: OpticalDepth) -> DVec3 {
+        let tau = self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie);
+        (-tau).as_vec3().map(fast::exp).as_dvec3()
+    }
 }
 
 /// Integrated density along a path, Rayleigh and Mie, in metres of
@@ -98,6 +109,17 @@ pub fn density(h: f64) -> OpticalDepth {
     OpticalDepth {
         rayleigh: libm::exp(-h / RAYLEIGH_SCALE_HEIGHT),
         mie: libm::exp(-h / MIE_SCALE_HEIGHT),
+    }
+}
+
+/// [`density`] through the f32 [`fast::exp`] (within 2 ulp of f32, and at
+/// least 1.2e-38), for the march's inner loop.
+#[inline]
+pub fn density_f32(h: f64) -> OpticalDepth {
+    let h = h.max(0.0);
+    OpticalDepth {
+        rayleigh: f64::from(fast::exp((-h / RAYLEIGH_SCALE_HEIGHT) as f32)),
+        mie: f64::from(fast::exp((-h / MIE_SCALE_HEIGHT) as f32)),
     }
 }
 

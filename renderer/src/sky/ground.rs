@@ -23,12 +23,13 @@
 //! `ambientLight` is `"sky"`. A scene ground of kd = ρ therefore meets
 //! the planet's ground at its edge without a seam (scenes/README.md).
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::PI;
 
 use glam::DVec3;
 use rayon::prelude::*;
 
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
+use super::grid;
 use super::integrate::{Method, ScatterSums, scatter_sums};
 use super::sun::visible_fraction;
 use super::transmittance::TransmittanceTable;
@@ -155,22 +156,19 @@ fn node_elevation(i: usize) -> f64 {
 }
 
 /// E_sky on level ground with the sun at `elevation`: the midpoint rule on
-/// the cells of a squared-elevation grid, each weighted by its exact
-/// cosine-weighted solid angle, (sin² e₁ − sin² e₀)/2 · Δφ (so a uniform
-/// sky of radiance L gives πL exactly).
+/// the cells of the squared-elevation grid ([`super::grid`]) over half the
+/// sky, each weighted by its exact cosine-weighted solid angle (so a
+/// uniform sky of radiance L gives πL exactly).
 fn hemisphere_irradiance(atm: &Atmosphere, elevation: f64) -> DVec3 {
     let p = DVec3::new(0.0, PLANET_RADIUS, 0.0);
     let sun = DVec3::new(0.0, libm::sin(elevation), libm::cos(elevation));
-    let d_phi = PI / AZIMUTHS as f64;
     let mut sum = DVec3::ZERO;
-    for row in 0..ROWS {
-        let e_at = |k: f64| FRAC_PI_2 * (k / ROWS as f64).powi(2);
-        let (e0, e1) = (e_at(row as f64), e_at(row as f64 + 1.0));
-        let e = e_at(row as f64 + 0.5);
-        let sin2 = |x: f64| libm::sin(x) * libm::sin(x);
-        let weight = (sin2(e1) - sin2(e0)) / 2.0 * d_phi * 2.0;
-        for a in 0..AZIMUTHS {
-            let phi = (a as f64 + 0.5) * d_phi;
+    for row in grid::rows(ROWS) {
+        let e = row.middle;
+        let (d_phi, azimuths) = grid::azimuths(AZIMUTHS, PI);
+        // Both halves of the sky, by its symmetry.
+        let weight = row.projected_solid_angle() * d_phi * 2.0;
+        for phi in azimuths {
             let d = DVec3::new(
                 libm::sin(phi) * libm::cos(e),
                 libm::sin(e),
@@ -187,6 +185,7 @@ fn hemisphere_irradiance(atm: &Atmosphere, elevation: f64) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
 
     fn atm() -> Atmosphere {
         Atmosphere::new(1.0, 0.76, 20.0)

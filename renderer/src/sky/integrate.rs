@@ -23,7 +23,7 @@ use glam::DVec3;
 
 use super::atmosphere::{
     Atmosphere, OpticalDepth, PLANET_RADIUS, TOP_RADIUS, air_segment, altitude, density,
-    sphere_distances,
+    density_f32, sphere_distances,
 };
 use super::phase::{cornette_shanks, rayleigh};
 use super::transmittance::{TransmittanceTable, optical_depth_to_top};
@@ -220,10 +220,10 @@ fn graded_march(
             let len = b - a;
             let x = p + d * (0.5 * (a + b));
             let hx = altitude(x);
-            let rho = density(hx);
+            let rho = density_f32(hx);
             if lit {
                 let to_mid = depth + rho * (0.5 * len);
-                let t = atm.transmittance(to_mid + to_sun(x, hx));
+                let t = atm.transmittance_f32(to_mid + to_sun(x, hx));
                 sum_r += t * (rho.rayleigh * len);
                 sum_m += t * (rho.mie * len);
             }

@@ -24,9 +24,12 @@
 //! towers gets the open sky's. Ambient occlusion would cost rays at every
 //! hit; it is left out (scenes/README.md).
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::PI;
+use std::ops::{Add, Mul, Sub};
 
 use glam::{DVec3, Vec3};
+
+use super::grid;
 
 /// Elevation rows per hemisphere (squared spacing, dense at the horizon,
 /// where the sky is brightest and changes fastest) and azimuths of the
@@ -45,30 +48,51 @@ pub struct SkyIrradiance {
 /// the clamped cosine's Â₃ is 0, so it adds nothing to irradiance.
 const FUNCTIONS: usize = 18;
 
-/// The real, orthonormal SH functions of bands 0, 1, 2 and 4 at unit
-/// vector `n`. Any labelling of the axes gives an orthonormal basis.
-fn basis(n: DVec3) -> [f64; FUNCTIONS] {
-    let (x, y, z) = (n.x, n.y, n.z);
+/// The arithmetic [`basis`] runs in: f64 for the projection, f32 at every
+/// shading point.
+trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {
+    fn of(c: f64) -> Self;
+}
+
+impl Real for f64 {
+    #[inline]
+    fn of(c: f64) -> f64 {
+        c
+    }
+}
+
+impl Real for f32 {
+    #[inline]
+    fn of(c: f64) -> f32 {
+        c as f32
+    }
+}
+
+/// The real, orthonormal SH functions of bands 0, 1, 2 and 4 at the unit
+/// vector (x, y, z). Any labelling of the axes gives an orthonormal basis.
+#[inline]
+fn basis<T: Real>(x: T, y: T, z: T) -> [T; FUNCTIONS] {
+    let c = T::of;
     let (x2, y2, z2) = (x * x, y * y, z * z);
     [
-        0.282_094_791_773_878_1,
-        0.488_602_511_902_919_9 * y,
-        0.488_602_511_902_919_9 * z,
-        0.488_602_511_902_919_9 * x,
-        1.092_548_430_592_079_2 * x * y,
-        1.092_548_430_592_079_2 * y * z,
-        0.315_391_565_252_52 * (3.0 * z2 - 1.0),
-        1.092_548_430_592_079_2 * x * z,
-        0.546_274_215_296_039_6 * (x2 - y2),
-        2.5033429417967 * x * y * (x2 - y2),
-        1.77013076977993 * (3.0 * x2 - y2) * y * z,
-        0.94617469575756 * x * y * (7.0 * z2 - 1.0),
-        0.669046543557289 * y * z * (7.0 * z2 - 3.0),
-        0.105785546915204 * (35.0 * z2 * z2 - 30.0 * z2 + 3.0),
-        0.669046543557289 * x * z * (7.0 * z2 - 3.0),
-        0.47308734787878 * (x2 - y2) * (7.0 * z2 - 1.0),
-        1.77013076977993 * (x2 - 3.0 * y2) * x * z,
-        0.625835735449176 * (x2 * (x2 - 3.0 * y2) - y2 * (3.0 * x2 - y2)),
+        c(0.282_094_791_773_878_1),
+        c(0.488_602_511_902_919_9) * y,
+        c(0.488_602_511_902_919_9) * z,
+        c(0.488_602_511_902_919_9) * x,
+        c(1.092_548_430_592_079_2) * x * y,
+        c(1.092_548_430_592_079_2) * y * z,
+        c(0.315_391_565_252_52) * (c(3.0) * z2 - c(1.0)),
+        c(1.092_548_430_592_079_2) * x * z,
+        c(0.546_274_215_296_039_6) * (x2 - y2),
+        c(2.5033429417967) * x * y * (x2 - y2),
+        c(1.77013076977993) * (c(3.0) * x2 - y2) * y * z,
+        c(0.94617469575756) * x * y * (c(7.0) * z2 - c(1.0)),
+        c(0.669046543557289) * y * z * (c(7.0) * z2 - c(3.0)),
+        c(0.105785546915204) * (c(35.0) * z2 * z2 - c(30.0) * z2 + c(3.0)),
+        c(0.669046543557289) * x * z * (c(7.0) * z2 - c(3.0)),
+        c(0.47308734787878) * (x2 - y2) * (c(7.0) * z2 - c(1.0)),
+        c(1.77013076977993) * (x2 - c(3.0) * y2) * x * z,
+        c(0.625835735449176) * (x2 * (x2 - c(3.0) * y2) - y2 * (c(3.0) * x2 - y2)),
     ]
 }
 
@@ -98,31 +122,25 @@ const BAND_WEIGHTS: [f64; FUNCTIONS] = [
 
 impl SkyIrradiance {
     /// Projects `radiance` (arriving from unit direction d) onto the
-    /// basis: the midpoint rule on the cells of a latitude-longitude grid
-    /// whose rows are spaced as the square of the elevation, each cell
-    /// weighted by its exact solid angle. The sum runs in a fixed order,
+    /// basis: the midpoint rule on the cells of the squared-elevation grid
+    /// ([`super::grid`]) over both hemispheres, each cell weighted by its
+    /// exact solid angle. The sum runs in a fixed order,
     /// so the result depends on nothing but `radiance`.
     pub fn project(radiance: impl Fn(DVec3) -> DVec3) -> Self {
         let mut sums = [DVec3::ZERO; FUNCTIONS];
-        let d_phi = 2.0 * PI / AZIMUTHS as f64;
-        for row in 0..ROWS {
-            let e_at = |k: f64| FRAC_PI_2 * (k / ROWS as f64).powi(2);
-            let (e0, e1, e) = (
-                e_at(row as f64),
-                e_at(row as f64 + 1.0),
-                e_at(row as f64 + 0.5),
-            );
-            let solid_angle = (libm::sin(e1) - libm::sin(e0)) * d_phi;
+        for row in grid::rows(ROWS) {
+            let e = row.middle;
+            let (d_phi, azimuths) = grid::azimuths(AZIMUTHS, 2.0 * PI);
+            let solid_angle = row.solid_angle() * d_phi;
             for sign in [1.0, -1.0] {
-                for a in 0..AZIMUTHS {
-                    let phi = (a as f64 + 0.5) * d_phi;
+                for phi in azimuths.clone() {
                     let d = DVec3::new(
                         libm::sin(phi) * libm::cos(e),
                         sign * libm::sin(e),
                         -libm::cos(phi) * libm::cos(e),
                     );
                     let l = radiance(d) * solid_angle;
-                    for (sum, y) in sums.iter_mut().zip(basis(d)) {
+                    for (sum, y) in sums.iter_mut().zip(basis(d.x, d.y, d.z)) {
                         *sum += l * y;
                     }
                 }
@@ -140,10 +158,10 @@ impl SkyIrradiance {
     /// from a bright horizon) and never NaN.
     #[inline]
     pub fn ambient(&self, n: Vec3) -> Vec3 {
-        let y = basis(n.as_dvec3());
+        let y = basis(n.x, n.y, n.z);
         let mut e = Vec3::ZERO;
         for (c, y) in self.coefficients.iter().zip(y) {
-            e += *c * y as f32;
+            e += *c * y;
         }
         Vec3::select(e.is_finite_mask(), e.max(Vec3::ZERO), Vec3::ZERO)
     }
@@ -156,7 +174,7 @@ mod tests {
     #[test]
     fn the_basis_is_orthonormal_under_the_quadrature() {
         for k in 0..FUNCTIONS {
-            let sky = SkyIrradiance::project(|d| DVec3::splat(basis(d)[k]));
+            let sky = SkyIrradiance::project(|d| DVec3::splat(basis(d.x, d.y, d.z)[k]));
             for (j, (c, w)) in sky.coefficients.iter().zip(BAND_WEIGHTS).enumerate() {
                 let inner = f64::from(c.x) / w;
                 let want = if j == k { 1.0 } else { 0.0 };

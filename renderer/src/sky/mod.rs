@@ -18,7 +18,9 @@
 
 mod aerial;
 mod atmosphere;
+mod fast;
 pub mod fog_study;
+mod grid;
 mod ground;
 mod integrate;
 mod irradiance;
@@ -38,7 +40,9 @@ pub use ground::GroundLight;
 pub use integrate::{Method, Scatter, ScatterSums, scatter, scatter_sums};
 pub use irradiance::SkyIrradiance;
 pub use phase::{cornette_shanks, rayleigh};
-pub use sun::{SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction};
+pub use sun::{
+    COS_SUN_ANGULAR_RADIUS, SUN_ANGULAR_RADIUS, sun_direction, sunlight, visible_fraction,
+};
 pub use transmittance::{TransmittanceTable, optical_depth_to_top, optical_depth_to_top_with};
 
 pub use view_table::SkyViewTable;
@@ -273,7 +277,7 @@ impl FrameSky {
                 )
             }
         };
-        if disc && !on_ground && d.dot(self.sun) > libm::cos(SUN_ANGULAR_RADIUS) {
+        if disc && !on_ground && d.dot(self.sun) > COS_SUN_ANGULAR_RADIUS {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
             l += atm.sun_intensity / solid_angle * toward;
         }

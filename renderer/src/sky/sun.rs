@@ -9,6 +9,9 @@ use super::transmittance::optical_depth_to_top;
 
 /// Angular radius of the sun's disc (radians).
 pub const SUN_ANGULAR_RADIUS: f64 = 0.004_65;
+/// Its cosine: a direction is on the disc when its cosine to the sun's
+/// centre exceeds this (tested equal to `cos(SUN_ANGULAR_RADIUS)`).
+pub const COS_SUN_ANGULAR_RADIUS: f64 = 0.999_989_188_769_480_5;
 
 /// The seed's mapping of a time of day (hours) to the sun's direction, on
 /// the YZ plane: θ = π(t − 6)/12, sun = (0, sin θ, cos θ). It rises at +Z
@@ -52,6 +55,11 @@ pub fn sunlight(atm: &Atmosphere, sun: DVec3, h: f64) -> DVec3 {
 #[allow(clippy::disallowed_methods)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_discs_cosine_is_its_radius_cosine() {
+        assert_eq!(COS_SUN_ANGULAR_RADIUS, libm::cos(SUN_ANGULAR_RADIUS));
+    }
 
     #[test]
     fn the_seed_s_clock() {

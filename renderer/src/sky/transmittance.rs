@@ -13,6 +13,7 @@
 use std::sync::OnceLock;
 
 use super::atmosphere::{OpticalDepth, PLANET_RADIUS, TOP_RADIUS, density};
+use super::fast;
 
 const NR: usize = 64;
 const NMU: usize = 256;
@@ -120,7 +121,7 @@ impl TransmittanceTable {
         let x_r = rho / h;
         let fx = x_mu.clamp(0.0, 1.0) * (NMU - 1) as f64;
         let fy = x_r.clamp(0.0, 1.0) * (NR - 1) as f64;
-        let (i0, j0) = (fx.floor() as usize, fy.floor() as usize);
+        let (i0, j0) = (fast::floor(fx) as usize, fast::floor(fy) as usize);
         let (i1, j1) = ((i0 + 1).min(NMU - 1), (j0 + 1).min(NR - 1));
         let (wx, wy) = (fx - i0 as f64, fy - j0 as f64);
         let at = |i: usize, j: usize| self.depth[j * NMU + i];

@@ -32,6 +32,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::atmosphere::{Atmosphere, PLANET_RADIUS};
+use super::fast;
 use super::ground::GroundLight;
 use super::integrate::{Method, ScatterSums, scatter_sums};
 
@@ -251,11 +252,10 @@ impl SkyViewTable {
     /// ray from another altitude within that band (and a margin) is
     /// integrated directly.
     fn serves(&self, altitude: f64, d: DVec3) -> bool {
-        // Rays from the eye (camera rays, most of them) skip the two
-        // inverse trigonometric calls.
+        // Rays from the eye (camera rays, most of them) skip the test.
         altitude == self.h || {
             let band = horizon_dip(altitude.max(self.h)) + HORIZON_MARGIN;
-            libm::asin(d.y.clamp(-1.0, 1.0)).abs() > band
+            fast::asin(d.y.clamp(-1.0, 1.0)).abs() > band
         }
     }
 
@@ -285,19 +285,19 @@ impl SkyViewTable {
 
     /// Where unit direction `d` falls in the table.
     fn place(d: DVec3) -> Place {
-        let e = libm::asin(d.y.clamp(-1.0, 1.0));
+        let e = fast::asin(d.y.clamp(-1.0, 1.0));
         let phi = libm::atan2(d.x, -d.z);
         // Fractional row within the half the direction is in.
         let half = if e >= 0.0 { 0 } else { HALF_ROWS };
         let fr = ((e.abs() / FRAC_PI_2).sqrt() * HALF_ROWS as f64 - 0.5)
             .clamp(0.0, (HALF_ROWS - 1) as f64);
         let fa = (phi + PI) / (2.0 * PI) * AZIMUTHS as f64 - 0.5;
-        let a_floor = fa.floor();
+        let a_floor = fast::floor(fa);
         Place {
             half,
-            r0: fr.floor() as usize,
+            r0: fast::floor(fr) as usize,
             a0: (a_floor as isize).rem_euclid(AZIMUTHS as isize) as usize,
-            wr: (fr - fr.floor()) as f32,
+            wr: (fr - fast::floor(fr)) as f32,
             wa: (fa - a_floor) as f32,
         }
     }
@@ -318,12 +318,18 @@ impl SkyViewTable {
             let top = at(table, r0, a0).lerp(at(table, r0, a1), wa);
             let bottom = at(table, r1, a0).lerp(at(table, r1, a1), wa);
             let ln = top.lerp(bottom, wr);
-            (ln.map(libm::expf).as_dvec3() - DVec3::splat(TINY)).max(DVec3::ZERO)
+            (ln.map(fast::exp).as_dvec3() - DVec3::splat(TINY)).max(DVec3::ZERO)
         };
+        // Only rays below the horizon can meet the ground.
+        let sees_ground = half != 0 && self.ground.is_some();
         ScatterSums {
             rayleigh: lerp(&self.log_rayleigh),
             mie: lerp(&self.log_mie),
-            ground: lerp(&self.log_ground),
+            ground: if sees_ground {
+                lerp(&self.log_ground)
+            } else {
+                DVec3::ZERO
+            },
             ..Default::default()
         }
     }
