@@ -978,17 +978,23 @@ async fn a_job_goes_only_to_workers_with_every_tag_it_requires(db: Db) {
     assert_eq!(builds.missing, ["big-memory"]);
 }
 
+/// A one-frame job whose only tile replica r1 accepted at 100, so that
+/// r1 holds the claim on the frame's assembly until 130.
+async fn accepted_by_r1(q: &dyn Store) -> i64 {
+    let j = create(q, &job(1, TileSplit::Frame)).await;
+    let l = lease(q, "w", 0.0, 10.0).await.unwrap();
+    let by = Acceptor {
+        replica: "r1",
+        now: 100.0,
+    };
+    q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+    j
+}
+
 async fn a_restarted_replica_takes_back_its_own_claims_at_once(db: Db) {
     let j = {
         let q = db.open().await;
-        let j = create(&*q, &job(1, TileSplit::Frame)).await;
-        let l = lease(&*q, "w", 0.0, 10.0).await.unwrap();
-        let by = Acceptor {
-            replica: "r1",
-            now: 100.0,
-        };
-        q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
-        j
+        accepted_by_r1(&*q).await
         // r1 dies here, holding the frame's claim until 130.
     };
     let q = db.open().await;
@@ -1010,13 +1016,7 @@ async fn a_restarted_replica_takes_back_its_own_claims_at_once(db: Db) {
 
 async fn a_command_beside_a_running_coordinator_leaves_its_claims(db: Db) {
     let q = db.open().await;
-    let j = create(&*q, &job(1, TileSplit::Frame)).await;
-    let l = lease(&*q, "w", 0.0, 10.0).await.unwrap();
-    let by = Acceptor {
-        replica: "r1",
-        now: 100.0,
-    };
-    q.accept_tile(l.task, l.epoch, &report(), by).await.unwrap();
+    let j = accepted_by_r1(&*q).await;
     // r1 is assembling the frame (its claim lasts until 130) when an
     // operator issues a token: the command opens the store beside it.
     let beside = open_beside(&db.url).await.unwrap();

@@ -43,8 +43,8 @@ use glam::{DVec3, Vec4};
 use rayon::prelude::*;
 
 use super::atmosphere::{
-    Atmosphere, MIE_SCALE_HEIGHT, OpticalDepth, PLANET_RADIUS, RAYLEIGH_SCALE_HEIGHT, air_segment,
-    altitude, density,
+    Atmosphere, MIE_SCALE_HEIGHT, OpticalDepth, PLANET_RADIUS, RAYLEIGH_SCALE_HEIGHT, TOP_RADIUS,
+    air_segment, altitude, density, sphere_distances,
 };
 use super::fast;
 use super::integrate::{Scatter, ScatterSums, lit_pieces};
@@ -151,10 +151,7 @@ impl AerialTable {
         if !(h <= self.extent.top && t <= self.extent.reach) {
             return None;
         }
-        let end = match air_segment(p, h, d) {
-            Some(segment) => segment.end.min(t),
-            None => 0.0,
-        };
+        let end = air_end(p, h, d, t);
         if !(end > 0.0) {
             return Some(Scatter::NONE);
         }
@@ -293,6 +290,21 @@ fn exponential_share(x: f64, f: f64) -> f64 {
     } else {
         libm::expm1(-x * f) / libm::expm1(-x)
     }
+}
+
+/// Where the first `t` metres of the ray from `p` (altitude `h`) toward
+/// `d` leave the air: [`air_segment`]'s end clipped to `t`, 0 where the ray
+/// meets no air. A path shorter than the way straight up to the top cannot
+/// reach it, so then only the ground is tested (as fog paths nearly always
+/// are); the result is the same to the bit.
+fn air_end(p: DVec3, h: f64, d: DVec3, t: f64) -> f64 {
+    if !(t < TOP_RADIUS - PLANET_RADIUS - h) {
+        return air_segment(p, h, d).map_or(0.0, |segment| segment.end.min(t));
+    }
+    let ground = sphere_distances(p, h.max(0.0), d, PLANET_RADIUS)
+        .map(|(g0, _)| g0)
+        .filter(|&g0| g0 >= 0.0 && (h > 0.0 || d.dot(p) < 0.0));
+    ground.map_or(t, |g0| g0.min(t))
 }
 
 /// Distance of node `i` of a column reaching `reach` metres.
@@ -574,6 +586,20 @@ mod tests {
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 1_001.0).is_none());
         assert!(table.fog(p(101.0), 101.0, DVec3::X, 10.0).is_none());
         assert!(table.fog(p(10.0), 10.0, DVec3::X, 0.0).unwrap() == Scatter::NONE);
+    }
+
+    #[test]
+    fn the_short_cut_to_the_air_end_is_the_air_segments_end() {
+        let p = |h: f64| DVec3::new(0.0, PLANET_RADIUS + h, 0.0);
+        for h in [0.0, 1.0, 50.0, 2_000.0, 59_000.0] {
+            for y in [-1.0, -0.3, -0.01, -1e-4, 0.0, 1e-4, 0.01, 0.5, 1.0] {
+                let d = DVec3::new((1.0f64 - y * y).sqrt(), y, 0.0);
+                for t in [0.0, 1.0, 100.0, 5_000.0, 59_999.0, 200_000.0, 2e6] {
+                    let exact = air_segment(p(h), h, d).map_or(0.0, |s| s.end.min(t));
+                    assert_eq!(air_end(p(h), h, d, t), exact, "h {h} y {y} t {t}");
+                }
+            }
+        }
     }
 
     #[test]
