@@ -23,7 +23,7 @@ use crate::estimate::{ErrorSums, SampleMoments, mean_and_variance};
 use crate::prepare::{PreparedScene, SceneGeometry};
 use crate::sampler::{SampleKey, sobol};
 use crate::scene::MAX_PASSES;
-use crate::sky::FrameSky;
+use crate::sky::{FrameSky, PixelSky};
 use crate::stats::RayStats;
 use crate::trace::{Frame, PathState};
 
@@ -301,9 +301,10 @@ impl Frame<'_> {
         };
         let mut means = [Vec3::ZERO; MAX_PASSES as usize];
         let mut samples = SampleMoments::default();
+        let mut sky = self.pixel_sky(x, y);
         let mut k = 0;
         while k < max {
-            means[k as usize] = self.pass(key, k, x, y, &mut samples, stats);
+            means[k as usize] = self.pass(key, k, (x, y), &mut samples, &mut sky, stats);
             k += 1;
             if k >= min && adaptive.is_some_and(|a| a.met(&means[..k as usize], &samples)) {
                 break;
@@ -322,6 +323,12 @@ impl Frame<'_> {
         (value, variance)
     }
 
+    /// The sky pixel (x, y)'s camera rays share where the sky-view table
+    /// does not hold it ([`PixelSky`]).
+    fn pixel_sky(&self, x: u32, y: u32) -> PixelSky {
+        PixelSky::new(self.scene.camera.ray(x as f32 + 0.5, y as f32 + 0.5).dir)
+    }
+
     /// A probe pixel's second estimate of itself (see
     /// [`crate::estimate::Probes`]): `passes` passes from its probe key,
     /// so with its own scrambling and random streams. Its rays are counted
@@ -329,10 +336,11 @@ impl Frame<'_> {
     fn probe(&self, key: SampleKey, passes: u32, x: u32, y: u32, stats: &mut RayStats) -> Vec3 {
         let key = key.probe();
         let mut samples = SampleMoments::default();
+        let mut sky = self.pixel_sky(x, y);
         let mut own = RayStats::default();
         let mut sum = Vec3::ZERO;
         for pass in 0..passes {
-            sum += self.pass(key, pass, x, y, &mut samples, &mut own);
+            sum += self.pass(key, pass, (x, y), &mut samples, &mut sky, &mut own);
         }
         stats.probe += own.total_rays();
         stats.non_finite += own.non_finite;
@@ -345,14 +353,15 @@ impl Frame<'_> {
     /// (m = `dofSamples`) through the pixel centre (the seed's scheme).
     /// Positions in the pixel come from its scrambled Sobol sequence for
     /// 2ᵏ×2ᵏ grids ([`sobol`]), jittered in their cells otherwise. Every
-    /// finite sample is also added to `samples` (the stopping rule's check).
+    /// finite sample is also added to `samples` (the stopping rule's check),
+    /// and the pixel's directly integrated sky is kept in `sky`.
     fn pass(
         &self,
         key: SampleKey,
         pass: u32,
-        x: u32,
-        y: u32,
+        (x, y): (u32, u32),
         samples: &mut SampleMoments,
+        sky: &mut PixelSky,
         stats: &mut RayStats,
     ) -> Vec3 {
         let camera = &self.scene.camera;
@@ -398,7 +407,7 @@ impl Frame<'_> {
                     }
                 };
                 stats.primary += 1;
-                let radiance = self.trace(&ray, None, PathState::primary(sample), stats);
+                let radiance = self.trace_camera(&ray, PathState::primary(sample), stats, sky);
                 if radiance.is_finite() {
                     sum += radiance;
                     samples.add(radiance);

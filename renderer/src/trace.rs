@@ -36,7 +36,7 @@ use crate::geometry::{Ray, SelfHit, offset_ray_origin};
 use crate::prepare::{Hit, PreparedScene, SceneGeometry, SpawnedFrom, SurfaceMaterial};
 use crate::sampler::{Rng, SampleKey};
 use crate::shading::{Interface, MixWeights, phong, reflect, refract, schlick};
-use crate::sky::FrameSky;
+use crate::sky::{FrameSky, PixelSky};
 use crate::stats::RayStats;
 
 /// Secondary rays that would carry less of the pixel than this are not cast.
@@ -110,8 +110,31 @@ impl Frame<'_> {
         path: PathState,
         stats: &mut RayStats,
     ) -> Vec3 {
+        self.trace_seeing(ray, from, path, stats, None)
+    }
+
+    /// [`Frame::trace`] for a camera ray of the pixel whose directly
+    /// integrated sky `pixel` keeps (see [`PixelSky`]).
+    pub(crate) fn trace_camera(
+        &self,
+        ray: &Ray,
+        path: PathState,
+        stats: &mut RayStats,
+        pixel: &mut PixelSky,
+    ) -> Vec3 {
+        self.trace_seeing(ray, None, path, stats, Some(pixel))
+    }
+
+    fn trace_seeing(
+        &self,
+        ray: &Ray,
+        from: Option<SpawnedFrom>,
+        path: PathState,
+        stats: &mut RayStats,
+        pixel: Option<&mut PixelSky>,
+    ) -> Vec3 {
         let Some(hit) = self.geometry.intersect(ray, f32::INFINITY, from) else {
-            return self.leaving(ray, stats);
+            return self.leaving(ray, stats, pixel);
         };
         let color = self.shade(ray, &hit, path, stats);
         match &self.sky {
@@ -124,11 +147,14 @@ impl Frame<'_> {
     }
 
     /// What a ray that leaves the scene sees: the sky, or the background.
-    fn leaving(&self, ray: &Ray, stats: &mut RayStats) -> Vec3 {
+    fn leaving(&self, ray: &Ray, stats: &mut RayStats, pixel: Option<&mut PixelSky>) -> Vec3 {
         match &self.sky {
             Some(sky) => {
                 stats.sky += 1;
-                sky.radiance(ray.origin, ray.dir)
+                match pixel {
+                    Some(pixel) => sky.radiance_in_pixel(ray.origin, ray.dir, pixel),
+                    None => sky.radiance(ray.origin, ray.dir),
+                }
             }
             None => self.scene.background(ray.dir),
         }

@@ -64,11 +64,46 @@ fn a_ground_plane_of_the_ground_albedo_continues_into_the_planet() {
     assert!(b < 0.8 * a, "black ground {b} against the plane's {a}");
 }
 
-/// Across the horizontal (0°) the sky goes on: the two rows beside it
-/// differ by no more than the sky changes over the three rows above them,
-/// with a ground plane and without.
+/// The deepest valley of a column: the most any row falls short of the
+/// dimmer of the brightest rows above it and below it, as a share of that
+/// (0 when the column has no valley at all).
+fn deepest_valley(l: &[f32]) -> f32 {
+    (1..l.len() - 1)
+        .map(|r| {
+            let above = l[..r].iter().copied().fold(0.0, f32::max);
+            let below = l[r + 1..].iter().copied().fold(0.0, f32::max);
+            1.0 - l[r] / above.min(below)
+        })
+        .fold(0.0, f32::max)
+}
+
+/// From the horizontal (0°) down, past the sky under it, the planet's limb
+/// (0.23° down), its ground and onto the plane (from 0.29°), no band of
+/// rows is darker than what lies on both sides of it. With a black planet
+/// ground (as before issue 19) the ground between the limb and the plane
+/// is such a band.
 #[test]
-fn the_horizontal_has_no_band() {
+fn below_the_horizontal_no_band_is_darker_than_both_its_sides() {
+    let valley = |albedo| {
+        let l: Vec<f32> = column(2.0, 128, 10_000.0, albedo)
+            .iter()
+            .map(|&p| luminance(p))
+            .collect();
+        deepest_valley(&l[64..])
+    };
+    let grass = valley(GRASS);
+    assert!(grass < 0.01, "a band {grass} darker than its sides");
+    let black = valley([0.0; 3]);
+    assert!(black > 0.1, "the black ground's band is only {black} deep");
+}
+
+/// The issue's literal check: across the horizontal (0°) the two rows
+/// beside it differ by no more than the sky changes over the three rows
+/// above them, with a ground plane and without. (It would have held before
+/// issue 19 too, since no band stood at 0°; the test above is the one that
+/// tells the planet's ground from none.)
+#[test]
+fn across_the_horizontal_the_sky_goes_on() {
     for ground in [0.0, 10_000.0] {
         let px = column(2.0, 128, ground, GRASS);
         let l: Vec<f32> = px.iter().map(|&p| luminance(p)).collect();

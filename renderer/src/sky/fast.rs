@@ -1,11 +1,11 @@
-//! Elementary functions for the sky's per-ray lookups, inline and
-//! branch-free: e^x in f32, and acos and asin accurate enough to place a
-//! lookup in a table.
+//! Elementary functions for the sky's per-ray lookups, inline: e^x in f32,
+//! and acos, asin, atan2 and floor accurate enough to place a lookup in a
+//! table.
 //!
 //! Every ray that leaves the scene, and every fog path, looks the sky up
-//! in a table: millions a frame. `libm`'s `expf`, `acos` and `asin` are
-//! out-of-line calls with argument reduction behind them, and they were
-//! 5–7% of the cityscape's frame time. These are plain IEEE arithmetic (no
+//! in a table: millions a frame. `libm`'s `expf`, `acos`, `asin` and
+//! `atan2` are out-of-line calls with argument reduction behind them, and
+//! they were 5–7% of the cityscape's frame time. These are plain IEEE arithmetic (no
 //! fused multiply-add, no table), so they give the same bits on every
 //! machine, as `libm` does.
 //!
@@ -14,7 +14,7 @@
 //! series to r⁷ (truncation below 6e-9 relative) and 2ⁿ from the exponent
 //! bits: within 2 ulp of e^x (tested against f64 below).
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// Below this e^x would be subnormal; it is held at e^this (1.2e-38),
 /// which the table's floor (1e-30) makes no difference to.
@@ -80,6 +80,39 @@ pub(super) fn asin(s: f64) -> f64 {
     if s < 0.0 { -a } else { a }
 }
 
+/// The angle of (x, y), in [−π, π], within 3e-8 radians (Cephes' `atanf`
+/// polynomial after reducing to |t| ≤ tan(π/8)), for placing a lookup
+/// between table nodes 1.9° apart; continuous but for the ±π seam, which a
+/// table that wraps around does not see.
+#[inline]
+pub(super) fn atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if !(den > 0.0) {
+        return 0.0;
+    }
+    let t = num / den;
+    let (t, base) = if t > TAN_PI_8 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let z = t * t;
+    let poly = ((0.080_537_444_953_8 * z - 0.138_776_856_032) * z + 0.199_777_106_478) * z
+        - 0.333_329_491_539;
+    let mut angle = base + (poly * z * t + t);
+    if ay > ax {
+        angle = FRAC_PI_2 - angle;
+    }
+    if x < 0.0 {
+        angle = PI - angle;
+    }
+    if y < 0.0 { -angle } else { angle }
+}
+
+/// tan(π/8) = √2 − 1.
+const TAN_PI_8: f64 = 0.414_213_562_373_095_1;
+
 /// ⌊x⌋ for a table coordinate (|x| < 2⁶³), inline: a truncating
 /// conversion and a correction, where `f64::floor` is an out-of-line call
 /// without SSE4.1. NaN gives 0, which every caller then clamps into range
@@ -122,6 +155,22 @@ mod tests {
         }
         assert!(worst < 2.5e-8, "{worst}");
         assert!(asin(0.0) >= 0.0 && asin(1e-300) >= 0.0 && asin(-1e-300) <= 0.0);
+    }
+
+    #[test]
+    fn atan2_within_3e_8_radians_all_around() {
+        let mut worst: f64 = 0.0;
+        for i in 0..100_000 {
+            let a = -PI + 2.0 * PI * (f64::from(i) + 0.5) / 100_000.0;
+            for r in [1e-3, 1.0, 7.0] {
+                let (y, x) = (r * libm::sin(a), r * libm::cos(a));
+                worst = worst.max((atan2(y, x) - libm::atan2(y, x)).abs());
+            }
+        }
+        assert!(worst < 3e-8, "{worst}");
+        assert_eq!(atan2(0.0, 0.0), 0.0);
+        assert_eq!(atan2(0.0, 1.0), 0.0);
+        assert!((atan2(1.0, 0.0) - FRAC_PI_2).abs() < 1e-15);
     }
 
     #[test]

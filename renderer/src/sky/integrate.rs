@@ -246,7 +246,15 @@ pub(super) fn lit_pieces(
     end: f64,
     sun: DVec3,
 ) -> impl Iterator<Item = (f64, f64, bool)> {
-    let shadow = shadow_interval(p, d, sun)
+    // The shadow lies behind the planet, where x·s < 0; a point of the
+    // piece is at most max(|start|, |end|)·|d| from p, so if p·s exceeds
+    // that (the sun well up, the path scene-sized) none of it is in the
+    // shadow and the cylinder need not be solved. The same pieces either
+    // way, for any d within 1e-6 of unit length.
+    let reach = start.abs().max(end.abs()) * (1.0 + 1e-6);
+    let shadow = (p.dot(sun) <= reach)
+        .then(|| shadow_interval(p, d, sun))
+        .flatten()
         .map(|(a, b)| (a.max(start), b.min(end)))
         .filter(|(a, b)| b > a);
     let pieces = match shadow {
@@ -293,4 +301,46 @@ fn shadow_interval(p: DVec3, d: DVec3, sun: DVec3) -> Option<(f64, f64)> {
         }
     }
     (t1 > t0).then_some((t0, t1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pieces as they were before the short cut: the shadow cylinder
+    /// always solved.
+    fn solved(p: DVec3, d: DVec3, start: f64, end: f64, sun: DVec3) -> Vec<(f64, f64, bool)> {
+        let shadow = shadow_interval(p, d, sun)
+            .map(|(a, b)| (a.max(start), b.min(end)))
+            .filter(|(a, b)| b > a);
+        let pieces = match shadow {
+            None => [(start, end, true), (end, end, true), (end, end, true)],
+            Some((a, b)) => [(start, a, true), (a, b, false), (b, end, true)],
+        };
+        pieces.into_iter().filter(|(x, y, _)| y > x).collect()
+    }
+
+    #[test]
+    fn the_short_cut_past_the_shadow_leaves_the_pieces_as_they_were() {
+        let mut shadowed = 0;
+        for sun_e in [60.0f64, 5.0, 0.5, 0.0, -0.5, -3.0, -12.0] {
+            let e = sun_e.to_radians();
+            let sun = DVec3::new(0.0, libm::sin(e), libm::cos(e));
+            for h in [0.0, 50.0, 3_000.0] {
+                let p = DVec3::new(120.0, PLANET_RADIUS + h, -40.0);
+                for k in 0..24 {
+                    let a = f64::from(k) * 0.7;
+                    let d = DVec3::new(libm::sin(a), libm::cos(a * 1.3) * 0.4, libm::cos(a))
+                        .normalize();
+                    for end in [10.0, 5_000.0, 200_000.0, 3e6] {
+                        let fast: Vec<_> = lit_pieces(p, d, 0.0, end, sun).collect();
+                        let want = solved(p, d, 0.0, end, sun);
+                        shadowed += usize::from(want.iter().any(|piece| !piece.2));
+                        assert_eq!(fast, want, "sun {sun_e}° h {h} d {d} end {end}");
+                    }
+                }
+            }
+        }
+        assert!(shadowed > 20, "only {shadowed} paths met the shadow");
+    }
 }

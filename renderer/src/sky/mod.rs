@@ -193,8 +193,9 @@ impl SkyModel {
         if self.sky_light {
             let eye_point = glam::Vec3::new(0.0, eye as f32, 0.0);
             let sky = &frame;
-            let irradiance =
-                SkyIrradiance::project(|d| sky.arriving(eye_point, d.as_vec3(), false).as_dvec3());
+            let irradiance = SkyIrradiance::project(|d| {
+                sky.arriving(eye_point, d.as_vec3(), false, None).as_dvec3()
+            });
             frame.irradiance = Some(irradiance);
         }
         frame
@@ -219,6 +220,38 @@ pub struct FrameSky {
     pub irradiance: Option<SkyIrradiance>,
 }
 
+/// The sky a pixel's camera rays see where the sky-view table does not
+/// hold it (its guarded cells, near the earth's shadow and the planet's
+/// limb: from sunset on, their integrations took a fifth of a cityscape
+/// frame's time). An integration costs as much as some 25 lookups, so a
+/// pixel's camera rays share one, at the pixel's centre: a pixel shows the
+/// mean of the sky over its footprint, and where the sky changes linearly
+/// across it (near the horizon in twilight by up to 5% over a pixel of the
+/// cityscape's 0.09°) the centre's value is that mean, to second order,
+/// while any one ray's would be off by half the change. The pixel still
+/// depends on nothing but its own position. Only the sky above the
+/// horizontal is shared: below it, toward the planet's limb, the sky
+/// brightens into a band so thin and steep that its pixels need every ray
+/// (sharing there moved them by up to 45 levels of 8 bits). Rays on the
+/// sun's disc, whose light follows the transmittance along each ray, and
+/// rays of other kinds (reflections, and every ray of a scene without a
+/// table) are integrated one by one as well.
+#[derive(Debug, Clone, Copy)]
+pub struct PixelSky {
+    /// The direction through the pixel's centre.
+    centre: Vec3,
+    /// Once integrated: the centre's radiance without the disc, and its
+    /// transmittance toward the sun.
+    seen: Option<(DVec3, DVec3)>,
+}
+
+impl PixelSky {
+    /// The sky of the pixel whose centre is seen along unit `centre`.
+    pub fn new(centre: Vec3) -> Self {
+        Self { centre, seen: None }
+    }
+}
+
 impl FrameSky {
     /// Planet-centred position and altitude of a scene point (altitude
     /// clamped at the ground).
@@ -238,7 +271,13 @@ impl FrameSky {
     /// table does not hold it (see [`SkyViewTable::sums`]); otherwise the
     /// ray's own origin is used.
     pub fn radiance(&self, origin: Vec3, dir: Vec3) -> Vec3 {
-        self.arriving(origin, dir, self.model.sun_disc)
+        self.arriving(origin, dir, self.model.sun_disc, None)
+    }
+
+    /// [`FrameSky::radiance`] for a camera ray of the pixel whose directly
+    /// integrated sky is kept in `pixel` (see [`PixelSky`]).
+    pub fn radiance_in_pixel(&self, origin: Vec3, dir: Vec3, pixel: &mut PixelSky) -> Vec3 {
+        self.arriving(origin, dir, self.model.sun_disc, Some(pixel))
     }
 
     /// Sky light on a surface of unit normal `n` and reflectance 1 (E/π),
@@ -248,40 +287,72 @@ impl FrameSky {
         self.irradiance.map_or(Vec3::ZERO, |e| e.ambient(n))
     }
 
-    /// [`FrameSky::radiance`], with the sun's disc only if `disc`.
-    fn arriving(&self, origin: Vec3, dir: Vec3, disc: bool) -> Vec3 {
+    /// [`FrameSky::radiance`], with the sun's disc only if `disc`, and the
+    /// directly integrated sky shared through `pixel` where given.
+    fn arriving(&self, origin: Vec3, dir: Vec3, disc: bool, pixel: Option<&mut PixelSky>) -> Vec3 {
         let d = dir.as_dvec3();
         let atm = &self.model.atmosphere;
         let (p, h) = Self::locate(origin);
         let looked_up = self.view.as_ref().and_then(|table| table.sums(h, d));
-        let (mut l, toward, on_ground) = match looked_up {
-            Some(sums) => (
+        let (mut l, toward, on_ground) = match (looked_up, pixel) {
+            (Some(sums), _) => (
                 sums.radiance(atm, d.dot(self.sun)),
                 self.toward_sun,
                 d.y < 0.0 && sums.ground != DVec3::ZERO,
             ),
-            None => {
-                let Some(mut sums) =
-                    scatter_sums(atm, self.model.method, p, h, d, f64::INFINITY, self.sun)
-                else {
-                    return Vec3::ZERO;
+            (None, Some(pixel)) if self.shares(pixel, d) => {
+                let seen = match pixel.seen {
+                    Some(seen) => Some(seen),
+                    None => {
+                        let centre = self.integrate(p, h, pixel.centre.as_dvec3());
+                        pixel.seen = centre.map(|(l, toward, _)| (l, toward));
+                        pixel.seen
+                    }
                 };
-                if let Some(ground) = &self.model.ground {
-                    ground.add_seen(&mut sums, atm, p, d, self.sun);
+                match seen.map(|(l, toward)| (l, toward, false)) {
+                    Some(seen) => seen,
+                    None => match self.integrate(p, h, d) {
+                        Some(seen) => seen,
+                        None => return Vec3::ZERO,
+                    },
                 }
-                let transmittance = atm.transmittance(sums.view_depth);
-                (
-                    sums.radiance(atm, d.dot(self.sun)),
-                    transmittance,
-                    sums.ground_distance.is_some(),
-                )
             }
+            (None, _) => match self.integrate(p, h, d) {
+                Some(seen) => seen,
+                None => return Vec3::ZERO,
+            },
         };
         if disc && !on_ground && d.dot(self.sun) > COS_SUN_ANGULAR_RADIUS {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
             l += atm.sun_intensity / solid_angle * toward;
         }
         finite(l)
+    }
+
+    /// Whether a camera ray toward `d` in a cell the table does not hold
+    /// takes its pixel's shared sky ([`PixelSky`]).
+    fn shares(&self, pixel: &PixelSky, d: DVec3) -> bool {
+        self.view.is_some()
+            && d.y > 0.0
+            && pixel.centre.y > 0.0
+            && d.dot(self.sun) <= COS_SUN_ANGULAR_RADIUS
+    }
+
+    /// The sky toward `d` from planet-centred `p` (altitude `h`),
+    /// integrated: its radiance without the disc, the transmittance toward
+    /// the sun along it, and whether it ends on the ground; `None` where
+    /// the ray meets no air.
+    fn integrate(&self, p: DVec3, h: f64, d: DVec3) -> Option<(DVec3, DVec3, bool)> {
+        let atm = &self.model.atmosphere;
+        let mut sums = scatter_sums(atm, self.model.method, p, h, d, f64::INFINITY, self.sun)?;
+        if let Some(ground) = &self.model.ground {
+            ground.add_seen(&mut sums, atm, p, d, self.sun);
+        }
+        Some((
+            sums.radiance(atm, d.dot(self.sun)),
+            atm.transmittance(sums.view_depth),
+            sums.ground_distance.is_some(),
+        ))
     }
 
     /// Aerial perspective over the first `t` scene units of a ray: the

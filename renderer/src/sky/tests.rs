@@ -281,3 +281,80 @@ fn the_sky_view_table_serves_frames_when_asked() {
         assert!((a - b).length() / b.length() < 0.02, "{d}: {a} vs {b}");
     }
 }
+
+/// In twilight, a pixel's camera rays in the table's guarded cells share
+/// one integration at the pixel's centre, which is within 0.3% of the mean
+/// over the pixel's footprint (0.088°, the cityscape's) where the sky
+/// changes by several percent across the pixel; below the horizontal and
+/// on the sun's disc, rays are their own.
+#[test]
+fn a_pixels_rays_share_the_sky_at_its_centre() {
+    let settings: crate::scene::SkySettings = serde_json::from_str(
+        r#"{"timeOfDay": 18.1, "skyView": true, "sunDisc": true, "groundAlbedo": 0.1}"#,
+    )
+    .unwrap();
+    let sky = SkyModel::new(&settings).at(18.1, 50.0);
+    let eye = glam::Vec3::new(0.0, 50.0, 0.0);
+    let table = sky.view.as_ref().unwrap();
+    let unit = |az: f64, el: f64| {
+        let (az, el) = (az.to_radians(), el.to_radians());
+        glam::Vec3::new(
+            (az.sin() * el.cos()) as f32,
+            el.sin() as f32,
+            (-az.cos() * el.cos()) as f32,
+        )
+    };
+    let l = |c: glam::Vec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+    const PIXEL: f64 = 0.088;
+    let guarded: Vec<(f64, f64)> = (0..72)
+        .flat_map(|a| [0.3, 1.0, 2.5, 6.0, 12.0].map(|e| (f64::from(a) * 5.0, e)))
+        .filter(|&(a, e)| table.sums(50.0, unit(a, e).as_dvec3()).is_none())
+        .collect();
+    assert!(guarded.len() > 10, "{} guarded directions", guarded.len());
+    let (mut worst, mut across): (f32, f32) = (0.0, 0.0);
+    for &(a, e) in &guarded {
+        let offsets = (0..8).map(|i| (f64::from(i) + 0.5) / 8.0 * PIXEL - PIXEL / 2.0);
+        let footprint: Vec<glam::Vec3> = offsets
+            .clone()
+            .flat_map(|da| offsets.clone().map(move |de| unit(a + da, e + de)))
+            .collect();
+        let p = DVec3::new(0.0, PLANET_RADIUS + 50.0, 0.0);
+        let own: Vec<f32> = footprint
+            .iter()
+            .map(|&d| l(sky.integrate(p, 50.0, d.as_dvec3()).unwrap().0.as_vec3()))
+            .collect();
+        let mean = own.iter().sum::<f32>() / own.len() as f32;
+        let mut pixel = PixelSky::new(unit(a, e));
+        let shared = l(sky.radiance_in_pixel(eye, footprint[0], &mut pixel));
+        assert_eq!(
+            l(sky.radiance_in_pixel(eye, footprint[63], &mut pixel)),
+            shared
+        );
+        // Within 0.3% of the mean, or two millionths (against this sky's
+        // brightest 0.6: nothing after any tone curve) deep in the earth's
+        // shadow, where the sky falls twofold to fivefold across a pixel.
+        worst = worst.max((shared - mean).abs() / (0.003 * mean + 2e-6));
+        across = across.max((own[63] / own[0] - 1.0).abs());
+    }
+    assert!(
+        worst <= 1.0,
+        "the centre against the footprint's mean: {worst}"
+    );
+    assert!(
+        across > 0.02,
+        "the sky changes by {across} across a pixel here"
+    );
+    // Below the horizontal, toward the limb (0.23° down from 50 m), and on
+    // the sun's disc, rays are their own.
+    let mut pixel = PixelSky::new(unit(180.0, 0.02));
+    let above = sky.radiance_in_pixel(eye, unit(180.0, 0.02), &mut pixel);
+    let below = sky.radiance_in_pixel(eye, unit(180.0, -0.1), &mut pixel);
+    assert_eq!(below, sky.radiance(eye, unit(180.0, -0.1)));
+    assert_ne!(above, below);
+    let sun = sky.sun.as_vec3();
+    let mut pixel = PixelSky::new((sun + glam::Vec3::Y * 0.01).normalize());
+    assert_eq!(
+        sky.radiance_in_pixel(eye, sun, &mut pixel),
+        sky.radiance(eye, sun)
+    );
+}

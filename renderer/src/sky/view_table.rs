@@ -286,7 +286,7 @@ impl SkyViewTable {
     /// Where unit direction `d` falls in the table.
     fn place(d: DVec3) -> Place {
         let e = fast::asin(d.y.clamp(-1.0, 1.0));
-        let phi = libm::atan2(d.x, -d.z);
+        let phi = fast::atan2(d.x, -d.z);
         // Fractional row within the half the direction is in.
         let half = if e >= 0.0 { 0 } else { HALF_ROWS };
         let fr = ((e.abs() / FRAC_PI_2).sqrt() * HALF_ROWS as f64 - 0.5)
