@@ -59,7 +59,7 @@ impl Atmosphere {
     /// Transmittance for optical depths (Rayleigh, Mie) per unit density.
     #[inline]
     pub fn transmittance(&self, depth: OpticalDepth) -> DVec3 {
-        let tau = self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie);
+        let tau = self.optical_thickness(depth);
         DVec3::new(libm::exp(-tau.x), libm::exp(-tau.y), libm::exp(-tau.z))
     }
 
@@ -68,8 +68,16 @@ impl Atmosphere {
     /// result ends in an f32 pixel.
     #[inline]
     pub fn transmittance_f32(&self, depth: OpticalDepth) -> DVec3 {
-        let tau = self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie);
-        (-tau).as_vec3().map(fast::exp).as_dvec3()
+        (-self.optical_thickness(depth))
+            .as_vec3()
+            .map(fast::exp)
+            .as_dvec3()
+    }
+
+    /// The RGB optical thickness τ of optical depths (Rayleigh, Mie).
+    #[inline]
+    fn optical_thickness(&self, depth: OpticalDepth) -> DVec3 {
+        self.rayleigh * depth.rayleigh + DVec3::splat(self.mie_extinction * depth.mie)
     }
 }
 

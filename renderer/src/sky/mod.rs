@@ -240,9 +240,9 @@ pub struct FrameSky {
 pub struct PixelSky {
     /// The direction through the pixel's centre.
     centre: Vec3,
-    /// Once integrated: the centre's radiance without the disc, and its
-    /// transmittance toward the sun.
-    seen: Option<(DVec3, DVec3)>,
+    /// Once integrated: the centre's sky as [`FrameSky::integrate`] gives
+    /// it (`None` inside where its ray meets no air).
+    seen: Option<Option<(DVec3, DVec3, bool)>>,
 }
 
 impl PixelSky {
@@ -294,33 +294,19 @@ impl FrameSky {
         let atm = &self.model.atmosphere;
         let (p, h) = Self::locate(origin);
         let looked_up = self.view.as_ref().and_then(|table| table.sums(h, d));
-        let (mut l, toward, on_ground) = match (looked_up, pixel) {
-            (Some(sums), _) => (
+        let seen = match (looked_up, pixel) {
+            (Some(sums), _) => Some((
                 sums.radiance(atm, d.dot(self.sun)),
                 self.toward_sun,
                 d.y < 0.0 && sums.ground != DVec3::ZERO,
-            ),
-            (None, Some(pixel)) if self.shares(pixel, d) => {
-                let seen = match pixel.seen {
-                    Some(seen) => Some(seen),
-                    None => {
-                        let centre = self.integrate(p, h, pixel.centre.as_dvec3());
-                        pixel.seen = centre.map(|(l, toward, _)| (l, toward));
-                        pixel.seen
-                    }
-                };
-                match seen.map(|(l, toward)| (l, toward, false)) {
-                    Some(seen) => seen,
-                    None => match self.integrate(p, h, d) {
-                        Some(seen) => seen,
-                        None => return Vec3::ZERO,
-                    },
-                }
-            }
-            (None, _) => match self.integrate(p, h, d) {
-                Some(seen) => seen,
-                None => return Vec3::ZERO,
-            },
+            )),
+            (None, Some(pixel)) if self.shares(pixel, d) => *pixel
+                .seen
+                .get_or_insert_with(|| self.integrate(p, h, pixel.centre.as_dvec3())),
+            (None, _) => self.integrate(p, h, d),
+        };
+        let Some((mut l, toward, on_ground)) = seen else {
+            return Vec3::ZERO;
         };
         if disc && !on_ground && d.dot(self.sun) > COS_SUN_ANGULAR_RADIUS {
             let solid_angle = std::f64::consts::PI * SUN_ANGULAR_RADIUS * SUN_ANGULAR_RADIUS;
